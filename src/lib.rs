@@ -12,6 +12,7 @@
 //! One step of the fixed schedule [`schedule::SimStep`]:
 //! `Sense -> Control -> Record -> Actuate -> Physics -> Advance`.
 
+pub mod analysis;
 pub mod app;
 pub mod baseline;
 pub mod control;

@@ -15,7 +15,53 @@ use std::process::ExitCode;
 /// duration and prints its summary. `--steps`, `--out` or `--headless` always mean a
 /// headless batch run.
 #[derive(Parser, Debug)]
-#[command(name = "cotransport", version, about)]
+#[command(name = "cotransport", version, about, args_conflicts_with_subcommands = true)]
+struct Args {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    run: Cli,
+}
+
+#[derive(clap::Subcommand, Debug)]
+enum Command {
+    /// The stability analysis of Sec. V for a point-mass scene: P1, M_a, G, G*, g0, the
+    /// angular-speed bound (40), rho, E (44), the M-matrix test, the minimal gains (51) and a
+    /// verdict on the scene's gains.
+    Analyze(AnalyzeArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct AnalyzeArgs {
+    /// Scene file (RON); the embedded default scene when omitted.
+    #[arg(long, value_name = "FILE")]
+    scene: Option<PathBuf>,
+    /// Print one JSON object instead of the report.
+    #[arg(long)]
+    json: bool,
+    /// The margin b of (50)-(52), N: one value for both, or B1,B2.
+    #[arg(long, value_name = "B", default_value = "1e-3", value_parser = parse_margin)]
+    margin: [f64; 2],
+    /// Load orientations to scan before refining (default: from the team size, at most 720).
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(4..=100_000))]
+    orientations: Option<u64>,
+}
+
+fn parse_margin(text: &str) -> Result<[f64; 2], String> {
+    let values: Vec<&str> = text.split(',').collect();
+    let parse = |v: &str| match v.trim().parse::<f64>() {
+        Ok(b) if b.is_finite() && b > 0.0 => Ok(b),
+        _ => Err(format!("'{v}' is not a positive number of newtons")),
+    };
+    match values.as_slice() {
+        [b] => parse(b).map(|b| [b, b]),
+        [b1, b2] => Ok([parse(b1)?, parse(b2)?]),
+        _ => Err("expected B or B1,B2".into()),
+    }
+}
+
+/// Running a scene (no subcommand).
+#[derive(clap::Args, Debug)]
 struct Cli {
     /// Scene file (RON); the embedded default scene when omitted.
     #[arg(long, value_name = "FILE")]
@@ -50,8 +96,8 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
-        Ok(cli) => cli,
+    let args = match Args::try_parse() {
+        Ok(args) => args,
         Err(e) => {
             use clap::error::ErrorKind;
             if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
@@ -65,7 +111,11 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match run(cli) {
+    let result = match args.command {
+        Some(Command::Analyze(a)) => analyze(a),
+        None => run(args.run),
+    };
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err((code, message)) => {
             eprintln!("error: {message}");
@@ -128,12 +178,29 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
     Ok(())
 }
 
-fn run(cli: Cli) -> Result<(), (u8, String)> {
-    let scene = match &cli.scene {
+fn load_scene(path: Option<&std::path::Path>) -> Result<Scene, (u8, String)> {
+    match path {
         Some(path) => Scene::load(path),
         None => Scene::from_ron_str(DEFAULT_SCENE_RON, DEFAULT_SCENE_NAME),
     }
-    .map_err(|e| (2, e.to_string()))?;
+    .map_err(|e| (2, e.to_string()))
+}
+
+fn analyze(args: AnalyzeArgs) -> Result<(), (u8, String)> {
+    use cotransport::analysis::{AnalysisOptions, analyze};
+    let scene = load_scene(args.scene.as_deref())?;
+    let options = AnalysisOptions { margin: args.margin, orientations: args.orientations.unwrap_or(0) as usize };
+    let analysis = analyze(&scene, &options).map_err(|e| (2, e.to_string()))?;
+    if args.json {
+        println!("{}", analysis.to_json());
+    } else {
+        print!("{analysis}");
+    }
+    Ok(())
+}
+
+fn run(cli: Cli) -> Result<(), (u8, String)> {
+    let scene = load_scene(cli.scene.as_deref())?;
     if let Some(count) = cli.trials {
         return run_trials(&cli, &scene, count as usize);
     }

@@ -343,3 +343,30 @@ fn cli_without_arguments_runs_the_default_scene() {
     let (code, _, stderr) = run(&["--window-smoke", "/tmp/x"]);
     assert_eq!((code, stderr.trim()), (2, "error: --window-smoke needs a display (DISPLAY or WAYLAND_DISPLAY)"));
 }
+
+#[test]
+fn cli_analyze_reports_text_and_json_and_rejects_other_teams() {
+    let (code, stdout, stderr) = run(&["analyze"]);
+    assert_eq!(code, 0, "{stderr}");
+    for expected in ["eig P1 (23)", "g0 = 0.90909 1/kg", "I - E is a nonsingular M-matrix: yes", "minimal gains (51)"] {
+        assert!(stdout.contains(expected), "report lacks {expected:?}:\n{stdout}");
+    }
+    assert!(stdout.contains("they do NOT meet the bounds"), "{stdout}");
+    let (code, stdout, _) = run(&["analyze", "--json", "--margin", "0.01,0.02"]);
+    assert_eq!(code, 0);
+    let json: serde_json::Value = serde_json::from_str(&stdout).expect("one JSON object");
+    for key in ["per_robot", "g0_per_kg", "omega_bound", "h_bounds", "e", "i_minus_e_is_m_matrix", "minimal_gains_n"] {
+        assert!(json.get(key).is_some(), "JSON lacks {key}");
+    }
+    assert_eq!(json["margin_n"], serde_json::json!([0.01, 0.02]));
+    assert_eq!(json["per_robot"].as_array().unwrap().len(), 5);
+    assert_eq!(json["verdict"]["gains_meet_bounds"], serde_json::json!(false));
+    let pheeno = scene_path("paper_pheeno.ron");
+    assert_one_line_error(
+        &["analyze", "--scene", pheeno.to_str().unwrap()],
+        2,
+        "error: analyze covers point-mass teams (Sec. V); scene 'paper_pheeno' is a DiffDrive team, whose wheel dynamics (54) the analysis does not model yet",
+    );
+    assert_one_line_error(&["analyze", "--margin", "0"], 2, "invalid value '0' for '--margin <B>'");
+    assert_one_line_error(&["analyze", "--steps", "5"], 2, "unexpected argument '--steps'");
+}

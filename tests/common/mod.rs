@@ -1,7 +1,11 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use cotransport::scene::Scene;
+use cotransport::scene::{
+    ControllerSpec, LoadSpec, PoseSpec, RobotKind, RobotSpec, Scene, ShapeSpec, SimSettings, TargetSpec,
+};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -39,4 +43,67 @@ pub fn system_access<M>(
     let touched = combined.try_reads_and_writes().expect("bounded access").into_iter().collect();
     let written = combined.try_writes().expect("bounded access").into_iter().collect();
     (touched, written)
+}
+
+/// The point at arc length `u` (m) along the outline of a `w` x `h` box centred on the
+/// origin, counter-clockwise from its lower-left corner.
+pub fn box_boundary_point(w: f64, h: f64, mut u: f64) -> (f64, f64) {
+    let (a, b) = (w / 2.0, h / 2.0);
+    let corners = [(-a, -b), (a, -b), (a, b), (-a, b)];
+    for k in 0..4 {
+        let (p, q) = (corners[k], corners[(k + 1) % 4]);
+        let len = (q.0 - p.0).hypot(q.1 - p.1);
+        if u <= len || k == 3 {
+            let t = (u / len).min(1.0);
+            return (p.0 + t * (q.0 - p.0), p.1 + t * (q.1 - p.1));
+        }
+        u -= len;
+    }
+    unreachable!()
+}
+
+/// A random team on a random box-shaped load.
+///
+/// Physical precondition, stated rather than tuned away: the team must be able to
+/// accelerate itself. With `N` robots of force limit `f` carrying a total mass `M`, reaching
+/// `v_des` takes at least `M v_des / (N f)`; the generator gives each robot enough force
+/// that this is at most a fifth of the run (`f >= 5 M v_des / (N T)`), and never less than
+/// the paper's 0.1 N.
+pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
+    let (w, h) = (rng.random_range(0.4..2.0), rng.random_range(0.4..2.0));
+    let n = rng.random_range(2..=12usize);
+    let mass: f64 = rng.random_range(0.5..5.0);
+    let speed = rng.random_range(0.05..0.2);
+    let robot_mass = 0.1;
+    let total = mass + n as f64 * robot_mass;
+    let max_force = (5.0 * total * speed / (n as f64 * duration)).max(0.1);
+    let perimeter = 2.0 * (w + h);
+    let robots = (0..n)
+        .map(|_| {
+            let attach = box_boundary_point(w, h, rng.random_range(0.0..perimeter));
+            RobotSpec {
+                kind: RobotKind::PointMass,
+                attach,
+                mass: robot_mass,
+                max_force: Some(max_force),
+                heading_deg: None,
+                drive: None,
+            }
+        })
+        .collect();
+    Scene {
+        name: "random".into(),
+        description: String::new(),
+        sim: SimSettings { dt: 1e-3, duration, record_interval: 0.01, seed: 0, world_radius: 1e4 },
+        target: TargetSpec { speed, direction_deg: rng.random_range(-180.0..180.0) },
+        load: LoadSpec {
+            shape: ShapeSpec::Box(w, h),
+            mass,
+            inertia: Some(rng.random_range(0.1..2.0)),
+            pose: PoseSpec { x: 0.0, y: 0.0, theta_deg: rng.random_range(-180.0..180.0) },
+        },
+        robots,
+        controller: ControllerSpec::SlidingMode { k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01 },
+        sensors: None,
+    }
 }
