@@ -156,6 +156,8 @@ impl Simulation {
             steps,
             dt,
             simulated_s,
+            target_speed_m_s: self.scene.target.speed,
+            target_direction_deg: self.scene.target.direction_deg,
             sliding_variables: match self.scene.robot_kind() {
                 crate::scene::RobotKind::PointMass => ["s1", "s2"],
                 crate::scene::RobotKind::DiffDrive => ["s_h", "s_v"],

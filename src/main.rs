@@ -4,7 +4,6 @@
 use clap::Parser;
 use cotransport::app::{RunError, Simulation};
 use cotransport::scene::{DEFAULT_SCENE_NAME, DEFAULT_SCENE_RON, Scene};
-use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -29,6 +28,106 @@ enum Command {
     /// angular-speed bound (40), rho, E (44), the M-matrix test, the minimal gains (51) and a
     /// verdict on the scene's gains.
     Analyze(AnalyzeArgs),
+    /// Draw a run's figures (PNG and SVG) into DIR/figures/: a single run's trajectories,
+    /// sliding variables and rotation/drift; a trials run's mean and spread; a sweep's metrics
+    /// against its parameters.
+    Plot(PlotArgs),
+    /// Run a scene over a grid of parameter values in parallel, one row per run in
+    /// DIR/sweep.csv (written as each run ends).
+    Sweep(SweepArgs),
+    /// Join the sweep.csv of a sweep's shards (`sweep --shard I/N`) into one.
+    Merge(MergeArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct PlotArgs {
+    /// A run's output directory (load.csv ..., trials.csv ..., or sweep.csv ...).
+    #[arg(value_name = "DIR")]
+    dir: PathBuf,
+    /// Formats to write.
+    #[arg(long, value_enum, default_value = "both")]
+    format: FigureFormat,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum FigureFormat {
+    Png,
+    Svg,
+    Both,
+}
+
+impl FigureFormat {
+    fn formats(self) -> cotransport::figures::Formats {
+        cotransport::figures::Formats {
+            png: matches!(self, FigureFormat::Png | FigureFormat::Both),
+            svg: matches!(self, FigureFormat::Svg | FigureFormat::Both),
+        }
+    }
+}
+
+#[derive(clap::Args, Debug)]
+struct SweepArgs {
+    /// Scene file (RON); the embedded default scene when omitted.
+    #[arg(long, value_name = "FILE")]
+    scene: Option<PathBuf>,
+    /// A swept parameter, NAME=VALUES (repeat for a grid): values `0.1,0.2`, ranges `2:10` or
+    /// `0.1:0.5:0.1`, `lin(A,B,N)`, `log(A,B,N)`. Names: robots, k, eps, k1, k2, eps1, eps2,
+    /// k_h, k_v, eps_h, eps_v, accel_limit, speed, direction_deg, load_mass, load_inertia,
+    /// robot_mass, max_force, noise, dt, seed, or a scene field path (load.pose.theta_deg).
+    #[arg(long = "set", value_name = "NAME=VALUES", required = true, value_parser = cotransport::sweep::parse_set)]
+    set: Vec<cotransport::sweep::Param>,
+    /// Output directory for sweep.json and sweep.csv.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Steps per run (default: each point's scene duration).
+    #[arg(long, value_name = "N")]
+    steps: Option<u64>,
+    /// Threads (default: the machine's cores). Rows do not depend on it.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
+    threads: Option<u64>,
+    /// Finish an interrupted sweep in DIR: run only the points not yet in sweep.csv.
+    #[arg(long)]
+    resume: bool,
+    /// Run only part I of N of the grid (points p with p mod N = I - 1), e.g. a job array's index.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
+    /// Also draw the sweep's figures into DIR/figures/.
+    #[arg(long)]
+    plots: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+fn parse_shard(text: &str) -> Result<(usize, usize), String> {
+    let (i, n) = text.split_once('/').ok_or_else(|| format!("'{text}': expected I/N, e.g. 1/4"))?;
+    let (i, n): (usize, usize) = match (i.trim().parse(), n.trim().parse()) {
+        (Ok(i), Ok(n)) => (i, n),
+        _ => return Err(format!("'{text}': I and N must be whole numbers")),
+    };
+    if n == 0 || i == 0 || i > n {
+        return Err(format!("'{text}': I must be between 1 and N"));
+    }
+    Ok((i, n))
+}
+
+#[derive(clap::Args, Debug)]
+struct MergeArgs {
+    /// The shards' output directories.
+    #[arg(value_name = "PART", required = true)]
+    parts: Vec<PathBuf>,
+    /// Where the merged sweep.csv and sweep.json go.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Merge even if some points are in no part.
+    #[arg(long)]
+    allow_missing: bool,
+    /// Also draw the merged sweep's figures.
+    #[arg(long)]
+    plots: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -81,6 +180,9 @@ struct Cli {
     /// Threads for the trials (default: the machine's cores). Results do not depend on it.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
     threads: Option<u64>,
+    /// Also draw the run's figures into DIR/figures/ (needs --out).
+    #[arg(long)]
+    plots: bool,
     /// Run headless even when a display is present.
     #[arg(long)]
     headless: bool,
@@ -113,6 +215,9 @@ fn main() -> ExitCode {
     };
     let result = match args.command {
         Some(Command::Analyze(a)) => analyze(a),
+        Some(Command::Plot(a)) => plot(&a.dir, a.format.formats(), a.quiet),
+        Some(Command::Sweep(a)) => sweep(a),
+        Some(Command::Merge(a)) => merge(a),
         None => run(args.run),
     };
     match result {
@@ -139,10 +244,7 @@ fn open_window(_cli: &Cli, _scene: Scene) -> Result<(), (u8, String)> {
 fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)> {
     let steps = cli.steps.unwrap_or_else(|| scene.duration_steps());
     let seed = cli.seed.unwrap_or(scene.sim.seed);
-    let threads = cli
-        .threads
-        .map(|t| t as usize)
-        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let threads = threads(cli.threads);
     if let Some(dir) = &cli.out {
         std::fs::create_dir_all(dir).map_err(|e| (2, format!("{}: cannot create directory: {e}", dir.display())))?;
     }
@@ -150,6 +252,9 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
         .map_err(|e| (1, e.to_string()))?;
     if let Some(dir) = &cli.out {
         trials.write(dir, &scene.name, seed).map_err(|e| (1, e.to_string()))?;
+        if cli.plots {
+            plot(dir, Default::default(), cli.quiet)?;
+        }
     }
     if !cli.quiet {
         println!("{:>6} {:>20} {:>12} {:>12} {:>12} {:>12}", "trial", "seed", "converged s", "speed m/s", "x m", "y m");
@@ -186,6 +291,61 @@ fn load_scene(path: Option<&std::path::Path>) -> Result<Scene, (u8, String)> {
     .map_err(|e| (2, e.to_string()))
 }
 
+fn plot(dir: &std::path::Path, formats: cotransport::figures::Formats, quiet: bool) -> Result<(), (u8, String)> {
+    let written =
+        cotransport::figures::plot_dir(dir, formats).map_err(|e| (if e.output { 1 } else { 2 }, e.to_string()))?;
+    if !quiet {
+        println!("{} figures written to {}", written.len(), dir.join("figures").display());
+    }
+    Ok(())
+}
+
+fn threads(requested: Option<u64>) -> usize {
+    requested.map(|t| t as usize).unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+}
+
+fn sweep(args: SweepArgs) -> Result<(), (u8, String)> {
+    use cotransport::sweep::{SweepOptions, run_sweep};
+    let scene = load_scene(args.scene.as_deref())?;
+    let options = SweepOptions {
+        out: args.out.clone(),
+        steps: args.steps,
+        threads: threads(args.threads),
+        resume: args.resume,
+        shard: args.shard,
+        progress: !args.quiet,
+    };
+    let report = run_sweep(&scene, args.set, &options).map_err(|e| (2, e.to_string()))?;
+    if !args.quiet {
+        let shard = match args.shard {
+            Some((i, n)) => format!(" (shard {i}/{n}: {} points)", report.in_shard),
+            None => String::new(),
+        };
+        println!(
+            "sweep of {} points{shard}: {} run, {} already done, {} failed; rows in {}",
+            report.points,
+            report.ran,
+            report.skipped,
+            report.failed,
+            report.csv.display()
+        );
+    }
+    if args.plots {
+        plot(&args.out, Default::default(), args.quiet)?;
+    }
+    Ok(())
+}
+
+fn merge(args: MergeArgs) -> Result<(), (u8, String)> {
+    let options = cotransport::sweep::MergeOptions { out: args.out.clone(), allow_missing: args.allow_missing };
+    let rows = cotransport::sweep::merge(&args.parts, &options).map_err(|e| (2, e.to_string()))?;
+    println!("merged {} parts: {rows} rows in {}", args.parts.len(), args.out.join("sweep.csv").display());
+    if args.plots {
+        plot(&args.out, Default::default(), false)?;
+    }
+    Ok(())
+}
+
 fn analyze(args: AnalyzeArgs) -> Result<(), (u8, String)> {
     use cotransport::analysis::{AnalysisOptions, analyze};
     let scene = load_scene(args.scene.as_deref())?;
@@ -200,6 +360,9 @@ fn analyze(args: AnalyzeArgs) -> Result<(), (u8, String)> {
 }
 
 fn run(cli: Cli) -> Result<(), (u8, String)> {
+    if cli.plots && cli.out.is_none() {
+        return Err((2, "--plots needs --out DIR (the figures are drawn from the run's files)".into()));
+    }
     let scene = load_scene(cli.scene.as_deref())?;
     if let Some(count) = cli.trials {
         return run_trials(&cli, &scene, count as usize);
@@ -221,16 +384,9 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
         Some(dir) => Simulation::with_output(&scene, dir).map_err(|e| (2, e.to_string()))?,
         None => Simulation::new(&scene),
     };
-    let show_progress = !cli.quiet && std::io::stderr().is_terminal() && steps >= 10_000;
-    let result = sim.run_with_progress(steps, |done| {
-        if show_progress {
-            eprint!("\r{:>3}%  step {done}/{steps}", done * 100 / steps.max(1));
-            let _ = std::io::stderr().flush();
-        }
-    });
-    if show_progress {
-        eprint!("\r\x1b[2K");
-    }
+    let bar = cotransport::sweep::progress_bar(steps, !cli.quiet && steps >= 10_000, "steps");
+    let result = sim.run_with_progress(steps, |done| bar.set_position(done));
+    bar.finish_and_clear();
     if let Err(e) = result {
         sim.abort();
         return Err((1, e.to_string()));
@@ -244,6 +400,9 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
         if let Some(dir) = &cli.out {
             println!("{:>20}  {}", "written to", dir.display());
         }
+    }
+    if let (true, Some(dir)) = (cli.plots, &cli.out) {
+        plot(dir, Default::default(), cli.quiet)?;
     }
     Ok(())
 }

@@ -16,6 +16,10 @@ pub struct Summary {
     pub dt: f64,
     /// Simulated time, s.
     pub simulated_s: f64,
+    /// The broadcast target speed `v_des`, m/s.
+    pub target_speed_m_s: f64,
+    /// The broadcast target direction `phi`, degrees.
+    pub target_direction_deg: f64,
     /// The team's two sliding variables: `["s1", "s2"]` (point masses, eq. 17–18) or
     /// `["s_h", "s_v"]` (differential drive, eq. 55).
     pub sliding_variables: [&'static str; 2],

@@ -647,7 +647,15 @@ fn save_requests(mut commands: Commands, mut host: NonSendMut<Host>, mut state: 
     if std::mem::take(&mut state.want_csv) {
         let dir = PathBuf::from(format!("cotransport-{}-step{}", host.0.sim.scene().name, host.0.sim.steps()));
         state.status = match host.0.sim.snapshot(&dir) {
-            Ok(_) => format!("saved {}/{{load.csv, robots.csv, summary.json}}", dir.display()),
+            // The run's figures too, drawn from the files just written.
+            Ok(_) => match crate::figures::plot_dir(&dir, crate::figures::Formats::default()) {
+                Ok(files) => format!(
+                    "saved {}/{{load.csv, robots.csv, summary.json}} and {} figures in figures/",
+                    dir.display(),
+                    files.len()
+                ),
+                Err(e) => format!("saved {}/{{load.csv, robots.csv, summary.json}}; figures failed: {e}", dir.display()),
+            },
             Err(e) => format!("save failed: {e}"),
         };
     }

@@ -1,0 +1,422 @@
+//! The drawing layer of the figures: panels of lines, bands and reference lines, and
+//! heatmaps, each drawn once for a PNG and once for an SVG (plotters), written under
+//! temporary names and renamed into place.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use std::path::{Path, PathBuf};
+
+/// The font every label is drawn with (DejaVu Sans, embedded: no system fonts needed).
+const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The font is a valid TrueType file checked at build time by the tests.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// One colour per robot, the same in every figure (the "tab10" qualitative palette).
+pub fn robot_colour(index: usize) -> RGBColor {
+    const TAB10: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    TAB10[index % TAB10.len()]
+}
+
+/// A line of a panel.
+#[derive(Debug, Clone)]
+pub struct Line {
+    /// Points `(x, y)` in the panel's units.
+    pub points: Vec<(f64, f64)>,
+    /// Colour.
+    pub colour: RGBColor,
+    /// Stroke width, px.
+    pub width: u32,
+    /// Dashed (references: desired path, boundary layers, targets).
+    pub dashed: bool,
+    /// Legend entry.
+    pub label: Option<String>,
+}
+
+impl Line {
+    /// A solid line.
+    pub fn solid(points: Vec<(f64, f64)>, colour: RGBColor, width: u32, label: Option<String>) -> Line {
+        Line { points, colour, width, dashed: false, label }
+    }
+
+    /// A dashed line.
+    pub fn dashed(points: Vec<(f64, f64)>, colour: RGBColor, label: Option<String>) -> Line {
+        Line { points, colour, width: 2, dashed: true, label }
+    }
+}
+
+/// A shaded band between `lo` and `hi` at each `x` (mean ± std).
+#[derive(Debug, Clone)]
+pub struct Band {
+    /// `(x, lo, hi)`.
+    pub points: Vec<(f64, f64, f64)>,
+    /// Colour (drawn translucent).
+    pub colour: RGBColor,
+    /// Legend entry.
+    pub label: Option<String>,
+}
+
+/// One chart of a figure.
+#[derive(Debug, Clone, Default)]
+pub struct Panel {
+    /// Title above the chart.
+    pub title: String,
+    /// x axis label, with its unit.
+    pub x_label: String,
+    /// y axis label, with its unit.
+    pub y_label: String,
+    /// Lines, drawn in order.
+    pub lines: Vec<Line>,
+    /// Bands, drawn below the lines.
+    pub bands: Vec<Band>,
+    /// Marker points `(x, y, colour)` (starts of paths, sweep points).
+    pub markers: Vec<(f64, f64, RGBColor)>,
+    /// Metres per pixel equal on both axes (paths in the plane).
+    pub equal_aspect: bool,
+}
+
+impl Panel {
+    fn extent(&self) -> Option<((f64, f64), (f64, f64))> {
+        let mut xs = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut ys = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut add = |x: f64, y: f64| {
+            if x.is_finite() && y.is_finite() {
+                xs = (xs.0.min(x), xs.1.max(x));
+                ys = (ys.0.min(y), ys.1.max(y));
+            }
+        };
+        for l in &self.lines {
+            l.points.iter().for_each(|&(x, y)| add(x, y));
+        }
+        for b in &self.bands {
+            b.points.iter().for_each(|&(x, lo, hi)| {
+                add(x, lo);
+                add(x, hi);
+            });
+        }
+        self.markers.iter().for_each(|&(x, y, _)| add(x, y));
+        (xs.0 <= xs.1).then_some((xs, ys))
+    }
+}
+
+fn padded((lo, hi): (f64, f64)) -> (f64, f64) {
+    let span = hi - lo;
+    let pad = if span > 0.0 { 0.05 * span } else { (lo.abs() * 0.1).max(1e-9) };
+    (lo - pad, hi + pad)
+}
+
+/// Tick labels readable at any scale: scientific for tiny or huge spans.
+fn tick(v: f64, span: f64) -> String {
+    if v == 0.0 || v.abs() < 1e-9 * span {
+        return "0".into();
+    }
+    if !(1e-2..1e5).contains(&span) {
+        return format!("{v:.2e}");
+    }
+    let decimals = (1.0 - span.log10().floor()).clamp(0.0, 6.0) as usize;
+    format!("{v:.decimals$}")
+}
+
+/// At most `n` points of a line, evenly taken, the last one kept.
+pub fn thin(points: Vec<(f64, f64)>, n: usize) -> Vec<(f64, f64)> {
+    if points.len() <= n || n < 2 {
+        return points;
+    }
+    let every = points.len().div_ceil(n);
+    let last = *points.last().expect("not empty");
+    let mut out: Vec<(f64, f64)> = points.into_iter().step_by(every).collect();
+    if out.last() != Some(&last) {
+        out.push(last);
+    }
+    out
+}
+
+/// The corner of the chart with the fewest data points under it, for the legend.
+fn emptiest_corner(panel: &Panel, xs: (f64, f64), ys: (f64, f64)) -> SeriesLabelPosition {
+    let mut counts = [0usize; 4]; // upper left, upper right, lower left, lower right
+    let mut count = |x: f64, y: f64| {
+        let fx = (x - xs.0) / (xs.1 - xs.0);
+        let fy = (y - ys.0) / (ys.1 - ys.0);
+        let (left, right, low, high) = (fx < 0.4, fx > 0.6, fy < 0.45, fy > 0.55);
+        for (k, hit) in [high && left, high && right, low && left, low && right].into_iter().enumerate() {
+            counts[k] += usize::from(hit);
+        }
+    };
+    for l in &panel.lines {
+        l.points.iter().for_each(|&(x, y)| count(x, y));
+        // Short lines (references) are counted along their length, not just at their ends.
+        if l.points.len() < 50 {
+            for w in l.points.windows(2) {
+                for k in 1..50 {
+                    let f = k as f64 / 50.0;
+                    count(w[0].0 + f * (w[1].0 - w[0].0), w[0].1 + f * (w[1].1 - w[0].1));
+                }
+            }
+        }
+    }
+    for b in &panel.bands {
+        b.points.iter().for_each(|&(x, lo, hi)| {
+            count(x, lo);
+            count(x, hi);
+        });
+    }
+    let best = (0..4).min_by_key(|&k| (counts[k], [1, 0, 3, 2][k])).unwrap_or(1);
+    match best {
+        0 => SeriesLabelPosition::UpperLeft,
+        1 => SeriesLabelPosition::UpperRight,
+        2 => SeriesLabelPosition::LowerLeft,
+        _ => SeriesLabelPosition::LowerRight,
+    }
+}
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> DrawResult<DB> {
+    let Some((xs, ys)) = panel.extent() else {
+        area.titled(&format!("{}: no data", panel.title), ("sans-serif", 18))?;
+        return Ok(());
+    };
+    let (mut xs, mut ys) = (padded(xs), padded(ys));
+    let (label_x, label_y, margin, caption) = (48u32, 86u32, 12u32, 28u32);
+    if panel.equal_aspect {
+        let (w, h) = area.dim_in_pixel();
+        let pw = w.saturating_sub(label_y + 2 * margin).max(1) as f64;
+        let ph = h.saturating_sub(label_x + caption + 2 * margin).max(1) as f64;
+        let scale = ((xs.1 - xs.0) / pw).max((ys.1 - ys.0) / ph);
+        let (cx, cy) = (0.5 * (xs.0 + xs.1), 0.5 * (ys.0 + ys.1));
+        xs = (cx - 0.5 * scale * pw, cx + 0.5 * scale * pw);
+        ys = (cy - 0.5 * scale * ph, cy + 0.5 * scale * ph);
+    }
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 18))
+        .margin(margin)
+        .x_label_area_size(label_x)
+        .y_label_area_size(label_y)
+        .build_cartesian_2d(xs.0..xs.1, ys.0..ys.1)?;
+    let (xspan, yspan) = (xs.1 - xs.0, ys.1 - ys.0);
+    chart
+        .configure_mesh()
+        .x_desc(panel.x_label.as_str())
+        .y_desc(panel.y_label.as_str())
+        .x_label_formatter(&|v| tick(*v, xspan))
+        .y_label_formatter(&|v| tick(*v, yspan))
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(210, 210, 210))
+        .draw()?;
+    let mut legend = false;
+    for band in &panel.bands {
+        let mut outline: Vec<(f64, f64)> = band.points.iter().map(|&(x, _, hi)| (x, hi)).collect();
+        outline.extend(band.points.iter().rev().map(|&(x, lo, _)| (x, lo)));
+        let colour = band.colour;
+        let drawn = chart.draw_series(std::iter::once(Polygon::new(outline, colour.mix(0.25).filled())))?;
+        if let Some(label) = &band.label {
+            legend = true;
+            drawn
+                .label(label)
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], colour.mix(0.25).filled()));
+        }
+    }
+    for line in &panel.lines {
+        let style = ShapeStyle::from(line.colour).stroke_width(line.width);
+        let colour = line.colour;
+        let drawn = if line.dashed {
+            chart.draw_series(DashedLineSeries::new(line.points.iter().copied(), 8, 5, style))?
+        } else {
+            chart.draw_series(LineSeries::new(line.points.iter().copied(), style))?
+        };
+        if let Some(label) = &line.label {
+            legend = true;
+            drawn
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3)));
+        }
+    }
+    chart.draw_series(panel.markers.iter().map(|&(x, y, c)| Circle::new((x, y), 4, c.filled())))?;
+    if legend {
+        chart
+            .configure_series_labels()
+            .position(emptiest_corner(panel, xs, ys))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .label_font(("sans-serif", 13))
+            .draw()?;
+    }
+    Ok(())
+}
+
+/// A figure: a caption over panels laid out in `rows` x `columns`.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// File stem (`trajectories` gives `trajectories.png` and `trajectories.svg`).
+    pub name: String,
+    /// Caption over the whole figure.
+    pub caption: String,
+    /// Size, px.
+    pub size: (u32, u32),
+    /// Rows and columns of panels.
+    pub grid: (usize, usize),
+    /// Panels, row by row.
+    pub panels: Vec<Panel>,
+    /// Or a heatmap instead of panels.
+    pub heatmap: Option<Vec<Heatmap>>,
+}
+
+/// A heatmap of one metric over a two-parameter grid.
+#[derive(Debug, Clone)]
+pub struct Heatmap {
+    /// Title.
+    pub title: String,
+    /// x parameter name and its values (columns).
+    pub x: (String, Vec<f64>),
+    /// y parameter name and its values (rows).
+    pub y: (String, Vec<f64>),
+    /// `values[row][column]`; `None` where the metric is undefined (drawn grey).
+    pub values: Vec<Vec<Option<f64>>>,
+}
+
+/// A perceptual colour map (viridis, a few anchors interpolated), `t` in [0, 1].
+fn viridis(t: f64) -> RGBColor {
+    const ANCHORS: [(f64, f64, f64); 5] =
+        [(68.0, 1.0, 84.0), (59.0, 82.0, 139.0), (33.0, 145.0, 140.0), (94.0, 201.0, 98.0), (253.0, 231.0, 37.0)];
+    let t = t.clamp(0.0, 1.0) * (ANCHORS.len() - 1) as f64;
+    let i = (t.floor() as usize).min(ANCHORS.len() - 2);
+    let f = t - i as f64;
+    let (a, b) = (ANCHORS[i], ANCHORS[i + 1]);
+    let mix = |p: f64, q: f64| (p + (q - p) * f).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+fn draw_heatmap<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, map: &Heatmap) -> DrawResult<DB> {
+    let (nx, ny) = (map.x.1.len(), map.y.1.len());
+    let finite: Vec<f64> = map.values.iter().flatten().flatten().copied().filter(|v| v.is_finite()).collect();
+    let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let (xs, ys) = (map.x.1.clone(), map.y.1.clone());
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("{} (colour: {} to {})", map.title, tick(lo, hi - lo), tick(hi, hi - lo)), ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(48)
+        .y_label_area_size(86)
+        .build_cartesian_2d((0..nx as i32 - 1).into_segmented(), (0..ny as i32 - 1).into_segmented())?;
+    let label = |values: &[f64], v: &SegmentValue<i32>| match v {
+        SegmentValue::CenterOf(i) => values.get(*i as usize).map(|x| format!("{x}")).unwrap_or_default(),
+        _ => String::new(),
+    };
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_labels(nx + 1)
+        .y_labels(ny + 1)
+        .x_desc(map.x.0.as_str())
+        .y_desc(map.y.0.as_str())
+        .x_label_formatter(&|v| label(&xs, v))
+        .y_label_formatter(&|v| label(&ys, v))
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()?;
+    let cells: Vec<(i32, i32)> = (0..ny as i32).flat_map(|r| (0..nx as i32).map(move |c| (r, c))).collect();
+    let value = |r: i32, c: i32| map.values[r as usize][c as usize].filter(|v| v.is_finite());
+    chart.draw_series(cells.iter().map(|&(r, c)| {
+        let colour = match value(r, c) {
+            Some(v) => viridis(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 }),
+            None => RGBColor(200, 200, 200),
+        };
+        Rectangle::new(
+            [
+                (SegmentValue::Exact(c), SegmentValue::Exact(r)),
+                (SegmentValue::Exact(c + 1), SegmentValue::Exact(r + 1)),
+            ],
+            colour.filled(),
+        )
+    }))?;
+    // The value in each cell, when there is room.
+    if nx * ny <= 144 {
+        chart.draw_series(cells.iter().map(|&(r, c)| {
+            let text = value(r, c).map(|v| tick(v, hi - lo)).unwrap_or_else(|| "none".into());
+            let t = value(r, c).map(|v| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 }).unwrap_or(1.0);
+            let ink = if t > 0.6 { BLACK } else { WHITE };
+            Text::new(
+                text,
+                (SegmentValue::CenterOf(c), SegmentValue::CenterOf(r)),
+                ("sans-serif", 14).into_font().color(&ink).pos(Pos::new(HPos::Center, VPos::Center)),
+            )
+        }))?;
+    }
+    Ok(())
+}
+
+fn draw_figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let body = root.titled(&fig.caption, ("sans-serif", 20))?;
+    let areas = body.split_evenly(fig.grid);
+    match &fig.heatmap {
+        Some(maps) => {
+            for (area, map) in areas.iter().zip(maps) {
+                draw_heatmap(area, map)?;
+            }
+        }
+        None => {
+            for (area, panel) in areas.iter().zip(&fig.panels) {
+                draw_panel(area, panel)?;
+            }
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Which files a figure is written as.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Formats {
+    /// PNG (raster).
+    pub png: bool,
+    /// SVG (vector).
+    pub svg: bool,
+}
+
+impl Default for Formats {
+    fn default() -> Self {
+        Formats { png: true, svg: true }
+    }
+}
+
+/// Writes `fig` under `dir` in the asked formats; returns the files written.
+pub fn save(fig: &Figure, dir: &Path, formats: Formats) -> Result<Vec<PathBuf>, String> {
+    register_font();
+    let mut written = Vec::new();
+    let fail = |path: &Path, e: &dyn std::fmt::Display| format!("{}: cannot draw figure: {e}", path.display());
+    if formats.png {
+        let path = dir.join(format!("{}.png", fig.name));
+        let temp = dir.join(format!(".{}.png.partial.png", fig.name));
+        draw_figure(BitMapBackend::new(&temp, fig.size).into_drawing_area(), fig).map_err(|e| fail(&path, &e))?;
+        std::fs::rename(&temp, &path).map_err(|e| fail(&path, &e))?;
+        written.push(path);
+    }
+    if formats.svg {
+        let path = dir.join(format!("{}.svg", fig.name));
+        let temp = dir.join(format!(".{}.svg.partial", fig.name));
+        draw_figure(SVGBackend::new(&temp, fig.size).into_drawing_area(), fig).map_err(|e| fail(&path, &e))?;
+        std::fs::rename(&temp, &path).map_err(|e| fail(&path, &e))?;
+        written.push(path);
+    }
+    Ok(written)
+}

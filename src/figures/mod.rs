@@ -1,0 +1,436 @@
+//! Figures from a run's files, as the paper draws them: `cotransport plot DIR` (and `--plots`
+//! on a batch run, trials or sweep) reads what a run wrote and draws PNG and SVG files into
+//! `DIR/figures/`:
+//!
+//! - a single run (`load.csv`, `robots.csv`, `summary.json`): `trajectories` (the load's and
+//!   robots' paths with the desired path, Figs. 3, 7, 10), `sliding` (every robot's two
+//!   sliding variables over the first seconds with the boundary layers, Figs. 4, 8),
+//!   `rotation_drift` (the load's rotation and lateral drift, Fig. 5);
+//! - trials (`trials.csv`): `trials`, the mean with a ±1 std band of the load's speed,
+//!   heading and path (Fig. 11);
+//! - a sweep (`sweep.csv`): `sweep_<param>` (converged time and drift against each swept
+//!   parameter, one line per combination of the others) and, for two parameters,
+//!   `sweep_heatmap`.
+//!
+//! Axes are in SI units and labelled; robot `i` has the same colour in every figure.
+
+pub mod chart;
+mod data;
+
+pub use chart::{Formats, robot_colour};
+pub use data::{CsvTable, read_csv, read_text_csv, split_csv_line};
+
+use chart::{Band, Figure, Heatmap, Line, Panel, save, thin};
+use plotters::style::RGBColor;
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+const BLACK: RGBColor = RGBColor(0, 0, 0);
+const RED: RGBColor = RGBColor(200, 30, 30);
+/// Most points drawn per line (longer series are thinned evenly).
+const MAX_POINTS: usize = 4000;
+
+/// Why figures could not be drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FigureError {
+    /// One line naming the file and the cause.
+    pub message: String,
+    /// `false`: the run's files are missing or malformed (bad input); `true`: the figures
+    /// could not be written.
+    pub output: bool,
+}
+
+impl fmt::Display for FigureError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for FigureError {}
+
+fn err(e: impl fmt::Display) -> FigureError {
+    FigureError { message: e.to_string(), output: false }
+}
+
+fn output_err(e: impl fmt::Display) -> FigureError {
+    FigureError { message: e.to_string(), output: true }
+}
+
+/// What a run's `summary.json` says that the figures need.
+#[derive(Debug, Clone)]
+struct RunInfo {
+    scene: String,
+    sliding: [String; 2],
+    layers: [f64; 2],
+    speed: f64,
+    direction_deg: f64,
+    converged_at: Option<f64>,
+    simulated_s: f64,
+}
+
+fn read_info(path: &Path) -> Result<RunInfo, FigureError> {
+    let text = std::fs::read_to_string(path).map_err(|e| err(format!("{}: cannot read: {e}", path.display())))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| err(format!("{}: not a run summary: {e}", path.display())))?;
+    let num = |key: &str| {
+        v.get(key)
+            .and_then(|x| x.as_f64())
+            .ok_or_else(|| err(format!("{}: no number '{key}' (written by an older version?)", path.display())))
+    };
+    let pair = |key: &str| -> Result<[f64; 2], FigureError> {
+        let a = v.get(key).and_then(|x| x.as_array()).ok_or_else(|| err(format!("{}: no '{key}'", path.display())))?;
+        Ok([a.first().and_then(|x| x.as_f64()).unwrap_or(0.0), a.get(1).and_then(|x| x.as_f64()).unwrap_or(0.0)])
+    };
+    let names = v.get("sliding_variables").and_then(|x| x.as_array());
+    let name = |k: usize| names.and_then(|a| a.get(k)).and_then(|x| x.as_str()).unwrap_or("s").to_string();
+    Ok(RunInfo {
+        scene: v.get("scene").and_then(|x| x.as_str()).unwrap_or("run").to_string(),
+        sliding: [name(0), name(1)],
+        layers: pair("boundary_layers")?,
+        speed: num("target_speed_m_s")?,
+        direction_deg: num("target_direction_deg")?,
+        converged_at: v.get("converged_at_s").and_then(|x| x.as_f64()),
+        simulated_s: num("simulated_s")?,
+    })
+}
+
+/// The unit of a sliding variable, from its name.
+fn sliding_unit(name: &str) -> &'static str {
+    if name == "s_h" { "rad" } else { "m/s" }
+}
+
+/// Draws every figure the files in `dir` allow, into `dir/figures/`; returns the files.
+pub fn plot_dir(dir: &Path, formats: Formats) -> Result<Vec<PathBuf>, FigureError> {
+    if !dir.is_dir() {
+        return Err(err(format!("{}: not a directory", dir.display())));
+    }
+    let figures = if dir.join("sweep.csv").is_file() {
+        sweep_figures(dir)?
+    } else if dir.join("trials.csv").is_file() {
+        trials_figures(dir)?
+    } else if dir.join("load.csv").is_file() {
+        run_figures(dir)?
+    } else {
+        return Err(err(format!(
+            "{}: no run files (load.csv, trials.csv or sweep.csv): nothing to plot",
+            dir.display()
+        )));
+    };
+    let out = dir.join("figures");
+    std::fs::create_dir_all(&out)
+        .map_err(|e| output_err(format!("{}: cannot create directory: {e}", out.display())))?;
+    let mut written = Vec::new();
+    for fig in &figures {
+        written.extend(save(fig, &out, formats).map_err(output_err)?);
+    }
+    Ok(written)
+}
+
+fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
+    let info = read_info(&dir.join("summary.json"))?;
+    let load = read_csv(&dir.join("load.csv"))?;
+    let robots = read_csv(&dir.join("robots.csv"))?;
+    let (t, x, y, theta) = (load.column("t")?, load.column("x")?, load.column("y")?, load.column("theta")?);
+    if t.is_empty() {
+        return Err(err(format!("{}: no rows", dir.join("load.csv").display())));
+    }
+    let phi = info.direction_deg.to_radians();
+    let (dx, dy) = (phi.cos(), phi.sin());
+    let (x0, y0, theta0) = (x[0], y[0], theta[0]);
+    // Robots' series, by index.
+    let (rt, ri, rx, ry) = (robots.column("t")?, robots.column("robot")?, robots.column("x")?, robots.column("y")?);
+    let (s1, s2) = (robots.column(&info.sliding[0])?, robots.column(&info.sliding[1])?);
+    let mut per_robot: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    for (row, &i) in ri.iter().enumerate() {
+        per_robot.entry(i as usize).or_default().push(row);
+    }
+    let n = per_robot.len();
+    let label = |i: usize| (n <= 12).then(|| format!("robot {i}"));
+
+    // Trajectories (Figs. 3, 7, 10).
+    let t_end = *t.last().expect("not empty");
+    let desired_len = info.speed * t_end;
+    let mut paths = Panel {
+        title: format!("paths over {t_end:.1} s (dots: starts)"),
+        x_label: "x (m)".into(),
+        y_label: "y (m)".into(),
+        equal_aspect: true,
+        ..Panel::default()
+    };
+    for (&i, rows) in &per_robot {
+        let pts: Vec<(f64, f64)> = rows.iter().map(|&r| (rx[r], ry[r])).collect();
+        if let Some(&p) = pts.first() {
+            paths.markers.push((p.0, p.1, robot_colour(i)));
+        }
+        paths.lines.push(Line::solid(thin(pts, MAX_POINTS), robot_colour(i), 1, label(i)));
+    }
+    let load_path: Vec<(f64, f64)> = x.iter().zip(y).map(|(&a, &b)| (a, b)).collect();
+    paths.markers.push((x0, y0, BLACK));
+    paths.lines.push(Line::solid(thin(load_path, MAX_POINTS), BLACK, 3, Some("load CG".into())));
+    // On top: the load follows it closely.
+    paths.lines.push(Line::dashed(
+        vec![(x0, y0), (x0 + desired_len * dx, y0 + desired_len * dy)],
+        RGBColor(255, 200, 0),
+        Some(format!("desired path ({} m/s, {} deg)", info.speed, info.direction_deg)),
+    ));
+    let trajectories = Figure {
+        name: "trajectories".into(),
+        caption: format!("{}: trajectories of the load and the robots", info.scene),
+        size: (1000, 800),
+        grid: (1, 1),
+        panels: vec![paths],
+        heatmap: None,
+    };
+
+    // Sliding variables over the first seconds (Figs. 4, 8).
+    let window = match info.converged_at {
+        Some(tc) => (2.5 * tc).max(1.0),
+        None => 10.0,
+    }
+    .min(info.simulated_s.max(t_end));
+    let sliding_panel = |k: usize, s: &[f64]| {
+        let name = &info.sliding[k];
+        let unit = sliding_unit(name);
+        let eps = info.layers[k];
+        let mut p = Panel {
+            title: format!("{name} of every robot, boundary layer ±{eps} {unit} dashed"),
+            x_label: "t (s)".into(),
+            y_label: format!("{name} ({unit})"),
+            ..Panel::default()
+        };
+        for (&i, rows) in &per_robot {
+            let pts: Vec<(f64, f64)> = rows.iter().filter(|&&r| rt[r] <= window).map(|&r| (rt[r], s[r])).collect();
+            p.lines.push(Line::solid(thin(pts, MAX_POINTS), robot_colour(i), 2, label(i)));
+        }
+        for sign in [-1.0, 1.0] {
+            p.lines.push(Line::dashed(vec![(0.0, sign * eps), (window, sign * eps)], BLACK, None));
+        }
+        p
+    };
+    let converged = match info.converged_at {
+        Some(tc) => format!("all inside their boundary layers from {tc:.3} s"),
+        None => "never all inside their boundary layers".into(),
+    };
+    let sliding = Figure {
+        name: "sliding".into(),
+        caption: format!("{}: sliding variables over the first {window:.2} s ({converged})", info.scene),
+        size: (1000, 800),
+        grid: (2, 1),
+        panels: vec![sliding_panel(0, s1), sliding_panel(1, s2)],
+        heatmap: None,
+    };
+
+    // Rotation and lateral drift (Fig. 5).
+    let rotation: Vec<(f64, f64)> = t.iter().zip(theta).map(|(&t, &th)| (t, th - theta0)).collect();
+    let drift: Vec<(f64, f64)> =
+        t.iter().zip(x.iter().zip(y)).map(|(&t, (&a, &b))| (t, dx * (b - y0) - dy * (a - x0))).collect();
+    let rotation_drift = Figure {
+        name: "rotation_drift".into(),
+        caption: format!("{}: rotation of the load and its drift off the desired path", info.scene),
+        size: (1000, 800),
+        grid: (2, 1),
+        panels: vec![
+            Panel {
+                title: "load rotation theta - theta0".into(),
+                x_label: "t (s)".into(),
+                y_label: "rotation (rad)".into(),
+                lines: vec![Line::solid(thin(rotation, MAX_POINTS), BLACK, 2, None)],
+                ..Panel::default()
+            },
+            Panel {
+                title: "lateral drift of the load CG (left of the desired path positive)".into(),
+                x_label: "t (s)".into(),
+                y_label: "drift (m)".into(),
+                lines: vec![Line::solid(thin(drift, MAX_POINTS), RED, 2, None)],
+                ..Panel::default()
+            },
+        ],
+        heatmap: None,
+    };
+    Ok(vec![trajectories, sliding, rotation_drift])
+}
+
+fn trials_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
+    let table = read_csv(&dir.join("trials.csv"))?;
+    let summary_path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&summary_path)
+        .map_err(|e| err(format!("{}: cannot read: {e}", summary_path.display())))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| err(format!("{}: not a trials summary: {e}", summary_path.display())))?;
+    let first = v.get("per_trial").and_then(|a| a.get(0));
+    let field = |k: &str| first.and_then(|s| s.get(k)).and_then(|x| x.as_f64());
+    let (speed, direction) = (field("target_speed_m_s"), field("target_direction_deg"));
+    let trials = v.get("trials").and_then(|x| x.as_u64()).unwrap_or(0);
+    let scene = v.get("scene").and_then(|x| x.as_str()).unwrap_or("trials");
+    let t = table.column("t")?;
+    let band = |mean: &[f64], std: &[f64], xs: &[f64]| -> Vec<(f64, f64, f64)> {
+        xs.iter().zip(mean.iter().zip(std)).map(|(&x, (&m, &s))| (x, m - s, m + s)).collect()
+    };
+    let line = |xs: &[f64], ys: &[f64]| -> Vec<(f64, f64)> { xs.iter().copied().zip(ys.iter().copied()).collect() };
+    let blue = robot_colour(0);
+    let t_end = t.last().copied().unwrap_or(0.0);
+    let mut panels = Vec::new();
+    for (key, title, unit, target) in [
+        ("speed", "speed of the load CG", "m/s", speed),
+        ("heading", "heading of the load CG's velocity", "deg", direction),
+    ] {
+        let (mean, std) = (table.column(&format!("{key}_mean"))?, table.column(&format!("{key}_std"))?);
+        let mut p = Panel {
+            title: format!("{title}: mean ± 1 std over {trials} trials"),
+            x_label: "t (s)".into(),
+            y_label: format!("{key} ({unit})"),
+            bands: vec![Band { points: band(mean, std, t), colour: blue, label: Some("± 1 std".into()) }],
+            lines: vec![Line::solid(line(t, mean), blue, 2, Some("mean".into()))],
+            ..Panel::default()
+        };
+        if let Some(target) = target {
+            p.lines.push(Line::dashed(vec![(0.0, target), (t_end, target)], BLACK, Some(format!("target {target}"))));
+        }
+        panels.push(p);
+    }
+    let (xm, ym, ys) = (table.column("x_mean")?, table.column("y_mean")?, table.column("y_std")?);
+    let mut path = Panel {
+        title: format!("path of the load CG: mean ± 1 std of y over {trials} trials"),
+        x_label: "x (m)".into(),
+        y_label: "y (m)".into(),
+        bands: vec![Band { points: band(ym, ys, xm), colour: blue, label: Some("± 1 std of y".into()) }],
+        lines: vec![Line::solid(line(xm, ym), blue, 2, Some("mean".into()))],
+        ..Panel::default()
+    };
+    if let (Some(v), Some(d), Some(&x0), Some(&y0)) = (speed, direction, xm.first(), ym.first()) {
+        let (c, s) = (d.to_radians().cos(), d.to_radians().sin());
+        let len = v * t_end;
+        path.lines.push(Line::dashed(vec![(x0, y0), (x0 + len * c, y0 + len * s)], BLACK, Some("desired path".into())));
+    }
+    panels.push(path);
+    Ok(vec![Figure {
+        name: "trials".into(),
+        caption: format!("{scene}: {trials} trials, mean and spread (Fig. 11)"),
+        size: (1000, 1100),
+        grid: (3, 1),
+        panels,
+        heatmap: None,
+    }])
+}
+
+/// The metrics a sweep's figures draw, with their axis labels.
+const SWEEP_METRICS: [(&str, &str); 2] =
+    [("converged_at_s", "converged at (s)"), ("max_lateral_drift_m", "max lateral drift (m)")];
+
+/// A swept parameter's axis label, with its unit when the name is a known one.
+fn param_label(name: &str) -> String {
+    let unit = match name.rsplit('.').next().unwrap_or(name) {
+        "robots" => "count",
+        "k" | "k1" | "k2" | "max_force" => "N",
+        "eps" | "eps1" | "eps2" | "eps_v" | "speed" => "m/s",
+        "eps_h" => "rad",
+        "compass_noise_deg" | "compass_bias_deg" | "direction_deg" | "theta_deg" => "deg",
+        "accel_limit" | "accel_noise" | "accel_bias" => "m/s^2",
+        "load_mass" | "robot_mass" | "mass" => "kg",
+        "load_inertia" | "inertia" => "kg m^2",
+        "dt" | "duration" | "record_interval" => "s",
+        "noise" => "x default noise",
+        _ => return name.to_string(),
+    };
+    format!("{name} ({unit})")
+}
+
+fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
+    let path = dir.join("sweep.csv");
+    let table = read_text_csv(&path)?;
+    let params = crate::sweep::swept_columns(&table.header);
+    if params.is_empty() {
+        return Err(err(format!("{}: no parameter columns", path.display())));
+    }
+    let numeric = |name: &str| -> Vec<Option<f64>> { table.text(name).iter().map(|s| s.parse::<f64>().ok()).collect() };
+    let columns: Vec<Vec<Option<f64>>> = params.iter().map(|p| numeric(p)).collect();
+    let texts: Vec<Vec<&str>> = params.iter().map(|p| table.text(p)).collect();
+    let mut figures = Vec::new();
+    for (k, param) in params.iter().enumerate() {
+        let mut panels = Vec::new();
+        for (metric, label) in SWEEP_METRICS {
+            let values = numeric(metric);
+            // One line per combination of the other parameters.
+            let mut groups: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+            let mut missing = 0;
+            for row in 0..values.len() {
+                let key: Vec<String> = params
+                    .iter()
+                    .enumerate()
+                    .filter(|&(j, _)| j != k)
+                    .map(|(j, p)| format!("{p}={}", texts[j][row]))
+                    .collect();
+                match (columns[k][row], values[row]) {
+                    (Some(x), Some(y)) => groups.entry(key.join(", ")).or_default().push((x, y)),
+                    _ => missing += 1,
+                }
+            }
+            let many = groups.len() > 10;
+            let mut panel = Panel {
+                title: if missing > 0 {
+                    format!("{label} against {param} ({missing} runs without a value: never converged or failed)")
+                } else {
+                    format!("{label} against {param}")
+                },
+                x_label: param_label(param),
+                y_label: label.into(),
+                ..Panel::default()
+            };
+            for (g, (key, mut pts)) in groups.into_iter().enumerate() {
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let colour = robot_colour(g);
+                panel.markers.extend(pts.iter().map(|&(x, y)| (x, y, colour)));
+                let label = (!many && !key.is_empty()).then_some(key);
+                panel.lines.push(Line::solid(pts, colour, 2, label));
+            }
+            panels.push(panel);
+        }
+        figures.push(Figure {
+            name: format!("sweep_{}", param.replace(['.', '/', ' '], "_")),
+            caption: format!("sweep over {}: converged time and drift against {param}", params.join(" x ")),
+            size: (1000, 800),
+            grid: (2, 1),
+            panels,
+            heatmap: None,
+        });
+    }
+    if params.len() == 2 {
+        let axis = |c: &Vec<Option<f64>>| {
+            let mut v: Vec<f64> = c.iter().flatten().copied().collect();
+            v.sort_by(|a, b| a.total_cmp(b));
+            v.dedup();
+            v
+        };
+        let (xs, ys) = (axis(&columns[0]), axis(&columns[1]));
+        let maps = SWEEP_METRICS
+            .iter()
+            .map(|&(metric, label)| {
+                let values = numeric(metric);
+                let mut grid = vec![vec![None; xs.len()]; ys.len()];
+                for row in 0..values.len() {
+                    if let (Some(x), Some(y)) = (columns[0][row], columns[1][row]) {
+                        let c = xs.iter().position(|v| *v == x).expect("on the axis");
+                        let r = ys.iter().position(|v| *v == y).expect("on the axis");
+                        grid[r][c] = values[row];
+                    }
+                }
+                Heatmap {
+                    title: format!("{label} (grey: none)"),
+                    x: (param_label(&params[0]), xs.clone()),
+                    y: (param_label(&params[1]), ys.clone()),
+                    values: grid,
+                }
+            })
+            .collect();
+        figures.push(Figure {
+            name: "sweep_heatmap".into(),
+            caption: format!("sweep over {} x {}", params[0], params[1]),
+            size: (1000, 1000),
+            grid: (2, 1),
+            panels: Vec::new(),
+            heatmap: Some(maps),
+        });
+    }
+    Ok(figures)
+}
