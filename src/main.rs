@@ -248,8 +248,13 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
     if let Some(dir) = &cli.out {
         std::fs::create_dir_all(dir).map_err(|e| (2, format!("{}: cannot create directory: {e}", dir.display())))?;
     }
-    let trials = cotransport::trials::run_trials(scene, steps, count, seed, threads, cli.out.as_deref())
+    let bar = cotransport::sweep::progress_bar(count as u64, !cli.quiet, "trials");
+    let trials =
+        cotransport::trials::run_trials_with_progress(scene, steps, count, seed, threads, cli.out.as_deref(), || {
+            bar.inc(1)
+        })
         .map_err(|e| (1, e.to_string()))?;
+    bar.finish_and_clear();
     if let Some(dir) = &cli.out {
         trials.write(dir, &scene.name, seed).map_err(|e| (1, e.to_string()))?;
         if cli.plots {

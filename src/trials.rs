@@ -127,6 +127,19 @@ pub fn run_trials(
     threads: usize,
     out: Option<&Path>,
 ) -> Result<Trials, RunError> {
+    run_trials_with_progress(scene, steps, count, seed, threads, out, || {})
+}
+
+/// [`run_trials`], calling `trial_done` as each trial ends (from the worker threads).
+pub fn run_trials_with_progress(
+    scene: &Scene,
+    steps: u64,
+    count: usize,
+    seed: u64,
+    threads: usize,
+    out: Option<&Path>,
+    trial_done: impl Fn() + Sync,
+) -> Result<Trials, RunError> {
     let seeds: Vec<u64> = (0..count).map(|k| trial_seed(seed, k)).collect();
     let next = AtomicUsize::new(0);
     type Outcome = Option<Result<(Summary, Series), RunError>>;
@@ -144,6 +157,7 @@ pub fn run_trials(
                     let dir: Option<PathBuf> = out.map(|d| d.join(format!("trial_{k:03}")));
                     let r = run_one(&trial, steps, dir.as_deref());
                     results.lock().expect("no panics while holding it")[k] = Some(r);
+                    trial_done();
                 }
             });
         }

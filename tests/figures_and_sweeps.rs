@@ -111,6 +111,20 @@ fn a_short_run_produces_every_figure() {
 }
 
 #[test]
+fn a_snapshot_mid_run_is_plotted_as_the_window_does_on_save() {
+    let scene = common::scene("square_4.ron");
+    let (run_dir, snap) = (common::temp_dir("snap-run"), common::temp_dir("snap"));
+    let mut sim = Simulation::with_output(&scene, &run_dir).unwrap();
+    sim.run(6000).unwrap();
+    sim.snapshot(&snap).unwrap();
+    check_run_figures(&snap, scene.robots.len(), "s2 (m/s)");
+    sim.abort();
+    for d in [run_dir, snap] {
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
+
+#[test]
 fn trials_produce_the_mean_and_spread_figure() {
     let dir = common::temp_dir("fig-trials");
     let d = dir.display().to_string();

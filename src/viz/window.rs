@@ -654,7 +654,9 @@ fn save_requests(mut commands: Commands, mut host: NonSendMut<Host>, mut state: 
                     dir.display(),
                     files.len()
                 ),
-                Err(e) => format!("saved {}/{{load.csv, robots.csv, summary.json}}; figures failed: {e}", dir.display()),
+                Err(e) => {
+                    format!("saved {}/{{load.csv, robots.csv, summary.json}}; figures failed: {e}", dir.display())
+                }
             },
             Err(e) => format!("save failed: {e}"),
         };
