@@ -206,10 +206,18 @@ fn main() -> ExitCode {
                 let _ = e.print();
                 return ExitCode::SUCCESS;
             }
-            // One line: clap's first line, without its usage block.
+            // One line: clap's first line, without its usage block; the missing arguments it
+            // lists on the lines below are joined onto it.
             let text = e.render().to_string();
-            let first = text.lines().next().unwrap_or("error: invalid arguments");
-            eprintln!("{first}");
+            let mut lines = text.lines();
+            let first = lines.next().unwrap_or("error: invalid arguments");
+            let listed: Vec<&str> =
+                lines.take_while(|l| l.starts_with("  ")).map(str::trim).filter(|l| !l.is_empty()).collect();
+            if listed.is_empty() {
+                eprintln!("{first}");
+            } else {
+                eprintln!("{first} {}", listed.join(", "));
+            }
             return ExitCode::from(2);
         }
     };

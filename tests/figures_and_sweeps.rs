@@ -3,30 +3,16 @@
 
 mod common;
 
+use common::{bin, run};
+
 use cotransport::app::Simulation;
 use cotransport::figures::{Formats, plot_dir, robot_colour};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_cotransport"));
-    c.env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY");
-    c
-}
 
 fn scene_path(name: &str) -> String {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name).display().to_string()
-}
-
-/// Runs the CLI; returns (exit code, stdout, stderr).
-fn run(args: &[&str]) -> (i32, String, String) {
-    let out = bin().args(args).output().expect("the binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 /// A PNG's size and RGB pixels.
@@ -328,7 +314,7 @@ fn a_killed_sweep_keeps_its_rows_and_resume_completes_it() {
     assert!(stdout.contains(&format!("{} run, {} already done", 6 - kept.len(), kept.len())), "{stdout}");
     let all = rows(&dir);
     assert_eq!(all.len(), 6);
-    assert_eq!(&all[..kept.len()].iter().filter(|r| kept.contains(r)).count(), &kept.len());
+    assert!(kept.iter().all(|r| all.contains(r)), "the rows kept through the kill are unchanged");
     // The same rows as a sweep never interrupted.
     assert!(bin().args(args(&fresh)).output().unwrap().status.success());
     assert_eq!(all, rows(&fresh));
@@ -348,6 +334,12 @@ fn invalid_sweep_values_name_the_point_and_the_field() {
     let (code, _, stderr) = run(&["sweep", "--set", "k=0.1,x", "--out", &d]);
     assert_eq!(code, 2);
     assert!(stderr.contains("invalid value 'k=0.1,x' for '--set <NAME=VALUES>': k: 'x' is not a number"), "{stderr}");
+    let (code, _, stderr) = run(&["sweep"]);
+    assert_eq!(code, 2);
+    assert_eq!(
+        stderr.trim(),
+        "error: the following required arguments were not provided: --set <NAME=VALUES>, --out <DIR>"
+    );
     let (code, _, stderr) = run(&["sweep", "--set", "load.colour=1", "--out", &d]);
     assert_eq!(code, 2);
     assert_eq!(

@@ -2,29 +2,13 @@
 
 mod common;
 
+use common::run;
+
 use cotransport::scene::{DEFAULT_SCENE_RON, Scene, SceneError};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-/// The binary, with no display (so that no test opens a window).
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_cotransport"));
-    c.env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY");
-    c
-}
 
 fn scene_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)
-}
-
-/// Runs the CLI; returns (exit code, stdout, stderr).
-fn run(args: &[&str]) -> (i32, String, String) {
-    let out = bin().args(args).output().expect("the binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 fn write_scene(tag: &str, text: &str) -> PathBuf {

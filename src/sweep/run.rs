@@ -99,7 +99,8 @@ fn io_err(path: &Path, what: &str, e: std::io::Error) -> SweepError {
 }
 
 fn write_atomic(path: &Path, text: &str) -> Result<(), SweepError> {
-    let temp = path.with_extension("partial");
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let temp = path.with_file_name(format!(".{name}.partial"));
     std::fs::write(&temp, text).map_err(|e| io_err(&temp, "write", e))?;
     std::fs::rename(&temp, path).map_err(|e| io_err(path, "rename into place", e))
 }

@@ -7,6 +7,7 @@ use cotransport::scene::{
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
+use std::process::Command;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A scene from `scenes/`.
@@ -106,4 +107,21 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
         controller: ControllerSpec::SlidingMode { k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01 },
         sensors: None,
     }
+}
+
+/// The binary, with no display (so that no test opens a window).
+pub fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_cotransport"));
+    c.env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY");
+    c
+}
+
+/// Runs the CLI; returns (exit code, stdout, stderr).
+pub fn run(args: &[&str]) -> (i32, String, String) {
+    let out = bin().args(args).output().expect("the binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
