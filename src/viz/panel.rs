@@ -127,6 +127,7 @@ fn contents(ui: &mut egui::Ui, host: &mut super::host::SimHost, state: &mut VizS
         }
         ui.end_row();
     });
+    analysis(ui, host, state);
     if scene.sensors.is_some() {
         let world = host.sim.app.world_mut();
         let mut q = world.query::<&mut NoisySensors>();
@@ -182,6 +183,50 @@ fn contents(ui: &mut egui::Ui, host: &mut super::host::SimHost, state: &mut VizS
     if !state.status.is_empty() {
         ui.label(egui::RichText::new(&state.status).small());
     }
+}
+
+/// The stability analysis of Sec. V for the scene with the broadcast's target and gains, on
+/// demand (it costs milliseconds for small teams, about a second for 200 robots).
+fn analysis(ui: &mut egui::Ui, host: &super::host::SimHost, state: &mut VizState) {
+    egui::CollapsingHeader::new("Stability analysis (Sec. V)").show(ui, |ui| {
+        if host.sim.scene().robot_kind() != crate::scene::RobotKind::PointMass {
+            ui.label(egui::RichText::new("covers point-mass teams only").small());
+            return;
+        }
+        if ui.button("analyze with these gains").clicked() {
+            let mut scene = host.sim.scene().clone();
+            scene.target.speed = state.broadcast.speed;
+            scene.target.direction_deg = state.broadcast.direction_deg;
+            scene.controller = state.broadcast.controller.clone();
+            state.analysis = Some(match crate::analysis::analyze(&scene, &Default::default()) {
+                Ok(a) => {
+                    let v = &a.verdict;
+                    let mut lines = vec![
+                        format!(
+                            "{}: margin (I-E)k-rho = ({:.3}, {:.3}) N",
+                            if v.gains_meet_bounds { "certified" } else { "NOT certified" },
+                            v.achieved_margin_n[0],
+                            v.achieved_margin_n[1]
+                        ),
+                        format!("effective gains ({:.4}, {:.4}) N", v.effective_gains_n[0], v.effective_gains_n[1]),
+                        format!("|omega| <= {:.3} rad/s (40); g0 = {:.4} 1/kg", a.omega_bound.bound_rad_s, a.g0_per_kg),
+                        format!("rho = ({:.4}, {:.4}) N (44)", a.h_bounds.rho_n[0], a.h_bounds.rho_n[1]),
+                        format!("E = [{:.3} {:.3}; {:.3} {:.3}]", a.e[0][0], a.e[0][1], a.e[1][0], a.e[1][1]),
+                    ];
+                    lines.push(match a.minimal_gains_n {
+                        Some(k) => format!("minimal gains (51): ({:.4}, {:.4}) N", k[0], k[1]),
+                        None => "I - E is not an M-matrix: no gains".into(),
+                    });
+                    lines.push("full report: cotransport analyze --scene FILE".into());
+                    lines
+                }
+                Err(e) => vec![e.to_string()],
+            });
+        }
+        for line in state.analysis.iter().flatten() {
+            ui.label(egui::RichText::new(line).small());
+        }
+    });
 }
 
 fn plots(ui: &mut egui::Ui, host: &super::host::SimHost, state: &VizState, palette: &Palette) {

@@ -114,6 +114,8 @@ pub struct VizState {
     pub want_screenshot: bool,
     /// Ask for the CSV files.
     pub want_csv: bool,
+    /// The last stability analysis (Sec. V) of the scene with the broadcast's gains, as lines.
+    pub analysis: Option<Vec<String>>,
     /// Width of the side panel, physical px.
     pub panel_px: f32,
     /// Spacing of the grid and length of the scale bar, m.
@@ -209,6 +211,7 @@ pub fn run_window(options: WindowOptions) -> Result<(), String> {
         status: String::new(),
         want_screenshot: false,
         want_csv: false,
+        analysis: None,
         panel_px: 0.0,
         grid_m: 1.0,
         smoke,
@@ -389,6 +392,7 @@ fn load_requested_scene(
     spawn_scene_visuals(commands, &scene, &palette, meshes, materials);
     state.selected = index;
     state.broadcast = Broadcast::of(&scene);
+    state.analysis = None;
     state.budget.carry_s = 0.0;
     state.status = format!("loaded {label}");
     if let Ok(mut w) = windows.single_mut() {
