@@ -347,3 +347,22 @@ fn invalid_sweep_values_name_the_point_and_the_field() {
         "error: point 0 (load.colour=1): load.colour: no field 'colour' (fields here: inertia, mass, pose, shape)"
     );
 }
+
+#[test]
+fn a_failed_run_is_a_row_that_says_why_and_the_sweep_goes_on() {
+    let dir = common::temp_dir("failed-run");
+    let d = dir.display().to_string();
+    let (code, stdout, stderr) =
+        run(&["sweep", "--set", "sim.world_radius=0.05,100", "--steps", "2000", "--out", &d, "--plots"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("2 run, 0 already done, 1 failed"), "{stdout}");
+    let rows = rows(&dir);
+    assert_eq!(
+        rows[0],
+        "0,0.05,5,failed,,,,,,\"simulation failed at step 650: load: left the world: 0.050 m from the origin (sim.world_radius = 0.05 m)\""
+    );
+    assert!(rows[1].starts_with("1,100,5,ok,0.272,"), "{}", rows[1]);
+    let svg = std::fs::read_to_string(dir.join("figures").join("sweep_sim_world_radius.svg")).unwrap();
+    assert!(svg.contains("(1 run without a value: never converged or failed)"), "the figure says a run is missing");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -369,7 +369,8 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
             let many = groups.len() > 10;
             let mut panel = Panel {
                 title: if missing > 0 {
-                    format!("{label} against {param} ({missing} runs without a value: never converged or failed)")
+                    let runs = if missing == 1 { "run" } else { "runs" };
+                    format!("{label} against {param} ({missing} {runs} without a value: never converged or failed)")
                 } else {
                     format!("{label} against {param}")
                 },

@@ -171,13 +171,20 @@ fn run_point(grid: &Grid, scene: &Scene, p: usize, steps: Option<u64>) -> (Strin
             }
             cells.push(String::new());
         }
-        Err(e) => {
-            cells.push("failed".into());
-            cells.extend(std::iter::repeat_n(String::new(), 5));
-            cells.push(quote(&e));
-        }
+        Err(e) => return (failed_row(grid, p, &scene.robots.len().to_string(), &e), false),
     }
     (cells.join(","), ok)
+}
+
+/// The row of a run that failed: its parameters, `failed`, no metrics, the error.
+fn failed_row(grid: &Grid, p: usize, team_size: &str, error: &str) -> String {
+    let mut cells: Vec<String> = vec![p.to_string()];
+    cells.extend(grid.point(p).iter().map(|&v| cell(v)));
+    cells.push(team_size.to_string());
+    cells.push("failed".into());
+    cells.extend(std::iter::repeat_n(String::new(), 5));
+    cells.push(quote(error));
+    cells.join(",")
 }
 
 /// Runs a sweep of `base` over `params`.
@@ -205,8 +212,11 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
         Some((i, n)) => (0..points).filter(|p| p % n == i - 1).collect(),
         None => (0..points).collect(),
     };
-    // Every scene of this shard, validated before anything runs.
-    let scenes: Vec<Scene> = mine.iter().map(|&p| grid.scene(base, p)).collect::<Result<_, _>>()?;
+    // Every scene of this shard is validated before anything runs (and made again, the same,
+    // by the worker that runs it: a large grid is not held in memory).
+    for &p in &mine {
+        grid.scene(base, p)?;
+    }
 
     let dir = &options.out;
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, "create directory", e))?;
@@ -240,7 +250,7 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
         write_atomic(&dir.join("sweep.json"), &(serde_json::to_string_pretty(&manifest).expect("serializes") + "\n"))?;
         write_atomic(&csv, &format!("{head}\n"))?;
     }
-    let todo: Vec<(usize, &Scene)> = mine.iter().copied().zip(&scenes).filter(|(p, _)| !done.contains_key(p)).collect();
+    let todo: Vec<usize> = mine.iter().copied().filter(|p| !done.contains_key(p)).collect();
     let skipped = mine.len() - todo.len();
 
     let mut file = std::fs::OpenOptions::new().append(true).open(&csv).map_err(|e| io_err(&csv, "open", e))?;
@@ -256,8 +266,13 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
             s.spawn(move || {
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&(p, scene)) = todo.get(k) else { break };
-                    if tx.send(run_point(grid, scene, p, options.steps)).is_err() {
+                    let Some(&p) = todo.get(k) else { break };
+                    let row = match grid.scene(base, p) {
+                        Ok(scene) => run_point(grid, &scene, p, options.steps),
+                        // Not reached (every point was validated above), but a row all the same.
+                        Err(e) => (failed_row(grid, p, "", &e.to_string()), false),
+                    };
+                    if tx.send(row).is_err() {
                         break;
                     }
                 }
