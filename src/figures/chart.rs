@@ -122,15 +122,20 @@ fn padded((lo, hi): (f64, f64)) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Tick labels readable at any scale: scientific for tiny or huge spans.
+/// Value labels readable at any scale: scientific for tiny or huge spans.
 fn tick(v: f64, span: f64) -> String {
+    let decimals = (1.0 - span.log10().floor()).clamp(0.0, 6.0) as usize;
+    tick_with(v, span, decimals)
+}
+
+/// A label with `decimals` decimals, or scientific for spans outside `[1e-2, 1e5)`.
+fn tick_with(v: f64, span: f64, decimals: usize) -> String {
     if v == 0.0 || v.abs() < 1e-9 * span {
         return "0".into();
     }
     if !(1e-2..1e5).contains(&span) {
         return format!("{v:.2e}");
     }
-    let decimals = (1.0 - span.log10().floor()).clamp(0.0, 6.0) as usize;
     format!("{v:.decimals$}")
 }
 
@@ -148,41 +153,101 @@ pub fn thin(points: Vec<(f64, f64)>, n: usize) -> Vec<(f64, f64)> {
     out
 }
 
-/// The corner of the chart with the fewest data points under it, for the legend.
-fn emptiest_corner(panel: &Panel, xs: (f64, f64), ys: (f64, f64)) -> SeriesLabelPosition {
-    let mut counts = [0usize; 4]; // upper left, upper right, lower left, lower right
-    let mut count = |x: f64, y: f64| {
-        let fx = (x - xs.0) / (xs.1 - xs.0);
-        let fy = (y - ys.0) / (ys.1 - ys.0);
-        let (left, right, low, high) = (fx < 0.4, fx > 0.6, fy < 0.45, fy > 0.55);
-        for (k, hit) in [high && left, high && right, low && left, low && right].into_iter().enumerate() {
-            counts[k] += usize::from(hit);
-        }
+/// Every point a panel draws, interpolated along segments so that a sparse line still
+/// counts where it passes, in fractions of the axes (`(0, 0)` lower left).
+fn panel_points(panel: &Panel, xs: (f64, f64), ys: (f64, f64)) -> Vec<(f64, f64)> {
+    let norm = |x: f64, y: f64| ((x - xs.0) / (xs.1 - xs.0), (y - ys.0) / (ys.1 - ys.0));
+    let mut out = Vec::new();
+    let segment = |a: (f64, f64), b: (f64, f64), out: &mut Vec<(f64, f64)>| {
+        let (a, b) = (norm(a.0, a.1), norm(b.0, b.1));
+        let steps = ((b.0 - a.0).hypot(b.1 - a.1) / 0.01).ceil().clamp(1.0, 200.0) as usize;
+        out.extend((0..steps).map(|k| {
+            let f = k as f64 / steps as f64;
+            (a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1))
+        }));
     };
     for l in &panel.lines {
-        l.points.iter().for_each(|&(x, y)| count(x, y));
-        // Short lines (references) are counted along their length, not just at their ends.
-        if l.points.len() < 50 {
-            for w in l.points.windows(2) {
-                for k in 1..50 {
-                    let f = k as f64 / 50.0;
-                    count(w[0].0 + f * (w[1].0 - w[0].0), w[0].1 + f * (w[1].1 - w[0].1));
-                }
-            }
+        for w in l.points.windows(2) {
+            segment(w[0], w[1], &mut out);
         }
+        out.extend(l.points.last().map(|&(x, y)| norm(x, y)));
     }
     for b in &panel.bands {
-        b.points.iter().for_each(|&(x, lo, hi)| {
-            count(x, lo);
-            count(x, hi);
-        });
+        for &(x, lo, hi) in &b.points {
+            segment((x, lo), (x, hi), &mut out);
+            out.push(norm(x, hi));
+        }
     }
-    let best = (0..4).min_by_key(|&k| (counts[k], [1, 0, 3, 2][k])).unwrap_or(1);
-    match best {
-        0 => SeriesLabelPosition::UpperLeft,
-        1 => SeriesLabelPosition::UpperRight,
-        2 => SeriesLabelPosition::LowerLeft,
-        _ => SeriesLabelPosition::LowerRight,
+    out.extend(panel.markers.iter().map(|&(x, y, _)| norm(x, y)));
+    out.retain(|p| p.0.is_finite() && p.1.is_finite());
+    out
+}
+
+/// The legend's size, as fractions `(width, height)` of a plot area `plot_px` pixels wide and
+/// high (plotters draws it 5 px from the corner, with a 10 px margin and a 30 px sample).
+fn legend_footprint<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    plot_px: (f64, f64),
+) -> Option<(f64, f64)> {
+    let labels: Vec<&String> = panel
+        .bands
+        .iter()
+        .filter_map(|b| b.label.as_ref())
+        .chain(panel.lines.iter().filter_map(|l| l.label.as_ref()))
+        .collect();
+    if labels.is_empty() {
+        return None;
+    }
+    let font: TextStyle = ("sans-serif", 13).into_font().into();
+    let text_w =
+        labels.iter().map(|l| area.estimate_text_size(l, &font).map_or(8 * l.len() as u32, |d| d.0)).max().unwrap_or(0);
+    let w = f64::from(text_w) + 30.0 + 20.0 + 10.0;
+    let h = labels.len() as f64 * 17.0 + 20.0 + 10.0;
+    Some((w / plot_px.0.max(1.0), h / plot_px.1.max(1.0)))
+}
+
+/// Where the legend goes: the corner whose legend-sized box covers the fewest drawn points
+/// (upper right first on ties). When every corner covers data and `grow` allows, the y axis
+/// is extended upwards by the legend's height so that it sits above the data. Returns the
+/// corner and the (possibly extended) y range.
+fn place_legend(
+    points: &[(f64, f64)],
+    footprint: (f64, f64),
+    ys: (f64, f64),
+    grow: bool,
+) -> (SeriesLabelPosition, (f64, f64)) {
+    let (fw, fh) = footprint;
+    let corners = [
+        (SeriesLabelPosition::UpperRight, true, false),
+        (SeriesLabelPosition::UpperLeft, true, true),
+        (SeriesLabelPosition::LowerRight, false, false),
+        (SeriesLabelPosition::LowerLeft, false, true),
+    ];
+    let covered = |upper: bool, left: bool| {
+        points
+            .iter()
+            .filter(|&&(x, y)| {
+                (if left { x <= fw } else { x >= 1.0 - fw }) && (if upper { y >= 1.0 - fh } else { y <= fh })
+            })
+            .count()
+    };
+    let counts: Vec<usize> = corners.iter().map(|&(_, upper, left)| covered(upper, left)).collect();
+    let best = (0..corners.len()).min_by_key(|&k| counts[k]).unwrap_or(0);
+    if counts[best] > 0 && grow && fh < 0.6 {
+        let span = ys.1 - ys.0;
+        return (SeriesLabelPosition::UpperRight, (ys.0, ys.1 + span * fh / (1.0 - fh)));
+    }
+    (corners[best].0.clone(), ys)
+}
+
+/// Decimals for an axis's tick labels: as many as plotters' tick step (1, 2 or 5 times a
+/// power of ten, at most 11 labels) needs, so that `3, 4, 5` and `0.1, 0.2` read as such.
+fn axis_decimals((lo, hi): (f64, f64)) -> usize {
+    let ticks = plotters::coord::types::RangedCoordf64::from(lo..hi).key_points(11usize);
+    match ticks.as_slice() {
+        [a, b, ..] if b > a => (-(b - a).log10() - 1e-9).ceil().clamp(0.0, 9.0) as usize,
+        _ => 2,
     }
 }
 
@@ -204,6 +269,16 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
         xs = (cx - 0.5 * scale * pw, cx + 0.5 * scale * pw);
         ys = (cy - 0.5 * scale * ph, cy + 0.5 * scale * ph);
     }
+    let (w, h) = area.dim_in_pixel();
+    let plot_px = (
+        f64::from(w.saturating_sub(label_y + 2 * margin)),
+        f64::from(h.saturating_sub(label_x + caption + 2 * margin)),
+    );
+    let legend = legend_footprint(area, panel, plot_px).map(|footprint| {
+        let (corner, grown) = place_legend(&panel_points(panel, xs, ys), footprint, ys, !panel.equal_aspect);
+        ys = grown;
+        corner
+    });
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 18))
         .margin(margin)
@@ -211,25 +286,24 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
         .y_label_area_size(label_y)
         .build_cartesian_2d(xs.0..xs.1, ys.0..ys.1)?;
     let (xspan, yspan) = (xs.1 - xs.0, ys.1 - ys.0);
+    let (xd, yd) = (axis_decimals(xs), axis_decimals(ys));
     chart
         .configure_mesh()
         .x_desc(panel.x_label.as_str())
         .y_desc(panel.y_label.as_str())
-        .x_label_formatter(&|v| tick(*v, xspan))
-        .y_label_formatter(&|v| tick(*v, yspan))
+        .x_label_formatter(&|v| tick_with(*v, xspan, xd))
+        .y_label_formatter(&|v| tick_with(*v, yspan, yd))
         .label_style(("sans-serif", 13))
         .axis_desc_style(("sans-serif", 15))
         .light_line_style(RGBColor(235, 235, 235))
         .bold_line_style(RGBColor(210, 210, 210))
         .draw()?;
-    let mut legend = false;
     for band in &panel.bands {
         let mut outline: Vec<(f64, f64)> = band.points.iter().map(|&(x, _, hi)| (x, hi)).collect();
         outline.extend(band.points.iter().rev().map(|&(x, lo, _)| (x, lo)));
         let colour = band.colour;
         let drawn = chart.draw_series(std::iter::once(Polygon::new(outline, colour.mix(0.25).filled())))?;
         if let Some(label) = &band.label {
-            legend = true;
             drawn
                 .label(label)
                 .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], colour.mix(0.25).filled()));
@@ -244,17 +318,16 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
             chart.draw_series(LineSeries::new(line.points.iter().copied(), style))?
         };
         if let Some(label) = &line.label {
-            legend = true;
             drawn
                 .label(label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3)));
         }
     }
     chart.draw_series(panel.markers.iter().map(|&(x, y, c)| Circle::new((x, y), 4, c.filled())))?;
-    if legend {
+    if let Some(corner) = legend {
         chart
             .configure_series_labels()
-            .position(emptiest_corner(panel, xs, ys))
+            .position(corner)
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(180, 180, 180))
             .label_font(("sans-serif", 13))
@@ -419,4 +492,37 @@ pub fn save(fig: &Figure, dir: &Path, formats: Formats) -> Result<Vec<PathBuf>, 
         written.push(path);
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_decimals_follow_the_tick_step() {
+        assert_eq!(axis_decimals((2.5, 12.5)), 0, "robot counts 3, 4, ..., 12");
+        assert_eq!(axis_decimals((0.05, 0.82)), 1, "0.1, 0.2, ...");
+        assert_eq!(axis_decimals((-0.0105, 0.0105)), 3, "0.002 steps");
+        assert_eq!(tick_with(3.0, 10.0, axis_decimals((2.5, 12.5))), "3");
+    }
+
+    #[test]
+    fn the_legend_avoids_data_or_makes_room_above_it() {
+        let footprint = (0.2, 0.3);
+        // Data only in the upper half: the lower right corner is free, nothing grows.
+        let upper: Vec<(f64, f64)> = (0..=100).map(|k| (k as f64 / 100.0, 0.8)).collect();
+        let (corner, ys) = place_legend(&upper, footprint, (-1.0, 1.0), true);
+        assert!(matches!(corner, SeriesLabelPosition::LowerRight));
+        assert_eq!(ys, (-1.0, 1.0));
+        // Lines along both edges (boundary layers): every corner is covered, the axis grows
+        // so that the legend's 30 % of the height lies above the old top.
+        let both: Vec<(f64, f64)> = upper.iter().flat_map(|&(x, _)| [(x, 0.05), (x, 0.95)]).collect();
+        let (corner, ys) = place_legend(&both, footprint, (-1.0, 1.0), true);
+        assert!(matches!(corner, SeriesLabelPosition::UpperRight));
+        assert!((ys.1 - (1.0 + 2.0 * 0.3 / 0.7)).abs() < 1e-12, "{ys:?}");
+        assert!(((ys.1 - 1.0) / (ys.1 - ys.0) - 0.3).abs() < 1e-12);
+        // Equal-aspect panels (paths) cannot grow one axis: the least covered corner is used.
+        let (_, ys) = place_legend(&both, footprint, (-1.0, 1.0), false);
+        assert_eq!(ys, (-1.0, 1.0));
+    }
 }
