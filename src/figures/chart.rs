@@ -183,8 +183,11 @@ fn panel_points(panel: &Panel, xs: (f64, f64), ys: (f64, f64)) -> Vec<(f64, f64)
     out
 }
 
+/// Font size of legend entries, px (drawn and measured with it).
+const LEGEND_FONT_PX: u32 = 13;
+
 /// The legend's size, as fractions `(width, height)` of a plot area `plot_px` pixels wide and
-/// high (plotters draws it 5 px from the corner, with a 10 px margin and a 30 px sample).
+/// high (at least 1) (plotters draws it 5 px from the corner, with a 10 px margin and a 30 px sample).
 fn legend_footprint<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
@@ -199,12 +202,12 @@ fn legend_footprint<DB: DrawingBackend>(
     if labels.is_empty() {
         return None;
     }
-    let font: TextStyle = ("sans-serif", 13).into_font().into();
+    let font: TextStyle = ("sans-serif", LEGEND_FONT_PX).into_font().into();
     let text_w =
         labels.iter().map(|l| area.estimate_text_size(l, &font).map_or(8 * l.len() as u32, |d| d.0)).max().unwrap_or(0);
     let w = f64::from(text_w) + 30.0 + 20.0 + 10.0;
     let h = labels.len() as f64 * 17.0 + 20.0 + 10.0;
-    Some((w / plot_px.0.max(1.0), h / plot_px.1.max(1.0)))
+    Some((w / plot_px.0, h / plot_px.1))
 }
 
 /// Where the legend goes: the corner whose legend-sized box covers the fewest drawn points
@@ -260,21 +263,19 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
     };
     let (mut xs, mut ys) = (padded(xs), padded(ys));
     let (label_x, label_y, margin, caption) = (48u32, 86u32, 12u32, 28u32);
+    // The plot area's size in pixels: the panel less its label areas, margins and caption.
+    let (w, h) = area.dim_in_pixel();
+    let (pw, ph) = (
+        f64::from(w.saturating_sub(label_y + 2 * margin).max(1)),
+        f64::from(h.saturating_sub(label_x + caption + 2 * margin).max(1)),
+    );
     if panel.equal_aspect {
-        let (w, h) = area.dim_in_pixel();
-        let pw = w.saturating_sub(label_y + 2 * margin).max(1) as f64;
-        let ph = h.saturating_sub(label_x + caption + 2 * margin).max(1) as f64;
         let scale = ((xs.1 - xs.0) / pw).max((ys.1 - ys.0) / ph);
         let (cx, cy) = (0.5 * (xs.0 + xs.1), 0.5 * (ys.0 + ys.1));
         xs = (cx - 0.5 * scale * pw, cx + 0.5 * scale * pw);
         ys = (cy - 0.5 * scale * ph, cy + 0.5 * scale * ph);
     }
-    let (w, h) = area.dim_in_pixel();
-    let plot_px = (
-        f64::from(w.saturating_sub(label_y + 2 * margin)),
-        f64::from(h.saturating_sub(label_x + caption + 2 * margin)),
-    );
-    let legend = legend_footprint(area, panel, plot_px).map(|footprint| {
+    let legend = legend_footprint(area, panel, (pw, ph)).map(|footprint| {
         let (corner, grown) = place_legend(&panel_points(panel, xs, ys), footprint, ys, !panel.equal_aspect);
         ys = grown;
         corner
@@ -330,7 +331,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
             .position(corner)
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(180, 180, 180))
-            .label_font(("sans-serif", 13))
+            .label_font(("sans-serif", LEGEND_FONT_PX))
             .draw()?;
     }
     Ok(())
