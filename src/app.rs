@@ -17,7 +17,7 @@ pub fn build_app(scene: &Scene, output: Option<OutputDir>) -> App {
     let mut app = App::new();
     app.add_plugins(MinimalPlugins)
         .insert_resource(ActiveScene(scene.clone()))
-        .insert_resource(Recorder::new(scene.record_every_steps(), scene.direction_rad(), scene.sim.dt, output))
+        .insert_resource(Recorder::new(scene.record_every_steps(), scene.sim.dt, output))
         .add_plugins(CotransportPlugins::for_scene(scene));
     app.finish();
     app.cleanup();
@@ -156,14 +156,17 @@ impl Simulation {
             steps,
             dt,
             simulated_s,
-            target_speed_m_s: self.scene.target.speed,
-            target_direction_deg: self.scene.target.direction_deg,
+            target_speed_m_s: m.command.speed,
+            target_direction_deg: m.command.direction.to_degrees(),
             sliding_variables: match self.scene.robot_kind() {
                 crate::scene::RobotKind::PointMass => ["s1", "s2"],
                 crate::scene::RobotKind::DiffDrive => ["s_h", "s_v"],
             },
             boundary_layers: self.scene.controller.boundary_layers(),
-            converged_at_s: m.converged_at_s(dt),
+            dwell_s: crate::telemetry::DWELL_S,
+            converged_at_s: m.converged_at_s(),
+            inside_layers_since_s: m.inside_layers_since_s(),
+            settled_at_s: m.settled_at_s(),
             max_lateral_drift_m: m.max_lateral_drift_m,
             max_rotation_rad: m.max_rotation_rad,
             final_speed_along_m_s: along,

@@ -7,7 +7,7 @@
 //! The robots can be attached to the load in four ways ([`AttachmentMethod`]).
 
 use crate::control::{SlidingModeGains, TransportTarget, sliding_mode_force};
-use crate::scene::{ControllerSpec, Scene};
+use crate::scene::{ControllerSpec, Scene, TeamMass};
 use bevy::math::DVec2;
 use bevy_rapier2d::rapier::prelude::*;
 
@@ -74,14 +74,10 @@ impl BareLoop {
     /// If the scene is not a point-mass team.
     pub fn new(scene: &Scene, method: AttachmentMethod) -> BareLoop {
         let r: Vec<DVec2> = scene.robots.iter().map(|s| DVec2::new(s.attach.0, s.attach.1)).collect();
-        let m_r: f64 = scene.robots.iter().map(|s| s.mass).sum();
+        let team = TeamMass::of(scene);
         let compound = matches!(method, AttachmentMethod::Compound | AttachmentMethod::CompoundColliders);
         // The load body's origin: the composite CG for a compound body, the load's CG otherwise.
-        let c = if compound {
-            scene.robots.iter().zip(&r).map(|(s, a)| s.mass * *a).sum::<DVec2>() / (scene.load.mass + m_r)
-        } else {
-            DVec2::ZERO
-        };
+        let c = if compound { team.cg } else { DVec2::ZERO };
         let arms: Vec<DVec2> = r.iter().map(|a| *a - c).collect();
         let theta0 = scene.load.pose.theta_deg.to_radians();
         let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
@@ -89,10 +85,11 @@ impl BareLoop {
         let mut bodies = RigidBodySet::new();
         let mut builder = RigidBodyBuilder::dynamic().can_sleep(false).rotation(theta0 as f32);
         if method == AttachmentMethod::Compound {
-            let com = scene.robots.iter().zip(&arms).map(|(s, a)| s.mass * *a).sum::<DVec2>() / m_r;
-            let inertia: f64 = scene.robots.iter().zip(&arms).map(|(s, a)| s.mass * (*a - com).length_squared()).sum();
-            builder =
-                builder.additional_mass_properties(MassProperties::new(com.as_vec2(), m_r as f32, inertia as f32));
+            builder = builder.additional_mass_properties(MassProperties::new(
+                team.robots_com.as_vec2(),
+                team.robots_mass as f32,
+                team.robots_inertia as f32,
+            ));
         }
         let load = bodies.insert(builder.build());
         let mut colliders = ColliderSet::new();
@@ -100,7 +97,7 @@ impl BareLoop {
             scene.load_polygon().vertices.iter().map(|&[x, y]| (DVec2::new(x, y) - c).as_vec2()).collect();
         let load_collider = ColliderBuilder::convex_hull(&vertices)
             .unwrap_or_else(|| ColliderBuilder::ball(0.1))
-            .mass_properties(MassProperties::new((-c).as_vec2(), scene.load.mass as f32, scene.load_inertia() as f32))
+            .mass_properties(MassProperties::new((-c).as_vec2(), team.load_mass as f32, team.load_inertia as f32))
             .build();
         colliders.insert_with_parent(load_collider, load, &mut bodies);
         let mut impulse_joints = ImpulseJointSet::new();
@@ -162,7 +159,7 @@ impl BareLoop {
             load,
             robot_bodies,
             arms,
-            limits: scene.robots.iter().map(|s| s.max_force.unwrap_or(0.0)).collect(),
+            limits: scene.robots.iter().map(|s| s.max_force_n()).collect(),
             target: TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() },
             gains: SlidingModeGains { k1, k2, eps1, eps2 },
             load_cg: -c,

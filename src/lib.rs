@@ -10,7 +10,7 @@
 //! is restated, with its equation numbers, in `shared/paper/NOTES.md`.
 //!
 //! One step of the fixed schedule [`schedule::SimStep`]:
-//! `Sense -> Control -> Record -> Actuate -> Physics -> Advance`.
+//! `Broadcast -> Sense -> Control -> Record -> Actuate -> Physics -> Advance`.
 
 pub mod analysis;
 pub mod app;

@@ -174,10 +174,12 @@ struct Cli {
     /// Run K trials of the scene with seeds derived from --seed (headless, in parallel).
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..=100_000))]
     trials: Option<u64>,
-    /// Seed of the trials (default: the scene's sim.seed).
+    /// Seed of the run, replacing the scene's sim.seed; with --trials, the trials' seeds are
+    /// derived from it (default: the scene's sim.seed).
     #[arg(long, value_name = "S")]
     seed: Option<u64>,
-    /// Threads for the trials (default: the machine's cores). Results do not depend on it.
+    /// Threads for the trials (needs --trials; default: the machine's cores). Results do not
+    /// depend on it.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
     threads: Option<u64>,
     /// Also draw the run's figures into DIR/figures/ (needs --out).
@@ -376,9 +378,21 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
     if cli.plots && cli.out.is_none() {
         return Err((2, "--plots needs --out DIR (the figures are drawn from the run's files)".into()));
     }
-    let scene = load_scene(cli.scene.as_deref())?;
+    if cli.threads.is_some() && cli.trials.is_none() {
+        return Err((2, "--threads needs --trials K (a single run steps on one thread)".into()));
+    }
+    let mut scene = load_scene(cli.scene.as_deref())?;
     if let Some(count) = cli.trials {
+        if count > 1 && !scene.is_random() && !cli.quiet {
+            eprintln!(
+                "warning: scene '{}' has no random element (no sensor noise): its {count} trials will be identical",
+                scene.name
+            );
+        }
         return run_trials(&cli, &scene, count as usize);
+    }
+    if let Some(seed) = cli.seed {
+        scene.sim.seed = seed;
     }
     let batch = cli.steps.is_some() || cli.out.is_some() || cli.headless;
     if !batch || cli.window_smoke.is_some() {

@@ -75,6 +75,26 @@ impl LoadState {
     }
 }
 
+/// The force and torque on the load's body this step, accumulated in `f64` during
+/// [`SimSystems::Actuate`]: [`start_load_wrench`] puts the outside disturbance in, each robot
+/// kind adds what acts on the body, and [`apply_load_wrench`] hands the sum to rapier.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct LoadWrench {
+    /// Force, world frame, N.
+    pub force: DVec2,
+    /// Torque about the body's origin (the composite CG), N m.
+    pub torque: f64,
+}
+
+impl LoadWrench {
+    /// Adds a world-frame force (N) applied at a point given relative to the body's origin in
+    /// the world frame (m).
+    pub fn add_at(&mut self, force: DVec2, arm: DVec2) {
+        self.force += force;
+        self.torque += arm.perp_dot(force);
+    }
+}
+
 /// A force from outside the team on the load (a push by hand in the window), world frame.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct ExternalDisturbance {
@@ -146,12 +166,30 @@ impl Plugin for PhysicsPlugin {
         )
         .add_systems(
             SimStep,
+            (start_load_wrench, apply_load_wrench.after(start_load_wrench)).in_set(SimSystems::Actuate),
+        )
+        .add_systems(
+            SimStep,
             (
                 recenter_world.after(PhysicsSet::StepSimulation).before(PhysicsSet::Writeback),
                 (read_back_load_state, check_health).chain().after(PhysicsSet::Writeback).in_set(SimSystems::Physics),
             ),
         );
     }
+}
+
+/// Starts the step's load wrench with the outside disturbance (a push), for every kind of
+/// team.
+pub fn start_load_wrench(load: Single<(&LoadState, &ExternalDisturbance, &mut LoadWrench), With<Load>>) {
+    let (state, disturbance, mut wrench) = load.into_inner();
+    *wrench = LoadWrench::default();
+    wrench.add_at(disturbance.force, DVec2::from_angle(state.theta).rotate(disturbance.at_body));
+}
+
+/// Hands the step's load wrench to rapier.
+pub fn apply_load_wrench(load: Single<(&LoadWrench, &mut ExternalForce), With<Load>>) {
+    let (wrench, mut external) = load.into_inner();
+    *external = ExternalForce { force: wrench.force.as_vec2(), torque: wrench.torque as f32 };
 }
 
 /// Floating origin: translates every body so that the load body is back at the origin,

@@ -10,15 +10,55 @@
 //! I_c wd   = sum (R(theta) (r_i - c)) x u_i
 //! ```
 //!
-//! Each robot's command is computed by the same law as in the simulation, from its
-//! velocity `pd_c + w x R (r_i - c)`, once per control period `dt` and held over it (the
-//! robots' controllers are sampled at the simulation's step); the rigid body's continuous
-//! motion over the period is integrated with RK4 in `substeps` sub-steps.
+//! Each robot's command is computed from its velocity `pd_c + w x R (r_i - c)` once per
+//! control period `dt` and held over it (the robots' controllers are sampled at the
+//! simulation's step); the rigid body's continuous motion over the period is integrated
+//! with RK4 in `substeps` sub-steps.
+//!
+//! **Independent on purpose.** Nothing here calls the code it checks: the control law
+//! (17)–(20) with the boundary layer and the force limit, the composite mass, CG and
+//! inertia, and the uniform plate's moment of inertia (by a triangle fan and the parallel
+//! axis theorem, not the simulation's shoelace sums) are implemented again below, so that a
+//! mistake in either shows up as a disagreement.
 
-use crate::control::{SlidingModeGains, TransportTarget, sliding_mode_force};
-use crate::scene::{ControllerSpec, Scene};
-use bevy::math::DVec2;
+use crate::scene::{ControllerSpec, Scene, ShapeSpec};
 use nalgebra::{Rotation2, Vector2};
+
+/// The sliding-mode law (17)–(20) with `sat(s / eps)` and the force limit (norm clamped,
+/// direction kept), written out in components: velocity (world, m/s) -> force (world, N).
+fn sliding_mode_law(v: Vector2<f64>, speed: f64, phi: f64, k: [f64; 2], eps: [f64; 2], limit: f64) -> Vector2<f64> {
+    let (c, s) = (phi.cos(), phi.sin());
+    let s1 = c * v.x + s * v.y - speed;
+    let s2 = -s * v.x + c * v.y;
+    let sat = |x: f64| x.clamp(-1.0, 1.0);
+    let (u1, u2) = (-k[0] * sat(s1 / eps[0]), -k[1] * sat(s2 / eps[1]));
+    let u = Vector2::new(c * u1 - s * u2, s * u1 + c * u2);
+    let n = (u.x * u.x + u.y * u.y).sqrt();
+    if n > limit { u * (limit / n) } else { u }
+}
+
+/// Polar moment of inertia per kg of a uniform plate about its centroid, m², and the
+/// centroid, m: a fan of triangles from the first vertex, each with its own centroid and
+/// moment `(a^2 + b^2 + c^2) / 36` per kg (sides a, b, c), moved to the plate's centroid.
+fn plate_moment_per_kg(shape: &ShapeSpec) -> (f64, Vector2<f64>) {
+    let vertices: Vec<Vector2<f64>> = match shape {
+        ShapeSpec::Circle(r) => return (r * r / 2.0, Vector2::zeros()),
+        ShapeSpec::Box(w, h) => return ((w * w + h * h) / 12.0, Vector2::zeros()),
+        ShapeSpec::Polygon(v) => v.iter().map(|&(x, y)| Vector2::new(x, y)).collect(),
+    };
+    let mut parts = Vec::new();
+    for k in 1..vertices.len() - 1 {
+        let (a, b, c) = (vertices[0], vertices[k], vertices[k + 1]);
+        let area = 0.5 * ((b - a).x * (c - a).y - (b - a).y * (c - a).x); // signed
+        let centroid = (a + b + c) / 3.0;
+        let sides = (b - a).norm_squared() + (c - b).norm_squared() + (a - c).norm_squared();
+        parts.push((area, centroid, sides / 36.0));
+    }
+    let total: f64 = parts.iter().map(|p| p.0).sum();
+    let centroid = parts.iter().map(|p| p.1 * p.0).sum::<Vector2<f64>>() / total;
+    let moment = parts.iter().map(|(a, c, j)| a * (j + (c - centroid).norm_squared())).sum::<f64>() / total;
+    (moment, centroid)
+}
 
 /// Rigid-body state about the composite centre of mass.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,8 +87,14 @@ pub struct Reference {
     max_force: Vec<f64>,
     /// The load's own CG relative to the composite CG, body frame, m.
     load_cg: Vector2<f64>,
-    target: TransportTarget,
-    gains: SlidingModeGains,
+    /// `v_des`, m/s.
+    speed: f64,
+    /// `phi`, rad.
+    phi: f64,
+    /// `(k1, k2)`, N.
+    gains: [f64; 2],
+    /// `(eps1, eps2)`, m/s.
+    layers: [f64; 2],
     dt: f64,
     substeps: u32,
 }
@@ -65,9 +111,10 @@ impl Reference {
     pub fn new(scene: &Scene, substeps: u32) -> Reference {
         let r: Vec<Vector2<f64>> = scene.robots.iter().map(|s| Vector2::new(s.attach.0, s.attach.1)).collect();
         let m_o = scene.load.mass;
+        let i_o = scene.load.inertia.unwrap_or_else(|| m_o * plate_moment_per_kg(&scene.load.shape).0);
         let mass = m_o + scene.robots.iter().map(|s| s.mass).sum::<f64>();
         let c = scene.robots.iter().zip(&r).map(|(s, ri)| ri * s.mass).sum::<Vector2<f64>>() / mass;
-        let inertia = scene.load_inertia()
+        let inertia = i_o
             + m_o * c.norm_squared()
             + scene.robots.iter().zip(&r).map(|(s, ri)| s.mass * (ri - c).norm_squared()).sum::<f64>();
         let theta = scene.load.pose.theta_deg.to_radians();
@@ -81,13 +128,26 @@ impl Reference {
             mass,
             inertia,
             arms: r.iter().map(|ri| ri - c).collect(),
-            max_force: scene.robots.iter().map(|s| s.max_force.unwrap_or(0.0)).collect(),
+            max_force: scene
+                .robots
+                .iter()
+                .map(|s| s.max_force.expect("a point-mass robot has a force limit"))
+                .collect(),
             load_cg: -c,
-            target: TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() },
-            gains: SlidingModeGains { k1, k2, eps1, eps2 },
+            speed: scene.target.speed,
+            phi: scene.target.direction_deg.to_radians(),
+            gains: [k1, k2],
+            layers: [eps1, eps2],
             dt: scene.sim.dt,
             substeps,
         }
+    }
+
+    /// The load's inertia about its own CG that the reference uses, kg m², and the centroid
+    /// of its shape, m (the given inertia, or that of a uniform plate).
+    pub fn load_inertia_and_centroid(scene: &Scene) -> (f64, Vector2<f64>) {
+        let (j, centroid) = plate_moment_per_kg(&scene.load.shape);
+        (scene.load.inertia.unwrap_or(scene.load.mass * j), centroid)
     }
 
     /// Each robot's velocity at its attachment point, m/s.
@@ -109,10 +169,7 @@ impl Reference {
             .robot_velocities()
             .iter()
             .zip(&self.max_force)
-            .map(|(v, &limit)| {
-                let f = sliding_mode_force(DVec2::new(v.x, v.y), &self.target, &self.gains, limit).force;
-                Vector2::new(f.x, f.y)
-            })
+            .map(|(v, &limit)| sliding_mode_law(*v, self.speed, self.phi, self.gains, self.layers, limit))
             .collect();
         let total: Vector2<f64> = forces.iter().sum();
         let deriv = |s: &RigidState| -> RigidState {
@@ -146,6 +203,17 @@ impl Reference {
     /// The load's own CG position in the world, m.
     pub fn load_position(&self) -> Vector2<f64> {
         self.state.p + Rotation2::new(self.state.theta) * self.load_cg
+    }
+
+    /// The velocity of the load's own CG, m/s.
+    pub fn load_velocity(&self) -> Vector2<f64> {
+        let r = Rotation2::new(self.state.theta) * self.load_cg;
+        self.state.v + self.state.omega * Vector2::new(-r.y, r.x)
+    }
+
+    /// The angular velocity, rad/s.
+    pub fn omega(&self) -> f64 {
+        self.state.omega
     }
 
     /// The load's orientation, rad.

@@ -2,12 +2,12 @@
 //! step, and the clock that counts them.
 //!
 //! ```text
-//! Sense -> Control -> Record -> Actuate -> Physics -> Advance
+//! Broadcast -> Sense -> Control -> Record -> Actuate -> Physics -> Advance
 //! ```
-//! The first three observe the state at `t_k = k dt` (each robot reads its sensors and
-//! computes its command; telemetry records that state together with the commands computed
-//! from it); the last three advance it to `t_{k+1}` (commands become forces, rapier steps,
-//! the clock ticks). Running the schedule with [`StepMode::advance`] false performs only the
+//! The first four observe the state at `t_k = k dt` (the command in force reaches every
+//! robot's receiver; each robot reads its sensors and computes its command; telemetry
+//! records that state together with the commands computed from it); the last three advance
+//! it to `t_{k+1}` (commands become forces, rapier steps, the clock ticks). Running the schedule with [`StepMode::advance`] false performs only the
 //! observation: that is how the final state of a run is recorded.
 //!
 //! Nothing here reads a wall clock: a run is `N` calls of the schedule, so it is
@@ -24,6 +24,8 @@ pub struct SimStep;
 /// The phases of a step, chained in this order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SimSystems {
+    /// The broadcast command in force reaches every robot's receiver (its own target).
+    Broadcast,
     /// Each robot's sensors are written from the physical state.
     Sense,
     /// Each robot's controller turns its own sensor readings into a command.
@@ -83,6 +85,7 @@ impl Plugin for SchedulePlugin {
             .configure_sets(
                 SimStep,
                 (
+                    SimSystems::Broadcast,
                     SimSystems::Sense,
                     SimSystems::Control,
                     SimSystems::Record,

@@ -62,6 +62,26 @@ fn spread(columns: &[&Vec<f64>]) -> Spread {
     out
 }
 
+/// Circular mean and standard deviation over the trials of an angle (deg) at each time: the
+/// mean is the direction of the mean unit vector, the spread `sqrt(-2 ln R)` with `R` its
+/// length (the circular standard deviation; 0 for one trial). Headings near +-180 deg then
+/// average to +-180, not to 0.
+fn circular_spread(columns: &[&Vec<f64>]) -> Spread {
+    let n = columns.iter().map(|c| c.len()).min().unwrap_or(0);
+    let k = columns.len() as f64;
+    let mut out = Spread::default();
+    for i in 0..n {
+        let (sin, cos) = columns.iter().fold((0.0, 0.0), |(s, c), col| {
+            let a = col[i].to_radians();
+            (s + a.sin(), c + a.cos())
+        });
+        let r = ((sin / k).hypot(cos / k)).min(1.0);
+        out.mean.push(sin.atan2(cos).to_degrees());
+        out.std.push(if columns.len() > 1 && r > 0.0 { (-2.0 * r.ln()).sqrt().to_degrees() } else { 0.0 });
+    }
+    out
+}
+
 /// All trials of a run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trials {
@@ -75,7 +95,7 @@ pub struct Trials {
     pub t: Vec<f64>,
     /// Speed over the trials.
     pub speed: Spread,
-    /// Heading over the trials.
+    /// Heading over the trials (circular mean and standard deviation, deg).
     pub heading_deg: Spread,
     /// x over the trials.
     pub x: Spread,
@@ -173,7 +193,7 @@ pub fn run_trials_with_progress(
     let t = series.first().map(|s| s.t.clone()).unwrap_or_default();
     Ok(Trials {
         speed: col(|s| &s.speed),
-        heading_deg: col(|s| &s.heading_deg),
+        heading_deg: circular_spread(&series.iter().map(|s| &s.heading_deg).collect::<Vec<_>>()),
         x: col(|s| &s.x),
         y: col(|s| &s.y),
         t,

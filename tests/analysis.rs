@@ -228,13 +228,77 @@ fn simulated_omega_and_h_stay_within_the_bounds() {
     );
 }
 
+/// Steps a scene for its duration; returns, for every robot, the largest amount by which its
+/// `|s1|` and `|s2|` ever exceeded the (52) envelope `|s(0)| - g0 b t` while outside its
+/// boundary layer (<= 0: inside the envelope), m/s, and the summary.
+fn envelope_excess(scene: &Scene, g0: f64, b: [f64; 2]) -> ([f64; 2], cotransport::telemetry::Summary) {
+    use cotransport::control::SlidingVariables;
+    let mut sim = Simulation::new(scene);
+    let read = |sim: &mut Simulation| -> Vec<[f64; 2]> {
+        let world = sim.app.world_mut();
+        let mut v: Vec<(usize, [f64; 2])> =
+            world.query::<(&Robot, &SlidingVariables)>().iter(world).map(|(r, s)| (r.index, [s.s1, s.s2])).collect();
+        v.sort_by_key(|x| x.0);
+        v.into_iter().map(|x| x.1).collect()
+    };
+    let ControllerSpec::SlidingMode { eps1, eps2, .. } = scene.controller else { unreachable!() };
+    let mut excess = [f64::NEG_INFINITY; 2];
+    sim.step().unwrap();
+    let initial = read(&mut sim);
+    for k in 1..scene.duration_steps() {
+        sim.step().unwrap();
+        let t = k as f64 * scene.sim.dt;
+        for (s, s0) in read(&mut sim).iter().zip(&initial) {
+            for (a, eps) in [(0, eps1), (1, eps2)] {
+                if s[a].abs() >= eps {
+                    excess[a] = excess[a].max(s[a].abs() - (s0[a].abs() - g0 * b[a] * t));
+                }
+            }
+        }
+    }
+    (excess, sim.finish().unwrap())
+}
+
 #[test]
-fn proposed_gains_reach_the_manifolds_within_the_finite_time_estimate() {
+fn a_lone_robot_at_the_cg_reaches_its_layer_exactly_when_52_says() {
+    // One robot at the load's CG: no rotation (every arm is zero), h = 0, E = 0, rho = 0, so
+    // (51) asks for k = b, and G = 1 / (m_i + m_o) = g0. The sgn law then decelerates s1 at
+    // exactly g0 k: the layer |s1| = eps is reached at (|s1(0)| - eps) / (g0 b), the (52)
+    // estimate |s1(0)| / (g0 b) times (1 - eps / |s1(0)|). Measured to within one step.
+    let mut scene = common::scene("paper_point_mass.ron");
+    scene.robots.truncate(1);
+    scene.robots[0].attach = (0.0, 0.0);
+    scene.load.pose.theta_deg = 10.0;
+    let b = 0.05;
+    let options = AnalysisOptions { margin: [b, b], ..AnalysisOptions::default() };
+    let a = analyze(&scene, &options).unwrap();
+    let k = a.minimal_gains_n.expect("E = 0 is an M-matrix");
+    assert!((k[0] - b).abs() < 1e-12 && (k[1] - b).abs() < 1e-12, "minimal gains {k:?} = b");
+    assert!((a.g0_per_kg - 1.0 / 1.1).abs() < 1e-12, "g0 = 1 / (m_i + m_o): {}", a.g0_per_kg);
+    let estimate = a.verdict.minimal_gains_reaching_time_estimate_s;
+    assert!((estimate - 0.1 / (a.g0_per_kg * b)).abs() < 1e-9, "(52): |s1(0)| / (g0 b) = {estimate} s");
+    scene.controller = ControllerSpec::SlidingMode { k1: k[0], k2: k[1], eps1: 0.01, eps2: 0.01 };
+    scene.robots[0].max_force = Some(k[0].hypot(k[1]));
+    scene.sim.duration = 4.0;
+    let mut sim = Simulation::new(&scene);
+    sim.run(scene.duration_steps()).unwrap();
+    let s = sim.finish().unwrap();
+    let reached = s.converged_at_s.expect("inside the layer from then on");
+    let predicted = estimate * (1.0 - 0.01 / 0.1);
+    println!("lone robot: reached the layer at {reached} s, (52) gives {predicted} s (estimate {estimate} s)");
+    assert!((reached - predicted).abs() <= scene.sim.dt, "reached at {reached} s, (52) predicts {predicted} s");
+}
+
+#[test]
+fn proposed_gains_keep_every_robot_inside_the_finite_time_envelope_of_52() {
     // Random scenes until six have gains: for some teams I - E is not an M-matrix (a robot far
     // from the others couples its two directions too strongly, eps12 eps21 large), and (51)
-    // has no solution; the verdict must say so.
+    // has no solution; the verdict must say so. With the gains of (51), (52) promises every
+    // robot |s(t)| <= |s(0)| - g0 b t while outside its layer: checked at every step. (The
+    // bound is a worst case: these teams reach their layers within milliseconds, far sooner.)
     let mut rng = ChaCha8Rng::seed_from_u64(52);
     let (mut with_gains, mut without) = (0, 0);
+    let b = AnalysisOptions::default().margin;
     for k in 0..40 {
         if with_gains == 6 {
             break;
@@ -260,19 +324,22 @@ fn proposed_gains_reach_the_manifolds_within_the_finite_time_estimate() {
         let reach = team.arms.iter().map(|q| q.norm_squared()).fold(0.0, f64::max);
         let mobility = team.arms.len() as f64 * (1.0 / team.mass + reach / team.inertia);
         scene.sim.dt = (0.5 * eps1.min(eps2) / (gains[0].max(gains[1]) * mobility)).min(1e-3);
-        scene.sim.duration = 0.2;
-        let mut sim = Simulation::new(&scene);
-        sim.run(scene.duration_steps()).unwrap();
-        let s = sim.finish().unwrap();
-        let t = s.converged_at_s.unwrap_or_else(|| panic!("scene {k} with gains {gains:?} did not converge: {s:?}"));
+        scene.sim.duration = 0.05;
+        let (excess, s) = envelope_excess(&scene, a.g0_per_kg, b);
+        let t =
+            s.inside_layers_since_s.unwrap_or_else(|| panic!("scene {k} with gains {gains:?} never got inside: {s:?}"));
         let estimate = a.verdict.minimal_gains_reaching_time_estimate_s;
         println!(
-            "scene {k}: {} robots, gains ({:.3}, {:.3}) N, dt {:.2e} s: reached the boundary layers at {t:.4} s; (52) estimate {estimate:.1} s",
+            "scene {k}: {} robots, gains ({:.3}, {:.3}) N, dt {:.2e} s: inside the boundary layers from {t:.4} s; (52) estimate {estimate:.1} s; largest excess over the envelope ({:.2e}, {:.2e}) m/s",
             scene.robots.len(),
             gains[0],
             gains[1],
-            scene.sim.dt
+            scene.sim.dt,
+            excess[0],
+            excess[1]
         );
+        // f32 velocities carry ~1e-8 m/s of rounding.
+        assert!(excess[0] <= 1e-7 && excess[1] <= 1e-7, "scene {k}: |s| rose above the (52) envelope by {excess:?}");
         assert!(t <= estimate, "scene {k}: {t} s > (52) {estimate} s");
     }
     println!("{with_gains} scenes with gains, {without} where I - E is not an M-matrix");

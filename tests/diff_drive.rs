@@ -122,3 +122,74 @@ fn heading_speed_controller_reads_only_its_robots_own_components() {
         assert!(!touched.contains(&id(other)));
     }
 }
+
+#[test]
+fn a_push_on_the_load_acts_on_a_differential_drive_team() {
+    // The window's push (ExternalDisturbance) acts on the load whatever the team's kind. The
+    // robots' tyres hold the team sideways up to their friction, mu g (sum m_i + m_o) =
+    // 0.8 x 9.81 x 1.5 = 11.8 N: a 2 N push across the target direction is held (the load
+    // moves less than 0.1 mm), a 20 N one slides the team.
+    use cotransport::physics::{ExternalDisturbance, Load, LoadFrame};
+    let scene = common::scene("paper_pheeno.ron");
+    let across = bevy::math::DVec2::from_angle(scene.direction_rad()).perp();
+    let mut quiet = Simulation::new(&scene);
+    quiet.run(2_100).unwrap();
+    let mut sideways = |force: f64| {
+        let mut sim = Simulation::new(&scene);
+        sim.run(2_000).unwrap();
+        let world = sim.app.world_mut();
+        let cg = *world.query_filtered::<&LoadFrame, With<Load>>().single(world).unwrap();
+        for mut d in world.query_filtered::<&mut ExternalDisturbance, With<Load>>().iter_mut(world) {
+            *d = ExternalDisturbance { force: across * force, at_body: cg.cg_in_body };
+        }
+        sim.run(100).unwrap();
+        across.dot(sim.load_state().position - quiet.load_state().position)
+    };
+    let (held, slid) = (sideways(2.0), sideways(20.0));
+    println!("0.1 s pushes across: 2 N moved the load {held:.3e} m, 20 N {slid:.3e} m");
+    assert!(held.abs() < 1e-4, "a push below the friction limit is held: {held} m");
+    // 20 N less the 11.8 N of friction on 1.5 kg for 0.1 s: about 2.7 cm.
+    assert!(slid > 0.01, "a push beyond it slides the team: {slid} m");
+}
+
+#[test]
+fn convergence_is_judged_on_the_truth_and_settling_on_the_load() {
+    // Every Pheeno starts facing phi: with eps_V = v_des = 0.1 m/s, a robot at rest is already
+    // "inside" its speed layer, so the paper's convergence is immediate; the load is still far
+    // from 0.1 m/s. settled_at_s says when the load does what was asked.
+    let mut scene = common::scene("paper_pheeno.ron");
+    for r in &mut scene.robots {
+        r.heading_deg = Some(scene.target.direction_deg);
+    }
+    let (s, _) = run(&scene, 10_000);
+    println!("headings at phi: {s:?}");
+    let converged = s.converged_at_s.expect("inside the layers from the start");
+    assert!(converged <= 0.01, "converged at {converged} s");
+    // The load runs 3.4 % slow (the eps_V layer's offset): outside the 2 % of settling.
+    assert!((s.final_speed_along_m_s - 0.0966).abs() < 5e-4, "{s:?}");
+    assert_eq!(s.settled_at_s, None, "the load never does what was asked: {s:?}");
+}
+
+#[test]
+fn a_recorded_slip_is_that_of_its_own_row() {
+    // slip_r + slip_l = r (omega_r + omega_l) - 2 u at the row's own state: check it from the
+    // same row's wheel speeds, velocity and heading while the robots accelerate.
+    let scene = common::scene("paper_pheeno.ron");
+    let dir = common::temp_dir("slip-row");
+    let mut sim = Simulation::with_output(&scene, &dir).unwrap();
+    sim.run(500).unwrap();
+    sim.finish().unwrap();
+    let table = cotransport::figures::read_csv(&dir.join("robots.csv")).unwrap();
+    let col = |n: &str| table.column(n).unwrap().to_vec();
+    let (vx, vy, heading, wr, wl, sr, sl) =
+        (col("vx"), col("vy"), col("heading"), col("omega_r"), col("omega_l"), col("slip_r"), col("slip_l"));
+    let r = 0.016;
+    let mut worst: f64 = 0.0;
+    for k in 0..vx.len() {
+        let forward = heading[k].cos() * vx[k] + heading[k].sin() * vy[k];
+        worst = worst.max((sr[k] + sl[k] - (r * (wr[k] + wl[k]) - 2.0 * forward)).abs());
+    }
+    // Rows carry 9 decimals: 1e-8 m/s of rounding.
+    assert!(worst < 1e-8, "slip differs from its row's state by {worst} m/s");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -44,14 +44,43 @@ fn ten_noisy_trials_keep_their_means_on_target_and_spread_with_time() {
         assert!(heading.abs() < 5.0, "mean heading {heading} deg at t = {time} s");
     }
     // Each trial's load wanders off the x axis differently (the robots' heading estimates
-    // drift with their compasses' wandering errors), and the spread of y grows with time
-    // (Fig. 11). Measured with this seed: about 0.3, 1.1 and 3.2 mm at 10, 20 and 30 s.
+    // follow their compasses' wandering errors), and the spread of y grows with time
+    // (Fig. 11). Measured with this seed: 4.5, 11.3 and 26.2 mm at 10, 20 and 30 s.
     let (y10, y20, y30) = (trials.y.std[i10], trials.y.std[i20], trials.y.std[end]);
     println!(
-        "std of y: {y10:.5} m at 10 s, {y20:.5} m at 20 s, {y30:.5} m at 30 s; final speed {:.4} ± {:.4} m/s",
-        trials.speed.mean[end], trials.speed.std[end]
+        "std of y: {y10:.5} m at 10 s, {y20:.5} m at 20 s, {y30:.5} m at 30 s; final speed {:.4} ± {:.4} m/s, heading {:.3} ± {:.3} deg",
+        trials.speed.mean[end], trials.speed.std[end], trials.heading_deg.mean[end], trials.heading_deg.std[end]
     );
     assert!(y20 > 1.5 * y10 && y30 > 1.5 * y20, "spread of y: {y10}, {y20}, {y30} m at 10, 20, 30 s");
+    // The compass's random walk is what spreads them: without it (the same seeds, every
+    // other error as it was) the spread at 30 s is a fraction of it. Measured: 3.7 mm, 0.14 of it.
+    let mut still = scene.clone();
+    still.sensors.as_mut().unwrap().compass_walk_deg_per_sqrt_s = 0.0;
+    let without = run_trials(&still, still.duration_steps(), 10, 2026, 2, None).unwrap();
+    let y30_still = without.y.std[end];
+    println!("std of y at 30 s without the compass walk: {y30_still:.5} m ({:.2} of it with)", y30_still / y30);
+    assert!(y30_still < 0.5 * y30, "without the walk {y30_still} m, with it {y30} m");
+}
+
+#[test]
+fn trials_average_headings_on_the_circle() {
+    // Carried towards 180 deg: each trial's heading is near +180 or -180; their arithmetic mean
+    // would be near 0 with a spread near 180 deg. The circular mean is near 180 deg and the
+    // spread a few degrees.
+    let mut scene = experiment();
+    scene.target.direction_deg = 180.0;
+    for r in &mut scene.robots {
+        r.heading_deg = Some(180.0);
+        r.attach.0 = -r.attach.0;
+    }
+    let trials = run_trials(&scene, 5_000, 4, 3, 2, None).unwrap();
+    let end = trials.t.len() - 1;
+    let finals: Vec<f64> = trials.series.iter().map(|s| s.heading_deg[end]).collect();
+    let (mean, std) = (trials.heading_deg.mean[end], trials.heading_deg.std[end]);
+    println!("final headings {finals:?} deg: circular mean {mean} deg, std {std} deg");
+    assert!(finals.iter().any(|h| *h > 0.0) && finals.iter().any(|h| *h < 0.0), "both sides of 180: {finals:?}");
+    assert!((mean.abs() - 180.0).abs() < 2.0, "mean heading {mean} deg");
+    assert!(std < 3.0, "spread {std} deg");
 }
 
 #[test]
@@ -86,4 +115,22 @@ fn trials_write_their_files() {
     assert_eq!(summary["trials"], 2);
     assert_eq!(summary["per_trial"].as_array().unwrap().len(), 2);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_noisy_run_that_ends_inside_its_layers_is_not_called_converged() {
+    // 10 s of the noisy experiment: a convergence must hold for the dwell (1 s) before the
+    // end, judged on the robots' true headings and speeds, or it is not established.
+    let scene = experiment();
+    let mut sim = Simulation::new(&scene);
+    sim.run(10_000).unwrap();
+    let s = sim.finish().unwrap();
+    println!(
+        "10 s of the experiment: converged {:?}, inside since {:?}, settled {:?}",
+        s.converged_at_s, s.inside_layers_since_s, s.settled_at_s
+    );
+    assert_eq!(s.converged_at_s, None, "{s:?}");
+    if let Some(since) = s.inside_layers_since_s {
+        assert!(since > 10.0 - s.dwell_s, "inside for less than the dwell: since {since} s");
+    }
 }

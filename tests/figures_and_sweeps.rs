@@ -68,7 +68,7 @@ fn check_run_figures(dir: &Path, robots: usize, sliding_label: &str) {
     for (name, labels) in [
         ("trajectories.svg", vec!["x (m)", "y (m)", "load CG", "desired path"]),
         ("sliding.svg", vec!["t (s)", sliding_label]),
-        ("rotation_drift.svg", vec!["rotation (rad)", "drift (m)"]),
+        ("rotation_drift.svg", vec!["rotation (rad)", "drift ("]),
     ] {
         let svg = std::fs::read_to_string(fig.join(name)).unwrap();
         for label in labels {
@@ -134,8 +134,14 @@ fn trials_produce_the_mean_and_spread_figure() {
     assert!(count(&px, rgb(0), 0) > 1000);
     assert!(count(&px, [199, 221, 236], 2) > 1000, "the band is drawn");
     let svg = std::fs::read_to_string(fig.join("trials.svg")).unwrap();
-    for label in ["speed (m/s)", "heading (deg)", "y (m)", "mean", "1 std"] {
+    for label in ["speed (m/s)", "heading (deg)", "mean", "1 std"] {
         assert!(svg.contains(label), "trials.svg lacks {label:?}");
+    }
+    // The paths stay within millimetres of the axis over 3 s: y reads in a unit of that size,
+    // and no tick label is in scientific notation (5.00e-3 m).
+    assert!(svg.contains("y (mm)") || svg.contains("y (µm)"), "y in mm or µm");
+    for d in 0..=9 {
+        assert!(!svg.contains(&format!("{d}e-")), "a tick label in scientific notation");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -197,7 +203,7 @@ fn a_four_point_sweep_gives_four_rows_with_their_parameters() {
     let header = text.lines().next().unwrap();
     assert_eq!(
         header,
-        "point,k,speed,team_size,status,converged_at_s,final_speed_along_m_s,final_speed_across_m_s,max_lateral_drift_m,max_rotation_rad,error"
+        "point,k,speed,team_size,status,converged_at_s,settled_at_s,final_speed_along_m_s,final_speed_across_m_s,max_lateral_drift_m,max_rotation_rad,error"
     );
     let rows = rows(&dir);
     assert_eq!(rows.len(), 4);
@@ -208,7 +214,7 @@ fn a_four_point_sweep_gives_four_rows_with_their_parameters() {
         assert_eq!((cells[1].parse::<f64>().unwrap(), cells[2].parse::<f64>().unwrap()), (k, speed), "{row}");
         assert_eq!((cells[3], cells[4]), ("5", "ok"), "{row}");
         // The parameter reached the run: the load ends at the swept target speed.
-        let along: f64 = cells[6].parse().unwrap();
+        let along: f64 = cells[7].parse().unwrap();
         assert!((along - speed).abs() < 1e-3, "{row}");
     }
     for name in ["sweep_k.png", "sweep_speed.svg", "sweep_heatmap.png", "sweep_heatmap.svg"] {
@@ -304,7 +310,7 @@ fn a_killed_sweep_keeps_its_rows_and_resume_completes_it() {
     let kept = rows(&dir);
     assert!(kept.len() >= 2 && kept.len() < 6, "{} rows kept", kept.len());
     for row in &kept {
-        assert_eq!(row.split(',').count(), 10, "a whole row: {row}");
+        assert_eq!(row.split(',').count(), 11, "a whole row: {row}");
     }
     let mut resume = args(&dir);
     resume.push("--resume".into());
@@ -359,10 +365,34 @@ fn a_failed_run_is_a_row_that_says_why_and_the_sweep_goes_on() {
     let rows = rows(&dir);
     assert_eq!(
         rows[0],
-        "0,0.05,5,failed,,,,,,\"simulation failed at step 650: load: left the world: 0.050 m from the origin (sim.world_radius = 0.05 m)\""
+        "0,0.05,5,failed,,,,,,,\"simulation failed at step 650: load: left the world: 0.050 m from the origin (sim.world_radius = 0.05 m)\""
     );
     assert!(rows[1].starts_with("1,100,5,ok,0.272,"), "{}", rows[1]);
     let svg = std::fs::read_to_string(dir.join("figures").join("sweep_sim_world_radius.svg")).unwrap();
     assert!(svg.contains("(1 run without a value: never converged or failed)"), "the figure says a run is missing");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn heatmap_labels_stay_on_the_figure() {
+    // Long swept values on the heatmap's y axis: the label area widens to hold them (the
+    // leftmost pixel columns of the figure stay blank), and float noise is not shown.
+    let dir = common::temp_dir("heatmap-labels");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut csv = format!("point,k,load.pose.theta_deg,{}\n", cotransport::sweep::METRIC_COLUMNS.join(","));
+    let ys = [-0.000123456789, 0.15000000000000002, 0.000987654321];
+    for (p, (k, y)) in [0.1, 0.2].iter().flat_map(|k| ys.iter().map(move |y| (*k, *y))).enumerate() {
+        csv.push_str(&format!("{p},{k},{y},5,ok,0.3,0.4,0.1,0,1e-6,1e-4,\n"));
+    }
+    std::fs::write(dir.join("sweep.csv"), csv).unwrap();
+    plot_dir(&dir, Formats::default()).unwrap();
+    let (w, h, px) = pixels(&dir.join("figures").join("sweep_heatmap.png"));
+    let left_ink = (0..h as usize)
+        .flat_map(|r| (0..3).map(move |c| r * w as usize + c))
+        .filter(|&i| px[i] != [255, 255, 255])
+        .count();
+    assert_eq!(left_ink, 0, "a label runs off the left edge");
+    let svg = std::fs::read_to_string(dir.join("figures").join("sweep_heatmap.svg")).unwrap();
+    assert!(svg.contains("\n0.15\n") && !svg.contains("0.15000000000000002"), "the value as meant");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -6,23 +6,31 @@ mod common;
 use cotransport::app::Simulation;
 use cotransport::reference::Reference;
 use cotransport::scene::Scene;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 #[test]
 fn paper_point_mass_claims() {
+    // The paper (Sec. VI-A): every s1, s2 inside the 0.01 m/s layer within 1 s; straight
+    // parallel paths; negligible rotation and a lateral drift of about 0.03 mm (its geometry is
+    // not published; ours is an asymmetric pentagon). Measured here: converged at 0.272 s,
+    // settled at 0.295 s, drift 2.28e-6 m, rotation 2.08e-4 rad, final speed 0.1 to 3e-8.
+    // Bounds near those values (margins stated), so that another team or law fails.
     let scene = common::scene("paper_point_mass.ron");
     let mut sim = Simulation::new(&scene);
     sim.run(scene.duration_steps()).unwrap();
     let s = sim.finish().unwrap();
+    println!("paper scene: {s:?}");
     assert_eq!(s.steps, 120_000);
     let converged = s.converged_at_s.expect("the team converges");
-    assert!(converged <= 1.0, "converged at {converged} s (paper: within 1 s)");
-    assert!((s.final_speed_along_m_s - 0.1).abs() < 1e-3, "{s:?}");
-    assert!(s.final_speed_across_m_s.abs() < 1e-3, "{s:?}");
-    assert!(s.max_lateral_drift_m < 1e-4, "drift {} m (paper: about 0.03 mm)", s.max_lateral_drift_m);
-    assert!(s.max_rotation_rad < 0.01, "rotation {} rad", s.max_rotation_rad);
-    println!("paper scene: {s:?}");
+    assert!((converged - 0.272).abs() <= 0.01, "converged at {converged} s (measured 0.272 s; the paper: within 1 s)");
+    let settled = s.settled_at_s.expect("the load settles");
+    assert!((settled - 0.295).abs() <= 0.01, "settled at {settled} s (measured 0.295 s)");
+    assert!((s.final_speed_along_m_s - 0.1).abs() < 1e-6, "{s:?}");
+    assert!(s.final_speed_across_m_s.abs() < 1e-6, "{s:?}");
+    // 10 % margins on the measured drift and rotation.
+    assert!((s.max_lateral_drift_m - 2.28e-6).abs() < 2.3e-7, "drift {} m (measured 2.28e-6)", s.max_lateral_drift_m);
+    assert!((s.max_rotation_rad - 2.08e-4).abs() < 2.1e-5, "rotation {} rad (measured 2.08e-4)", s.max_rotation_rad);
 }
 
 #[test]
@@ -36,40 +44,118 @@ fn symmetric_square_translates_without_turning() {
     assert!(s.max_lateral_drift_m < 1e-9, "{s:?}");
 }
 
-/// Steps the Bevy simulation and the exact reference side by side; returns the largest
-/// position (m) and orientation (rad) differences of the load.
-fn reference_errors(scene: &Scene, steps: u64) -> (f64, f64) {
+/// How far the simulation's load is from the exact reference's.
+#[derive(Debug)]
+struct Errors {
+    /// Largest position difference, m.
+    position: f64,
+    /// Largest orientation difference, rad.
+    orientation: f64,
+    /// The same with the reference moved half a step ahead (`+ v dt / 2`, `+ w dt / 2`): what
+    /// is left once rapier's first-order offset is taken out, m and rad.
+    position_corrected: f64,
+    orientation_corrected: f64,
+    /// Largest rotation of the reference from its start, rad.
+    turned: f64,
+}
+
+/// Steps the Bevy simulation and the exact reference side by side.
+fn reference_errors(scene: &Scene, steps: u64) -> Errors {
     let mut sim = Simulation::new(scene);
     let mut reference = Reference::new(scene, 4);
-    let (mut dp, mut dtheta) = (0.0f64, 0.0f64);
+    let theta0 = reference.theta();
+    let h = scene.sim.dt / 2.0;
+    let mut e =
+        Errors { position: 0.0, orientation: 0.0, position_corrected: 0.0, orientation_corrected: 0.0, turned: 0.0 };
     for _ in 0..steps {
         sim.step().unwrap();
         reference.step();
         let s = sim.load_state();
-        let p = reference.load_position();
-        dp = dp.max((s.position.x - p.x).hypot(s.position.y - p.y));
-        dtheta = dtheta.max((s.theta - reference.theta()).abs());
+        let (p, v, w) = (reference.load_position(), reference.load_velocity(), reference.omega());
+        let (dx, dy, dth) = (s.position.x - p.x, s.position.y - p.y, s.theta - reference.theta());
+        e.position = e.position.max(dx.hypot(dy));
+        e.orientation = e.orientation.max(dth.abs());
+        e.position_corrected = e.position_corrected.max((dx - v.x * h).hypot(dy - v.y * h));
+        e.orientation_corrected = e.orientation_corrected.max((dth - w * h).abs());
+        e.turned = e.turned.max((reference.theta() - theta0).abs());
     }
-    (dp, dtheta)
+    e
 }
+
+/// rapier's symplectic Euler step puts the body `v dt / 2` ahead of the exact motion (a
+/// first-order offset that follows the velocity, not an error that grows): 5e-5 m at
+/// 0.1 m/s and 1 ms. The position bound is that offset plus 10 %; a simulation that drifted
+/// from the exact motion, or integrated another law, would exceed it. With the offset taken
+/// out (the reference half a step ahead) what is left is f32 rounding and the sampled
+/// controller's response to it, bounded per scene below.
+const POSITION_BOUND_M: f64 = 0.1 * 1e-3 / 2.0 * 1.1;
 
 #[test]
 fn paper_scene_matches_exact_rigid_body_over_120_s() {
     let scene = common::scene("paper_point_mass.ron");
-    let (dp, dtheta) = reference_errors(&scene, scene.duration_steps());
-    println!("paper scene vs reference over 120 s: position {dp:.3e} m, orientation {dtheta:.3e} rad");
-    assert!(dp < 1e-3, "position error {dp} m");
-    assert!(dtheta < 1e-3, "orientation error {dtheta} rad");
+    let e = reference_errors(&scene, scene.duration_steps());
+    println!("paper scene vs reference over 120 s: {e:?}");
+    assert!(e.position < POSITION_BOUND_M, "{e:?}");
+    // Measured: 2.4e-6 m and 2.1e-10 rad once the offset is out (the scene turns 2.1e-4 rad).
+    assert!(e.position_corrected < 5e-6, "{e:?}");
+    assert!(e.orientation_corrected < 1e-8, "{e:?}");
+}
+
+#[test]
+fn a_bar_pushed_at_one_end_turns_as_the_exact_rigid_body_does() {
+    // Three robots on one end of a bar: the team turns by over 0.1 rad, so a simulation that
+    // got the torque, the inertia or the arms wrong would show it.
+    let scene = common::scene("bar_one_end.ron");
+    let e = reference_errors(&scene, scene.duration_steps());
+    println!("bar_one_end vs reference over 30 s: {e:?}");
+    assert!(e.turned > 0.1, "the bar turns: {e:?}");
+    assert!(e.position < POSITION_BOUND_M, "{e:?}");
+    // Measured: 3.8e-5 rad with rapier's offset w dt / 2, 6.1e-6 rad without.
+    assert!(e.orientation_corrected < 1e-5, "{e:?}");
 }
 
 #[test]
 fn beam_200_matches_exact_rigid_body_over_20_s() {
     let scene = common::scene("beam_200.ron");
     assert_eq!(scene.robots.len(), 200);
-    let (dp, dtheta) = reference_errors(&scene, 20_000);
-    println!("beam_200 vs reference over 20 s: position {dp:.3e} m, orientation {dtheta:.3e} rad");
-    assert!(dp < 1e-3, "position error {dp} m");
-    assert!(dtheta < 1e-3, "orientation error {dtheta} rad");
+    let e = reference_errors(&scene, 20_000);
+    println!("beam_200 vs reference over 20 s: {e:?}");
+    assert!(e.position < POSITION_BOUND_M, "{e:?}");
+    // Measured: 3.3e-7 m and 1.4e-8 rad once the offset is out.
+    assert!(e.position_corrected < 1e-6 && e.orientation_corrected < 1e-7, "{e:?}");
+}
+
+#[test]
+fn the_reference_and_the_simulation_agree_on_mass_properties_computed_apart() {
+    // The reference computes a uniform plate's inertia by a triangle fan and the parallel
+    // axis theorem; the simulation by shoelace sums. Random star-shaped polygons, centred.
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for _ in 0..200 {
+        let n = rng.random_range(3..12usize);
+        // One vertex in each of n equal sectors around the origin: a simple polygon.
+        let sector = std::f64::consts::TAU / n as f64;
+        let angles: Vec<f64> = (0..n).map(|k| sector * (k as f64 + rng.random_range(0.05..0.95))).collect();
+        let vertices: Vec<(f64, f64)> = angles
+            .iter()
+            .map(|a| {
+                let r = rng.random_range(0.2..2.0);
+                (r * a.cos(), r * a.sin())
+            })
+            .collect();
+        let mut scene = common::scene("paper_point_mass.ron");
+        scene.load.shape = cotransport::scene::ShapeSpec::Polygon(vertices);
+        scene.load.inertia = None;
+        let (reference, centroid) = Reference::load_inertia_and_centroid(&scene);
+        let props = cotransport::scene::ShapeProperties::of(&scene.load.shape);
+        assert!((centroid.x - props.centroid[0]).abs() < 1e-12 && (centroid.y - props.centroid[1]).abs() < 1e-12);
+        // Inertia about the centroid in both (the scene's validation would ask to centre it).
+        let simulation = props.polar_moment_about_centroid_per_kg * scene.load.mass;
+        assert!(
+            (reference - simulation).abs() < 1e-12 * simulation,
+            "{reference} vs {simulation}: {:?}",
+            scene.load.shape
+        );
+    }
 }
 
 #[test]
@@ -127,4 +213,44 @@ fn same_scene_twice_gives_byte_identical_files() {
     for dir in &dirs {
         let _ = std::fs::remove_dir_all(dir);
     }
+}
+
+#[test]
+fn metrics_follow_the_command_in_force() {
+    // Mid-run the operator turns the command from 30 to 120 deg (as the window's panel does):
+    // every robot's receiver gets it, the load turns onto the new line, and the summary and
+    // load.csv measure against the command in force, not the scene's.
+    use cotransport::control::{BroadcastCommand, TransportTarget};
+    let scene = common::scene("paper_point_mass.ron");
+    let dir = common::temp_dir("live-command");
+    let mut sim = Simulation::with_output(&scene, &dir).unwrap();
+    sim.run(5_000).unwrap();
+    let turned = TransportTarget { speed: 0.05, direction: 120f64.to_radians() };
+    sim.app.world_mut().insert_resource(BroadcastCommand(turned));
+    sim.run(15_000).unwrap();
+    let world = sim.app.world_mut();
+    let targets: Vec<TransportTarget> = world.query::<&TransportTarget>().iter(world).copied().collect();
+    assert!(targets.iter().all(|t| *t == turned), "every robot received the new command");
+    let s = sim.finish().unwrap();
+    println!("after the turn: {s:?}");
+    assert!(s.target_speed_m_s == 0.05 && (s.target_direction_deg - 120.0).abs() < 1e-12, "{s:?}");
+    assert!((s.final_speed_along_m_s - 0.05).abs() < 1e-6 && s.final_speed_across_m_s.abs() < 1e-6, "{s:?}");
+    // Drift is measured from where the load was when the new command came: the turn's
+    // transient, not 0.5 m off the old line. The old 0.1 m/s lies across the new direction
+    // and the team stops it at most at N f / M = 0.33 m/s^2, so the drift is at least
+    // v^2 / (2 a) = 1.5 cm; measured 1.9 cm.
+    assert!(
+        s.max_lateral_drift_m > 0.015 && s.max_lateral_drift_m < 0.025,
+        "drift {} m against the new line",
+        s.max_lateral_drift_m
+    );
+    let settled = s.settled_at_s.expect("the load settles on the new command");
+    assert!(settled > 5.0 && settled < 7.0, "settled at {settled} s, after the new command at 5 s");
+    let load = std::fs::read_to_string(dir.join("load.csv")).unwrap();
+    let row =
+        |t: &str| load.lines().find(|l| l.starts_with(t)).unwrap().split(',').map(String::from).collect::<Vec<_>>();
+    let (before, after) = (row("4.990,"), row("5.000,"));
+    assert_eq!((before[7].as_str(), before[8].as_str()), ("0.100000000", "0.523598776"), "{before:?}");
+    assert_eq!((after[7].as_str(), after[8].as_str()), ("0.050000000", "2.094395102"), "{after:?}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

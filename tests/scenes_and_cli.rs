@@ -198,7 +198,7 @@ fn cli_runs_and_writes_the_files() {
     assert!(stdout.contains("square_4") && stdout.contains("100 x 0.001 s"), "{stdout}");
     let load = std::fs::read_to_string(dir.join("load.csv")).unwrap();
     let lines: Vec<&str> = load.lines().collect();
-    assert_eq!(lines[0], "t,x,y,theta,vx,vy,omega");
+    assert_eq!(lines[0], "t,x,y,theta,vx,vy,omega,v_des,phi");
     assert_eq!(lines.len(), 1 + 11, "rows at t = 0, 0.01, ..., 0.1");
     assert!(lines[1].starts_with("0.000,"), "{}", lines[1]);
     assert!(lines[11].starts_with("0.100,"), "{}", lines[11]);
@@ -353,4 +353,66 @@ fn cli_analyze_reports_text_and_json_and_rejects_other_teams() {
     );
     assert_one_line_error(&["analyze", "--margin", "0"], 2, "invalid value '0' for '--margin <B>'");
     assert_one_line_error(&["analyze", "--steps", "5"], 2, "unexpected argument '--steps'");
+}
+
+#[test]
+fn cli_seed_sets_a_single_runs_seed_threads_need_trials_and_identical_trials_are_announced() {
+    let experiment = scene_path("paper_experiment.ron");
+    let scene = experiment.to_str().unwrap();
+    let files = |seed: Option<&str>| {
+        let dir = common::temp_dir("seed");
+        let mut args = vec!["--scene", scene, "--steps", "2000", "--quiet", "--out", dir.to_str().unwrap()];
+        if let Some(s) = seed {
+            args.extend(["--seed", s]);
+        }
+        let (code, _, stderr) = run(&args);
+        assert_eq!(code, 0, "{stderr}");
+        let text = std::fs::read_to_string(dir.join("load.csv")).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        text
+    };
+    // The scene's own seed is 1: --seed 1 is the same run, --seed 99 another.
+    let (own, one, other) = (files(None), files(Some("1")), files(Some("99")));
+    assert_eq!(own, one);
+    assert_ne!(one, other, "--seed 99 gives another noisy run");
+    assert_one_line_error(&["--threads", "2", "--steps", "10"], 2, "--threads needs --trials K");
+    let (code, stdout, stderr) = run(&["--trials", "2", "--steps", "100"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("final (mean ± std over 2)"), "{stdout}");
+    assert_eq!(
+        stderr.trim(),
+        "warning: scene 'paper_point_mass' has no random element (no sensor noise): its 2 trials will be identical"
+    );
+    let (_, _, stderr) = run(&["--scene", scene, "--trials", "2", "--steps", "100"]);
+    assert!(stderr.is_empty(), "a noisy scene's trials differ: no warning ({stderr})");
+}
+
+#[test]
+fn an_encoder_rate_between_whole_steps_is_an_error() {
+    let experiment = std::fs::read_to_string(scene_path("paper_experiment.ron")).unwrap();
+    let t = experiment.replace("sensors: (noise: true)", "sensors: (noise: true, encoder_hz: 30.0)");
+    assert_eq!(
+        invalid(&t),
+        vec![
+            "sensors.encoder_hz: must make its period a whole number of sim.dt = 0.001 s steps, got 30 Hz (33.333 steps; 29.4118 Hz or 30.303 Hz would do)"
+        ]
+    );
+    let t = experiment.replace("sensors: (noise: true)", "sensors: (noise: true, encoder_hz: 2000.0)");
+    assert_eq!(
+        invalid(&t),
+        vec!["sensors.encoder_hz: must be at most 1 / sim.dt = 1000 Hz (one sample a step), got 2000"]
+    );
+    let t = experiment.replace("sensors: (noise: true)", "sensors: (noise: true, encoder_hz: 40.0)");
+    Scene::from_ron_str(&t, "t.ron").expect("25 steps of 1 ms: a whole number");
+}
+
+#[test]
+fn the_readme_documents_the_files_as_they_are_written() {
+    let readme = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    use cotransport::telemetry::{DIFF_DRIVE_ROBOTS_HEADER, LOAD_HEADER, ROBOTS_HEADER};
+    for header in [LOAD_HEADER, ROBOTS_HEADER, DIFF_DRIVE_ROBOTS_HEADER] {
+        assert!(readme.contains(&format!("`{header}`")), "README lacks the header `{header}`");
+    }
+    let sweep = format!("`point,<param>...,{}`", cotransport::sweep::METRIC_COLUMNS.join(","));
+    assert!(readme.contains(&sweep), "README lacks the sweep.csv header {sweep}");
 }

@@ -29,7 +29,7 @@
 
 mod report;
 
-use crate::scene::{ControllerSpec, RobotKind, Scene};
+use crate::scene::{ControllerSpec, RobotKind, Scene, TeamMass};
 use nalgebra::{Matrix2, Vector2};
 use serde::Serialize;
 use std::fmt;
@@ -318,15 +318,12 @@ pub struct Team {
 impl Team {
     /// The team of a point-mass scene.
     pub fn of(scene: &Scene) -> Team {
-        let m_o = scene.load.mass;
-        let i_o = scene.load_inertia();
+        let team = TeamMass::of(scene);
+        let (m_o, i_o) = (team.load_mass, team.load_inertia);
         let attach: Vec<Vector2<f64>> = scene.robots.iter().map(|r| Vector2::new(r.attach.0, r.attach.1)).collect();
         let masses: Vec<f64> = scene.robots.iter().map(|r| r.mass).collect();
-        let mass = m_o + masses.iter().sum::<f64>();
-        let cg = attach.iter().zip(&masses).map(|(r, m)| r * *m).sum::<Vector2<f64>>() / mass;
-        let inertia = i_o
-            + m_o * cg.norm_squared()
-            + attach.iter().zip(&masses).map(|(r, m)| m * (r - cg).norm_squared()).sum::<f64>();
+        let (mass, inertia) = (team.mass, team.inertia);
+        let cg = Vector2::new(team.cg.x, team.cg.y);
         let g = attach
             .iter()
             .zip(&masses)
@@ -336,10 +333,10 @@ impl Team {
             mass,
             inertia,
             cg,
-            arms: attach.iter().map(|r| r - cg).collect(),
+            arms: team.arms.iter().map(|q| Vector2::new(q.x, q.y)).collect(),
             attach,
             masses,
-            max_force: scene.robots.iter().map(|r| r.max_force.unwrap_or(f64::INFINITY)).collect(),
+            max_force: scene.robots.iter().map(|r| r.max_force_n()).collect(),
             g,
             load_mass: m_o,
             load_inertia: i_o,

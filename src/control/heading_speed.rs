@@ -78,6 +78,12 @@ pub fn heading_speed_torques(
     HeadingSpeedOutput { s, torques: scale_into([u_v + u_h, u_v - u_h], max_torque) }
 }
 
+/// `(s_H, s_V)` of (55) for a heading (rad) and forward speed (m/s), as `(s1, s2)`:
+/// `s_H = wrap(heading - phi)` (rad), `s_V = speed - v_des` (m/s).
+pub fn sliding_variables(heading: f64, speed: f64, target: &TransportTarget) -> SlidingVariables {
+    SlidingVariables { s1: wrap_angle(heading - target.direction), s2: speed - target.speed }
+}
+
 /// `(s_H, s_V)` and `(-k_H sat(s_H/eps_bH), -k_V sat(s_V/eps_bV))` (55).
 fn sliding_outputs(
     heading: f64,
@@ -85,9 +91,8 @@ fn sliding_outputs(
     target: &TransportTarget,
     g: &HeadingSpeedGains,
 ) -> (SlidingVariables, [f64; 2]) {
-    let s_h = wrap_angle(heading - target.direction);
-    let s_v = speed - target.speed;
-    (SlidingVariables { s1: s_h, s2: s_v }, [-g.k_h * sat(s_h / g.eps_h), -g.k_v * sat(s_v / g.eps_v)])
+    let s = sliding_variables(heading, speed, target);
+    (s, [-g.k_h * sat(s.s1 / g.eps_h), -g.k_v * sat(s.s2 / g.eps_v)])
 }
 
 /// Scales a pair down by one factor so that neither exceeds `limit` in magnitude.

@@ -5,6 +5,9 @@
 pub mod heading_speed;
 pub mod sliding_mode;
 
+use crate::robot::RobotKinematics;
+use crate::scene::RobotKind;
+use crate::schedule::{SimStep, SimSystems};
 use bevy::math::DVec2;
 use bevy::prelude::*;
 
@@ -18,6 +21,36 @@ pub struct TransportTarget {
     pub speed: f64,
     /// Desired direction `phi`, rad, counter-clockwise from the world x axis.
     pub direction: f64,
+}
+
+/// The command in force: what the operator broadcasts to every robot (`v_des`, `phi`). It
+/// belongs to the environment (a resource), not to any robot: [`deliver_broadcast`] puts it
+/// into every robot's own [`TransportTarget`] (its receiver) when it changes, and telemetry
+/// measures the run against it. The scene sets it; the window's panel changes it.
+#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+pub struct BroadcastCommand(pub TransportTarget);
+
+/// Copies the command in force into every robot's receiver (runs only when it changed).
+pub fn deliver_broadcast(command: Res<BroadcastCommand>, mut robots: Query<&mut TransportTarget>) {
+    for mut target in &mut robots {
+        if *target != command.0 {
+            *target = command.0;
+        }
+    }
+}
+
+/// A robot's two sliding variables computed from its **true** state against `target`:
+/// `(s1, s2)` of (17)–(18) at a point mass's attachment point, `(s_H, s_V)` of (55) from a
+/// differential-drive robot's true heading and forward speed. Telemetry judges convergence
+/// on these (a controller computes its own from what its sensors tell it).
+pub fn true_sliding_variables(kind: RobotKind, truth: &RobotKinematics, target: &TransportTarget) -> SlidingVariables {
+    match kind {
+        RobotKind::PointMass => sliding_mode::sliding_variables(truth.velocity, target),
+        RobotKind::DiffDrive => {
+            let forward = DVec2::from_angle(truth.heading).dot(truth.velocity);
+            heading_speed::sliding_variables(truth.heading, forward, target)
+        }
+    }
 }
 
 /// The robot's actuator limit: the largest force it can apply, N.
@@ -36,6 +69,10 @@ pub struct ControlPlugin {
 
 impl Plugin for ControlPlugin {
     fn build(&self, app: &mut App) {
+        app.add_systems(
+            SimStep,
+            deliver_broadcast.in_set(SimSystems::Broadcast).run_if(resource_changed::<BroadcastCommand>),
+        );
         match self.kind {
             crate::scene::RobotKind::PointMass => app.add_plugins(SlidingModePlugin),
             crate::scene::RobotKind::DiffDrive => app.add_plugins(HeadingSpeedPlugin),

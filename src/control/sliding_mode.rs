@@ -56,6 +56,13 @@ pub fn sat(x: f64) -> f64 {
     x.clamp(-1.0, 1.0)
 }
 
+/// The sliding variables (17)–(18) of a velocity (world frame, m/s): `s1 = xd* - v_des`,
+/// `s2 = yd*` in the frame turned by `phi`.
+pub fn sliding_variables(velocity: DVec2, target: &TransportTarget) -> SlidingVariables {
+    let v = DVec2::from_angle(-target.direction).rotate(velocity);
+    SlidingVariables { s1: v.x - target.speed, s2: v.y }
+}
+
 /// The control law (17)–(20) with `sat`, for one robot: from its own measured velocity
 /// (world frame, m/s), the broadcast target, the gains and its force limit (N).
 ///
@@ -75,9 +82,7 @@ pub fn sliding_mode_force(
     gains: &SlidingModeGains,
     max_force: f64,
 ) -> SlidingModeOutput {
-    let to_target = DVec2::from_angle(-target.direction);
-    let v = to_target.rotate(velocity);
-    let s = SlidingVariables { s1: v.x - target.speed, s2: v.y };
+    let s = sliding_variables(velocity, target);
     let u_star = DVec2::new(-gains.k1 * sat(s.s1 / gains.eps1), -gains.k2 * sat(s.s2 / gains.eps2));
     let mut force = DVec2::from_angle(target.direction).rotate(u_star);
     let norm = force.length();

@@ -139,6 +139,39 @@ fn tick_with(v: f64, span: f64, decimals: usize) -> String {
     format!("{v:.decimals$}")
 }
 
+/// Font size of tick labels, px.
+const TICK_FONT_PX: u32 = 13;
+
+/// Width of a y label area that holds tick labels `label_px` wide and the rotated axis name
+/// beside them, px (at least the 86 px a panel's own ticks need).
+fn y_label_area_px(label_px: u32) -> u32 {
+    (label_px + 40).max(86)
+}
+
+/// A swept value as a label: at most 6 significant digits, no trailing zeros (`0.15`, not
+/// `0.15000000000000002`).
+pub fn value_label(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let scale = 10f64.powi(5 - v.abs().log10().floor() as i32);
+    let rounded = (v * scale).round() / scale;
+    if rounded.abs() >= 1e6 || rounded.abs() < 1e-4 { format!("{rounded:e}") } else { format!("{rounded}") }
+}
+
+/// A length axis in a unit that reads for its extent: metres, millimetres or micrometres,
+/// so that the values' span is at least 0.1 of the unit. Returns the factor to multiply
+/// metres by and the unit's name.
+pub fn length_unit(span_m: f64) -> (f64, &'static str) {
+    if span_m >= 0.1 || span_m == 0.0 || !span_m.is_finite() {
+        (1.0, "m")
+    } else if span_m >= 1e-4 {
+        (1e3, "mm")
+    } else {
+        (1e6, "µm")
+    }
+}
+
 /// At most `n` points of a line, evenly taken, the last one kept.
 pub fn thin(points: Vec<(f64, f64)>, n: usize) -> Vec<(f64, f64)> {
     if points.len() <= n || n < 2 {
@@ -262,7 +295,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
         return Ok(());
     };
     let (mut xs, mut ys) = (padded(xs), padded(ys));
-    let (label_x, label_y, margin, caption) = (48u32, 86u32, 12u32, 28u32);
+    let (label_x, label_y, margin, caption) = (48u32, y_label_area_px(0), 12u32, 28u32);
     // The plot area's size in pixels: the panel less its label areas, margins and caption.
     let (w, h) = area.dim_in_pixel();
     let (pw, ph) = (
@@ -294,7 +327,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
         .y_desc(panel.y_label.as_str())
         .x_label_formatter(&|v| tick_with(*v, xspan, xd))
         .y_label_formatter(&|v| tick_with(*v, yspan, yd))
-        .label_style(("sans-serif", 13))
+        .label_style(("sans-serif", TICK_FONT_PX))
         .axis_desc_style(("sans-serif", 15))
         .light_line_style(RGBColor(235, 235, 235))
         .bold_line_style(RGBColor(210, 210, 210))
@@ -384,15 +417,26 @@ fn draw_heatmap<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, map: &Heatmap
     let finite: Vec<f64> = map.values.iter().flatten().flatten().copied().filter(|v| v.is_finite()).collect();
     let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let (xs, ys) = (map.x.1.clone(), map.y.1.clone());
+    let xs: Vec<String> = map.x.1.iter().map(|&v| value_label(v)).collect();
+    let ys: Vec<String> = map.y.1.iter().map(|&v| value_label(v)).collect();
+    let font: TextStyle = ("sans-serif", TICK_FONT_PX).into_font().into();
+    let width = |t: &String| area.estimate_text_size(t, &font).map_or(8 * t.len() as u32, |d| d.0);
+    // The y label area holds the widest value label and the axis name: no label runs off
+    // the figure. Along x, labels that would overlap are thinned to every k-th column.
+    let y_area = y_label_area_px(ys.iter().map(width).max().unwrap_or(0));
+    let plot_w = f64::from(area.dim_in_pixel().0.saturating_sub(y_area + 24).max(1));
+    let widest_x = f64::from(xs.iter().map(width).max().unwrap_or(0) + 8);
+    let every = ((widest_x * nx as f64 / plot_w).ceil() as usize).max(1);
     let mut chart = ChartBuilder::on(area)
         .caption(format!("{} (colour: {} to {})", map.title, tick(lo, hi - lo), tick(hi, hi - lo)), ("sans-serif", 16))
         .margin(12)
         .x_label_area_size(48)
-        .y_label_area_size(86)
+        .y_label_area_size(y_area)
         .build_cartesian_2d((0..nx as i32 - 1).into_segmented(), (0..ny as i32 - 1).into_segmented())?;
-    let label = |values: &[f64], v: &SegmentValue<i32>| match v {
-        SegmentValue::CenterOf(i) => values.get(*i as usize).map(|x| format!("{x}")).unwrap_or_default(),
+    let label = |values: &[String], v: &SegmentValue<i32>, every: usize| match v {
+        SegmentValue::CenterOf(i) if (*i as usize).is_multiple_of(every) => {
+            values.get(*i as usize).cloned().unwrap_or_default()
+        }
         _ => String::new(),
     };
     chart
@@ -402,9 +446,9 @@ fn draw_heatmap<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, map: &Heatmap
         .y_labels(ny + 1)
         .x_desc(map.x.0.as_str())
         .y_desc(map.y.0.as_str())
-        .x_label_formatter(&|v| label(&xs, v))
-        .y_label_formatter(&|v| label(&ys, v))
-        .label_style(("sans-serif", 13))
+        .x_label_formatter(&|v| label(&xs, v, every))
+        .y_label_formatter(&|v| label(&ys, v, 1))
+        .label_style(("sans-serif", TICK_FONT_PX))
         .axis_desc_style(("sans-serif", 15))
         .draw()?;
     let cells: Vec<(i32, i32)> = (0..ny as i32).flat_map(|r| (0..nx as i32).map(move |c| (r, c))).collect();
@@ -498,6 +542,17 @@ pub fn save(fig: &Figure, dir: &Path, formats: Formats) -> Result<Vec<PathBuf>, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn value_labels_and_length_units_read() {
+        assert_eq!(value_label(0.15000000000000002), "0.15");
+        assert_eq!(value_label(12.0), "12");
+        assert_eq!(value_label(1e-7), "1e-7");
+        assert_eq!(value_label(0.1234567), "0.123457");
+        assert_eq!(length_unit(0.012), (1e3, "mm"));
+        assert_eq!(length_unit(3.0), (1.0, "m"));
+        assert_eq!(length_unit(2e-6), (1e6, "µm"));
+    }
 
     #[test]
     fn tick_decimals_follow_the_tick_step() {

@@ -8,8 +8,8 @@
 //!   `rotation_drift` (the load's rotation and lateral drift, Fig. 5);
 //! - trials (`trials.csv`): `trials`, the mean with a ±1 std band of the load's speed,
 //!   heading and path (Fig. 11);
-//! - a sweep (`sweep.csv`): `sweep_<param>` (converged time and drift against each swept
-//!   parameter, one line per combination of the others) and, for two parameters,
+//! - a sweep (`sweep.csv`): `sweep_<param>` (converged and settled times and drift against
+//!   each swept parameter, one line per combination of the others) and, for two parameters,
 //!   `sweep_heatmap`.
 //!
 //! Axes are in SI units and labelled; robot `i` has the same colour in every figure.
@@ -20,7 +20,7 @@ mod data;
 pub use chart::{Formats, robot_colour};
 pub use data::{CsvTable, read_csv, read_text_csv, split_csv_line};
 
-use chart::{Band, Figure, Heatmap, Line, Panel, save, thin};
+use chart::{Band, Figure, Heatmap, Line, Panel, save, thin, value_label};
 use plotters::style::RGBColor;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -66,6 +66,7 @@ struct RunInfo {
     speed: f64,
     direction_deg: f64,
     converged_at: Option<f64>,
+    settled_at: Option<f64>,
     simulated_s: f64,
 }
 
@@ -91,6 +92,7 @@ fn read_info(path: &Path) -> Result<RunInfo, FigureError> {
         speed: num("target_speed_m_s")?,
         direction_deg: num("target_direction_deg")?,
         converged_at: v.get("converged_at_s").and_then(|x| x.as_f64()),
+        settled_at: v.get("settled_at_s").and_then(|x| x.as_f64()),
         simulated_s: num("simulated_s")?,
     })
 }
@@ -135,9 +137,12 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     if t.is_empty() {
         return Err(err(format!("{}: no rows", dir.join("load.csv").display())));
     }
-    let phi = info.direction_deg.to_radians();
-    let (dx, dy) = (phi.cos(), phi.sin());
     let (x0, y0, theta0) = (x[0], y[0], theta[0]);
+    // The command in force at each row (older files without it: the summary's target).
+    let commands: Vec<(f64, f64)> = match (load.column("v_des"), load.column("phi")) {
+        (Ok(v), Ok(p)) => v.iter().copied().zip(p.iter().copied()).collect(),
+        _ => vec![(info.speed, info.direction_deg.to_radians()); t.len()],
+    };
     // Robots' series, by index.
     let (rt, ri, rx, ry) = (robots.column("t")?, robots.column("robot")?, robots.column("x")?, robots.column("y")?);
     let (s1, s2) = (robots.column(&info.sliding[0])?, robots.column(&info.sliding[1])?);
@@ -150,7 +155,6 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
 
     // Trajectories (Figs. 3, 7, 10).
     let t_end = *t.last().expect("not empty");
-    let desired_len = info.speed * t_end;
     let mut paths = Panel {
         title: format!("paths over {t_end:.1} s (dots: starts)"),
         x_label: "x (m)".into(),
@@ -168,12 +172,16 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     let load_path: Vec<(f64, f64)> = x.iter().zip(y).map(|(&a, &b)| (a, b)).collect();
     paths.markers.push((x0, y0, BLACK));
     paths.lines.push(Line::solid(thin(load_path, MAX_POINTS), BLACK, 3, Some("load CG".into())));
-    // On top: the load follows it closely.
-    paths.lines.push(Line::dashed(
-        vec![(x0, y0), (x0 + desired_len * dx, y0 + desired_len * dy)],
-        RGBColor(255, 200, 0),
-        Some(format!("desired path ({} m/s, {} deg)", info.speed, info.direction_deg)),
-    ));
+    // On top: the load follows it closely. The path the commands ask for, from the start:
+    // `v_des` along `phi`, a corner wherever the command changed.
+    let desired = desired_path((x0, y0), t, &commands);
+    let changed = commands.windows(2).any(|w| w[0] != w[1]);
+    let desired_label = if changed {
+        "desired path (the commands in force)".to_string()
+    } else {
+        format!("desired path ({} m/s, {} deg)", value_label(commands[0].0), value_label(commands[0].1.to_degrees()))
+    };
+    paths.lines.push(Line::dashed(desired, RGBColor(255, 200, 0), Some(desired_label)));
     let trajectories = Figure {
         name: "trajectories".into(),
         caption: format!("{}: trajectories of the load and the robots", info.scene),
@@ -209,25 +217,41 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         p
     };
     let converged = match info.converged_at {
-        Some(tc) => format!("all inside their boundary layers from {tc:.3} s"),
-        None => "never all inside their boundary layers".into(),
+        Some(tc) => format!("true states inside their layers from {tc:.3} s"),
+        None => "never all inside their layers".into(),
+    };
+    let settled = match info.settled_at {
+        Some(ts) => format!("load settled at {ts:.3} s"),
+        None => "load never settled".into(),
     };
     let sliding = Figure {
         name: "sliding".into(),
-        caption: format!("{}: sliding variables over the first {window:.2} s ({converged})", info.scene),
+        caption: format!("{}: sliding variables, first {window:.2} s ({converged}; {settled})", info.scene),
         size: (1000, 800),
         grid: (2, 1),
         panels: vec![sliding_panel(0, s1), sliding_panel(1, s2)],
         heatmap: None,
     };
 
-    // Rotation and lateral drift (Fig. 5).
+    // Rotation and lateral drift (Fig. 5): the drift off the desired path of the command in
+    // force, from where the load was when it was given.
     let rotation: Vec<(f64, f64)> = t.iter().zip(theta).map(|(&t, &th)| (t, th - theta0)).collect();
-    let drift: Vec<(f64, f64)> =
-        t.iter().zip(x.iter().zip(y)).map(|(&t, (&a, &b))| (t, dx * (b - y0) - dy * (a - x0))).collect();
+    let mut start = (x0, y0);
+    let drift_m: Vec<(f64, f64)> = (0..t.len())
+        .map(|k| {
+            if k > 0 && commands[k] != commands[k - 1] {
+                start = (x[k], y[k]);
+            }
+            let (dx, dy) = (commands[k].1.cos(), commands[k].1.sin());
+            (t[k], dx * (y[k] - start.1) - dy * (x[k] - start.0))
+        })
+        .collect();
+    let span = drift_m.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
+    let (scale, unit) = chart::length_unit(span);
+    let drift: Vec<(f64, f64)> = drift_m.iter().map(|&(t, d)| (t, d * scale)).collect();
     let rotation_drift = Figure {
         name: "rotation_drift".into(),
-        caption: format!("{}: rotation of the load and its drift off the desired path", info.scene),
+        caption: format!("{}: rotation of the load and its drift off the desired path ({settled})", info.scene),
         size: (1000, 800),
         grid: (2, 1),
         panels: vec![
@@ -241,7 +265,7 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
             Panel {
                 title: "lateral drift of the load CG (left of the desired path positive)".into(),
                 x_label: "t (s)".into(),
-                y_label: "drift (m)".into(),
+                y_label: format!("drift ({unit})"),
                 lines: vec![Line::solid(thin(drift, MAX_POINTS), RED, 2, None)],
                 ..Panel::default()
             },
@@ -249,6 +273,36 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         heatmap: None,
     };
     Ok(vec![trajectories, sliding, rotation_drift])
+}
+
+/// The path the recorded commands ask for from `start`: `v_des` along `phi` over each row's
+/// interval, with a point wherever the command changed (and at both ends).
+fn desired_path(start: (f64, f64), t: &[f64], commands: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut p = start;
+    let mut out = vec![p];
+    for k in 1..t.len() {
+        let (v, phi) = commands[k - 1];
+        let h = t[k] - t[k - 1];
+        p = (p.0 + v * h * phi.cos(), p.1 + v * h * phi.sin());
+        if k + 1 == t.len() || commands[k] != commands[k - 1] {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// An angle series (deg) made continuous: each value the one of its turns nearest the
+/// previous (the first nearest `reference`), so that a heading near 180 deg does not jump.
+fn unwrap_deg(values: &[f64], reference: f64) -> Vec<f64> {
+    let mut last = reference;
+    values
+        .iter()
+        .map(|&v| {
+            let u = v + 360.0 * ((last - v) / 360.0).round();
+            last = u;
+            u
+        })
+        .collect()
 }
 
 fn trials_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
@@ -276,6 +330,14 @@ fn trials_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         ("heading", "heading of the load CG's velocity", "deg", direction),
     ] {
         let (mean, std) = (table.column(&format!("{key}_mean"))?, table.column(&format!("{key}_std"))?);
+        // Headings are circular means: drawn continuous, near the target.
+        let unwrapped;
+        let mean = if key == "heading" {
+            unwrapped = unwrap_deg(mean, target.unwrap_or(0.0));
+            &unwrapped[..]
+        } else {
+            mean
+        };
         let mut p = Panel {
             title: format!("{title}: mean ± 1 std over {trials} trials"),
             x_label: "t (s)".into(),
@@ -289,19 +351,26 @@ fn trials_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         }
         panels.push(p);
     }
-    let (xm, ym, ys) = (table.column("x_mean")?, table.column("y_mean")?, table.column("y_std")?);
+    let (xm, ym_m, ys_m) = (table.column("x_mean")?, table.column("y_mean")?, table.column("y_std")?);
+    // y in a unit that reads (millimetres when the paths stay within centimetres of the axis).
+    let y_extent = ym_m.iter().zip(ys_m).map(|(m, s)| m.abs() + s).fold(0.0, f64::max);
+    let (scale, unit) = chart::length_unit(y_extent);
+    let ym: Vec<f64> = ym_m.iter().map(|v| v * scale).collect();
+    let ys: Vec<f64> = ys_m.iter().map(|v| v * scale).collect();
+    let (ym, ys) = (&ym[..], &ys[..]);
     let mut path = Panel {
         title: format!("path of the load CG: mean ± 1 std of y over {trials} trials"),
         x_label: "x (m)".into(),
-        y_label: "y (m)".into(),
+        y_label: format!("y ({unit})"),
         bands: vec![Band { points: band(ym, ys, xm), colour: blue, label: Some("± 1 std of y".into()) }],
         lines: vec![Line::solid(line(xm, ym), blue, 2, Some("mean".into()))],
         ..Panel::default()
     };
-    if let (Some(v), Some(d), Some(&x0), Some(&y0)) = (speed, direction, xm.first(), ym.first()) {
+    if let (Some(v), Some(d), Some(&x0), Some(&y0)) = (speed, direction, xm.first(), ym_m.first()) {
         let (c, s) = (d.to_radians().cos(), d.to_radians().sin());
         let len = v * t_end;
-        path.lines.push(Line::dashed(vec![(x0, y0), (x0 + len * c, y0 + len * s)], BLACK, Some("desired path".into())));
+        let end = (x0 + len * c, (y0 + len * s) * scale);
+        path.lines.push(Line::dashed(vec![(x0, y0 * scale), end], BLACK, Some("desired path".into())));
     }
     panels.push(path);
     Ok(vec![Figure {
@@ -315,8 +384,11 @@ fn trials_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
 }
 
 /// The metrics a sweep's figures draw, with their axis labels.
-const SWEEP_METRICS: [(&str, &str); 2] =
-    [("converged_at_s", "converged at (s)"), ("max_lateral_drift_m", "max lateral drift (m)")];
+const SWEEP_METRICS: [(&str, &str); 3] = [
+    ("converged_at_s", "converged at (s)"),
+    ("settled_at_s", "settled at (s)"),
+    ("max_lateral_drift_m", "max lateral drift (m)"),
+];
 
 /// A swept parameter's axis label, with its unit when the name is a known one.
 fn param_label(name: &str) -> String {
@@ -389,9 +461,12 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         }
         figures.push(Figure {
             name: format!("sweep_{}", param.replace(['.', '/', ' '], "_")),
-            caption: format!("sweep over {}: converged time and drift against {param}", params.join(" x ")),
-            size: (1000, 800),
-            grid: (2, 1),
+            caption: format!(
+                "sweep over {}: converged and settled times and drift against {param}",
+                params.join(" x ")
+            ),
+            size: (1000, 1100),
+            grid: (3, 1),
             panels,
             heatmap: None,
         });
@@ -427,8 +502,8 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         figures.push(Figure {
             name: "sweep_heatmap".into(),
             caption: format!("sweep over {} x {}", params[0], params[1]),
-            size: (1000, 1000),
-            grid: (2, 1),
+            size: (1000, 1400),
+            grid: (3, 1),
             panels: Vec::new(),
             heatmap: Some(maps),
         });

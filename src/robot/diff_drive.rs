@@ -40,12 +40,13 @@ pub struct WheelTorques {
     pub left: f64,
 }
 
-/// What the tyres did in the last step (for telemetry).
+/// The tyres: their slip now (for telemetry) and what the ground did in the last step.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct TyreState {
-    /// Longitudinal slip `r thd - u` of the right and left wheel, m/s.
+    /// Longitudinal slip `r thd - u` of the right and left wheel at the current state, m/s
+    /// (written when the robot is sensed, so that a recorded row holds the slip of its time).
     pub slip: [f64; 2],
-    /// Whether each wheel slid at the friction limit.
+    /// Whether each wheel slid at the friction limit in the last step.
     pub sliding: [bool; 2],
     /// The ground's force on the robot, world frame, N.
     pub force: DVec2,
@@ -84,6 +85,6 @@ pub fn apply_wheel_contact(clock: Res<crate::schedule::SimClock>, mut robots: Qu
         let c = drive.base.contact(yaw_of(transform), body, wheels.0, tau, tyres.lateral_drift, dt);
         wheels.0 = c.wheels;
         *external = ExternalForce { force: c.force.as_vec2(), torque: c.torque as f32 };
-        *tyres = TyreState { slip: c.slip, sliding: c.sliding, force: c.force, lateral_drift: c.lateral_drift };
+        *tyres = TyreState { slip: tyres.slip, sliding: c.sliding, force: c.force, lateral_drift: c.lateral_drift };
     }
 }

@@ -90,9 +90,6 @@ pub struct Contact {
     pub torque: f64,
     /// Wheel speeds at the end of the step.
     pub wheels: WheelSpeeds,
-    /// Longitudinal slip of each wheel at the start of the step, `r thd - u`, m/s
-    /// (right, left).
-    pub slip: [f64; 2],
     /// Whether each wheel's impulse hit the friction limit (right, left).
     pub sliding: [bool; 2],
     /// Sideways creep of the contact since it last stuck, m (the next step's input).
@@ -123,6 +120,15 @@ impl WheelBase {
     /// Forward speed from the wheel speeds (rolling), m/s.
     pub fn speed(&self, w: WheelSpeeds) -> f64 {
         self.wheel_radius * 0.5 * (w.right + w.left)
+    }
+
+    /// Longitudinal slip `r thd_w - u_w` of each wheel (right, left), m/s: its rim speed less
+    /// the forward speed of the body at that wheel, for a heading (rad), the body's velocity
+    /// and the wheel speeds at one instant.
+    pub fn slip(&self, heading: f64, body: BodyVelocity, wheels: WheelSpeeds) -> [f64; 2] {
+        let (r, half) = (self.wheel_radius, 0.5 * self.track_width);
+        let forward = DVec2::from_angle(heading).dot(body.linear);
+        [r * wheels.right - (forward + half * body.angular), r * wheels.left - (forward - half * body.angular)]
     }
 
     /// The ground's impulses over a step `dt` (s) for motor torques `tau` (right, left; N m),
@@ -176,13 +182,10 @@ impl WheelBase {
             right: (a_r - r * p_r / self.wheel_inertia) / c,
             left: (a_l - r * p_l / self.wheel_inertia) / c,
         };
-        let slip =
-            [r * wheels.right - (forward + half * body.angular), r * wheels.left - (forward - half * body.angular)];
         Contact {
             force: (f * (p_r + p_l) + n * (q_r + q_l)) / dt,
             torque: half * (p_r - p_l) / dt,
             wheels: wheels_out,
-            slip,
             sliding: [slide_r, slide_l],
             lateral_drift: if slide_r || slide_l { 0.0 } else { drift },
         }
@@ -267,6 +270,40 @@ mod tests {
         );
         // It went straight along its heading.
         assert!((robot.heading - 0.3).abs() < 1e-12 && robot.pos.perp_dot(DVec2::from_angle(0.3)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_turning_torque_gives_the_yaw_time_constant_of_54() {
+        // tau_R = -tau_L: (A - B) thdd_H + K thd_H = tau_H, so the yaw rate w = 2 r thd_H / L
+        // rises with time constant (A - B) / K: the turning inertia J r^2 / L^2 (twice, with
+        // the wheel's) and not the mass. A robot with a heavier body (J four times) turns four
+        // times slower to start; its steady yaw rate is the same.
+        for inertia in [6.5e-4, 2.6e-3] {
+            let base = WheelBase { inertia, ..pheeno() };
+            let dt = 1e-4;
+            let tau = 1e-3;
+            let steady = 2.0 * base.wheel_radius * (tau / base.damping) / base.track_width;
+            let time_constant = (base.a() - base.b()) / base.damping;
+            assert!(
+                (base.a() - base.b() - (base.wheel_inertia + 2.0 * inertia * 0.016f64.powi(2) / 0.01)).abs() < 1e-15,
+                "A - B = I_w + 2 J r^2 / L^2"
+            );
+            let mut robot = Free::new(base);
+            let (mut t, mut t63) = (0.0, None);
+            while t < 8.0 * time_constant {
+                robot.step([tau, -tau], DVec2::ZERO, dt);
+                t += dt;
+                if t63.is_none() && robot.body.angular >= (1.0 - (-1.0f64).exp()) * steady {
+                    t63 = Some(t);
+                }
+            }
+            let t63 = t63.expect("reaches 63 %");
+            assert!(
+                (t63 - time_constant).abs() / time_constant < 0.02,
+                "J = {inertia}: yaw time constant {t63} s, (54) predicts {time_constant} s"
+            );
+            assert!((robot.body.angular - steady).abs() / steady < 1e-3, "steady yaw rate {}", robot.body.angular);
+        }
     }
 
     #[test]

@@ -8,10 +8,12 @@
 //! are in degrees where the field name ends in `_deg`).
 
 pub mod generate;
+mod mass;
 mod shape;
 mod spawn;
 mod validate;
 
+pub use mass::TeamMass;
 pub use shape::{Polygon, ShapeProperties};
 pub use spawn::{ActiveScene, SceneEntity, ScenePlugin, spawn_scene};
 pub use validate::FieldError;
@@ -155,6 +157,14 @@ pub struct RobotSpec {
     /// `DiffDrive` only: its wheels, body and arm (default: a Pheeno, see [`DiffDriveSpec`]).
     #[serde(default)]
     pub drive: Option<DiffDriveSpec>,
+}
+
+impl RobotSpec {
+    /// The largest force of a point-mass robot, N (validation requires it of every
+    /// point-mass robot; 0 for a robot without one: it cannot push).
+    pub fn max_force_n(&self) -> f64 {
+        self.max_force.unwrap_or(0.0)
+    }
 }
 
 /// The robot kinds.
@@ -368,6 +378,12 @@ impl Scene {
     /// The team's kind (validation makes every robot the same kind).
     pub fn robot_kind(&self) -> RobotKind {
         self.robots.first().map(|r| r.kind).unwrap_or(RobotKind::PointMass)
+    }
+
+    /// Whether a run of the scene draws random numbers (so that runs with other seeds
+    /// differ): noisy sensors with a random error.
+    pub fn is_random(&self) -> bool {
+        self.sensors.is_some_and(|s| s.is_random())
     }
 
     /// The target direction `phi`, rad.

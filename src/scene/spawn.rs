@@ -1,12 +1,12 @@
 //! Turning a scene into entities: the load as one compound rapier body, and one entity per
 //! robot with its sensors, its target, its controller and its command.
 
-use super::{ControllerSpec, RobotKind, Scene, ShapeSpec};
+use super::{ControllerSpec, Scene, ShapeSpec, TeamMass};
 use crate::control::heading_speed::MotorServo;
 use crate::control::{
-    ForceCommand, ForceLimit, HeadingSpeedGains, SlidingModeGains, SlidingVariables, TransportTarget,
+    BroadcastCommand, ForceCommand, ForceLimit, HeadingSpeedGains, SlidingModeGains, SlidingVariables, TransportTarget,
 };
-use crate::physics::{ExternalDisturbance, Load, LoadFrame, LoadState, WorldOrigin};
+use crate::physics::{ExternalDisturbance, Load, LoadFrame, LoadState, LoadWrench, WorldOrigin};
 use crate::robot::wheels::{GRAVITY, WheelBase};
 use crate::robot::{
     Actuator, ArmPivot, Attachment, BoundaryLayers, DiffDrive, PointMass, Robot, RobotKinematics, TyreState,
@@ -43,30 +43,15 @@ fn spawn_active_scene(mut commands: Commands, scene: Res<ActiveScene>, mut origi
 /// load body's initial position.
 pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Scene) {
     let load = &scene.load;
-    let attach: Vec<DVec2> = scene.robots.iter().map(|r| DVec2::new(r.attach.0, r.attach.1)).collect();
-    // Point masses are part of the load's body; differential-drive robots are bodies of their own.
-    let compound = scene.robot_kind() == RobotKind::PointMass;
-    let robot_mass: f64 = if compound { scene.robots.iter().map(|r| r.mass).sum() } else { 0.0 };
-    let total_mass = load.mass + robot_mass;
+    // Point masses are part of the load's body; differential-drive robots are bodies of their
+    // own (then the body is the load alone: `c = 0`).
+    let mass = TeamMass::of(scene);
     // Composite CG in the load frame: the rapier body's origin.
-    let c = if compound {
-        scene.robots.iter().zip(&attach).map(|(r, a)| r.mass * *a).sum::<DVec2>() / total_mass
-    } else {
-        DVec2::ZERO
-    };
+    let c = mass.cg;
     let theta0 = load.pose.theta_deg.to_radians();
     let p0 = DVec2::new(load.pose.x, load.pose.y);
     let body0 = p0 + DVec2::from_angle(theta0).rotate(c);
     origin.offset = body0;
-
-    // The robots' point masses, as one mass-properties term of the body (body frame).
-    let robots_com = if robot_mass > 0.0 {
-        scene.robots.iter().zip(&attach).map(|(r, a)| r.mass * (*a - c)).sum::<DVec2>() / robot_mass
-    } else {
-        DVec2::ZERO
-    };
-    let robots_inertia: f64 =
-        scene.robots.iter().zip(&attach).map(|(r, a)| r.mass * (*a - c - robots_com).length_squared()).sum();
 
     let collider = load_collider(scene, -c);
     let load_entity = commands
@@ -78,16 +63,17 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
             collider,
             ColliderMassProperties::MassProperties(MassProperties {
                 local_center_of_mass: (-c).as_vec2(),
-                mass: load.mass as f32,
-                principal_inertia: scene.load_inertia() as f32,
+                mass: mass.load_mass as f32,
+                principal_inertia: mass.load_inertia as f32,
             }),
+            // The robots' point masses, as one mass-properties term of the body (body frame).
             AdditionalMassProperties::MassProperties(MassProperties {
-                local_center_of_mass: robots_com.as_vec2(),
-                mass: robot_mass as f32,
-                principal_inertia: robots_inertia as f32,
+                local_center_of_mass: mass.robots_com.as_vec2(),
+                mass: mass.robots_mass as f32,
+                principal_inertia: mass.robots_inertia as f32,
             }),
             LoadFrame { cg_in_body: -c },
-            ExternalDisturbance::default(),
+            (ExternalDisturbance::default(), LoadWrench::default()),
             LoadState {
                 position: p0,
                 theta: theta0,
@@ -100,6 +86,7 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
         .id();
 
     let target = TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() };
+    commands.insert_resource(BroadcastCommand(target));
     let layers = BoundaryLayers(scene.controller.boundary_layers());
     let ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } = scene.controller else {
         spawn_diff_drive_team(commands, scene, load_entity, origin, target, layers);
@@ -109,14 +96,19 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
     let robots: Vec<_> = scene
         .robots
         .iter()
-        .zip(attach)
+        .zip(&mass.arms)
         .enumerate()
-        .map(|(index, (spec, a))| {
+        .map(|(index, (spec, arm))| {
+            let a = DVec2::new(spec.attach.0, spec.attach.1);
+            let position = p0 + DVec2::from_angle(theta0).rotate(a);
             (
                 (SceneEntity, Robot { index, kind: spec.kind }, PointMass { mass_kg: spec.mass }),
-                Attachment { in_load: a, in_body: a - c },
+                (
+                    Attachment { in_load: a, in_body: *arm },
+                    RobotKinematics { position, velocity: DVec2::ZERO, heading: theta0 },
+                ),
                 (VelocitySensor::default(), HeadingSensor(theta0)),
-                (target, gains, ForceLimit(spec.max_force.unwrap_or(0.0)), layers),
+                (target, gains, ForceLimit(spec.max_force_n()), layers),
                 (ForceCommand::default(), SlidingVariables::default(), Actuator::default()),
             )
         })
@@ -171,9 +163,13 @@ fn spawn_diff_drive_team(
                 .into()
         };
         let drive = DiffDrive { base, max_torque: d.max_torque, body_radius: d.body_radius };
+        let sensors = scene.sensors.map(|spec| NoisySensors {
+            suite: SensorSuite::new(spec, scene.sim.seed, index as u64, scene.sim.dt),
+            filter: ComplementaryFilter { heading, speed: 0.0 },
+        });
         // The motor driver's speed loop is tuned to the period its encoders are read at.
-        let encoder_period = match scene.sensors {
-            Some(s) if s.noise => 1.0 / s.encoder_hz,
+        let encoder_period = match &sensors {
+            Some(n) if n.suite.spec.noise => n.suite.encoder_period(),
             _ => scene.sim.dt,
         };
         let mut robot = commands.spawn((
@@ -199,11 +195,8 @@ fn spawn_diff_drive_team(
             (target, gains, layers),
             (WheelTorques::default(), SlidingVariables::default(), Actuator::default(), TyreState::default()),
         ));
-        if let Some(sensors) = scene.sensors {
-            robot.insert(NoisySensors {
-                suite: SensorSuite::new(sensors, scene.sim.seed, index as u64),
-                filter: ComplementaryFilter { heading, speed: 0.0 },
-            });
+        if let Some(sensors) = sensors {
+            robot.insert(sensors);
         }
     }
 }

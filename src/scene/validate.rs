@@ -184,6 +184,29 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
         }
         c.positive("sensors.counts_per_rev", sensors.counts_per_rev);
         c.positive("sensors.encoder_hz", sensors.encoder_hz);
+        let hz = sensors.encoder_hz;
+        if hz.is_finite() && hz > 0.0 && s.dt.is_finite() && s.dt > 0.0 {
+            // The encoders are read every whole number of steps: a rate between two would
+            // silently run at another one (and the motor servo is tuned to the rate).
+            let steps = crate::sensors::noise::encoder_steps(hz, s.dt);
+            if steps < 1.0 - 1e-9 {
+                c.fail(
+                    "sensors.encoder_hz",
+                    format!("must be at most 1 / sim.dt = {} Hz (one sample a step), got {hz}", 1.0 / s.dt),
+                );
+            } else if (steps - steps.round()).abs() > 1e-6 * steps {
+                let (lo, hi) = (steps.floor().max(1.0), steps.ceil());
+                c.fail(
+                    "sensors.encoder_hz",
+                    format!(
+                        "must make its period a whole number of sim.dt = {} s steps, got {hz} Hz ({steps:.3} steps; {} Hz or {} Hz would do)",
+                        s.dt,
+                        round_sig(1.0 / (hi * s.dt)),
+                        round_sig(1.0 / (lo * s.dt))
+                    ),
+                );
+            }
+        }
         c.non_negative("sensors.compass_noise_deg", sensors.compass_noise_deg);
         c.finite("sensors.compass_bias_deg", sensors.compass_bias_deg);
         c.non_negative("sensors.compass_walk_deg_per_sqrt_s", sensors.compass_walk_deg_per_sqrt_s);
@@ -234,4 +257,10 @@ fn validate_shape(c: &mut Check, shape: &ShapeSpec) -> bool {
         }
     }
     c.0.len() == before
+}
+
+/// A value to 6 significant digits, for suggestions in messages.
+fn round_sig(v: f64) -> f64 {
+    let scale = 10f64.powi(5 - v.abs().log10().floor() as i32);
+    (v * scale).round() / scale
 }

@@ -7,8 +7,8 @@
 pub mod noise;
 
 use crate::physics::{Load, LoadState, WorldOrigin, wrap_angle, yaw_of};
-use crate::robot::wheels::WheelSpeeds;
-use crate::robot::{Attachment, DiffDrive, PointMass, RobotKinematics, Wheels};
+use crate::robot::wheels::{BodyVelocity, WheelSpeeds};
+use crate::robot::{Attachment, DiffDrive, PointMass, RobotKinematics, TyreState, Wheels};
 use crate::scene::RobotKind;
 use crate::schedule::{SimStep, SimSystems};
 use bevy::math::DVec2;
@@ -63,16 +63,19 @@ impl Plugin for SensorPlugin {
 }
 
 /// A rigidly attached robot moves with the load's body: its velocity is
-/// `v_c + w x (R r_i)` and its heading the load's orientation.
+/// `v_c + w x (R r_i)` and its heading the load's orientation (ideal sensors). Its true
+/// pose is kept for telemetry.
 pub fn sense_attached_robots(
     load: Single<&LoadState, With<Load>>,
-    mut robots: Query<(&Attachment, &mut VelocitySensor, &mut HeadingSensor), With<PointMass>>,
+    mut robots: Query<(&Attachment, &mut VelocitySensor, &mut HeadingSensor, &mut RobotKinematics), With<PointMass>>,
 ) {
     let state = *load;
     let rotation = DVec2::from_angle(state.theta);
-    for (attachment, mut velocity, mut heading) in &mut robots {
+    for (attachment, mut velocity, mut heading, mut truth) in &mut robots {
         let arm = rotation.rotate(attachment.in_body);
-        velocity.0 = state.body_velocity + state.omega * arm.perp();
+        let v = state.body_velocity + state.omega * arm.perp();
+        *truth = RobotKinematics { position: state.body_position + arm, velocity: v, heading: state.theta };
+        velocity.0 = v;
         heading.0 = state.theta;
     }
 }
@@ -87,17 +90,23 @@ pub fn sense_diff_drive(
     mut robots: Query<(
         (&Transform, &Velocity, &Wheels, &DiffDrive),
         (&mut WheelEncoders, &mut HeadingSensor, &mut VelocitySensor, &mut StateEstimate),
-        &mut RobotKinematics,
+        (&mut RobotKinematics, &mut TyreState),
         Option<&mut NoisySensors>,
     )>,
 ) {
     let (t, dt) = (clock.time(), clock.dt);
-    for ((transform, velocity, wheels, drive), (mut encoders, mut heading, mut v, mut estimate), mut truth, noisy) in
-        &mut robots
+    for (
+        (transform, velocity, wheels, drive),
+        (mut encoders, mut heading, mut v, mut estimate),
+        (mut truth, mut tyres),
+        noisy,
+    ) in &mut robots
     {
         // Unwrapped: the new heading is the one nearest the previous.
         let yaw = truth.heading + wrap_angle(yaw_of(transform) - truth.heading);
         v.0 = velocity.linear.as_dvec2();
+        let body = BodyVelocity { linear: v.0, angular: velocity.angular as f64 };
+        tyres.slip = drive.base.slip(yaw, body, wheels.0);
         *truth = RobotKinematics {
             position: origin.offset + transform.translation.truncate().as_dvec2(),
             velocity: v.0,
@@ -112,7 +121,7 @@ pub fn sense_diff_drive(
             }
             Some(mut n) => {
                 let forward = DVec2::from_angle(yaw).dot(v.0);
-                let read = n.suite.read(t, dt, [wheels.0.right, wheels.0.left], yaw, forward);
+                let read = n.suite.read(t, [wheels.0.right, wheels.0.left], yaw, forward);
                 encoders.0 = WheelSpeeds { right: read.wheels[0], left: read.wheels[1] };
                 heading.0 = read.compass;
                 let odo = r * (read.wheel_turn[0] - read.wheel_turn[1]) / drive.base.track_width;

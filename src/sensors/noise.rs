@@ -2,13 +2,16 @@
 //! into the state estimate its controller reads (the paper's hardware experiment, Sec. VII).
 //!
 //! # Sensor models (per robot, each with its own seeded random stream)
-//! - **Wheel encoders**: `counts_per_rev` counts per wheel revolution, read at `encoder_hz`;
-//!   the measured wheel speed is the change in (whole) counts over the sample period, held
-//!   between samples. Quantization: `2 pi / counts_per_rev / T` rad/s.
-//! - **Compass**: true heading + a constant bias + a slowly wandering error (a random walk,
-//!   each robot its own: the room's magnetic field bends differently along each path) + an
-//!   optional sinusoidal disturbance (amplitude, period, a random phase per robot) + white
-//!   noise.
+//! - **Wheel encoders**: `counts_per_rev` counts per wheel revolution, read at `encoder_hz`
+//!   (every `1 / (encoder_hz dt)` steps: validation requires a whole number); the measured
+//!   wheel speed is the change in (whole) counts over the sample period, held between
+//!   samples. Quantization: `2 pi / counts_per_rev / T` rad/s.
+//! - **Compass**: true heading + a constant bias + a slowly wandering error + an optional
+//!   sinusoidal disturbance (amplitude, period, a random phase per robot) + white noise. The
+//!   wandering error is a random walk, each robot its own (the room's magnetic field bends
+//!   differently along each path): every step it moves by a normal increment of standard
+//!   deviation `compass_walk_deg_per_sqrt_s * sqrt(dt)`, so its variance grows as
+//!   `walk^2 t` (1.64 deg of standard deviation after 30 s at the default 0.3 deg/sqrt(s)).
 //! - **Accelerometer** (forward axis): true forward acceleration + bias + white noise.
 //!
 //! Defaults are assumptions of this project (a Pheeno's encoders are quadrature encoders on
@@ -80,6 +83,18 @@ impl Default for SensorSpec {
     }
 }
 
+impl SensorSpec {
+    /// Whether the sensors draw random errors (white noise, a random walk, a disturbance of
+    /// random phase); biases and quantization are deterministic.
+    pub fn is_random(&self) -> bool {
+        self.noise
+            && (self.compass_noise_deg > 0.0
+                || self.compass_walk_deg_per_sqrt_s > 0.0
+                || self.compass_disturbance_deg > 0.0
+                || self.accel_noise > 0.0)
+    }
+}
+
 /// SplitMix64: a small, fast, seedable generator (one stream per robot and trial).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SplitMix64(pub u64);
@@ -133,6 +148,11 @@ impl ComplementaryFilter {
     }
 }
 
+/// Steps per encoder sample at `hz` with step `dt` (s); validation requires a whole number.
+pub fn encoder_steps(hz: f64, dt: f64) -> f64 {
+    1.0 / (hz * dt)
+}
+
 /// One robot's sensors: their state and random stream.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SensorSuite {
@@ -147,8 +167,12 @@ pub struct SensorSuite {
     counts: [f64; 2],
     /// Held measured wheel speeds (right, left), rad/s.
     held: [f64; 2],
-    /// Time since the last encoder sample, s.
-    since_sample: f64,
+    /// Steps between two encoder samples.
+    sample_every: u64,
+    /// Steps since the last encoder sample.
+    since_sample: u64,
+    /// Step length, s.
+    dt: f64,
     /// Previous true forward speed, m/s (for the accelerometer).
     last_forward: f64,
     /// The compass's wandering error now, rad.
@@ -169,8 +193,8 @@ pub struct Readings {
 }
 
 impl SensorSuite {
-    /// The sensors of robot `index` in a run seeded `seed`.
-    pub fn new(spec: SensorSpec, seed: u64, index: u64) -> SensorSuite {
+    /// The sensors of robot `index` in a run seeded `seed`, read every step of `dt` seconds.
+    pub fn new(spec: SensorSpec, seed: u64, index: u64, dt: f64) -> SensorSuite {
         let mut rng = SplitMix64::stream(seed, index);
         let phase = TAU * rng.uniform();
         SensorSuite {
@@ -180,16 +204,28 @@ impl SensorSuite {
             angle: [0.0; 2],
             counts: [0.0; 2],
             held: [0.0; 2],
-            since_sample: 0.0,
+            sample_every: encoder_steps(spec.encoder_hz, dt).round().max(1.0) as u64,
+            since_sample: 0,
+            dt,
             last_forward: 0.0,
             walk: 0.0,
         }
     }
 
-    /// Reads the sensors after a step `dt` (s) at time `t` (s), from the true wheel speeds
-    /// (rad/s), heading (rad) and forward speed (m/s).
-    pub fn read(&mut self, t: f64, dt: f64, wheels: [f64; 2], heading: f64, forward: f64) -> Readings {
-        let s = self.spec;
+    /// The compass's wandering error now, rad.
+    pub fn compass_walk(&self) -> f64 {
+        self.walk
+    }
+
+    /// The encoder sample period that runs, s (a whole number of steps).
+    pub fn encoder_period(&self) -> f64 {
+        self.sample_every as f64 * self.dt
+    }
+
+    /// Reads the sensors after a step at time `t` (s), from the true wheel speeds (rad/s),
+    /// heading (rad) and forward speed (m/s).
+    pub fn read(&mut self, t: f64, wheels: [f64; 2], heading: f64, forward: f64) -> Readings {
+        let (s, dt) = (self.spec, self.dt);
         let accel_true = (forward - self.last_forward) / dt;
         self.last_forward = forward;
         let before = self.counts;
@@ -206,20 +242,25 @@ impl SensorSuite {
             };
         }
         let tick = TAU / s.counts_per_rev;
-        self.since_sample += dt;
-        if self.since_sample + 1e-12 >= 1.0 / s.encoder_hz {
+        self.since_sample += 1;
+        if self.since_sample >= self.sample_every {
+            let period = self.since_sample as f64 * dt;
             for k in 0..2 {
                 let counts = (self.angle[k] / tick).floor();
-                self.held[k] = (counts - self.counts[k]) * tick / self.since_sample;
+                self.held[k] = (counts - self.counts[k]) * tick / period;
                 self.counts[k] = counts;
                 turn[k] = (counts - before[k]) * tick;
             }
-            self.since_sample = 0.0;
+            self.since_sample = 0;
         }
+        // The random walk: an increment of std `walk sqrt(dt)` every step (drawn even when the
+        // walk is 0, so that turning it on changes nothing else of the robot's stream).
+        self.walk += s.compass_walk_deg_per_sqrt_s.to_radians() * dt.sqrt() * self.rng.gaussian();
         let disturbance =
             s.compass_disturbance_deg.to_radians() * (TAU * t / s.compass_disturbance_period_s + self.phase).sin();
         let compass = heading
             + s.compass_bias_deg.to_radians()
+            + self.walk
             + disturbance
             + s.compass_noise_deg.to_radians() * self.rng.gaussian();
         let accel = accel_true + s.accel_bias + s.accel_noise * self.rng.gaussian();
@@ -238,9 +279,13 @@ mod tests {
         (heading, speed)
     }
 
-    fn run(spec: SensorSpec, seconds: f64) -> Vec<(f64, f64, f64, f64)> {
+    /// (t, filter heading error, filter speed error, raw compass error, compass walk).
+    type Sample = (f64, f64, f64, f64, f64);
+
+    /// The samples of a run.
+    fn run(spec: SensorSpec, seconds: f64) -> Vec<Sample> {
         let (dt, r, l) = (1e-3, 0.016, 0.1);
-        let mut sensors = SensorSuite::new(spec, 7, 0);
+        let mut sensors = SensorSuite::new(spec, 7, 0, dt);
         let (h0, _) = truth(0.0);
         let mut filter = ComplementaryFilter { heading: h0, speed: 0.0 };
         let mut out = Vec::new();
@@ -253,28 +298,86 @@ mod tests {
             let w = (h - h_prev) / dt;
             // Wheel speeds of that motion: v = r (R + L)/2, w = r (R - L)/L.
             let wheels = [(v + w * l / 2.0) / r, (v - w * l / 2.0) / r];
-            let read = sensors.read(t, dt, wheels, h, v);
+            let read = sensors.read(t, wheels, h, v);
             let odo = r * (read.wheel_turn[0] - read.wheel_turn[1]) / l;
             let enc = r * 0.5 * (read.wheels[0] + read.wheels[1]);
             filter.update(&spec, dt, odo, enc, read.compass, read.accel);
-            out.push((t, filter.heading - h, filter.speed - v, read.compass - h));
+            out.push((t, filter.heading - h, filter.speed - v, read.compass - h, sensors.compass_walk()));
         }
         out
     }
 
     #[test]
-    fn heading_error_stays_small_under_noise_and_disturbance() {
-        let spec = SensorSpec::default();
+    fn the_filter_cuts_the_white_noise_and_passes_the_slow_walk() {
+        let spec = SensorSpec { compass_walk_deg_per_sqrt_s: 2.0, ..SensorSpec::default() };
         let errs = run(spec, 60.0);
-        let worst = errs.iter().skip(5000).map(|e| e.1.abs()).fold(0.0, f64::max);
-        let compass_worst = errs.iter().skip(5000).map(|e| e.3.abs()).fold(0.0, f64::max);
-        // The compass's slow wandering (0.3 deg/sqrt(s): ~2.3 deg after 60 s, at 3 sigma
-        // ~7 deg) passes; the 2 deg white noise is cut to ~0.05 deg; quantized odometry adds
-        // little. Bound: 3 deg (this seed), against the raw compass's excursions of over 6 deg.
-        assert!(worst < 3f64.to_radians(), "heading error {} deg", worst.to_degrees());
-        assert!(compass_worst > 6f64.to_radians(), "the raw compass is much worse: {} deg", compass_worst.to_degrees());
-        let speed_worst = errs.iter().skip(5000).map(|e| e.2.abs()).fold(0.0, f64::max);
+        let after = |e: &&Sample| e.0 > 5.0;
+        // The walk (2 deg/sqrt(s)) is slow against tau = 1 s, so the estimate follows the
+        // walking compass: its error is the walk, up to the lag of a first-order filter
+        // behind a random walk, whose stationary std is walk sqrt(tau / 2) = 1.41 deg, plus
+        // what is left of the white noise and the quantized odometry. Measured
+        // with this seed: rms 1.27 deg, 4.0 deg at most. Bounds: rms within 35 % of 1.41 deg
+        // (55 s hold ~27 filter time constants: the rms of one run scatters by ~15 %), and
+        // 4.5 deg at most. A walk that the filter did not pass, or one it amplified, fails.
+        let lag: Vec<f64> = errs.iter().filter(after).map(|e| e.1 - e.4).collect();
+        let off_walk = lag.iter().map(|e| e.abs()).fold(0.0, f64::max);
+        let rms_lag = (lag.iter().map(|e| e * e).sum::<f64>() / lag.len() as f64).sqrt().to_degrees();
+        let walked = errs.iter().map(|e| e.4.abs()).fold(0.0, f64::max);
+        println!(
+            "estimate - walk: rms {rms_lag} deg, {} deg at most; the walk went {} deg",
+            off_walk.to_degrees(),
+            walked.to_degrees()
+        );
+        let expected = 2.0 * (1.0f64 / 2.0).sqrt();
+        assert!((rms_lag / expected - 1.0).abs() < 0.35, "rms of estimate - walk {rms_lag} deg, expected {expected}");
+        assert!(off_walk < 4.5f64.to_radians(), "estimate - walk: {} deg", off_walk.to_degrees());
+        assert!(walked > 5f64.to_radians(), "the walk went {} deg from zero", walked.to_degrees());
+        // The white noise alone (no walk): the estimate's error is tiny against the raw
+        // compass's 2 deg. Std of the estimate's error: about s sqrt(dt / 2 tau) = 0.045 deg
+        // from the noise, plus the quantized odometry; measured 0.075 deg, bound 0.1 deg.
+        let quiet = run(SensorSpec { compass_walk_deg_per_sqrt_s: 0.0, ..SensorSpec::default() }, 30.0);
+        let rms = |f: &dyn Fn(&Sample) -> f64| {
+            let v: Vec<f64> = quiet.iter().filter(|e| e.0 > 5.0).map(f).collect();
+            (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt().to_degrees()
+        };
+        let (est, raw) = (rms(&|e| e.1), rms(&|e| e.3));
+        println!("rms error: raw compass {raw} deg, estimate {est} deg");
+        assert!((raw - 2.0).abs() < 0.05, "raw compass rms error {raw} deg (2 deg of white noise)");
+        assert!(est < 0.1, "filtered rms error {est} deg");
+        let speed_worst = quiet.iter().skip(5000).map(|e| e.2.abs()).fold(0.0, f64::max);
         assert!(speed_worst < 0.01, "speed error {speed_worst} m/s");
+    }
+
+    #[test]
+    fn the_compass_walk_variance_grows_as_walk_squared_t() {
+        // 2,000 robots' compasses, each its own stream, with only the walk on: the error's
+        // variance over the robots is walk^2 t. The sample variance of n normal draws has a
+        // relative standard deviation sqrt(2 / n) = 3.2 %; bound 10 % (3 sigma).
+        let walk_deg = 5.0;
+        let spec = SensorSpec {
+            compass_noise_deg: 0.0,
+            compass_walk_deg_per_sqrt_s: walk_deg,
+            accel_noise: 0.0,
+            accel_bias: 0.0,
+            ..SensorSpec::default()
+        };
+        let dt = 1e-3;
+        let n = 2000;
+        let mut suites: Vec<SensorSuite> = (0..n).map(|i| SensorSuite::new(spec, 11, i, dt)).collect();
+        let mut errors_at = Vec::new();
+        for k in 1..=5000u64 {
+            let t = k as f64 * dt;
+            let errors: Vec<f64> = suites.iter_mut().map(|s| s.read(t, [0.0; 2], 0.3, 0.0).compass - 0.3).collect();
+            if k == 1250 || k == 5000 {
+                errors_at.push((t, errors));
+            }
+        }
+        for (t, errors) in &errors_at {
+            let mean = errors.iter().sum::<f64>() / n as f64;
+            let var = errors.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+            let expected = walk_deg.to_radians().powi(2) * t;
+            assert!((var / expected - 1.0).abs() < 0.1, "t = {t} s: variance {var} rad^2, walk^2 t = {expected}");
+        }
     }
 
     #[test]

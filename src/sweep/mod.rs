@@ -11,7 +11,9 @@
 //! point-mass law), `eps` (both boundary layers), `k1`, `k2`, `eps1`, `eps2`, `k_h`, `k_v`,
 //! `eps_h`, `eps_v`, `accel_limit` (the controller's fields), `speed` and `direction_deg`
 //! (the target), `load_mass`, `load_inertia`, `robot_mass` and `max_force` (every robot),
-//! `noise` (a factor on every sensor-noise amplitude of a scene with `sensors`), `dt`,
+//! `noise` (a factor on every sensor error of a scene with `sensors`: the compass's noise,
+//! bias, walk and disturbance, the accelerometer's noise and bias, and the encoders'
+//! quantization step; `0` is ideal sensors, `noise: false`), `dt`,
 //! `seed`; and any field of the scene by its path, e.g. `load.pose.theta_deg`,
 //! `sensors.compass_walk_deg_per_sqrt_s`, `robots.0.mass`, `robots.*.max_force`. Every
 //! point's scene is validated before anything runs; an invalid one is an error naming the
@@ -24,7 +26,8 @@
 mod run;
 
 pub use run::{
-    Manifest, MergeOptions, SweepOptions, SweepReport, merge, progress_bar, read_rows, run_sweep, swept_columns,
+    METRIC_COLUMNS, Manifest, MergeOptions, SweepOptions, SweepReport, merge, progress_bar, read_rows, run_sweep,
+    swept_columns,
 };
 
 use crate::scene::{ControllerSpec, RobotSpec, Scene};
@@ -103,9 +106,10 @@ pub fn parse_values(text: &str) -> Result<Vec<f64>, String> {
             if log && (a <= 0.0 || b <= 0.0) {
                 return Err(format!("'{item}': log needs positive bounds"));
             }
+            // Rounded to 12 significant digits: lin(0.05,0.2,4) gives 0.15, not 0.15000000000000002.
             for k in 0..n {
                 let f = if n == 1 { 0.0 } else { k as f64 / (n - 1) as f64 };
-                values.push(if log { (a.ln() + f * (b.ln() - a.ln())).exp() } else { a + f * (b - a) });
+                values.push(round12(if log { (a.ln() + f * (b.ln() - a.ln())).exp() } else { a + f * (b - a) }));
             }
         } else if item.contains(':') {
             let parts: Vec<&str> = item.split(':').collect();
@@ -318,13 +322,20 @@ fn resize_team(scene: &Scene, n: f64) -> Result<Scene, String> {
     Ok(out)
 }
 
-/// Multiplies every noise amplitude of the scene's sensors by `factor`.
+/// Scales every sensor error of the scene by `factor`: the compass's white noise, bias,
+/// random walk and disturbance amplitudes, the accelerometer's noise and bias, and the
+/// encoders' quantization step (`counts_per_rev` divided by the factor). `0` gives ideal
+/// sensors (`noise: false`: true readings through the same filter).
 fn scale_noise(scene: &Scene, factor: f64) -> Result<Scene, String> {
-    if factor < 0.0 {
+    if factor.is_nan() || factor < 0.0 {
         return Err(format!("noise: a factor >= 0 is needed, got {factor}"));
     }
     let mut out = scene.clone();
     let s = out.sensors.as_mut().ok_or("noise: the scene has no sensors (a DiffDrive scene with `sensors: (...)`)")?;
+    if factor == 0.0 {
+        s.noise = false;
+        return Ok(out);
+    }
     for amplitude in [
         &mut s.compass_noise_deg,
         &mut s.compass_bias_deg,
@@ -335,6 +346,7 @@ fn scale_noise(scene: &Scene, factor: f64) -> Result<Scene, String> {
     ] {
         *amplitude *= factor;
     }
+    s.counts_per_rev /= factor;
     Ok(out)
 }
 
@@ -348,8 +360,10 @@ mod tests {
         assert_eq!(parse_values("2:5").unwrap(), vec![2.0, 3.0, 4.0, 5.0]);
         assert_eq!(parse_values("0.1:0.3:0.1").unwrap(), vec![0.1, 0.2, 0.3]);
         assert_eq!(parse_values("lin(0,1,3)").unwrap(), vec![0.0, 0.5, 1.0]);
-        let log = parse_values("log(1e-3,1e-1,3)").unwrap();
-        assert!((log[1] - 1e-2).abs() < 1e-15, "{log:?}");
+        // The decimals the user meant, not float noise (0.05 + 2 * 0.05 = 0.15000000000000002).
+        assert_eq!(parse_values("lin(0.05,0.2,4)").unwrap(), vec![0.05, 0.1, 0.15, 0.2]);
+        assert_eq!(parse_values("log(1e-3,1e-1,3)").unwrap(), vec![1e-3, 1e-2, 1e-1]);
+        assert_eq!(parse_values("log(1,1000,4)").unwrap(), vec![1.0, 10.0, 100.0, 1000.0]);
         assert_eq!(parse_values("1,lin(2,3,2),4:5").unwrap(), vec![1.0, 2.0, 3.0, 4.0, 5.0]);
         assert_eq!(parse_values("0.1,abc").unwrap_err(), "'abc' is not a number");
         assert_eq!(parse_values("3:1").unwrap_err(), "'3:1': STOP is below START");
@@ -395,5 +409,15 @@ mod tests {
             "controller.SlidingMode.k_h: no field 'k_h' (fields here: eps1, eps2, k1, k2)"
         );
         assert!(apply(&scene, "noise", 2.0).unwrap_err().starts_with("noise: the scene has no sensors"));
+        // noise scales every sensor error, the encoders' quantization step included; 0 is ideal.
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/paper_experiment.ron");
+        let experiment = Scene::load(&path).unwrap();
+        let base = experiment.sensors.unwrap();
+        let doubled = apply(&experiment, "noise", 2.0).unwrap().sensors.unwrap();
+        assert_eq!(doubled.compass_walk_deg_per_sqrt_s, 2.0 * base.compass_walk_deg_per_sqrt_s);
+        assert_eq!(doubled.counts_per_rev, base.counts_per_rev / 2.0);
+        assert!(doubled.noise);
+        let ideal = apply(&experiment, "noise", 0.0).unwrap().sensors.unwrap();
+        assert_eq!(ideal, crate::sensors::noise::SensorSpec { noise: false, ..base });
     }
 }

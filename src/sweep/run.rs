@@ -14,10 +14,11 @@ use std::sync::mpsc;
 
 /// The columns after the parameters: the team size, whether the run finished, its metrics
 /// (SI units, as in `summary.json`) and the error of a failed run.
-pub const METRIC_COLUMNS: [&str; 8] = [
+pub const METRIC_COLUMNS: [&str; 9] = [
     "team_size",
     "status",
     "converged_at_s",
+    "settled_at_s",
     "final_speed_along_m_s",
     "final_speed_across_m_s",
     "max_lateral_drift_m",
@@ -166,6 +167,7 @@ fn run_point(grid: &Grid, scene: &Scene, p: usize, steps: Option<u64>) -> (Strin
         Ok(s) => {
             cells.push("ok".into());
             cells.push(s.converged_at_s.map(cell).unwrap_or_default());
+            cells.push(s.settled_at_s.map(cell).unwrap_or_default());
             for v in [s.final_speed_along_m_s, s.final_speed_across_m_s, s.max_lateral_drift_m, s.max_rotation_rad] {
                 cells.push(cell(v));
             }
@@ -182,7 +184,7 @@ fn failed_row(grid: &Grid, p: usize, team_size: &str, error: &str) -> String {
     cells.extend(grid.point(p).iter().map(|&v| cell(v)));
     cells.push(team_size.to_string());
     cells.push("failed".into());
-    cells.extend(std::iter::repeat_n(String::new(), 5));
+    cells.extend(std::iter::repeat_n(String::new(), METRIC_COLUMNS.len() - 3));
     cells.push(quote(error));
     cells.join(",")
 }

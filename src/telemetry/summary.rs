@@ -16,18 +16,29 @@ pub struct Summary {
     pub dt: f64,
     /// Simulated time, s.
     pub simulated_s: f64,
-    /// The broadcast target speed `v_des`, m/s.
+    /// The target speed `v_des` in force at the end of the run, m/s.
     pub target_speed_m_s: f64,
-    /// The broadcast target direction `phi`, degrees.
+    /// The target direction `phi` in force at the end of the run, degrees.
     pub target_direction_deg: f64,
     /// The team's two sliding variables: `["s1", "s2"]` (point masses, eq. 17–18) or
     /// `["s_h", "s_v"]` (differential drive, eq. 55).
     pub sliding_variables: [&'static str; 2],
     /// Their boundary layers (m/s, or rad for `s_h`).
     pub boundary_layers: [f64; 2],
-    /// First time after which every robot's two sliding variables stay inside their
-    /// boundary layers to the end of the run, s; `null` if never.
+    /// How long a convergence or settling must have held before the end to count, s.
+    pub dwell_s: f64,
+    /// The paper's convergence (Figs. 4, 8): first time after which every robot's two true
+    /// sliding variables stay inside their boundary layers to the end of the run, s; `null`
+    /// if never, or if that held for less than `dwell_s` before the end (not established).
     pub converged_at_s: Option<f64>,
+    /// Since when every robot has been inside its layers, however short before the end, s
+    /// (shown when convergence is not established; not in `summary.json`).
+    #[serde(skip)]
+    pub inside_layers_since_s: Option<f64>,
+    /// First time after which the load CG's speed stays within 2 % of `v_des` and the heading
+    /// of its velocity within 1 degree of `phi`, to the end of the run and for at least
+    /// `dwell_s`, s; `null` if never (see `crate::telemetry`).
+    pub settled_at_s: Option<f64>,
     /// Largest distance of the load CG from the straight line through its start along
     /// `phi`, m.
     pub max_lateral_drift_m: f64,
@@ -54,15 +65,23 @@ impl Summary {
 
 impl fmt::Display for Summary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let converged = match self.converged_at_s {
+        let converged = match (self.converged_at_s, self.inside_layers_since_s) {
+            (Some(t), _) => format!("{t:.3} s"),
+            (None, Some(t)) => {
+                format!("not established (inside the layers since {t:.3} s, less than the {} s dwell)", self.dwell_s)
+            }
+            (None, None) => "never".to_string(),
+        };
+        let settled = match self.settled_at_s {
             Some(t) => format!("{t:.3} s"),
             None => "never".to_string(),
         };
-        let rows: [(&str, String); 10] = [
+        let rows: [(&str, String); 11] = [
             ("scene", self.scene.clone()),
             ("robots", self.robots.to_string()),
             ("steps", format!("{} x {} s = {:.3} s", self.steps, self.dt, self.simulated_s)),
             ("converged at", converged),
+            ("settled at", settled),
             ("max lateral drift", format!("{:.3e} m", self.max_lateral_drift_m)),
             ("max rotation", format!("{:.3e} rad", self.max_rotation_rad)),
             ("final speed along", format!("{:.6} m/s", self.final_speed_along_m_s)),

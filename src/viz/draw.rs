@@ -105,7 +105,7 @@ pub fn draw_world(
 
     let load = host.0.load();
     if state.trails {
-        let samples = &host.0.samples;
+        let samples = host.0.samples();
         gizmos.linestrip_2d(samples.load_trail.iter().map(|p| p.as_vec2()), CG_COLOR.with_alpha(0.5));
         for (i, trail) in samples.robot_trails.iter().enumerate() {
             gizmos.linestrip_2d(trail.iter().map(|p| p.as_vec2()), palette.robot(i).with_alpha(0.45));

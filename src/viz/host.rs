@@ -5,12 +5,9 @@
 //! This file needs no rendering: the frame budget and the sampling are tested headless.
 
 use crate::app::{SimError, Simulation};
-use crate::control::SlidingVariables;
 use crate::physics::LoadState;
-use crate::robot::{Attachment, Robot, RobotKinematics};
 use crate::scene::Scene;
-use bevy::math::DVec2;
-use bevy::prelude::*;
+use crate::telemetry::{Recorder, Samples};
 use std::path::PathBuf;
 
 /// How many fixed steps a frame runs: real time elapsed times the speed, carried over in
@@ -45,81 +42,15 @@ impl StepBudget {
     }
 }
 
-/// Time series the window plots, sampled at the scene's record interval (so they do not
-/// depend on the frame rate).
-#[derive(Debug, Clone, Default)]
-pub struct Samples {
-    /// Sample times, s.
-    pub t: Vec<f64>,
-    /// Per robot (by index), its `(s1, s2)` at each sample, m/s.
-    pub s: Vec<Vec<[f64; 2]>>,
-    /// Load CG speed, m/s.
-    pub speed: Vec<f64>,
-    /// Load CG velocity heading, deg.
-    pub heading_deg: Vec<f64>,
-    /// Distance of the load CG from the desired path, m.
-    pub drift: Vec<f64>,
-    /// Trail of the load CG, world frame, m.
-    pub load_trail: Vec<DVec2>,
-    /// Trails of the robots, world frame, m.
-    pub robot_trails: Vec<Vec<DVec2>>,
-}
-
-/// Keep at most this many samples of each series (older ones are thinned out by half).
-pub const MAX_SAMPLES: usize = 20_000;
-
-impl Samples {
-    fn push(&mut self, t: f64, load: &LoadState, start: DVec2, direction: f64, robots: &[(usize, DVec2, [f64; 2])]) {
-        if self.t.len() >= MAX_SAMPLES {
-            self.thin();
-        }
-        self.t.push(t);
-        self.speed.push(load.velocity.length());
-        // At rest the heading of the velocity is undefined: keep the last one (or phi).
-        let heading = if load.velocity.length() > 1e-6 {
-            load.velocity.y.atan2(load.velocity.x).to_degrees()
-        } else {
-            self.heading_deg.last().copied().unwrap_or(direction.to_degrees())
-        };
-        self.heading_deg.push(heading);
-        self.drift.push(DVec2::from_angle(direction).perp_dot(load.position - start));
-        self.load_trail.push(load.position);
-        for &(i, p, s) in robots {
-            if self.s.len() <= i {
-                self.s.resize(i + 1, Vec::new());
-                self.robot_trails.resize(i + 1, Vec::new());
-            }
-            self.s[i].push(s);
-            self.robot_trails[i].push(p);
-        }
-    }
-
-    fn thin(&mut self) {
-        fn half<T: Copy>(v: &mut Vec<T>) {
-            *v = v.iter().step_by(2).copied().collect();
-        }
-        half(&mut self.t);
-        half(&mut self.speed);
-        half(&mut self.heading_deg);
-        half(&mut self.drift);
-        half(&mut self.load_trail);
-        self.s.iter_mut().for_each(half);
-        self.robot_trails.iter_mut().for_each(half);
-    }
-}
-
 /// The window's simulation and what it has sampled.
 pub struct SimHost {
     /// The running simulation (streaming its CSV rows to `stream_dir`).
     pub sim: Simulation,
     /// Where the scene came from (`None`: the embedded default).
     pub scene_path: Option<PathBuf>,
-    /// Sampled series.
-    pub samples: Samples,
     /// The first failure, if the simulation stopped.
     pub failure: Option<SimError>,
     stream_dir: PathBuf,
-    start: DVec2,
 }
 
 impl SimHost {
@@ -128,49 +59,28 @@ impl SimHost {
         static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
         let run = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let stream_dir = std::env::temp_dir().join(format!("cotransport-window-{}-{run}", std::process::id()));
-        let sim = Simulation::with_output(scene, &stream_dir)?;
-        let mut host = SimHost {
-            sim,
-            scene_path,
-            samples: Samples::default(),
-            failure: None,
-            stream_dir,
-            start: DVec2::new(scene.load.pose.x, scene.load.pose.y),
-        };
-        host.sample();
-        Ok(host)
+        let mut sim = Simulation::with_output(scene, &stream_dir)?;
+        sim.app.world_mut().resource_mut::<Recorder>().samples = Some(Samples::default());
+        Ok(SimHost { sim, scene_path, failure: None, stream_dir })
     }
 
-    /// Runs `n` steps (fewer if the simulation fails), sampling at the record interval.
+    /// Runs `n` steps (fewer if the simulation fails); telemetry samples the series at the
+    /// record interval.
     pub fn advance(&mut self, n: u64) {
         if self.failure.is_some() {
             return;
         }
-        let every = self.sim.scene().record_every_steps();
         for _ in 0..n {
             if let Err(e) = self.sim.step() {
                 self.failure = Some(e);
                 return;
             }
-            if self.sim.steps().is_multiple_of(every) {
-                self.sample();
-            }
         }
     }
 
-    fn sample(&mut self) {
-        let t = self.sim.steps() as f64 * self.sim.scene().sim.dt;
-        let direction = self.sim.scene().direction_rad();
-        let load = self.sim.load_state();
-        let world = self.sim.app.world_mut();
-        let mut q = world.query::<(&Robot, &Attachment, Option<&RobotKinematics>, &SlidingVariables)>();
-        let robots: Vec<_> = q
-            .iter(world)
-            .map(|(r, a, k, s)| {
-                (r.index, k.map(|k| k.position).unwrap_or_else(|| load.body_point_to_world(a.in_body)), [s.s1, s.s2])
-            })
-            .collect();
-        self.samples.push(t, &load, self.start, direction, &robots);
+    /// The series sampled so far (each sample is the state at its time, as a recorded row).
+    pub fn samples(&self) -> &Samples {
+        self.sim.world().resource::<Recorder>().samples.as_ref().expect("a window's run samples its series")
     }
 
     /// The load's current state.
@@ -203,6 +113,27 @@ mod tests {
         assert_eq!(capped.carry_s, 0.0, "debt beyond the budget is dropped");
         let mut max = StepBudget { speed: None, carry_s: 0.0 };
         assert_eq!(max.steps_for_frame(0.001, 1e-3, 777), 777);
+    }
+
+    #[test]
+    fn a_sample_pairs_the_sliding_variables_and_the_load_of_one_time() {
+        // The window's series and the recorded rows are the same observation: at every
+        // sampled time the sliding variables are those of robots.csv's row at that time.
+        let scene = Scene::embedded_default();
+        let mut host = SimHost::new(&scene, None).unwrap();
+        host.advance(300);
+        let dir = std::env::temp_dir().join(format!("cotransport-host-samples-{}", std::process::id()));
+        host.sim.snapshot(&dir).unwrap();
+        let table = crate::figures::read_csv(&dir.join("robots.csv")).unwrap();
+        let (t, robot, s1) = (table.column("t").unwrap(), table.column("robot").unwrap(), table.column("s1").unwrap());
+        let samples = host.samples();
+        assert!(samples.t.len() >= 30, "{} samples", samples.t.len());
+        for (k, &ts) in samples.t.iter().enumerate() {
+            let row = (0..t.len()).find(|&r| (t[r] - ts).abs() < 1e-9 && robot[r] == 0.0).expect("a row at that time");
+            // Rows carry 9 decimals.
+            assert!((samples.s[0][k][0] - s1[row]).abs() < 1e-9, "t = {ts}: {} vs {}", samples.s[0][k][0], s1[row]);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

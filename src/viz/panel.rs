@@ -98,35 +98,7 @@ fn contents(ui: &mut egui::Ui, host: &mut super::host::SimHost, state: &mut VizS
 
     ui.separator();
     ui.label("Broadcast command (every robot):");
-    let b = &mut state.broadcast;
-    egui::Grid::new("broadcast").num_columns(4).show(ui, |ui| {
-        ui.label("v_des m/s");
-        ui.add(egui::DragValue::new(&mut b.speed).speed(0.005).range(0.0..=2.0));
-        ui.label("phi °");
-        ui.add(egui::DragValue::new(&mut b.direction_deg).speed(1.0).range(-360.0..=360.0));
-        ui.end_row();
-        let gain = |ui: &mut egui::Ui, label: &str, v: &mut f64, step: f64, lo: f64| {
-            ui.label(label);
-            ui.add(egui::DragValue::new(v).speed(step).range(lo..=100.0));
-        };
-        match &mut b.controller {
-            ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } => {
-                gain(ui, "k1 N", k1, 0.01, 0.0);
-                gain(ui, "k2 N", k2, 0.01, 0.0);
-                ui.end_row();
-                gain(ui, "eps1 m/s", eps1, 0.001, 1e-5);
-                gain(ui, "eps2 m/s", eps2, 0.001, 1e-5);
-            }
-            ControllerSpec::HeadingSpeed { k_h, k_v, eps_h, eps_v, .. } => {
-                gain(ui, "k_H", k_h, 0.001, 0.0);
-                gain(ui, "k_V", k_v, 0.001, 0.0);
-                ui.end_row();
-                gain(ui, "eps_H rad", eps_h, 0.001, 1e-5);
-                gain(ui, "eps_V m/s", eps_v, 0.001, 1e-5);
-            }
-        }
-        ui.end_row();
-    });
+    broadcast_editor(ui, &mut state.broadcast);
     analysis(ui, host, state);
     if scene.sensors.is_some() {
         let world = host.sim.app.world_mut();
@@ -185,6 +157,43 @@ fn contents(ui: &mut egui::Ui, host: &mut super::host::SimHost, state: &mut VizS
     }
 }
 
+/// The broadcast command and the gains, editable. The scene's values are shown as they are
+/// (no range clamps what is not edited); a drag or an entry stays in the values validation
+/// accepts (`v_des >= 0`, gains `>= 0`, layers `> 0`).
+pub(super) fn broadcast_editor(ui: &mut egui::Ui, b: &mut super::window::Broadcast) {
+    fn value(v: &mut f64, step: f64, lo: f64) -> egui::DragValue<'_> {
+        egui::DragValue::new(v).speed(step).range(lo..=f64::INFINITY).clamp_existing_to_range(false)
+    }
+    egui::Grid::new("broadcast").num_columns(4).show(ui, |ui| {
+        ui.label("v_des m/s");
+        ui.add(value(&mut b.speed, 0.005, 0.0));
+        ui.label("phi °");
+        ui.add(egui::DragValue::new(&mut b.direction_deg).speed(1.0));
+        ui.end_row();
+        let gain = |ui: &mut egui::Ui, label: &str, v: &mut f64, step: f64, lo: f64| {
+            ui.label(label);
+            ui.add(value(v, step, lo));
+        };
+        match &mut b.controller {
+            ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } => {
+                gain(ui, "k1 N", k1, 0.01, 0.0);
+                gain(ui, "k2 N", k2, 0.01, 0.0);
+                ui.end_row();
+                gain(ui, "eps1 m/s", eps1, 0.001, 1e-9);
+                gain(ui, "eps2 m/s", eps2, 0.001, 1e-9);
+            }
+            ControllerSpec::HeadingSpeed { k_h, k_v, eps_h, eps_v, .. } => {
+                gain(ui, "k_H", k_h, 0.001, 0.0);
+                gain(ui, "k_V", k_v, 0.001, 0.0);
+                ui.end_row();
+                gain(ui, "eps_H rad", eps_h, 0.001, 1e-9);
+                gain(ui, "eps_V m/s", eps_v, 0.001, 1e-9);
+            }
+        }
+        ui.end_row();
+    });
+}
+
 /// The stability analysis of Sec. V for the scene with the broadcast's target and gains, on
 /// demand (it costs milliseconds for small teams, about a second for 200 robots).
 fn analysis(ui: &mut egui::Ui, host: &super::host::SimHost, state: &mut VizState) {
@@ -230,7 +239,7 @@ fn analysis(ui: &mut egui::Ui, host: &super::host::SimHost, state: &mut VizState
 }
 
 fn plots(ui: &mut egui::Ui, host: &super::host::SimHost, state: &VizState, palette: &Palette) {
-    let s = &host.samples;
+    let s = host.samples();
     let eps = state.broadcast.controller.boundary_layers();
     // At most ~1000 points a line, and at most 20 robots' lines, to keep frames short.
     let stride = (s.t.len() / 1000).max(1);
@@ -264,4 +273,30 @@ fn plots(ui: &mut egui::Ui, host: &super::host::SimHost, state: &VizState, palet
     Plot::new("drift").height(90.0).legend(Legend::default()).show(ui, |p| {
         p.line(Line::new("drift", line(&s.drift)));
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::viz::window::Broadcast;
+
+    #[test]
+    fn the_editor_shows_the_scenes_values_as_they_are() {
+        // Values beyond any range the panel once had: 5 m/s, 720 deg, gains of 500, layers of
+        // 1e-7. Drawing the editor (no input) must leave every one of them as it is.
+        for controller in [
+            ControllerSpec::SlidingMode { k1: 500.0, k2: 250.0, eps1: 1e-7, eps2: 2e-7 },
+            ControllerSpec::HeadingSpeed { k_h: 500.0, k_v: 300.0, eps_h: 1e-7, eps_v: 3e-7, accel_limit: None },
+        ] {
+            let before = Broadcast { speed: 5.0, direction_deg: 720.0, controller };
+            let mut shown = before.clone();
+            let ctx = egui::Context::default();
+            ctx.set_fonts(egui::FontDefinitions::empty());
+            for _ in 0..2 {
+                let output = ctx.run_ui(Default::default(), |ui| broadcast_editor(ui, &mut shown));
+                output.drop_without_applying_deltas();
+            }
+            assert_eq!(shown, before);
+        }
+    }
 }

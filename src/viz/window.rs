@@ -4,7 +4,7 @@
 use super::draw::{self, Palette};
 use super::host::{SimHost, StepBudget};
 use super::panel;
-use crate::control::{HeadingSpeedGains, SlidingModeGains, TransportTarget};
+use crate::control::{BroadcastCommand, HeadingSpeedGains, SlidingModeGains, TransportTarget};
 use crate::physics::{ExternalDisturbance, Load, LoadFrame};
 use crate::robot::{Actuator, Attachment, BoundaryLayers, DiffDrive, Robot, RobotKinematics};
 use crate::scene::{ControllerSpec, DEFAULT_SCENE_NAME, DEFAULT_SCENE_RON, Scene};
@@ -53,7 +53,7 @@ pub struct Broadcast {
 }
 
 impl Broadcast {
-    fn of(scene: &Scene) -> Broadcast {
+    pub(super) fn of(scene: &Scene) -> Broadcast {
         Broadcast {
             speed: scene.target.speed,
             direction_deg: scene.target.direction_deg,
@@ -501,15 +501,16 @@ fn mouse(
     }
 }
 
-/// Writes the broadcast target and gains into every robot when the panel changed them.
+/// Broadcasts the panel's command (the simulation delivers it to every robot and measures
+/// the run against it) and writes the gains into every robot when the panel changed them.
 fn broadcast_to_robots(host: &mut SimHost, b: &Broadcast) {
     let world = host.sim.app.world_mut();
-    let target = TransportTarget { speed: b.speed, direction: b.direction_deg.to_radians() };
+    let command = BroadcastCommand(TransportTarget { speed: b.speed, direction: b.direction_deg.to_radians() });
+    if *world.resource::<BroadcastCommand>() != command {
+        world.insert_resource(command);
+    }
     let layers = BoundaryLayers(b.controller.boundary_layers());
-    for (mut t, mut l) in world.query::<(&mut TransportTarget, &mut BoundaryLayers)>().iter_mut(world) {
-        if *t != target {
-            *t = target;
-        }
+    for mut l in world.query::<&mut BoundaryLayers>().iter_mut(world) {
         if *l != layers {
             *l = layers;
         }
