@@ -274,7 +274,11 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
     if !cli.quiet {
         println!("{:>6} {:>20} {:>12} {:>12} {:>12} {:>12}", "trial", "seed", "converged s", "speed m/s", "x m", "y m");
         for (k, (s, x)) in trials.summaries.iter().zip(&trials.series).enumerate() {
-            let conv = s.converged_at_s.map(|t| format!("{t:.3}")).unwrap_or_else(|| "never".into());
+            let conv = match (s.converged_at_s, s.inside_layers_since_s) {
+                (Some(t), _) => format!("{t:.3}"),
+                (None, Some(_)) => "not est.".into(),
+                (None, None) => "never".into(),
+            };
             let (xe, ye) = (x.x.last().copied().unwrap_or(0.0), x.y.last().copied().unwrap_or(0.0));
             println!(
                 "{k:>6} {:>20} {conv:>12} {:>12.5} {xe:>12.4} {ye:>12.4}",

@@ -36,12 +36,14 @@ pub struct Series {
     pub y: Vec<f64>,
 }
 
-/// Mean and sample standard deviation over the trials of one quantity at each time.
+/// Mean and spread over the trials of one quantity at each time: the sample standard
+/// deviation (n - 1 in the denominator; 0 for one trial), or for headings the circular mean
+/// and circular standard deviation (see `circular_spread`).
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct Spread {
     /// Mean at each time.
     pub mean: Vec<f64>,
-    /// Standard deviation at each time (n - 1 in the denominator; 0 for one trial).
+    /// Standard deviation at each time (0 for one trial).
     pub std: Vec<f64>,
 }
 
@@ -75,9 +77,11 @@ fn circular_spread(columns: &[&Vec<f64>]) -> Spread {
             let a = col[i].to_radians();
             (s + a.sin(), c + a.cos())
         });
-        let r = ((sin / k).hypot(cos / k)).min(1.0);
+        // R floored at 1e-12: headings spread evenly round the circle (R = 0) have the largest
+        // spread there is, not none.
+        let r = ((sin / k).hypot(cos / k)).clamp(1e-12, 1.0);
         out.mean.push(sin.atan2(cos).to_degrees());
-        out.std.push(if columns.len() > 1 && r > 0.0 { (-2.0 * r.ln()).sqrt().to_degrees() } else { 0.0 });
+        out.std.push(if columns.len() > 1 { (-2.0 * r.ln()).sqrt().to_degrees() } else { 0.0 });
     }
     out
 }

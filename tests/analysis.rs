@@ -290,12 +290,14 @@ fn a_lone_robot_at_the_cg_reaches_its_layer_exactly_when_52_says() {
 }
 
 #[test]
-fn proposed_gains_keep_every_robot_inside_the_finite_time_envelope_of_52() {
+fn proposed_gains_never_let_s_rise_above_the_envelope_of_52() {
     // Random scenes until six have gains: for some teams I - E is not an M-matrix (a robot far
     // from the others couples its two directions too strongly, eps12 eps21 large), and (51)
     // has no solution; the verdict must say so. With the gains of (51), (52) promises every
-    // robot |s(t)| <= |s(0)| - g0 b t while outside its layer: checked at every step. (The
-    // bound is a worst case: these teams reach their layers within milliseconds, far sooner.)
+    // robot |s(t)| <= |s(0)| - g0 b t while outside its layer: checked at every step until the
+    // robots are in their layers. The bound is a worst case (these teams reach their layers
+    // within milliseconds, the bound allows minutes), so this checks that |s| never grows; the
+    // lone robot above is where (52) is tight.
     let mut rng = ChaCha8Rng::seed_from_u64(52);
     let (mut with_gains, mut without) = (0, 0);
     let b = AnalysisOptions::default().margin;
@@ -340,7 +342,7 @@ fn proposed_gains_keep_every_robot_inside_the_finite_time_envelope_of_52() {
         );
         // f32 velocities carry ~1e-8 m/s of rounding.
         assert!(excess[0] <= 1e-7 && excess[1] <= 1e-7, "scene {k}: |s| rose above the (52) envelope by {excess:?}");
-        assert!(t <= estimate, "scene {k}: {t} s > (52) {estimate} s");
+        assert!(t < scene.sim.duration, "scene {k}: the robots reached their layers within the run ({t} s)");
     }
     println!("{with_gains} scenes with gains, {without} where I - E is not an M-matrix");
     assert_eq!(with_gains, 6);

@@ -59,6 +59,7 @@ fn ten_noisy_trials_keep_their_means_on_target_and_spread_with_time() {
     let without = run_trials(&still, still.duration_steps(), 10, 2026, 2, None).unwrap();
     let y30_still = without.y.std[end];
     println!("std of y at 30 s without the compass walk: {y30_still:.5} m ({:.2} of it with)", y30_still / y30);
+    // Bound: half of it (measured 0.14).
     assert!(y30_still < 0.5 * y30, "without the walk {y30_still} m, with it {y30} m");
 }
 
@@ -79,8 +80,9 @@ fn trials_average_headings_on_the_circle() {
     let (mean, std) = (trials.heading_deg.mean[end], trials.heading_deg.std[end]);
     println!("final headings {finals:?} deg: circular mean {mean} deg, std {std} deg");
     assert!(finals.iter().any(|h| *h > 0.0) && finals.iter().any(|h| *h < 0.0), "both sides of 180: {finals:?}");
-    assert!((mean.abs() - 180.0).abs() < 2.0, "mean heading {mean} deg");
-    assert!(std < 3.0, "spread {std} deg");
+    // Measured: mean -179.92 deg, spread 0.31 deg (an arithmetic mean: about 0, spread 180).
+    assert!((mean.abs() - 180.0).abs() < 1.0, "mean heading {mean} deg");
+    assert!(std < 1.0, "spread {std} deg");
 }
 
 #[test]
@@ -118,19 +120,15 @@ fn trials_write_their_files() {
 }
 
 #[test]
-fn a_noisy_run_that_ends_inside_its_layers_is_not_called_converged() {
-    // 10 s of the noisy experiment: a convergence must hold for the dwell (1 s) before the
-    // end, judged on the robots' true headings and speeds, or it is not established.
+fn a_noisy_run_is_judged_on_its_true_state() {
+    // 10 s of the noisy experiment: judged on the robots' true headings (the compass's errors
+    // keep them outside the 0.01 rad layer), the team never converges. (Judged on their
+    // estimates, as before, it was reported converged at 9.979 s; the dwell rule is tested
+    // in tests/physics.rs.)
     let scene = experiment();
     let mut sim = Simulation::new(&scene);
     sim.run(10_000).unwrap();
     let s = sim.finish().unwrap();
-    println!(
-        "10 s of the experiment: converged {:?}, inside since {:?}, settled {:?}",
-        s.converged_at_s, s.inside_layers_since_s, s.settled_at_s
-    );
-    assert_eq!(s.converged_at_s, None, "{s:?}");
-    if let Some(since) = s.inside_layers_since_s {
-        assert!(since > 10.0 - s.dwell_s, "inside for less than the dwell: since {since} s");
-    }
+    println!("10 s of the experiment: {s:?}");
+    assert_eq!((s.converged_at_s, s.inside_layers_since_s), (None, None), "{s:?}");
 }

@@ -369,7 +369,7 @@ fn a_failed_run_is_a_row_that_says_why_and_the_sweep_goes_on() {
     );
     assert!(rows[1].starts_with("1,100,5,ok,0.272,"), "{}", rows[1]);
     let svg = std::fs::read_to_string(dir.join("figures").join("sweep_sim_world_radius.svg")).unwrap();
-    assert!(svg.contains("(1 run without a value: never converged or failed)"), "the figure says a run is missing");
+    assert!(svg.contains("(1 run without a value: not established or failed)"), "the figure says a run is missing");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

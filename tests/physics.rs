@@ -26,8 +26,9 @@ fn paper_point_mass_claims() {
     assert!((converged - 0.272).abs() <= 0.01, "converged at {converged} s (measured 0.272 s; the paper: within 1 s)");
     let settled = s.settled_at_s.expect("the load settles");
     assert!((settled - 0.295).abs() <= 0.01, "settled at {settled} s (measured 0.295 s)");
-    assert!((s.final_speed_along_m_s - 0.1).abs() < 1e-6, "{s:?}");
-    assert!(s.final_speed_across_m_s.abs() < 1e-6, "{s:?}");
+    // Measured: 2.6e-8 and 2.9e-9 m/s off (f32 velocities); bounds with a 50 % margin.
+    assert!((s.final_speed_along_m_s - 0.1).abs() < 4e-8, "{s:?}");
+    assert!(s.final_speed_across_m_s.abs() < 4.5e-9, "{s:?}");
     // 10 % margins on the measured drift and rotation.
     assert!((s.max_lateral_drift_m - 2.28e-6).abs() < 2.3e-7, "drift {} m (measured 2.28e-6)", s.max_lateral_drift_m);
     assert!((s.max_rotation_rad - 2.08e-4).abs() < 2.1e-5, "rotation {} rad (measured 2.08e-4)", s.max_rotation_rad);
@@ -96,9 +97,10 @@ fn paper_scene_matches_exact_rigid_body_over_120_s() {
     let e = reference_errors(&scene, scene.duration_steps());
     println!("paper scene vs reference over 120 s: {e:?}");
     assert!(e.position < POSITION_BOUND_M, "{e:?}");
-    // Measured: 2.4e-6 m and 2.1e-10 rad once the offset is out (the scene turns 2.1e-4 rad).
-    assert!(e.position_corrected < 5e-6, "{e:?}");
-    assert!(e.orientation_corrected < 1e-8, "{e:?}");
+    // Measured: 2.4e-6 m and 2.1e-10 rad once the offset is out (the scene turns 2.1e-4 rad);
+    // bounds with a 50 % margin.
+    assert!(e.position_corrected < 3.6e-6, "{e:?}");
+    assert!(e.orientation_corrected < 3.2e-10, "{e:?}");
 }
 
 #[test]
@@ -109,8 +111,9 @@ fn a_bar_pushed_at_one_end_turns_as_the_exact_rigid_body_does() {
     let e = reference_errors(&scene, scene.duration_steps());
     println!("bar_one_end vs reference over 30 s: {e:?}");
     assert!(e.turned > 0.1, "the bar turns: {e:?}");
+    // Measured: 4.9e-5 m (the offset v dt / 2 and the turn's); 3.8e-5 rad with rapier's
+    // offset w dt / 2, 6.1e-6 rad without (the bound: 1e-5 rad).
     assert!(e.position < POSITION_BOUND_M, "{e:?}");
-    // Measured: 3.8e-5 rad with rapier's offset w dt / 2, 6.1e-6 rad without.
     assert!(e.orientation_corrected < 1e-5, "{e:?}");
 }
 
@@ -121,8 +124,8 @@ fn beam_200_matches_exact_rigid_body_over_20_s() {
     let e = reference_errors(&scene, 20_000);
     println!("beam_200 vs reference over 20 s: {e:?}");
     assert!(e.position < POSITION_BOUND_M, "{e:?}");
-    // Measured: 3.3e-7 m and 1.4e-8 rad once the offset is out.
-    assert!(e.position_corrected < 1e-6 && e.orientation_corrected < 1e-7, "{e:?}");
+    // Measured: 3.3e-7 m and 1.4e-8 rad once the offset is out; bounds with a 50 % margin.
+    assert!(e.position_corrected < 5e-7 && e.orientation_corrected < 2.2e-8, "{e:?}");
 }
 
 #[test]
@@ -244,8 +247,10 @@ fn metrics_follow_the_command_in_force() {
         "drift {} m against the new line",
         s.max_lateral_drift_m
     );
+    // Measured: settled at 5.357 s, 0.357 s after the new command (the turn's transient above
+    // takes at least 0.3 s); bound 0.3 to 0.45 s after it.
     let settled = s.settled_at_s.expect("the load settles on the new command");
-    assert!(settled > 5.0 && settled < 7.0, "settled at {settled} s, after the new command at 5 s");
+    assert!(settled > 5.3 && settled < 5.45, "settled at {settled} s, after the new command at 5 s");
     let load = std::fs::read_to_string(dir.join("load.csv")).unwrap();
     let row =
         |t: &str| load.lines().find(|l| l.starts_with(t)).unwrap().split(',').map(String::from).collect::<Vec<_>>();
@@ -253,4 +258,21 @@ fn metrics_follow_the_command_in_force() {
     assert_eq!((before[7].as_str(), before[8].as_str()), ("0.100000000", "0.523598776"), "{before:?}");
     assert_eq!((after[7].as_str(), after[8].as_str()), ("0.050000000", "2.094395102"), "{after:?}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn convergence_needs_its_dwell_before_the_end() {
+    // The paper scene is inside its layers from 0.272 s on: a run that ends 0.5 s later has
+    // not established it (less than the 1 s dwell), one that ends 1.1 s later has.
+    let scene = common::scene("paper_point_mass.ron");
+    let summary = |steps: u64| {
+        let mut sim = Simulation::new(&scene);
+        sim.run(steps).unwrap();
+        sim.finish().unwrap()
+    };
+    let short = summary(772);
+    assert_eq!((short.converged_at_s, short.inside_layers_since_s), (None, Some(0.272)), "{short:?}");
+    assert!(short.to_string().contains("not established (inside the layers since 0.272 s, less than the 1 s dwell)"));
+    let long = summary(1372);
+    assert_eq!((long.converged_at_s, long.inside_layers_since_s), (Some(0.272), Some(0.272)), "{long:?}");
 }

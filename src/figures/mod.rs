@@ -66,7 +66,10 @@ struct RunInfo {
     speed: f64,
     direction_deg: f64,
     converged_at: Option<f64>,
+    inside_since: Option<f64>,
     settled_at: Option<f64>,
+    settled_since: Option<f64>,
+    dwell_s: f64,
     simulated_s: f64,
 }
 
@@ -92,7 +95,10 @@ fn read_info(path: &Path) -> Result<RunInfo, FigureError> {
         speed: num("target_speed_m_s")?,
         direction_deg: num("target_direction_deg")?,
         converged_at: v.get("converged_at_s").and_then(|x| x.as_f64()),
+        inside_since: v.get("inside_layers_since_s").and_then(|x| x.as_f64()),
         settled_at: v.get("settled_at_s").and_then(|x| x.as_f64()),
+        settled_since: v.get("settled_since_s").and_then(|x| x.as_f64()),
+        dwell_s: v.get("dwell_s").and_then(|x| x.as_f64()).unwrap_or(0.0),
         simulated_s: num("simulated_s")?,
     })
 }
@@ -216,14 +222,13 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         }
         p
     };
-    let converged = match info.converged_at {
-        Some(tc) => format!("true states inside their layers from {tc:.3} s"),
-        None => "never all inside their layers".into(),
+    let established = |at: Option<f64>, since: Option<f64>, what: &str| match (at, since) {
+        (Some(t), _) => format!("{what} from {t:.3} s"),
+        (None, Some(t)) => format!("{what} since {t:.3} s, not established (dwell {} s)", info.dwell_s),
+        (None, None) => format!("never {what}"),
     };
-    let settled = match info.settled_at {
-        Some(ts) => format!("load settled at {ts:.3} s"),
-        None => "load never settled".into(),
-    };
+    let converged = established(info.converged_at, info.inside_since, "inside the layers");
+    let settled = established(info.settled_at, info.settled_since, "load settled");
     let sliding = Figure {
         name: "sliding".into(),
         caption: format!("{}: sliding variables, first {window:.2} s ({converged}; {settled})", info.scene),
@@ -347,7 +352,8 @@ fn trials_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
             ..Panel::default()
         };
         if let Some(target) = target {
-            p.lines.push(Line::dashed(vec![(0.0, target), (t_end, target)], BLACK, Some(format!("target {target}"))));
+            let shown = value_label(target);
+            p.lines.push(Line::dashed(vec![(0.0, target), (t_end, target)], BLACK, Some(format!("target {shown}"))));
         }
         panels.push(p);
     }
@@ -442,7 +448,7 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
             let mut panel = Panel {
                 title: if missing > 0 {
                     let runs = if missing == 1 { "run" } else { "runs" };
-                    format!("{label} against {param} ({missing} {runs} without a value: never converged or failed)")
+                    format!("{label} against {param} ({missing} {runs} without a value: not established or failed)")
                 } else {
                     format!("{label} against {param}")
                 },

@@ -277,7 +277,8 @@ mod tests {
         // tau_R = -tau_L: (A - B) thdd_H + K thd_H = tau_H, so the yaw rate w = 2 r thd_H / L
         // rises with time constant (A - B) / K: the turning inertia J r^2 / L^2 (twice, with
         // the wheel's) and not the mass. A robot with a heavier body (J four times) turns four
-        // times slower to start; its steady yaw rate is the same.
+        // times slower to start; its steady yaw rate is the same. Measured within 0.3 % of
+        // (54) at dt = 0.1 ms (the 63 % crossing is found to a step); bound 2 %.
         for inertia in [6.5e-4, 2.6e-3] {
             let base = WheelBase { inertia, ..pheeno() };
             let dt = 1e-4;
@@ -298,6 +299,7 @@ mod tests {
                 }
             }
             let t63 = t63.expect("reaches 63 %");
+            println!("J = {inertia}: yaw time constant {t63} s, (54): {time_constant} s");
             assert!(
                 (t63 - time_constant).abs() / time_constant < 0.02,
                 "J = {inertia}: yaw time constant {t63} s, (54) predicts {time_constant} s"

@@ -185,7 +185,8 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
         c.positive("sensors.counts_per_rev", sensors.counts_per_rev);
         c.positive("sensors.encoder_hz", sensors.encoder_hz);
         let hz = sensors.encoder_hz;
-        if hz.is_finite() && hz > 0.0 && s.dt.is_finite() && s.dt > 0.0 {
+        // (Ideal readings, `noise: false`, read the encoders every step: no rate to check.)
+        if sensors.noise && hz.is_finite() && hz > 0.0 && s.dt.is_finite() && s.dt > 0.0 {
             // The encoders are read every whole number of steps: a rate between two would
             // silently run at another one (and the motor servo is tuned to the rate).
             let steps = crate::sensors::noise::encoder_steps(hz, s.dt);

@@ -13,7 +13,7 @@
 //! (the target), `load_mass`, `load_inertia`, `robot_mass` and `max_force` (every robot),
 //! `noise` (a factor on every sensor error of a scene with `sensors`: the compass's noise,
 //! bias, walk and disturbance, the accelerometer's noise and bias, and the encoders'
-//! quantization step; `0` is ideal sensors, `noise: false`), `dt`,
+//! quantization step, not their sample rate; `0` is ideal sensors, `noise: false`), `dt`,
 //! `seed`; and any field of the scene by its path, e.g. `load.pose.theta_deg`,
 //! `sensors.compass_walk_deg_per_sqrt_s`, `robots.0.mass`, `robots.*.max_force`. Every
 //! point's scene is validated before anything runs; an invalid one is an error naming the
@@ -106,10 +106,15 @@ pub fn parse_values(text: &str) -> Result<Vec<f64>, String> {
             if log && (a <= 0.0 || b <= 0.0) {
                 return Err(format!("'{item}': log needs positive bounds"));
             }
-            // Rounded to 12 significant digits: lin(0.05,0.2,4) gives 0.15, not 0.15000000000000002.
+            // The decimals meant: lin(0.05,0.2,4) gives 0.15, not 0.15000000000000002, and
+            // lin(-1.8,0.6,5) gives 0, not -2.2e-16 (rounded to the step's precision).
             for k in 0..n {
                 let f = if n == 1 { 0.0 } else { k as f64 / (n - 1) as f64 };
-                values.push(round12(if log { (a.ln() + f * (b.ln() - a.ln())).exp() } else { a + f * (b - a) }));
+                values.push(if log {
+                    round12((a.ln() + f * (b.ln() - a.ln())).exp())
+                } else {
+                    round_to_step(a + f * (b - a), (b - a).abs() / (n.max(2) - 1) as f64)
+                });
             }
         } else if item.contains(':') {
             let parts: Vec<&str> = item.split(':').collect();
@@ -128,13 +133,25 @@ pub fn parse_values(text: &str) -> Result<Vec<f64>, String> {
             if count > 1_000_000 {
                 return Err(format!("'{item}': {count} values is too many"));
             }
-            // Rounded to 12 significant digits: 0.1:0.3:0.1 gives 0.3, not 0.30000000000000004.
-            values.extend((0..count).map(|k| round12(a + k as f64 * step)));
+            // Rounded to the step's precision: 0.1:0.3:0.1 gives 0.3, not 0.30000000000000004,
+            // and -0.3:0.3:0.1 gives 0, not 5.6e-17.
+            values.extend((0..count).map(|k| round_to_step(a + k as f64 * step, step)));
         } else {
             values.push(number(item)?);
         }
     }
     Ok(values)
+}
+
+/// A value of a grid with spacing `step`, rounded to nine decimals finer than the step (and
+/// to 12 significant digits): float noise gone, every value the user meant kept.
+fn round_to_step(v: f64, step: f64) -> f64 {
+    if !(step > 0.0 && step.is_finite()) {
+        return round12(v);
+    }
+    let decimals = ((-step.log10()).ceil() + 9.0).clamp(0.0, 17.0) as usize;
+    let r: f64 = format!("{v:.decimals$}").parse().unwrap_or(v);
+    if r == 0.0 { 0.0 } else { round12(r) }
 }
 
 fn round12(v: f64) -> f64 {
@@ -324,8 +341,10 @@ fn resize_team(scene: &Scene, n: f64) -> Result<Scene, String> {
 
 /// Scales every sensor error of the scene by `factor`: the compass's white noise, bias,
 /// random walk and disturbance amplitudes, the accelerometer's noise and bias, and the
-/// encoders' quantization step (`counts_per_rev` divided by the factor). `0` gives ideal
-/// sensors (`noise: false`: true readings through the same filter).
+/// encoders' quantization step (`counts_per_rev` divided by the factor). The encoders' sample
+/// rate and the filter stay as they are (so a small factor is not ideal sensors: the
+/// encoders still sample and hold at `encoder_hz`); `0` gives ideal sensors (`noise: false`:
+/// true readings, every step, through the same filter).
 fn scale_noise(scene: &Scene, factor: f64) -> Result<Scene, String> {
     if factor.is_nan() || factor < 0.0 {
         return Err(format!("noise: a factor >= 0 is needed, got {factor}"));
@@ -364,6 +383,11 @@ mod tests {
         assert_eq!(parse_values("lin(0.05,0.2,4)").unwrap(), vec![0.05, 0.1, 0.15, 0.2]);
         assert_eq!(parse_values("log(1e-3,1e-1,3)").unwrap(), vec![1e-3, 1e-2, 1e-1]);
         assert_eq!(parse_values("log(1,1000,4)").unwrap(), vec![1.0, 10.0, 100.0, 1000.0]);
+        // Through zero: 0, not 5.6e-17 or -2.2e-16.
+        assert_eq!(parse_values("-0.3:0.3:0.1").unwrap(), vec![-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3]);
+        assert_eq!(parse_values("lin(-1.8,0.6,5)").unwrap(), vec![-1.8, -1.2, -0.6, 0.0, 0.6]);
+        assert_eq!(parse_values("lin(-90,90,7)").unwrap(), vec![-90.0, -60.0, -30.0, 0.0, 30.0, 60.0, 90.0]);
+        assert!(parse_values("-0.3:0.3:0.1").unwrap()[3].is_sign_positive());
         assert_eq!(parse_values("1,lin(2,3,2),4:5").unwrap(), vec![1.0, 2.0, 3.0, 4.0, 5.0]);
         assert_eq!(parse_values("0.1,abc").unwrap_err(), "'abc' is not a number");
         assert_eq!(parse_values("3:1").unwrap_err(), "'3:1': STOP is below START");

@@ -18,8 +18,9 @@
 //!   [`SETTLED_SPEED_FRACTION`] of `v_des` (at least [`SETTLED_SPEED_FLOOR_M_S`]) and the
 //!   heading of its velocity within [`SETTLED_HEADING_DEG`] of `phi`, with the same dwell.
 //! - Drift and final speeds are measured against the command in force: the lateral drift is
-//!   the distance from the straight line along `phi` through where the load was when that
-//!   command was given (its start, unless the command changed).
+//!   the largest, over the run, of the distance from the straight line along the `phi` then in
+//!   force through where the load was when that command was given (its start, unless the
+//!   command changed).
 
 mod output;
 mod summary;
@@ -91,6 +92,8 @@ pub struct RunMetrics {
     pub max_rotation_rad: f64,
     /// The load's state at the last observed step.
     pub last_state: LoadState,
+    /// The team's boundary layers in force at the last observed step (m/s or rad).
+    pub layers: [f64; 2],
     /// Step length, s.
     pub dt: f64,
 }
@@ -107,6 +110,7 @@ impl RunMetrics {
             max_lateral_drift_m: 0.0,
             max_rotation_rad: 0.0,
             last_state: LoadState::default(),
+            layers: [0.0; 2],
             dt,
         }
     }
@@ -122,10 +126,7 @@ impl RunMetrics {
     /// The time from which every robot has stayed inside its boundary layers to the end of
     /// the run, however short, s; `None` if the last observed state is outside.
     pub fn inside_layers_since_s(&self) -> Option<f64> {
-        match self.last_outside_layer {
-            Some(k) if k >= self.last_step => None,
-            k => Some(k.map_or(0, |k| k + 1) as f64 * self.dt),
-        }
+        since_to_end(self.last_outside_layer, self.last_step, self.dt)
     }
 
     /// `converged_at_s` (see the module docs), s.
@@ -138,12 +139,32 @@ impl RunMetrics {
         self.held_since(self.last_unsettled)
     }
 
+    /// The time from which the load has stayed settled to the end, however short, s.
+    pub fn settled_since_s(&self) -> Option<f64> {
+        since_to_end(self.last_unsettled, self.last_step, self.dt)
+    }
+
     /// Final load CG speed along and across the direction of the command in force, m/s.
     pub fn final_speed_along_across(&self) -> (f64, f64) {
         let v = self.last_state.velocity;
         let d = DVec2::from_angle(self.command.direction);
         (v.dot(d), d.perp_dot(v))
     }
+}
+
+/// Since when a condition held to the last step, s (`last_failed`: the last step at which it
+/// did not; `None` if that is the last step).
+fn since_to_end(last_failed: Option<u64>, last_step: u64, dt: f64) -> Option<f64> {
+    match last_failed {
+        Some(k) if k >= last_step => None,
+        k => Some(k.map_or(0, |k| k + 1) as f64 * dt),
+    }
+}
+
+/// An angle in degrees, rounded to 1e-9 deg: `30`, not the `29.999999999999996` that
+/// converting 30 deg to radians and back gives.
+pub fn degrees(radians: f64) -> f64 {
+    (radians.to_degrees() * 1e9).round() / 1e9
 }
 
 /// Whether the load does what the command asks (see the module docs).
@@ -293,6 +314,9 @@ pub fn record(
     });
     if outside {
         m.last_outside_layer = Some(step);
+    }
+    if let Some((_, _, layers, ..)) = robots.iter().next() {
+        m.layers = layers.0;
     }
     if !load_settled(state.velocity, &command) {
         m.last_unsettled = Some(step);

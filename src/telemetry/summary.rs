@@ -29,18 +29,22 @@ pub struct Summary {
     pub dwell_s: f64,
     /// The paper's convergence (Figs. 4, 8): first time after which every robot's two true
     /// sliding variables stay inside their boundary layers to the end of the run, s; `null`
-    /// if never, or if that held for less than `dwell_s` before the end (not established).
+    /// if never, or if that held for less than `dwell_s` before the end (not established:
+    /// then `inside_layers_since_s` says since when).
     pub converged_at_s: Option<f64>,
-    /// Since when every robot has been inside its layers, however short before the end, s
-    /// (shown when convergence is not established; not in `summary.json`).
-    #[serde(skip)]
+    /// Since when every robot has been inside its layers to the end, however short, s
+    /// (`null`: outside at the end).
     pub inside_layers_since_s: Option<f64>,
     /// First time after which the load CG's speed stays within 2 % of `v_des` and the heading
     /// of its velocity within 1 degree of `phi`, to the end of the run and for at least
-    /// `dwell_s`, s; `null` if never (see `crate::telemetry`).
+    /// `dwell_s`, s; `null` if never or not established (see `crate::telemetry`).
     pub settled_at_s: Option<f64>,
-    /// Largest distance of the load CG from the straight line through its start along
-    /// `phi`, m.
+    /// Since when the load has been settled to the end, however short, s (`null`: not
+    /// settled at the end).
+    pub settled_since_s: Option<f64>,
+    /// Largest distance of the load CG from the desired path: the straight line along the
+    /// `phi` of the command in force through where the load was when that command was given
+    /// (its start, unless the command changed), m.
     pub max_lateral_drift_m: f64,
     /// Largest `|theta - theta0|`, rad.
     pub max_rotation_rad: f64,
@@ -65,17 +69,8 @@ impl Summary {
 
 impl fmt::Display for Summary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let converged = match (self.converged_at_s, self.inside_layers_since_s) {
-            (Some(t), _) => format!("{t:.3} s"),
-            (None, Some(t)) => {
-                format!("not established (inside the layers since {t:.3} s, less than the {} s dwell)", self.dwell_s)
-            }
-            (None, None) => "never".to_string(),
-        };
-        let settled = match self.settled_at_s {
-            Some(t) => format!("{t:.3} s"),
-            None => "never".to_string(),
-        };
+        let converged = established(self.converged_at_s, self.inside_layers_since_s, "inside the layers", self.dwell_s);
+        let settled = established(self.settled_at_s, self.settled_since_s, "settled", self.dwell_s);
         let rows: [(&str, String); 11] = [
             ("scene", self.scene.clone()),
             ("robots", self.robots.to_string()),
@@ -93,5 +88,15 @@ impl fmt::Display for Summary {
             writeln!(f, "{k:>20}  {v}")?;
         }
         Ok(())
+    }
+}
+
+/// A time metric for people: `0.272 s`, `never`, or `not established (settled since 9.979 s,
+/// less than the 1 s dwell)`.
+pub fn established(at: Option<f64>, since: Option<f64>, what: &str, dwell_s: f64) -> String {
+    match (at, since) {
+        (Some(t), _) => format!("{t:.3} s"),
+        (None, Some(t)) => format!("not established ({what} since {t:.3} s, less than the {dwell_s} s dwell)"),
+        (None, None) => "never".to_string(),
     }
 }

@@ -267,7 +267,9 @@ fn plots(ui: &mut egui::Ui, host: &super::host::SimHost, state: &VizState, palet
     ui.label("load heading (°) and phi");
     Plot::new("heading").height(90.0).show(ui, |p| {
         p.line(Line::new("heading", line(&s.heading_deg)));
-        p.hline(HLine::new("phi", state.broadcast.direction_deg).color(egui::Color32::RED));
+        // The samples are headings in (-180, 180]: phi is drawn there too, whatever its turns.
+        let phi = crate::physics::wrap_angle(state.broadcast.direction_deg.to_radians()).to_degrees();
+        p.hline(HLine::new("phi", phi).color(egui::Color32::RED));
     });
     ui.label("lateral drift from the desired path (m)");
     Plot::new("drift").height(90.0).legend(Legend::default()).show(ui, |p| {
