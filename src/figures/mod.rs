@@ -225,7 +225,7 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     let established = |at: Option<f64>, since: Option<f64>, what: &str| match (at, since) {
         (Some(t), _) => format!("{what} from {t:.3} s"),
         (None, Some(t)) => format!("{what} since {t:.3} s, not established (dwell {} s)", info.dwell_s),
-        (None, None) => format!("never {what}"),
+        (None, None) => format!("{what}: never"),
     };
     let converged = established(info.converged_at, info.inside_since, "inside the layers");
     let settled = established(info.settled_at, info.settled_since, "load settled");
