@@ -8,17 +8,23 @@ use crate::schedule::{SimClock, SimStep, StepMode};
 use crate::telemetry::{OutputDir, OutputError, Recorder, Summary};
 use bevy::prelude::*;
 use std::fmt;
+use std::panic::AssertUnwindSafe;
 use std::path::Path;
 use std::time::Instant;
 
 /// Builds the headless app of a validated scene: MinimalPlugins and the simulation's
 /// plugins, with the scene spawned. Nothing has been stepped yet.
 pub fn build_app(scene: &Scene, output: Option<OutputDir>) -> App {
+    build_app_with(scene, output, CotransportPlugins::for_scene(scene))
+}
+
+/// [`build_app`] with the simulation's plugins configured by hand (solver studies).
+pub fn build_app_with(scene: &Scene, output: Option<OutputDir>, plugins: CotransportPlugins) -> App {
     let mut app = App::new();
     app.add_plugins(MinimalPlugins)
         .insert_resource(ActiveScene(scene.clone()))
         .insert_resource(Recorder::new(scene.record_every_steps(), scene.sim.dt, output))
-        .add_plugins(CotransportPlugins::for_scene(scene));
+        .add_plugins(plugins);
     app.finish();
     app.cleanup();
     // Runs the start-up schedules: the rapier context, then the scene's entities.
@@ -26,24 +32,52 @@ pub fn build_app(scene: &Scene, output: Option<OutputDir>) -> App {
     app
 }
 
-/// The simulation failed: a state became non-finite or left the world.
+/// The simulation failed: a state became non-finite, left the world or broke its energy
+/// budget, or the code panicked (a bug: `internal`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimError {
     /// The step at whose end the failure was seen.
     pub step: u64,
-    /// The entity, named as in the scene (`load`, `robots[3]`).
+    /// The entity, named as in the scene (`load`, `robots[3]`, `team`); for an internal error,
+    /// the scene's name.
     pub entity: String,
     /// What happened.
     pub reason: String,
+    /// A panic caught at a step (a bug, not a physical failure).
+    pub internal: bool,
 }
 
 impl fmt::Display for SimError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "simulation failed at step {}: {}: {}", self.step, self.entity, self.reason)
+        if self.internal {
+            write!(f, "internal error: {} (scene {}, step {})", self.reason, self.entity, self.step)
+        } else {
+            write!(f, "simulation failed at step {}: {}: {}", self.step, self.entity, self.reason)
+        }
     }
 }
 
 impl std::error::Error for SimError {}
+
+/// A panic's payload as text.
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    crate::lifecycle::take_panic_message().unwrap_or_else(|| {
+        payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into())
+    })
+}
+
+/// How a run of steps ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunStatus {
+    /// Every step asked for ran.
+    Complete,
+    /// A signal (`SIGINT` 2, `SIGTERM` 15) stopped it at a step boundary.
+    Interrupted(i32),
+}
 
 /// Why a run produced no result.
 #[derive(Debug)]
@@ -71,18 +105,36 @@ pub struct Simulation {
     pub app: App,
     scene: Scene,
     wall_s: f64,
+    interrupted: Option<i32>,
 }
 
 impl Simulation {
+    /// A simulation built with any panic in its start-up (a bug) caught and returned as an
+    /// internal error, recording nothing to disk.
+    pub fn try_new(scene: &Scene) -> Result<Simulation, SimError> {
+        crate::lifecycle::set_context(&scene.name);
+        std::panic::catch_unwind(AssertUnwindSafe(|| Simulation::new(scene))).map_err(|payload| SimError {
+            step: 0,
+            entity: scene.name.clone(),
+            reason: panic_text(&*payload),
+            internal: true,
+        })
+    }
+
     /// A simulation that records nothing to disk.
     pub fn new(scene: &Scene) -> Simulation {
-        Simulation { app: build_app(scene, None), scene: scene.clone(), wall_s: 0.0 }
+        Simulation { app: build_app(scene, None), scene: scene.clone(), wall_s: 0.0, interrupted: None }
+    }
+
+    /// A simulation with its plugins configured by hand (solver studies), recording nothing.
+    pub fn with_plugins(scene: &Scene, plugins: CotransportPlugins) -> Simulation {
+        Simulation { app: build_app_with(scene, None, plugins), scene: scene.clone(), wall_s: 0.0, interrupted: None }
     }
 
     /// A simulation that streams its rows under `dir` (created if needed).
     pub fn with_output(scene: &Scene, dir: &Path) -> Result<Simulation, OutputError> {
         let output = OutputDir::create(dir, crate::telemetry::robots_header(scene.robot_kind()))?;
-        Ok(Simulation { app: build_app(scene, Some(output)), scene: scene.clone(), wall_s: 0.0 })
+        Ok(Simulation { app: build_app(scene, Some(output)), scene: scene.clone(), wall_s: 0.0, interrupted: None })
     }
 
     /// The scene being run.
@@ -106,24 +158,40 @@ impl Simulation {
         *world.query_filtered::<&LoadState, With<Load>>().single(world).expect("a scene has one load")
     }
 
-    /// Advances one fixed step.
+    /// Advances one fixed step. A panic inside it (a bug) is caught and returned as an
+    /// internal [`SimError`] (the command line's panic hook reports it and exits first).
     pub fn step(&mut self) -> Result<(), SimError> {
         let world = self.app.world_mut();
-        world.run_schedule(SimStep);
+        let step = world.resource::<SimClock>().step;
+        crate::lifecycle::set_step(step);
+        if let Err(payload) = std::panic::catch_unwind(AssertUnwindSafe(|| world.run_schedule(SimStep))) {
+            return Err(SimError {
+                step: step + 1,
+                entity: self.scene.name.clone(),
+                reason: panic_text(&*payload),
+                internal: true,
+            });
+        }
         match &world.resource::<SimFailure>().first {
             None => Ok(()),
             Some((step, entity, reason)) => {
-                Err(SimError { step: *step, entity: entity.clone(), reason: reason.clone() })
+                Err(SimError { step: *step, entity: entity.clone(), reason: reason.clone(), internal: false })
             }
         }
     }
 
-    /// Advances `n` fixed steps, calling `progress(done)` now and then (every 1% or so).
-    pub fn run_with_progress(&mut self, n: u64, mut progress: impl FnMut(u64)) -> Result<(), SimError> {
+    /// Advances `n` fixed steps, calling `progress(done)` now and then (every 1% or so), and
+    /// stopping at a step boundary when an interrupt ([`crate::lifecycle::interrupt`]) arrives.
+    pub fn run_with_progress(&mut self, n: u64, mut progress: impl FnMut(u64)) -> Result<RunStatus, SimError> {
         let start = Instant::now();
         let every = (n / 100).max(1);
-        let mut result = Ok(());
+        let mut result = Ok(RunStatus::Complete);
         for k in 0..n {
+            if let Some(signal) = crate::lifecycle::interrupt() {
+                self.interrupted = Some(signal);
+                result = Ok(RunStatus::Interrupted(signal));
+                break;
+            }
             if let Err(e) = self.step() {
                 result = Err(e);
                 break;
@@ -136,8 +204,33 @@ impl Simulation {
         result
     }
 
-    /// Advances `n` fixed steps.
-    pub fn run(&mut self, n: u64) -> Result<(), SimError> {
+    /// Makes the run panic at step `k`, as a bug would (for the tests of what a panic does:
+    /// the command line's hidden `--inject-panic K`).
+    pub fn inject_panic_at(&mut self, k: u64) {
+        self.app.add_systems(
+            SimStep,
+            (move |clock: Res<SimClock>| {
+                if clock.step == k {
+                    panic!("injected panic at step {k}");
+                }
+            })
+            .in_set(crate::schedule::SimSystems::Control),
+        );
+    }
+
+    /// Records that an interrupt (`signal`) stopped this run (for loops that step it one
+    /// step at a time).
+    pub fn mark_interrupted(&mut self, signal: i32) {
+        self.interrupted = Some(signal);
+    }
+
+    /// Whether an interrupt stopped a run of this simulation (the signal).
+    pub fn interrupted(&self) -> Option<i32> {
+        self.interrupted
+    }
+
+    /// Advances `n` fixed steps (fewer if interrupted).
+    pub fn run(&mut self, n: u64) -> Result<RunStatus, SimError> {
         self.run_with_progress(n, |_| {})
     }
 
@@ -151,6 +244,8 @@ impl Simulation {
         let simulated_s = steps as f64 * dt;
         let wall_s = self.wall_s;
         Summary {
+            status: if self.interrupted.is_some() { "interrupted" } else { "complete" },
+            completed_steps: steps,
             scene: self.scene.name.clone(),
             robots: self.scene.robots.len(),
             steps,
@@ -170,6 +265,7 @@ impl Simulation {
             settled_since_s: m.settled_since_s(),
             max_lateral_drift_m: m.max_lateral_drift_m,
             max_rotation_rad: m.max_rotation_rad,
+            max_energy_excess: world.resource::<crate::physics::energy::EnergyBudget>().worst_excess_of_tolerance,
             final_speed_along_m_s: along,
             final_speed_across_m_s: across,
             wall_s,

@@ -17,6 +17,7 @@ pub mod app;
 pub mod baseline;
 pub mod control;
 pub mod figures;
+pub mod lifecycle;
 pub mod physics;
 pub mod reference;
 pub mod robot;
@@ -38,6 +39,8 @@ pub struct CotransportPlugins {
     pub world_radius: f64,
     /// rapier's solver iterations (see [`physics::PhysicsPlugin`]).
     pub solver_iterations: usize,
+    /// rapier's Gauss–Seidel iterations per solver iteration (see [`physics::joint_pgs_iterations`]).
+    pub pgs_iterations: usize,
     /// The team's kind: only its sensing, control and actuation systems are scheduled.
     pub kind: scene::RobotKind,
 }
@@ -49,10 +52,18 @@ impl CotransportPlugins {
             scene::RobotKind::PointMass => 1,
             scene::RobotKind::DiffDrive => 4,
         };
+        // Point masses are one body with the load: no joint to converge.
+        let pgs_iterations = match scene.robot_kind() {
+            scene::RobotKind::PointMass => 1,
+            scene::RobotKind::DiffDrive => {
+                physics::joint_pgs_iterations(scene.robots.iter().map(|r| r.mass).sum(), scene.load.mass)
+            }
+        };
         CotransportPlugins {
             dt: scene.sim.dt,
             world_radius: scene.sim.world_radius,
             solver_iterations,
+            pgs_iterations,
             kind: scene.robot_kind(),
         }
     }
@@ -67,6 +78,7 @@ impl PluginGroup for CotransportPlugins {
                 dt: self.dt,
                 world_radius: self.world_radius,
                 solver_iterations: self.solver_iterations,
+                pgs_iterations: self.pgs_iterations,
             })
             .add(robot::RobotPlugin { kind: self.kind })
             .add(sensors::SensorPlugin { kind: self.kind })

@@ -2,7 +2,7 @@
 //! (0 success, 1 the simulation or its output failed, 2 bad input).
 
 use clap::Parser;
-use cotransport::app::{RunError, Simulation};
+use cotransport::app::{RunError, RunStatus, Simulation};
 use cotransport::scene::{DEFAULT_SCENE_NAME, DEFAULT_SCENE_RON, Scene};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -100,6 +100,9 @@ struct SweepArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     quiet: bool,
+    /// Testing aid: every run panics at step K, as a bug would.
+    #[arg(long, value_name = "K", hide = true)]
+    inject_panic: Option<u64>,
 }
 
 fn parse_shard(text: &str) -> Result<(usize, usize), String> {
@@ -197,9 +200,19 @@ struct Cli {
     /// Frames the smoke test plays before its screenshot.
     #[arg(long, value_name = "N", default_value_t = 120, hide = true)]
     smoke_frames: u32,
+    /// Testing aid: panic at step K, as a bug would.
+    #[arg(long, value_name = "K", hide = true)]
+    inject_panic: Option<u64>,
 }
 
 fn main() -> ExitCode {
+    // A panic is one line `internal error: ...` and exit 1, leaving no temporary file; the
+    // first Ctrl-C or SIGTERM stops a run at a step boundary with its results kept, a second
+    // one quits at once (src/lifecycle.rs).
+    cotransport::lifecycle::install_panic_hook();
+    if let Err(e) = cotransport::lifecycle::install_signal_handlers() {
+        eprintln!("warning: cannot handle SIGINT and SIGTERM ({e}): an interrupt will lose the run");
+    }
     let args = match Args::try_parse() {
         Ok(args) => args,
         Err(e) => {
@@ -259,11 +272,17 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
         std::fs::create_dir_all(dir).map_err(|e| (2, format!("{}: cannot create directory: {e}", dir.display())))?;
     }
     let bar = cotransport::sweep::progress_bar(count as u64, !cli.quiet, "trials");
-    let trials =
-        cotransport::trials::run_trials_with_progress(scene, steps, count, seed, threads, cli.out.as_deref(), || {
-            bar.inc(1)
-        })
-        .map_err(|e| (1, e.to_string()))?;
+    let trials = cotransport::trials::run_trials_with_progress(
+        scene,
+        steps,
+        count,
+        seed,
+        threads,
+        cli.out.as_deref(),
+        || bar.inc(1),
+        cli.inject_panic,
+    )
+    .map_err(|e| (1, e.to_string()))?;
     bar.finish_and_clear();
     if let Some(dir) = &cli.out {
         trials.write(dir, &scene.name, seed).map_err(|e| (1, e.to_string()))?;
@@ -273,11 +292,12 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
     }
     if !cli.quiet {
         println!("{:>6} {:>20} {:>12} {:>12} {:>12} {:>12}", "trial", "seed", "converged s", "speed m/s", "x m", "y m");
-        for (k, (s, x)) in trials.summaries.iter().zip(&trials.series).enumerate() {
-            let conv = match (s.converged_at_s, s.inside_layers_since_s) {
-                (Some(t), _) => format!("{t:.3}"),
-                (None, Some(_)) => "not est.".into(),
-                (None, None) => "never".into(),
+        for ((&k, s), x) in trials.ran.iter().zip(&trials.summaries).zip(&trials.series) {
+            let conv = match (s.status, s.converged_at_s, s.inside_layers_since_s) {
+                ("interrupted", ..) => "cut".into(),
+                (_, Some(t), _) => format!("{t:.3}"),
+                (_, None, Some(_)) => "not est.".into(),
+                (_, None, None) => "never".into(),
             };
             let (xe, ye) = (x.x.last().copied().unwrap_or(0.0), x.y.last().copied().unwrap_or(0.0));
             println!(
@@ -286,8 +306,9 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
             );
         }
         let last = |v: &[f64]| v.last().copied().unwrap_or(0.0);
+        let complete = trials.ran.len() - trials.cut.len();
         println!(
-            "final (mean ± std over {count}): speed {:.4} ± {:.4} m/s, heading {:.2} ± {:.2} deg, y {:.4} ± {:.4} m",
+            "final (mean ± std over {complete}): speed {:.4} ± {:.4} m/s, heading {:.2} ± {:.2} deg, y {:.4} ± {:.4} m",
             last(&trials.speed.mean),
             last(&trials.speed.std),
             last(&trials.heading_deg.mean),
@@ -299,7 +320,27 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
             println!("written to {} (trial_NNN/, trials.csv, summary.json)", dir.display());
         }
     }
-    Ok(())
+    match cotransport::lifecycle::interrupt() {
+        None => Ok(()),
+        Some(signal) => Err((
+            cotransport::lifecycle::exit_code(signal),
+            format!(
+                "interrupted by {}: {} of {count} trials complete, cut {:?}, not begun {}; the results so far are written",
+                signal_name(signal),
+                trials.ran.len() - trials.cut.len(),
+                trials.cut,
+                count - trials.ran.len()
+            ),
+        )),
+    }
+}
+
+fn signal_name(signal: i32) -> &'static str {
+    match signal {
+        cotransport::lifecycle::SIGINT => "SIGINT",
+        cotransport::lifecycle::SIGTERM => "SIGTERM",
+        _ => "a signal",
+    }
 }
 
 fn load_scene(path: Option<&std::path::Path>) -> Result<Scene, (u8, String)> {
@@ -333,6 +374,7 @@ fn sweep(args: SweepArgs) -> Result<(), (u8, String)> {
         resume: args.resume,
         shard: args.shard,
         progress: !args.quiet,
+        inject_panic: args.inject_panic,
     };
     let report = run_sweep(&scene, args.set, &options).map_err(|e| (2, e.to_string()))?;
     if !args.quiet {
@@ -352,7 +394,18 @@ fn sweep(args: SweepArgs) -> Result<(), (u8, String)> {
     if args.plots {
         plot(&args.out, Default::default(), args.quiet)?;
     }
-    Ok(())
+    match report.interrupted {
+        None => Ok(()),
+        Some(signal) => Err((
+            cotransport::lifecycle::exit_code(signal),
+            format!(
+                "interrupted by {}: {} rows written to {}; the same command with --resume runs the rest",
+                signal_name(signal),
+                report.ran,
+                report.csv.display()
+            ),
+        )),
+    }
 }
 
 fn merge(args: MergeArgs) -> Result<(), (u8, String)> {
@@ -411,17 +464,24 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
         }
     }
     let steps = cli.steps.unwrap_or_else(|| scene.duration_steps());
+    cotransport::lifecycle::set_context(&scene.name);
     let mut sim = match &cli.out {
         Some(dir) => Simulation::with_output(&scene, dir).map_err(|e| (2, e.to_string()))?,
         None => Simulation::new(&scene),
     };
+    if let Some(k) = cli.inject_panic {
+        sim.inject_panic_at(k);
+    }
     let bar = cotransport::sweep::progress_bar(steps, !cli.quiet && steps >= 10_000, "steps");
     let result = sim.run_with_progress(steps, |done| bar.set_position(done));
     bar.finish_and_clear();
-    if let Err(e) = result {
-        sim.abort();
-        return Err((1, e.to_string()));
-    }
+    let status = match result {
+        Ok(status) => status,
+        Err(e) => {
+            sim.abort();
+            return Err((1, e.to_string()));
+        }
+    };
     let summary = sim.finish().map_err(|e| match e {
         RunError::Sim(e) => (1, e.to_string()),
         RunError::Output(e) => (1, e.to_string()),
@@ -435,5 +495,19 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
     if let (true, Some(dir)) = (cli.plots, &cli.out) {
         plot(dir, Default::default(), cli.quiet)?;
     }
-    Ok(())
+    match status {
+        RunStatus::Complete => Ok(()),
+        RunStatus::Interrupted(signal) => Err((
+            cotransport::lifecycle::exit_code(signal),
+            format!(
+                "interrupted by {} after {} of {steps} steps; {}",
+                signal_name(signal),
+                summary.completed_steps,
+                match &cli.out {
+                    Some(dir) => format!("the run so far is in {} (status: interrupted)", dir.display()),
+                    None => "nothing was to be written".into(),
+                }
+            ),
+        )),
+    }
 }

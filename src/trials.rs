@@ -11,7 +11,6 @@ use crate::scene::Scene;
 use crate::sensors::noise::SplitMix64;
 use crate::telemetry::{OutputError, Summary};
 use serde::Serialize;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -91,13 +90,19 @@ fn circular_spread(columns: &[&Vec<f64>]) -> Spread {
 pub struct Trials {
     /// Each trial's seed.
     pub seeds: Vec<u64>,
-    /// Each trial's summary.
+    /// Each trial's summary (of the trials that ran, in order: `ran` gives their indices).
     pub summaries: Vec<Summary>,
-    /// Each trial's sampled load state.
+    /// Each trial's sampled load state (as `summaries`).
     pub series: Vec<Series>,
+    /// The indices of the trials that ran (all of them unless an interrupt stopped the run
+    /// before some began).
+    pub ran: Vec<usize>,
+    /// The trials an interrupt cut short (their files are written with status
+    /// `interrupted`; the statistics leave them out).
+    pub cut: Vec<usize>,
     /// Sample times, s.
     pub t: Vec<f64>,
-    /// Speed over the trials.
+    /// Speed over the complete trials.
     pub speed: Spread,
     /// Heading over the trials (circular mean and standard deviation, deg).
     pub heading_deg: Spread,
@@ -108,11 +113,20 @@ pub struct Trials {
 }
 
 /// Runs one trial; writes its files under `dir` if given.
-fn run_one(scene: &Scene, steps: u64, dir: Option<&Path>) -> Result<(Summary, Series), RunError> {
+fn run_one(
+    scene: &Scene,
+    steps: u64,
+    dir: Option<&Path>,
+    inject_panic: Option<u64>,
+) -> Result<(Summary, Series), RunError> {
+    crate::lifecycle::set_context(&scene.name);
     let mut sim = match dir {
         Some(d) => Simulation::with_output(scene, d).map_err(RunError::Output)?,
         None => Simulation::new(scene),
     };
+    if let Some(k) = inject_panic {
+        sim.inject_panic_at(k);
+    }
     let every = scene.record_every_steps();
     let dt = scene.sim.dt;
     let mut series = Series::default();
@@ -130,6 +144,10 @@ fn run_one(scene: &Scene, steps: u64, dir: Option<&Path>) -> Result<(Summary, Se
     };
     sample(&mut sim, &mut series);
     for _ in 0..steps {
+        if let Some(signal) = crate::lifecycle::interrupt() {
+            sim.mark_interrupted(signal);
+            break;
+        }
         if let Err(e) = sim.step() {
             sim.abort();
             return Err(RunError::Sim(e));
@@ -151,10 +169,12 @@ pub fn run_trials(
     threads: usize,
     out: Option<&Path>,
 ) -> Result<Trials, RunError> {
-    run_trials_with_progress(scene, steps, count, seed, threads, out, || {})
+    run_trials_with_progress(scene, steps, count, seed, threads, out, || {}, None)
 }
 
-/// [`run_trials`], calling `trial_done` as each trial ends (from the worker threads).
+/// [`run_trials`], calling `trial_done` as each trial ends (from the worker threads); with
+/// `inject_panic`, every trial panics at that step as a bug would (a testing aid).
+#[allow(clippy::too_many_arguments)]
 pub fn run_trials_with_progress(
     scene: &Scene,
     steps: u64,
@@ -163,6 +183,7 @@ pub fn run_trials_with_progress(
     threads: usize,
     out: Option<&Path>,
     trial_done: impl Fn() + Sync,
+    inject_panic: Option<u64>,
 ) -> Result<Trials, RunError> {
     let seeds: Vec<u64> = (0..count).map(|k| trial_seed(seed, k)).collect();
     let next = AtomicUsize::new(0);
@@ -172,6 +193,9 @@ pub fn run_trials_with_progress(
         for _ in 0..threads.clamp(1, count.max(1)) {
             s.spawn(|| {
                 loop {
+                    if crate::lifecycle::interrupt().is_some() {
+                        break;
+                    }
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     if k >= count {
                         break;
@@ -179,31 +203,41 @@ pub fn run_trials_with_progress(
                     let mut trial = scene.clone();
                     trial.sim.seed = seeds[k];
                     let dir: Option<PathBuf> = out.map(|d| d.join(format!("trial_{k:03}")));
-                    let r = run_one(&trial, steps, dir.as_deref());
+                    let r = run_one(&trial, steps, dir.as_deref(), inject_panic);
                     results.lock().expect("no panics while holding it")[k] = Some(r);
                     trial_done();
                 }
             });
         }
     });
-    let mut summaries = Vec::new();
-    let mut series = Vec::new();
-    for r in results.into_inner().expect("threads joined") {
-        let (s, x) = r.expect("every trial ran")?;
+    // Trials an interrupt cut short keep their files (status "interrupted") and are listed;
+    // the statistics are over the complete ones.
+    let (mut summaries, mut series, mut ran, mut cut) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (k, r) in results.into_inner().expect("threads joined").into_iter().enumerate() {
+        let Some(r) = r else { continue };
+        let (s, x) = r?;
+        if s.status != "complete" {
+            cut.push(k);
+        }
+        ran.push(k);
         summaries.push(s);
         series.push(x);
     }
-    let col = |f: fn(&Series) -> &Vec<f64>| spread(&series.iter().map(f).collect::<Vec<_>>());
-    let t = series.first().map(|s| s.t.clone()).unwrap_or_default();
+    let complete: Vec<&Series> =
+        series.iter().zip(&summaries).filter(|(_, s)| s.status == "complete").map(|(x, _)| x).collect();
+    let col = |f: fn(&Series) -> &Vec<f64>| spread(&complete.iter().map(|x| f(x)).collect::<Vec<_>>());
+    let t = complete.first().map(|s| s.t.clone()).unwrap_or_default();
     Ok(Trials {
         speed: col(|s| &s.speed),
-        heading_deg: circular_spread(&series.iter().map(|s| &s.heading_deg).collect::<Vec<_>>()),
+        heading_deg: circular_spread(&complete.iter().map(|s| &s.heading_deg).collect::<Vec<_>>()),
         x: col(|s| &s.x),
         y: col(|s| &s.y),
         t,
         seeds,
         summaries,
         series,
+        ran,
+        cut,
     })
 }
 
@@ -218,8 +252,16 @@ pub struct TrialsSummary<'a> {
     pub seed: u64,
     /// Each trial's seed.
     pub seeds: &'a [u64],
-    /// Each trial's summary.
+    /// Each trial's summary (the trials that ran).
     pub per_trial: &'a [Summary],
+    /// `"complete"`, or `"interrupted"` when a signal stopped the trials.
+    pub status: &'static str,
+    /// The trials that ran to the end: the statistics are over them.
+    pub complete: Vec<usize>,
+    /// The trials an interrupt cut short.
+    pub cut: &'a [usize],
+    /// The trials that never began.
+    pub not_run: Vec<usize>,
     /// Final load speed: mean and standard deviation over the trials, m/s.
     pub final_speed_m_s: [f64; 2],
     /// Final heading of the load's velocity, deg.
@@ -264,6 +306,10 @@ impl Trials {
             seed,
             seeds: &self.seeds,
             per_trial: &self.summaries,
+            status: if self.ran.len() == self.seeds.len() && self.cut.is_empty() { "complete" } else { "interrupted" },
+            complete: self.ran.iter().copied().filter(|k| !self.cut.contains(k)).collect(),
+            cut: &self.cut,
+            not_run: (0..self.seeds.len()).filter(|k| !self.ran.contains(k)).collect(),
             final_speed_m_s: Self::last(&self.speed),
             final_heading_deg: Self::last(&self.heading_deg),
             final_x_m: Self::last(&self.x),
@@ -272,9 +318,8 @@ impl Trials {
         let json = serde_json::to_string_pretty(&summary).expect("serializes") + "\n";
         for (name, text) in [("trials.csv", csv), ("summary.json", json)] {
             let temp = dir.join(format!(".{name}.partial"));
-            let mut f = std::fs::File::create(&temp).map_err(fail(&temp, "create file"))?;
-            f.write_all(text.as_bytes()).map_err(fail(&temp, "write"))?;
-            std::fs::rename(&temp, dir.join(name)).map_err(fail(&dir.join(name), "rename into place"))?;
+            crate::lifecycle::write_through(&temp, &dir.join(name), |t| std::fs::write(t, text.as_bytes()))
+                .map_err(|(path, action, source)| OutputError { path, action, source })?;
         }
         Ok(())
     }

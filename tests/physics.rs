@@ -165,6 +165,7 @@ fn the_reference_and_the_simulation_agree_on_mass_properties_computed_apart() {
 fn twenty_random_teams_converge() {
     let mut rng = ChaCha8Rng::seed_from_u64(2026);
     let mut worst: f64 = 0.0;
+    let mut worst_energy: f64 = 0.0;
     for k in 0..20 {
         let scene = common::random_scene(&mut rng, 20.0);
         let text = scene.to_ron();
@@ -176,9 +177,15 @@ fn twenty_random_teams_converge() {
         let t = s.converged_at_s.unwrap_or_else(|| panic!("scene {k} did not converge: {s:?}\n{text}"));
         assert!((s.final_speed_along_m_s - scene.target.speed).abs() < 1e-3, "scene {k}: {s:?}");
         assert!(s.final_speed_across_m_s.abs() < 1e-3, "scene {k}: {s:?}");
+        // The energy budget (1 fires): the compound body closes it to f32 rounding. Measured
+        // at most 0.024 over these teams; bound 0.1.
+        assert!(s.max_energy_excess < 0.1, "scene {k}: {s:?}");
+        worst_energy = worst_energy.max(s.max_energy_excess);
         worst = worst.max(t);
     }
-    println!("20 random teams: slowest convergence {worst:.3} s");
+    println!(
+        "20 random teams: slowest convergence {worst:.3} s, largest energy excess {worst_energy:.3} of the tolerance"
+    );
 }
 
 #[test]

@@ -95,8 +95,8 @@ fn validation_of_shapes_and_settings() {
     assert_eq!(
         invalid(&t),
         vec![
-            "sim.duration: must be > 0, got 0",
             "sim.dt: must be <= 0.1 s, got 0.5",
+            "sim.duration: must be > 0, got 0",
             "sim.record_interval: must be >= sim.dt (0.5), got 0.01",
         ]
     );
@@ -415,4 +415,73 @@ fn the_readme_documents_the_files_as_they_are_written() {
     }
     let sweep = format!("`point,<param>...,{}`", cotransport::sweep::METRIC_COLUMNS.join(","));
     assert!(readme.contains(&sweep), "README lacks the sweep.csv header {sweep}");
+}
+
+#[test]
+fn values_beyond_what_rapier_or_a_law_can_take_are_one_line_errors() {
+    // The three causes a fuzzer found panicking in rapier, parry or a law: each is now a scene
+    // error naming its fields, and the binary exits 2 with one line.
+    let base = DEFAULT_SCENE_RON;
+    let pentagon = "Polygon([(-0.9, -0.6), (1.1, -0.5), (1.0, 0.4), (0.2, 0.9), (-0.8, 0.6)])";
+    // 1. Beyond the f32 range (finite in f64, infinite in rapier).
+    let t = base.replace("(1.1, -0.5)", "(3.4e39, -0.5)");
+    assert_eq!(
+        invalid(&t),
+        vec!["load.shape[1]: must lie within 1000 m of the origin on each axis, got (3.4e39, -0.5)"]
+    );
+    // 2. Degenerate outlines: a repeated vertex, a vertex on its neighbours' line, subnormal
+    //    coordinates, a sliver.
+    let t = base.replace(pentagon, "Polygon([(-0.9, -0.6), (1.1, -0.5), (1.1, -0.5), (1.0, 0.4), (-0.8, 0.6)])");
+    assert_eq!(invalid(&t)[0], "load.shape[2]: (1.1, -0.5) repeats the vertex before it (0.0e0 m apart)");
+    let t = base.replace(pentagon, "Polygon([(-1.0, -0.6), (0.0, -0.6), (1.0, -0.6), (1.0, 0.6), (-1.0, 0.6)])");
+    assert_eq!(invalid(&t)[0], "load.shape[1]: (0.0, -0.6) lies on the line through its neighbours: drop it");
+    let t = base.replace(pentagon, "Polygon([(0.0, 0.0), (1e-320, 0.0), (0.0, 1e-320)])");
+    assert_eq!(invalid(&t)[0], "load.shape: polygon has no area: 0.0e0 m² (at least 1e-9 m² needed)");
+    let t = base.replace(pentagon, "Polygon([(-1.0, -1.0), (1.0, 1.0), (-1.0, -0.999)])");
+    assert!(
+        invalid(&t)[0].starts_with("load.shape: polygon's area 1.000e-3 m² is negligible against its"),
+        "{:?}",
+        invalid(&t)
+    );
+    // 3. Extreme but finite values in a differential-drive scene.
+    let pheeno = std::fs::read_to_string(scene_path("paper_pheeno.ron")).unwrap();
+    let t = pheeno
+        .replace("mass: 1.0,", "mass: 1e308,")
+        .replacen("mass: 0.1, heading_deg: 0.0", "mass: 1e-9, heading_deg: -1e308", 1)
+        .replace("eps_h: 0.01", "eps_h: 18446744073709551616");
+    assert_eq!(
+        invalid(&t),
+        vec![
+            "load.mass: must be between 1e-6 and 1e6 kg, got 1e308",
+            "robots[0].mass: must be between 1e-6 and 1e6 kg, got 1e-9",
+            "robots[0].heading_deg: must be between -3600 and 3600 deg, got -1e308",
+            "controller.eps_h: must be between 1e-9 and 10 rad, got 1.8446744073709552e19",
+        ]
+    );
+    // The binary: one line, exit 2, for each cause.
+    for (tag, text) in [
+        ("f32", base.replace("(1.1, -0.5)", "(3.4e39, -0.5)")),
+        ("degenerate", base.replace(pentagon, "Polygon([(0.0, 0.0), (1e-320, 0.0), (0.0, 1e-320)])")),
+        ("extreme", t),
+    ] {
+        let path = write_scene(tag, &text);
+        let dir = common::temp_dir(tag);
+        let args = ["--scene", path.to_str().unwrap(), "--steps", "300", "--out", dir.to_str().unwrap()];
+        let (code, stdout, stderr) = run(&args);
+        assert_eq!((code, stderr.lines().count()), (2, 1), "{tag}: {stderr}");
+        assert!(stderr.starts_with(&format!("error: {}: invalid scene", path.display())), "{stderr}");
+        assert!(stdout.is_empty() && !dir.exists(), "{tag}: no result");
+        let (code, _, stderr) = run(&["analyze", "--scene", path.to_str().unwrap()]);
+        assert_eq!((code, stderr.lines().count()), (2, 1), "{tag}: {stderr}");
+    }
+    // Other ranges, one each.
+    let t = base.replace("dt: 0.001", "dt: 1e-9").replace("direction_deg: 30.0", "direction_deg: 1e5");
+    assert_eq!(
+        invalid(&t),
+        vec![
+            "sim.dt: must be between 1e-6 and 0.1 s, got 1e-9",
+            "sim.duration: is 1.200e11 steps of sim.dt; at most 1e11 are run",
+            "target.direction_deg: must be between -3600 and 3600 deg, got 100000",
+        ]
+    );
 }

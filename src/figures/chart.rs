@@ -525,15 +525,19 @@ pub fn save(fig: &Figure, dir: &Path, formats: Formats) -> Result<Vec<PathBuf>, 
     if formats.png {
         let path = dir.join(format!("{}.png", fig.name));
         let temp = dir.join(format!(".{}.png.partial.png", fig.name));
-        draw_figure(BitMapBackend::new(&temp, fig.size).into_drawing_area(), fig).map_err(|e| fail(&path, &e))?;
-        std::fs::rename(&temp, &path).map_err(|e| fail(&path, &e))?;
+        crate::lifecycle::write_through(&temp, &path, |t| {
+            draw_figure(BitMapBackend::new(t, fig.size).into_drawing_area(), fig).map_err(std::io::Error::other)
+        })
+        .map_err(|(_, _, e)| fail(&path, &e))?;
         written.push(path);
     }
     if formats.svg {
         let path = dir.join(format!("{}.svg", fig.name));
         let temp = dir.join(format!(".{}.svg.partial", fig.name));
-        draw_figure(SVGBackend::new(&temp, fig.size).into_drawing_area(), fig).map_err(|e| fail(&path, &e))?;
-        std::fs::rename(&temp, &path).map_err(|e| fail(&path, &e))?;
+        crate::lifecycle::write_through(&temp, &path, |t| {
+            draw_figure(SVGBackend::new(t, fig.size).into_drawing_area(), fig).map_err(std::io::Error::other)
+        })
+        .map_err(|(_, _, e)| fail(&path, &e))?;
         written.push(path);
     }
     Ok(written)

@@ -6,6 +6,7 @@ use crate::control::heading_speed::MotorServo;
 use crate::control::{
     BroadcastCommand, ForceCommand, ForceLimit, HeadingSpeedGains, SlidingModeGains, SlidingVariables, TransportTarget,
 };
+use crate::physics::energy::{BodyMass, EnergyProbe};
 use crate::physics::{ExternalDisturbance, Load, LoadFrame, LoadState, LoadWrench, WorldOrigin};
 use crate::robot::wheels::{GRAVITY, WheelBase};
 use crate::robot::{
@@ -74,6 +75,7 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
             }),
             LoadFrame { cg_in_body: -c },
             (ExternalDisturbance::default(), LoadWrench::default()),
+            (BodyMass { mass: mass.mass, inertia: mass.inertia }, EnergyProbe::default()),
             LoadState {
                 position: p0,
                 theta: theta0,
@@ -180,6 +182,7 @@ fn spawn_diff_drive_team(
                 ArmPivot(centre),
             ),
             (RigidBody::Dynamic, Sleeping::disabled(), Velocity::zero(), ExternalForce::default()),
+            (BodyMass { mass: spec.mass, inertia }, EnergyProbe::default()),
             Transform::from_translation((centre_world - origin.offset).as_vec2().extend(0.0))
                 .with_rotation(Quat::from_rotation_z(heading as f32)),
             AdditionalMassProperties::MassProperties(MassProperties {

@@ -27,7 +27,79 @@ impl fmt::Display for FieldError {
     }
 }
 
+/// The accepted range of every value that reaches rapier (f32), parry or a control law: each
+/// wide enough for any physical experiment and narrow enough that the products the
+/// simulation forms stay finite in f32 (rapier) and meaningful (a heading of 1e308 degrees
+/// is not a heading). `(lowest, highest, unit)`; the README's scene section lists them.
+pub mod ranges {
+    /// `sim.dt`, s.
+    pub const DT: (f64, f64, &str) = (1e-6, 0.1, "s");
+    /// `sim.duration`, s.
+    pub const DURATION: (f64, f64, &str) = (1e-6, 1e7, "s");
+    /// Steps a run may take (`duration / dt`).
+    pub const MAX_STEPS: f64 = 1e11;
+    /// `sim.world_radius`, m.
+    pub const WORLD_RADIUS: (f64, f64, &str) = (1e-3, 1e7, "m");
+    /// Speeds (`target.speed`), m/s.
+    pub const SPEED: (f64, f64, &str) = (0.0, 100.0, "m/s");
+    /// Angles in degrees (directions, headings, orientations): ten turns either way.
+    pub const ANGLE_DEG: (f64, f64, &str) = (-3600.0, 3600.0, "deg");
+    /// Positions (`load.pose`), m.
+    pub const POSITION: (f64, f64, &str) = (-1e6, 1e6, "m");
+    /// Sizes of the load's outline (radius, sides), m; its coordinates lie within +- the top.
+    pub const SHAPE: (f64, f64, &str) = (1e-3, 1e3, "m");
+    /// Masses (load and robots), kg.
+    pub const MASS: (f64, f64, &str) = (1e-6, 1e6, "kg");
+    /// Moments of inertia, kg m².
+    pub const INERTIA: (f64, f64, &str) = (1e-12, 1e12, "kg m^2");
+    /// Forces (`max_force`), N, and the point-mass gains `k1`, `k2`, N.
+    pub const FORCE: (f64, f64, &str) = (1e-9, 1e6, "N");
+    /// Boundary layers of speeds, m/s.
+    pub const LAYER_SPEED: (f64, f64, &str) = (1e-9, 1e3, "m/s");
+    /// Boundary layer of a heading, rad.
+    pub const LAYER_ANGLE: (f64, f64, &str) = (1e-9, 10.0, "rad");
+    /// Differential-drive gains (torques N m, or accelerations m/s²) and limits.
+    pub const DRIVE_GAIN: (f64, f64, &str) = (1e-9, 1e4, "N m (or m/s^2)");
+    /// A robot's body, wheel and track sizes, m.
+    pub const ROBOT_SIZE: (f64, f64, &str) = (1e-3, 10.0, "m");
+    /// Arm length, m.
+    pub const ARM: (f64, f64, &str) = (0.0, 100.0, "m");
+    /// A wheel's inertia, kg m².
+    pub const WHEEL_INERTIA: (f64, f64, &str) = (1e-12, 1e3, "kg m^2");
+    /// A wheel's damping, N m s/rad.
+    pub const DAMPING: (f64, f64, &str) = (1e-9, 1e3, "N m s/rad");
+    /// Motor torque, N m.
+    pub const TORQUE: (f64, f64, &str) = (1e-9, 1e4, "N m");
+    /// Tyre friction coefficient.
+    pub const FRICTION: (f64, f64, &str) = (1e-3, 10.0, "");
+    /// Robots in a team.
+    pub const MAX_ROBOTS: usize = 100_000;
+    /// Vertices of a polygon.
+    pub const MAX_VERTICES: usize = 10_000;
+    /// Encoder counts per revolution.
+    pub const COUNTS: (f64, f64, &str) = (1.0, 1e9, "counts");
+    /// Compass errors (noise, bias, disturbance), deg.
+    pub const COMPASS_DEG: (f64, f64, &str) = (0.0, 180.0, "deg");
+    /// Compass random walk, deg per sqrt(s).
+    pub const WALK: (f64, f64, &str) = (0.0, 1e3, "deg/sqrt(s)");
+    /// Accelerometer errors, m/s².
+    pub const ACCEL: (f64, f64, &str) = (0.0, 1e4, "m/s^2");
+    /// Time constants and periods, s.
+    pub const TIME: (f64, f64, &str) = (1e-4, 1e7, "s");
+}
+
 struct Check(Vec<FieldError>);
+
+type Range = (f64, f64, &'static str);
+
+/// A number as a message shows it: scientific when huge or tiny (`1e308`, `1e-9`).
+fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && (v.abs() >= 1e6 || v.abs() < 1e-4) { format!("{v:e}") } else { format!("{v}") }
+}
+
+fn with_unit(v: f64, unit: &str) -> String {
+    if unit.is_empty() { num(v) } else { format!("{} {unit}", num(v)) }
+}
 
 impl Check {
     fn fail(&mut self, path: impl Into<String>, message: impl Into<String>) {
@@ -38,44 +110,67 @@ impl Check {
             self.fail(path, format!("must be > 0, got {v}"));
         }
     }
-    fn non_negative(&mut self, path: impl Into<String>, v: f64) {
-        if !(v.is_finite() && v >= 0.0) {
-            self.fail(path, format!("must be >= 0, got {v}"));
-        }
-    }
-    fn finite(&mut self, path: impl Into<String>, v: f64) {
+    /// Within `range` (non-finite values and those outside are errors).
+    fn within(&mut self, path: impl Into<String>, v: f64, (lo, hi, unit): Range) {
         if !v.is_finite() {
             self.fail(path, format!("must be a finite number, got {v}"));
+        } else if v < lo || v > hi {
+            self.fail(path, format!("must be between {} and {}, got {}", num(lo), with_unit(hi, unit), num(v)));
+        }
+    }
+    /// `> 0` and within `range` (its lower end the smallest meaningful value).
+    fn positive_within(&mut self, path: impl Into<String>, v: f64, range: Range) {
+        let path = path.into();
+        if !(v.is_finite() && v > 0.0) {
+            self.fail(path, format!("must be > 0, got {v}"));
+        } else {
+            self.within(path, v, range);
+        }
+    }
+    /// `>= 0` and within `range`.
+    fn non_negative_within(&mut self, path: impl Into<String>, v: f64, range: Range) {
+        let path = path.into();
+        if !(v.is_finite() && v >= 0.0) {
+            self.fail(path, format!("must be >= 0, got {v}"));
+        } else {
+            self.within(path, v, range);
         }
     }
 }
 
 /// Every problem of the scene (empty when it is valid).
 pub fn validate(scene: &Scene) -> Vec<FieldError> {
+    use ranges::*;
     let mut c = Check(Vec::new());
     let s = &scene.sim;
-    c.positive("sim.dt", s.dt);
-    c.positive("sim.duration", s.duration);
-    c.positive("sim.record_interval", s.record_interval);
-    c.positive("sim.world_radius", s.world_radius);
     if s.dt.is_finite() && s.dt > 0.1 {
         c.fail("sim.dt", format!("must be <= 0.1 s, got {}", s.dt));
+    } else {
+        c.positive_within("sim.dt", s.dt, DT);
     }
+    c.positive_within("sim.duration", s.duration, DURATION);
+    c.positive("sim.record_interval", s.record_interval);
+    c.positive_within("sim.world_radius", s.world_radius, WORLD_RADIUS);
     if s.dt > 0.0 && s.record_interval.is_finite() && s.record_interval > 0.0 && s.record_interval < s.dt {
         c.fail("sim.record_interval", format!("must be >= sim.dt ({}), got {}", s.dt, s.record_interval));
+    } else if s.record_interval.is_finite() && s.record_interval > DURATION.1 {
+        c.fail("sim.record_interval", format!("must be at most {} s, got {}", DURATION.1, s.record_interval));
+    }
+    if s.dt.is_finite() && s.dt > 0.0 && s.duration.is_finite() && s.duration / s.dt > MAX_STEPS {
+        c.fail("sim.duration", format!("is {:.3e} steps of sim.dt; at most {MAX_STEPS:e} are run", s.duration / s.dt));
     }
 
-    c.non_negative("target.speed", scene.target.speed);
-    c.finite("target.direction_deg", scene.target.direction_deg);
+    c.non_negative_within("target.speed", scene.target.speed, SPEED);
+    c.within("target.direction_deg", scene.target.direction_deg, ANGLE_DEG);
 
     let load = &scene.load;
-    c.positive("load.mass", load.mass);
+    c.positive_within("load.mass", load.mass, MASS);
     if let Some(i) = load.inertia {
-        c.positive("load.inertia", i);
+        c.positive_within("load.inertia", i, INERTIA);
     }
-    c.finite("load.pose.x", load.pose.x);
-    c.finite("load.pose.y", load.pose.y);
-    c.finite("load.pose.theta_deg", load.pose.theta_deg);
+    c.within("load.pose.x", load.pose.x, POSITION);
+    c.within("load.pose.y", load.pose.y, POSITION);
+    c.within("load.pose.theta_deg", load.pose.theta_deg, ANGLE_DEG);
     let shape_ok = validate_shape(&mut c, &load.shape);
     if shape_ok && load.inertia.is_none() {
         let centroid = ShapeProperties::of(&load.shape).centroid;
@@ -93,10 +188,13 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
     if scene.robots.is_empty() {
         c.fail("robots", "must list at least one robot, got none");
     }
+    if scene.robots.len() > MAX_ROBOTS {
+        c.fail("robots", format!("at most {MAX_ROBOTS} robots, got {}", scene.robots.len()));
+    }
     let outline = shape_ok.then(|| scene.load_polygon());
     let kind = scene.robot_kind();
     for (i, r) in scene.robots.iter().enumerate() {
-        c.positive(format!("robots[{i}].mass"), r.mass);
+        c.positive_within(format!("robots[{i}].mass"), r.mass, MASS);
         if r.kind != kind {
             c.fail(
                 format!("robots[{i}].kind"),
@@ -106,7 +204,7 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
         match r.kind {
             RobotKind::PointMass => {
                 match r.max_force {
-                    Some(f) => c.positive(format!("robots[{i}].max_force"), f),
+                    Some(f) => c.positive_within(format!("robots[{i}].max_force"), f, FORCE),
                     None => c.fail(format!("robots[{i}].max_force"), "required for a PointMass robot"),
                 }
                 if r.heading_deg.is_some() {
@@ -124,21 +222,21 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
                     );
                 }
                 if let Some(h) = r.heading_deg {
-                    c.finite(format!("robots[{i}].heading_deg"), h);
+                    c.within(format!("robots[{i}].heading_deg"), h, ANGLE_DEG);
                 }
                 let d = r.drive.unwrap_or_default();
                 let p = |f: &str| format!("robots[{i}].drive.{f}");
-                c.positive(p("body_radius"), d.body_radius);
+                c.positive_within(p("body_radius"), d.body_radius, ROBOT_SIZE);
                 if let Some(j) = d.inertia {
-                    c.positive(p("inertia"), j);
+                    c.positive_within(p("inertia"), j, INERTIA);
                 }
-                c.positive(p("wheel_radius"), d.wheel_radius);
-                c.positive(p("track_width"), d.track_width);
-                c.positive(p("wheel_inertia"), d.wheel_inertia);
-                c.positive(p("damping"), d.damping);
-                c.positive(p("max_torque"), d.max_torque);
-                c.positive(p("friction"), d.friction);
-                c.non_negative(p("arm_length"), d.arm_length);
+                c.positive_within(p("wheel_radius"), d.wheel_radius, ROBOT_SIZE);
+                c.positive_within(p("track_width"), d.track_width, ROBOT_SIZE);
+                c.positive_within(p("wheel_inertia"), d.wheel_inertia, WHEEL_INERTIA);
+                c.positive_within(p("damping"), d.damping, DAMPING);
+                c.positive_within(p("max_torque"), d.max_torque, TORQUE);
+                c.positive_within(p("friction"), d.friction, FRICTION);
+                c.non_negative_within(p("arm_length"), d.arm_length, ARM);
             }
         }
         let (x, y) = r.attach;
@@ -160,18 +258,18 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
 
     match scene.controller {
         ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } => {
-            c.positive("controller.k1", k1);
-            c.positive("controller.k2", k2);
-            c.positive("controller.eps1", eps1);
-            c.positive("controller.eps2", eps2);
+            c.positive_within("controller.k1", k1, FORCE);
+            c.positive_within("controller.k2", k2, FORCE);
+            c.positive_within("controller.eps1", eps1, LAYER_SPEED);
+            c.positive_within("controller.eps2", eps2, LAYER_SPEED);
         }
         ControllerSpec::HeadingSpeed { k_h, k_v, eps_h, eps_v, accel_limit } => {
-            c.positive("controller.k_h", k_h);
-            c.positive("controller.k_v", k_v);
-            c.positive("controller.eps_h", eps_h);
-            c.positive("controller.eps_v", eps_v);
+            c.positive_within("controller.k_h", k_h, DRIVE_GAIN);
+            c.positive_within("controller.k_v", k_v, DRIVE_GAIN);
+            c.positive_within("controller.eps_h", eps_h, LAYER_ANGLE);
+            c.positive_within("controller.eps_v", eps_v, LAYER_SPEED);
             if let Some(a) = accel_limit {
-                c.positive("controller.accel_limit", a);
+                c.positive_within("controller.accel_limit", a, DRIVE_GAIN);
             }
         }
     }
@@ -182,7 +280,7 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
                 format!("noisy sensors are modelled for DiffDrive teams only, got a {} team", kind.name()),
             );
         }
-        c.positive("sensors.counts_per_rev", sensors.counts_per_rev);
+        c.positive_within("sensors.counts_per_rev", sensors.counts_per_rev, COUNTS);
         c.positive("sensors.encoder_hz", sensors.encoder_hz);
         let hz = sensors.encoder_hz;
         // (Ideal readings, `noise: false`, read the encoders every step: no rate to check.)
@@ -208,15 +306,15 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
                 );
             }
         }
-        c.non_negative("sensors.compass_noise_deg", sensors.compass_noise_deg);
-        c.finite("sensors.compass_bias_deg", sensors.compass_bias_deg);
-        c.non_negative("sensors.compass_walk_deg_per_sqrt_s", sensors.compass_walk_deg_per_sqrt_s);
-        c.non_negative("sensors.compass_disturbance_deg", sensors.compass_disturbance_deg);
-        c.positive("sensors.compass_disturbance_period_s", sensors.compass_disturbance_period_s);
-        c.non_negative("sensors.accel_noise", sensors.accel_noise);
-        c.finite("sensors.accel_bias", sensors.accel_bias);
-        c.positive("sensors.tau_heading_s", sensors.tau_heading_s);
-        c.positive("sensors.tau_speed_s", sensors.tau_speed_s);
+        c.non_negative_within("sensors.compass_noise_deg", sensors.compass_noise_deg, COMPASS_DEG);
+        c.within("sensors.compass_bias_deg", sensors.compass_bias_deg, (-COMPASS_DEG.1, COMPASS_DEG.1, "deg"));
+        c.non_negative_within("sensors.compass_walk_deg_per_sqrt_s", sensors.compass_walk_deg_per_sqrt_s, WALK);
+        c.non_negative_within("sensors.compass_disturbance_deg", sensors.compass_disturbance_deg, COMPASS_DEG);
+        c.positive_within("sensors.compass_disturbance_period_s", sensors.compass_disturbance_period_s, TIME);
+        c.non_negative_within("sensors.accel_noise", sensors.accel_noise, ACCEL);
+        c.within("sensors.accel_bias", sensors.accel_bias, (-ACCEL.1, ACCEL.1, "m/s^2"));
+        c.positive_within("sensors.tau_heading_s", sensors.tau_heading_s, TIME);
+        c.positive_within("sensors.tau_speed_s", sensors.tau_speed_s, TIME);
     }
     let needed = match kind {
         RobotKind::PointMass => "SlidingMode",
@@ -232,32 +330,78 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
     c.0
 }
 
-/// Checks the shape; returns whether it is usable for geometry.
+/// Checks the shape; returns whether it is usable for geometry (and for parry: a polygon
+/// with a real area, no repeated or collinear vertices, simple).
 fn validate_shape(c: &mut Check, shape: &ShapeSpec) -> bool {
+    use ranges::{MAX_VERTICES, SHAPE};
     let before = c.0.len();
     match shape {
-        ShapeSpec::Circle(r) => c.positive("load.shape.Circle.radius", *r),
+        ShapeSpec::Circle(r) => c.positive_within("load.shape.Circle.radius", *r, SHAPE),
         ShapeSpec::Box(w, h) => {
-            c.positive("load.shape.Box.width", *w);
-            c.positive("load.shape.Box.height", *h);
+            c.positive_within("load.shape.Box.width", *w, (SHAPE.0, 2.0 * SHAPE.1, SHAPE.2));
+            c.positive_within("load.shape.Box.height", *h, (SHAPE.0, 2.0 * SHAPE.1, SHAPE.2));
         }
         ShapeSpec::Polygon(v) => {
             if v.len() < 3 {
                 c.fail("load.shape", format!("a polygon needs at least 3 vertices, got {}", v.len()));
+            } else if v.len() > MAX_VERTICES {
+                c.fail("load.shape", format!("a polygon has at most {MAX_VERTICES} vertices, got {}", v.len()));
             } else if let Some(k) = v.iter().position(|(x, y)| !(x.is_finite() && y.is_finite())) {
                 c.fail(format!("load.shape[{k}]"), format!("must be finite, got {:?}", v[k]));
+            } else if let Some(k) = v.iter().position(|(x, y)| x.abs() > SHAPE.1 || y.abs() > SHAPE.1) {
+                c.fail(
+                    format!("load.shape[{k}]"),
+                    format!("must lie within {} m of the origin on each axis, got {:?}", SHAPE.1, v[k]),
+                );
             } else {
-                let p = Polygon { vertices: v.iter().map(|&(x, y)| [x, y]).collect() };
-                let area = p.signed_area().abs();
-                if area < 1e-9 {
-                    c.fail("load.shape", format!("polygon has no area: {area:.1e} m² (at least 1e-9 m² needed)"));
-                } else if p.self_intersects() {
-                    c.fail("load.shape", "polygon edges cross each other (it must be simple)");
-                }
+                polygon_quality(c, v);
             }
         }
     }
     c.0.len() == before
+}
+
+/// A polygon parry can build and that means a plate: no vertex repeating its predecessor, none
+/// on the line through its neighbours, a simple outline, an area not negligible against its
+/// bounding box. The tolerances are relative to the outline's size.
+fn polygon_quality(c: &mut Check, v: &[(f64, f64)]) {
+    let p = Polygon { vertices: v.iter().map(|&(x, y)| [x, y]).collect() };
+    let (lo, hi) = v.iter().fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), &(x, y)| {
+        ([lo[0].min(x), lo[1].min(y)], [hi[0].max(x), hi[1].max(y)])
+    });
+    let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
+    let size = w.hypot(h);
+    let area = p.signed_area().abs();
+    if area < 1e-9 {
+        c.fail("load.shape", format!("polygon has no area: {area:.1e} m² (at least 1e-9 m² needed)"));
+        return;
+    }
+    let n = v.len();
+    for k in 0..n {
+        let (a, b) = (v[(k + n - 1) % n], v[k]);
+        let gap = (b.0 - a.0).hypot(b.1 - a.1);
+        if gap <= 1e-6 * size {
+            c.fail(format!("load.shape[{k}]"), format!("{b:?} repeats the vertex before it ({gap:.1e} m apart)"));
+            return;
+        }
+    }
+    for k in 0..n {
+        let (a, b, d) = (v[(k + n - 1) % n], v[k], v[(k + 1) % n]);
+        let (ab, bd) = ((b.0 - a.0, b.1 - a.1), (d.0 - b.0, d.1 - b.1));
+        let (lab, lbd) = (ab.0.hypot(ab.1), bd.0.hypot(bd.1));
+        if (ab.0 * bd.1 - ab.1 * bd.0).abs() <= 1e-9 * lab * lbd {
+            c.fail(format!("load.shape[{k}]"), format!("{b:?} lies on the line through its neighbours: drop it"));
+            return;
+        }
+    }
+    if area < 1e-3 * w * h {
+        c.fail(
+            "load.shape",
+            format!("polygon's area {area:.3e} m² is negligible against its {w:.3e} m x {h:.3e} m bounding box (at least 1e-3 of it)"),
+        );
+    } else if p.self_intersects() {
+        c.fail("load.shape", "polygon edges cross each other (it must be simple)");
+    }
 }
 
 /// A value to 6 significant digits, for suggestions in messages.

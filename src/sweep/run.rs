@@ -3,7 +3,7 @@
 //! ends, so an interrupted sweep keeps every finished row and `--resume` runs only the rest).
 
 use super::{Grid, Param, SweepError};
-use crate::app::Simulation;
+use crate::app::{RunStatus, Simulation};
 use crate::scene::Scene;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
@@ -76,6 +76,8 @@ pub struct SweepOptions {
     pub shard: Option<(usize, usize)>,
     /// Progress on stderr (indicatif; hidden when stderr is not a terminal).
     pub progress: bool,
+    /// Testing aid: every run panics at this step, as a bug would.
+    pub inject_panic: Option<u64>,
 }
 
 /// What a sweep did.
@@ -85,7 +87,7 @@ pub struct SweepReport {
     pub points: usize,
     /// Points of this shard.
     pub in_shard: usize,
-    /// Points run now.
+    /// Points run now (their rows written).
     pub ran: usize,
     /// Points found already done (`--resume`).
     pub skipped: usize,
@@ -93,6 +95,9 @@ pub struct SweepReport {
     pub failed: usize,
     /// The CSV file.
     pub csv: PathBuf,
+    /// The signal that stopped the sweep before every point ran (its rows are kept;
+    /// `--resume` runs the rest).
+    pub interrupted: Option<i32>,
 }
 
 fn io_err(path: &Path, what: &str, e: std::io::Error) -> SweepError {
@@ -102,8 +107,8 @@ fn io_err(path: &Path, what: &str, e: std::io::Error) -> SweepError {
 fn write_atomic(path: &Path, text: &str) -> Result<(), SweepError> {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let temp = path.with_file_name(format!(".{name}.partial"));
-    std::fs::write(&temp, text).map_err(|e| io_err(&temp, "write", e))?;
-    std::fs::rename(&temp, path).map_err(|e| io_err(path, "rename into place", e))
+    crate::lifecycle::write_through(&temp, path, |t| std::fs::write(t, text))
+        .map_err(|(path, action, e)| io_err(&path, action, e))
 }
 
 fn read_manifest(dir: &Path) -> Result<Manifest, SweepError> {
@@ -153,17 +158,28 @@ fn cell(v: f64) -> String {
     if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e7) { format!("{v:e}") } else { format!("{v}") }
 }
 
-/// One run's row.
-fn run_point(grid: &Grid, scene: &Scene, p: usize, steps: Option<u64>) -> (String, bool) {
+/// One run's row (`None`: an interrupt stopped it; it is left for `--resume`). A panic in
+/// the run (a bug) is a `failed` row saying so, and the sweep goes on.
+fn run_point(grid: &Grid, scene: &Scene, p: usize, options: &SweepOptions) -> Option<(String, bool)> {
     let values = grid.point(p);
     let mut cells: Vec<String> = vec![p.to_string()];
     cells.extend(values.iter().map(|&v| cell(v)));
     cells.push(scene.robots.len().to_string());
-    let steps = steps.unwrap_or_else(|| scene.duration_steps());
-    let mut sim = Simulation::new(scene);
-    let result = sim.run(steps).map_err(|e| e.to_string()).and_then(|()| sim.finish().map_err(|e| e.to_string()));
-    let ok = result.is_ok();
-    match result {
+    let steps = options.steps.unwrap_or_else(|| scene.duration_steps());
+    let team = scene.robots.len().to_string();
+    let mut sim = match Simulation::try_new(scene) {
+        Ok(sim) => sim,
+        Err(e) => return Some((failed_row(grid, p, &team, &e.to_string()), false)),
+    };
+    if let Some(k) = options.inject_panic {
+        sim.inject_panic_at(k);
+    }
+    let summary = match sim.run(steps) {
+        Ok(RunStatus::Interrupted(_)) => return None,
+        Ok(RunStatus::Complete) => sim.finish().map_err(|e| e.to_string()),
+        Err(e) => Err(e.to_string()),
+    };
+    match summary {
         Ok(s) => {
             cells.push("ok".into());
             cells.push(s.converged_at_s.map(cell).unwrap_or_default());
@@ -172,10 +188,10 @@ fn run_point(grid: &Grid, scene: &Scene, p: usize, steps: Option<u64>) -> (Strin
                 cells.push(cell(v));
             }
             cells.push(String::new());
+            Some((cells.join(","), true))
         }
-        Err(e) => return (failed_row(grid, p, &scene.robots.len().to_string(), &e), false),
+        Err(e) => Some((failed_row(grid, p, &team, &e), false)),
     }
-    (cells.join(","), ok)
 }
 
 /// The row of a run that failed: its parameters, `failed`, no metrics, the error.
@@ -260,20 +276,27 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
     let next = AtomicUsize::new(0);
     let (tx, rx) = mpsc::channel::<(String, bool)>();
     let mut failed = 0;
+    let mut written = 0;
     let mut write_error = None;
     std::thread::scope(|s| {
         for _ in 0..options.threads.clamp(1, todo.len().max(1)) {
             let tx = tx.clone();
             let (todo, next, grid) = (&todo, &next, &grid);
             s.spawn(move || {
+                // A panic in a run is that point's failed row; the sweep goes on.
+                crate::lifecycle::set_panic_policy(crate::lifecycle::PanicPolicy::Record);
                 loop {
+                    if crate::lifecycle::interrupt().is_some() {
+                        break;
+                    }
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&p) = todo.get(k) else { break };
                     let row = match grid.scene(base, p) {
-                        Ok(scene) => run_point(grid, &scene, p, options.steps),
+                        Ok(scene) => run_point(grid, &scene, p, options),
                         // Not reached (every point was validated above), but a row all the same.
-                        Err(e) => (failed_row(grid, p, "", &e.to_string()), false),
+                        Err(e) => Some((failed_row(grid, p, "", &e.to_string()), false)),
                     };
+                    let Some(row) = row else { break };
                     if tx.send(row).is_err() {
                         break;
                     }
@@ -283,6 +306,7 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
         drop(tx);
         for (row, ok) in rx {
             failed += usize::from(!ok);
+            written += 1;
             // The row is on disk (in the kernel's cache) once flushed: a killed sweep keeps it.
             if let Err(e) = writeln!(file, "{row}").and_then(|()| file.flush()) {
                 write_error.get_or_insert(io_err(&csv, "write", e));
@@ -295,7 +319,15 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
     if let Some(e) = write_error {
         return Err(e);
     }
-    Ok(SweepReport { points, in_shard: mine.len(), ran: todo.len(), skipped, failed, csv })
+    Ok(SweepReport {
+        points,
+        in_shard: mine.len(),
+        ran: written,
+        skipped,
+        failed,
+        csv,
+        interrupted: crate::lifecycle::interrupt(),
+    })
 }
 
 /// A progress bar on stderr with an ETA, hidden unless `show` and stderr is a terminal.

@@ -38,6 +38,7 @@ impl Stream {
         let temp = dir.join(format!(".{name}.partial"));
         let file =
             File::create(&temp).map_err(|source| OutputError { path: temp.clone(), action: "create file", source })?;
+        crate::lifecycle::register_partial(&temp);
         let mut writer = BufWriter::with_capacity(1 << 16, file);
         writeln!(writer, "{header}").map_err(|source| OutputError { path: temp.clone(), action: "write", source })?;
         Ok(Stream { temp, target, writer })
@@ -112,6 +113,7 @@ impl OutputDir {
             s.writer.flush().map_err(|source| OutputError { path: s.temp.clone(), action: "write", source })?;
         }
         let summary_temp = self.dir.join(".summary.json.partial");
+        crate::lifecycle::register_partial(&summary_temp);
         fs::write(&summary_temp, summary_json).map_err(|source| OutputError {
             path: summary_temp.clone(),
             action: "write",
@@ -126,6 +128,7 @@ impl OutputDir {
                 action: "rename into place",
                 source,
             })?;
+            crate::lifecycle::unregister_partial(from);
         }
         Ok(())
     }
@@ -150,16 +153,19 @@ impl OutputDir {
         }
         let copy = |from: Option<&Path>, name: &str| -> Result<(), OutputError> {
             let temp = dest.join(format!(".{name}.partial"));
+            crate::lifecycle::register_partial(&temp);
             let written = match from {
                 Some(from) => fs::copy(from, &temp).map(|_| ()),
                 None => fs::write(&temp, summary_json),
             };
             written.map_err(|source| OutputError { path: temp.clone(), action: "write", source })?;
-            fs::rename(&temp, dest.join(name)).map_err(|source| OutputError {
+            let renamed = fs::rename(&temp, dest.join(name)).map_err(|source| OutputError {
                 path: dest.join(name),
                 action: "rename into place",
                 source,
-            })
+            });
+            crate::lifecycle::unregister_partial(&temp);
+            renamed
         };
         copy(Some(&self.load.temp), "load.csv")?;
         copy(Some(&self.robots.temp), "robots.csv")?;
@@ -174,6 +180,7 @@ impl OutputDir {
     fn remove_temps(&self) {
         for p in [&self.load.temp, &self.robots.temp, &self.dir.join(".summary.json.partial")] {
             let _ = fs::remove_file(p);
+            crate::lifecycle::unregister_partial(p);
         }
     }
 }

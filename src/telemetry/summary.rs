@@ -6,6 +6,11 @@ use std::fmt;
 /// The figures of one run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
+    /// `"complete"`, or `"interrupted"` when a signal stopped the run at a step boundary (its
+    /// files then hold the run up to `completed_steps`).
+    pub status: &'static str,
+    /// Steps run.
+    pub completed_steps: u64,
     /// Scene name.
     pub scene: String,
     /// Team size.
@@ -48,6 +53,11 @@ pub struct Summary {
     pub max_lateral_drift_m: f64,
     /// Largest `|theta - theta0|`, rad.
     pub max_rotation_rad: f64,
+    /// Largest excess of the bodies' kinetic energy over its budget (initial energy plus the
+    /// work of the external forces), as a fraction of the check's tolerance (1 % of the energy
+    /// that has flowed, plus 1e-6 J): at 1 the run fails; at most 0 when the energy never
+    /// exceeded its budget (see `crate::physics::energy`).
+    pub max_energy_excess: f64,
     /// Final load CG speed along `phi`, m/s.
     pub final_speed_along_m_s: f64,
     /// Final load CG speed across `phi` (positive to the left), m/s.
@@ -71,7 +81,7 @@ impl fmt::Display for Summary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let converged = established(self.converged_at_s, self.inside_layers_since_s, "inside the layers", self.dwell_s);
         let settled = established(self.settled_at_s, self.settled_since_s, "settled", self.dwell_s);
-        let rows: [(&str, String); 11] = [
+        let mut rows: Vec<(&str, String)> = vec![
             ("scene", self.scene.clone()),
             ("robots", self.robots.to_string()),
             ("steps", format!("{} x {} s = {:.3} s", self.steps, self.dt, self.simulated_s)),
@@ -84,6 +94,9 @@ impl fmt::Display for Summary {
             ("wall time", format!("{:.3} s ({:.0} steps/s)", self.wall_s, self.steps_per_s)),
             ("real-time factor", format!("{:.1}x", self.real_time_factor)),
         ];
+        if self.status != "complete" {
+            rows.insert(0, ("status", format!("{} after {} steps", self.status, self.completed_steps)));
+        }
         for (k, v) in rows {
             writeln!(f, "{k:>20}  {v}")?;
         }

@@ -64,6 +64,26 @@ impl SimHost {
         Ok(SimHost { sim, scene_path, failure: None, stream_dir })
     }
 
+    /// A fresh run of the scene in `path` (`None`: the embedded default), or the one-line
+    /// reason it cannot be run: a bad file, an invalid value, or a panic while building it
+    /// (caught: the window goes on with the run it has).
+    pub fn open(path: Option<PathBuf>) -> Result<SimHost, String> {
+        let scene = match &path {
+            Some(p) => Scene::load(p),
+            None => Scene::from_ron_str(crate::scene::DEFAULT_SCENE_RON, crate::scene::DEFAULT_SCENE_NAME),
+        }
+        .map_err(|e| e.to_string())?;
+        crate::lifecycle::set_panic_policy(crate::lifecycle::PanicPolicy::Record);
+        let built = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| SimHost::new(&scene, path)));
+        crate::lifecycle::set_panic_policy(crate::lifecycle::PanicPolicy::Exit);
+        match built {
+            Ok(host) => host.map_err(|e| e.to_string()),
+            Err(_) => Err(crate::lifecycle::internal_error_line(
+                &crate::lifecycle::take_panic_message().unwrap_or_else(|| "a panic".into()),
+            )),
+        }
+    }
+
     /// Runs `n` steps (fewer if the simulation fails); telemetry samples the series at the
     /// record interval.
     pub fn advance(&mut self, n: u64) {
@@ -113,6 +133,25 @@ mod tests {
         assert_eq!(capped.carry_s, 0.0, "debt beyond the budget is dropped");
         let mut max = StepBudget { speed: None, carry_s: 0.0 };
         assert_eq!(max.steps_for_frame(0.001, 1e-3, 777), 777);
+    }
+
+    #[test]
+    fn a_scene_that_cannot_be_run_is_a_message_not_a_panic() {
+        let dir = std::env::temp_dir().join(format!("cotransport-host-open-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let bad = [
+            ("syntax.ron", "(name: \"x\", sim: (dt: 0.001,".to_string()),
+            ("f32.ron", crate::scene::DEFAULT_SCENE_RON.replace("(1.1, -0.5)", "(3.4e39, -0.5)")),
+        ];
+        for (name, text) in bad {
+            let path = dir.join(name);
+            std::fs::write(&path, text).unwrap();
+            let e = SimHost::open(Some(path.clone())).err().expect("an error");
+            assert!(e.starts_with(&path.display().to_string()) && !e.contains('\n'), "{e}");
+        }
+        assert!(SimHost::open(Some(dir.join("missing.ron"))).err().unwrap().contains("cannot read scene"));
+        assert!(SimHost::open(None).is_ok());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -7,7 +7,7 @@ use super::panel;
 use crate::control::{BroadcastCommand, HeadingSpeedGains, SlidingModeGains, TransportTarget};
 use crate::physics::{ExternalDisturbance, Load, LoadFrame};
 use crate::robot::{Actuator, Attachment, BoundaryLayers, DiffDrive, Robot, RobotKinematics};
-use crate::scene::{ControllerSpec, DEFAULT_SCENE_NAME, DEFAULT_SCENE_RON, Scene};
+use crate::scene::{ControllerSpec, DEFAULT_SCENE_NAME, Scene};
 use bevy::asset::RenderAssetUsages;
 use bevy::camera::{CameraOutputMode, visibility::RenderLayers};
 use bevy::input::mouse::{MouseScrollUnit, MouseWheel};
@@ -368,24 +368,15 @@ fn load_requested_scene(
         return;
     };
     let (label, path) = state.scenes[index].clone();
-    let scene = match &path {
-        Some(p) => Scene::load(p),
-        None => Scene::from_ron_str(DEFAULT_SCENE_RON, DEFAULT_SCENE_NAME),
-    };
-    let scene = match scene {
-        Ok(s) => s,
-        Err(e) => {
-            state.status = e.to_string();
-            return;
-        }
-    };
-    match SimHost::new(&scene, path) {
+    // A file that cannot be run: its one-line reason in the panel, and the current run goes on.
+    match SimHost::open(path) {
         Ok(h) => host.0 = h,
         Err(e) => {
-            state.status = e.to_string();
+            state.status = e;
             return;
         }
     }
+    let scene = host.0.sim.scene().clone();
     for e in &visuals {
         commands.entity(e).despawn();
     }

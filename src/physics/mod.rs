@@ -28,6 +28,8 @@
 //!   Without it, adding `0.1 m/s * 1 ms` to an f32 coordinate near 10 m rounds by up to a
 //!   fifth of its step, every step, in the same direction: about 11 mm after 120 s.
 
+pub mod energy;
+
 use crate::schedule::{SimClock, SimStep, SimSystems};
 use bevy::math::DVec2;
 use bevy::prelude::*;
@@ -125,6 +127,19 @@ pub struct WorldBounds {
     pub radius: f64,
 }
 
+/// Gauss–Seidel iterations the arm joints need: impulse joints that hold robots heavier
+/// together than the load they hold converge slowly, and a team of Pheenos on the paper's
+/// 1 kg load explodes (hundreds of m/s within 0.01 s) from a robots-to-load mass ratio of
+/// about 3 with rapier's default single iteration (more solver iterations, substeps or
+/// warm-started joints do not help; these do). Measured (`tests/robustness.rs`): a ratio up
+/// to 2 holds with 1; 4 needs 4; 6 needs 8 to 16; 8 needs 16; so 1 up to a ratio of 2, then
+/// `2 x ratio`, at most 64. With it, ratios up to 16 hold (the arms closed to 2e-7 m); 24
+/// does not (the energy budget stops the run).
+pub fn joint_pgs_iterations(robots_mass: f64, load_mass: f64) -> usize {
+    let ratio = robots_mass / load_mass;
+    if ratio <= 2.0 { 1 } else { (2.0 * ratio).ceil().min(64.0) as usize }
+}
+
 /// rapier in [`SimStep`], with no gravity (the plane is horizontal; the load is held above
 /// the ground, so nothing rubs on it) and a fixed step.
 pub struct PhysicsPlugin {
@@ -132,6 +147,9 @@ pub struct PhysicsPlugin {
     pub dt: f64,
     /// rapier's solver iterations per step: 1 for a lone compound body, more with joints.
     pub solver_iterations: usize,
+    /// rapier's Gauss-Seidel iterations within each solver iteration: more when the robots
+    /// held by joints outweigh the load (see [`joint_pgs_iterations`]).
+    pub pgs_iterations: usize,
     /// See [`WorldBounds`], m.
     pub world_radius: f64,
 }
@@ -146,6 +164,7 @@ impl Plugin for PhysicsPlugin {
             // steady speed error of ~1e-7 m/s was measured with the default 4). Teams held
             // by joints need the iterations.
             num_solver_iterations: self.solver_iterations,
+            num_internal_pgs_iterations: self.pgs_iterations,
             ..Default::default()
         };
         let mut rapier_configuration = RapierConfiguration::new(1.0);
@@ -159,6 +178,7 @@ impl Plugin for PhysicsPlugin {
         .insert_resource(TimestepMode::Fixed { dt: self.dt as f32, substeps: 1 })
         .init_resource::<WorldOrigin>()
         .init_resource::<SimFailure>()
+        .init_resource::<energy::EnergyBudget>()
         .insert_resource(WorldBounds { radius: self.world_radius })
         .configure_sets(
             SimStep,
@@ -172,7 +192,11 @@ impl Plugin for PhysicsPlugin {
             SimStep,
             (
                 recenter_world.after(PhysicsSet::StepSimulation).before(PhysicsSet::Writeback),
-                (read_back_load_state, check_health).chain().after(PhysicsSet::Writeback).in_set(SimSystems::Physics),
+                energy::probe_bodies.before(PhysicsSet::SyncBackend).in_set(SimSystems::Physics),
+                (read_back_load_state, check_health, energy::check_energy)
+                    .chain()
+                    .after(PhysicsSet::Writeback)
+                    .in_set(SimSystems::Physics),
             ),
         );
     }

@@ -1,0 +1,168 @@
+//! Property tests: structurally valid scenes drawn across the whole valid range of every field
+//! (`scene::validate::ranges`) are accepted by validation, build, and step without a panic,
+//! ending either finite or with a named `SimError`. proptest prints the failing scene (shrunk)
+//! when one is found.
+
+use cotransport::app::Simulation;
+use cotransport::scene::{
+    ControllerSpec, DiffDriveSpec, LoadSpec, PoseSpec, RobotKind, RobotSpec, Scene, ShapeSpec, SimSettings, TargetSpec,
+};
+use cotransport::sensors::noise::SensorSpec;
+use proptest::prelude::*;
+
+/// Log-uniform over `[lo, hi]`.
+fn log(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
+    (0.0..=1.0f64).prop_map(move |u| (lo.ln() + u * (hi.ln() - lo.ln())).exp().clamp(lo, hi))
+}
+
+/// A load shape and its inscribed radius about the origin (robots are placed inside it).
+fn shape() -> impl Strategy<Value = (ShapeSpec, f64)> {
+    prop_oneof![
+        (log(1e-3, 2e3), log(1e-3, 2e3)).prop_map(|(w, h)| (ShapeSpec::Box(w, h), 0.5 * w.min(h))),
+        log(1e-3, 1e3).prop_map(|r| (ShapeSpec::Circle(r), r * 0.99)),
+        (3usize..12, log(0.01, 500.0), prop::collection::vec(0.7..1.0f64, 12)).prop_map(|(n, r, jitter)| {
+            // A star-shaped polygon: one vertex per sector, radius jittered.
+            let v: Vec<(f64, f64)> = (0..n)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * k as f64 / n as f64;
+                    (r * jitter[k] * a.cos(), r * jitter[k] * a.sin())
+                })
+                .collect();
+            (ShapeSpec::Polygon(v), 0.7 * r * (std::f64::consts::PI / n as f64).cos())
+        }),
+    ]
+}
+
+fn drive() -> impl Strategy<Value = DiffDriveSpec> {
+    (
+        (log(1e-3, 10.0), log(1e-3, 10.0), log(1e-3, 10.0), log(1e-12, 1e3)),
+        (log(1e-9, 1e3), log(1e-9, 1e4), log(1e-3, 10.0), 0.0..100.0f64, any::<bool>()),
+    )
+        .prop_map(
+            |((body_radius, wheel_radius, track_width, wheel_inertia), (damping, max_torque, friction, arm, yaw))| {
+                DiffDriveSpec {
+                    body_radius,
+                    inertia: None,
+                    wheel_radius,
+                    track_width,
+                    wheel_inertia,
+                    damping,
+                    max_torque,
+                    friction,
+                    arm_length: arm,
+                    arm_yaw: yaw,
+                }
+            },
+        )
+}
+
+fn sensors(dt: f64) -> impl Strategy<Value = SensorSpec> {
+    (
+        (any::<bool>(), log(1.0, 1e9), 1u32..50, 0.0..180.0f64, -180.0..180.0f64, 0.0..1e3f64),
+        (0.0..180.0f64, log(1e-4, 1e7), 0.0..1e4f64, -1e4..1e4f64, log(1e-4, 1e7), log(1e-4, 1e7)),
+    )
+        .prop_map(move |((noise, counts, every, cn, cb, walk), (dist, period, an, ab, th, ts))| SensorSpec {
+            noise,
+            counts_per_rev: counts,
+            encoder_hz: 1.0 / (every as f64 * dt),
+            compass_noise_deg: cn,
+            compass_bias_deg: cb,
+            compass_walk_deg_per_sqrt_s: walk,
+            compass_disturbance_deg: dist,
+            compass_disturbance_period_s: period,
+            accel_noise: an,
+            accel_bias: ab,
+            tau_heading_s: th,
+            tau_speed_s: ts,
+        })
+}
+
+fn scene() -> impl Strategy<Value = Scene> {
+    (
+        (log(1e-6, 0.1), 0.0..100.0f64, -3600.0..3600.0f64, any::<u64>()),
+        (shape(), log(1e-6, 1e6), prop::option::of(log(1e-12, 1e12)), -1e6..1e6f64, -3600.0..3600.0f64),
+        (any::<bool>(), 1usize..7, prop::collection::vec((0.0..1.0f64, 0.0..std::f64::consts::TAU, log(1e-6, 1e6)), 7)),
+        (
+            log(1e-9, 1e6),
+            log(1e-9, 1e6),
+            log(1e-9, 1e3),
+            log(1e-9, 1e3),
+            log(1e-9, 10.0),
+            prop::option::of(log(1e-9, 1e4)),
+        ),
+        (drive(), prop::collection::vec(-3600.0..3600.0f64, 7), prop::option::of(sensors(1e-3)), log(1e-9, 1e6)),
+    )
+        .prop_map(|(sim, load, team, gains, dd)| {
+            let (dt, speed, direction, seed) = sim;
+            let ((shape, inscribed), mass, inertia, x, theta) = load;
+            let (diff_drive, n, spots) = team;
+            let (k1, k2, e1, e2, eh, accel) = gains;
+            let (d, headings, sensor, max_force) = dd;
+            // A uniform plate's inertia needs the shape's centroid at the origin: every shape
+            // here is centred except the jittered polygon, which then gets one.
+            let inertia = match shape {
+                ShapeSpec::Polygon(_) => Some(inertia.unwrap_or(1.0)),
+                _ => inertia,
+            };
+            let kind = if diff_drive { RobotKind::DiffDrive } else { RobotKind::PointMass };
+            let robots = (0..n)
+                .map(|i| {
+                    let (u, a, m) = spots[i];
+                    let r = inscribed * u.sqrt();
+                    RobotSpec {
+                        kind,
+                        attach: (r * a.cos(), r * a.sin()),
+                        mass: m,
+                        max_force: (!diff_drive).then_some(max_force),
+                        heading_deg: diff_drive.then_some(headings[i]),
+                        drive: diff_drive.then_some(d),
+                    }
+                })
+                .collect();
+            let controller = if diff_drive {
+                ControllerSpec::HeadingSpeed {
+                    k_h: k1.min(1e4),
+                    k_v: k2.min(1e4),
+                    eps_h: eh,
+                    eps_v: e2,
+                    accel_limit: accel,
+                }
+            } else {
+                ControllerSpec::SlidingMode { k1, k2, eps1: e1, eps2: e2 }
+            };
+            Scene {
+                name: "property".into(),
+                description: String::new(),
+                sim: SimSettings { dt, duration: 100.0 * dt, record_interval: dt, seed, world_radius: 1e7 },
+                target: TargetSpec { speed, direction_deg: direction },
+                load: LoadSpec { shape, mass, inertia, pose: PoseSpec { x, y: -x, theta_deg: theta } },
+                robots,
+                controller,
+                sensors: if diff_drive {
+                    sensor.map(|s| SensorSpec { encoder_hz: s.encoder_hz * 1e-3 / dt, ..s })
+                } else {
+                    None
+                },
+            }
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 500, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn valid_scenes_run_without_panicking(scene in scene()) {
+        let text = scene.to_ron();
+        let parsed = Scene::from_ron_str(&text, "property.ron");
+        prop_assert!(parsed.is_ok(), "a scene within every range is valid: {:?}\n{}", parsed.err(), text);
+        let scene = parsed.unwrap();
+        let mut sim = Simulation::new(&scene);
+        match sim.run(100) {
+            Ok(_) => {
+                let s = sim.load_state();
+                prop_assert!(s.position.is_finite() && s.velocity.is_finite() && s.omega.is_finite(), "{s:?}");
+            }
+            Err(e) => prop_assert!(!e.internal, "a named SimError, not a caught panic: {e}"),
+        }
+    }
+}

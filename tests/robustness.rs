@@ -1,0 +1,115 @@
+//! No silent blow-up: the energy budget (`physics::energy`) never fires on the shipped scenes
+//! and fires on a team whose joints explode; heavy Pheeno teams on the paper's 1 kg load hold
+//! together once the joints get the Gauss–Seidel iterations their mass ratio needs.
+
+mod common;
+
+use bevy::prelude::*;
+use cotransport::CotransportPlugins;
+use cotransport::app::Simulation;
+use cotransport::physics::WorldOrigin;
+use cotransport::robot::ArmPivot;
+use cotransport::scene::Scene;
+
+/// Steps a simulation `steps` times; returns the largest arm-joint gap seen (m) and the error
+/// that stopped it, if any.
+fn run(sim: &mut Simulation, steps: u64) -> (f64, Option<String>) {
+    let mut gap: f64 = 0.0;
+    for _ in 0..steps / 100 {
+        if let Err(e) = sim.run(100) {
+            return (gap, Some(e.to_string()));
+        }
+        gap = gap.max(arm_gap(sim));
+    }
+    (gap, None)
+}
+
+/// The largest distance between a robot's centre and its pivot on the load, now, m.
+fn arm_gap(sim: &mut Simulation) -> f64 {
+    let load = sim.load_state();
+    let world = sim.app.world_mut();
+    let origin = world.resource::<WorldOrigin>().offset;
+    let mut q = world.query::<(&Transform, &ArmPivot)>();
+    q.iter(world)
+        .map(|(t, pivot)| (origin + t.translation.truncate().as_dvec2() - load.body_point_to_world(pivot.0)).length())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn the_energy_budget_never_fires_on_the_shipped_scenes() {
+    // Every shipped scene for its duration, the paper's three for 120 s. The budget's excess
+    // as a fraction of its tolerance (1 fires): measured at most 0.41 (pheeno_50; the
+    // point-mass scenes 0.001 at most); bound 0.7.
+    let mut worst: f64 = 0.0;
+    for entry in std::fs::read_dir(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "ron") {
+            continue;
+        }
+        let scene = Scene::load(&path).unwrap();
+        let paper = scene.name.starts_with("paper_");
+        let steps = if paper { (120.0 / scene.sim.dt) as u64 } else { scene.duration_steps() };
+        let mut sim = Simulation::new(&scene);
+        let r = sim.run(steps);
+        let excess = sim.summary().max_energy_excess;
+        println!("{}: {steps} steps, energy excess {excess:.3} of the tolerance", scene.name);
+        assert!(r.is_ok(), "{}: {r:?}", scene.name);
+        worst = worst.max(excess);
+    }
+    assert!(worst < 0.7, "worst {worst}");
+}
+
+#[test]
+fn exploding_joints_fail_the_energy_budget_and_iterations_from_the_mass_ratio_hold_them() {
+    // 60 Pheenos (6 kg) on the paper's 1 kg load: with rapier's single Gauss–Seidel iteration
+    // the arm joints explode within 0.01 s (the load then reaches hundreds of m/s, all finite,
+    // far inside the world radius); the energy budget stops the run at once and names it.
+    let base = common::scene("paper_pheeno.ron");
+    let scene = cotransport::sweep::apply(&base, "robots", 60.0).unwrap();
+    let plugins = CotransportPlugins { pgs_iterations: 1, ..CotransportPlugins::for_scene(&scene) };
+    let mut sim = Simulation::with_plugins(&scene, plugins);
+    let (_, err) = run(&mut sim, 5_000);
+    let err = err.expect("the energy budget fires");
+    println!("60 Pheenos, 1 iteration: {err}");
+    assert!(err.starts_with("simulation failed at step ") && err.contains(": team: kinetic energy "), "{err}");
+    let step: u64 = err["simulation failed at step ".len()..].split(':').next().unwrap().parse().unwrap();
+    assert!(step < 50, "caught within 0.05 s: step {step}");
+    // With the iterations chosen from the mass ratio (2 x 6 = 12) the same team holds: the load
+    // moves at the team's 0.0966 m/s (as 5 Pheenos carry it), the arms' joints stay closed to
+    // 0.1 mm and the energy stays within its budget.
+    for n in [55.0, 60.0, 80.0] {
+        let scene = cotransport::sweep::apply(&base, "robots", n).unwrap();
+        let mut sim = Simulation::new(&scene);
+        let (gap, err) = run(&mut sim, 5_000);
+        let s = sim.summary();
+        println!(
+            "{n} Pheenos on 1 kg: gap {gap:.2e} m, speed {:.5} m/s, energy excess {:.3} of the tolerance",
+            s.final_speed_along_m_s, s.max_energy_excess
+        );
+        assert_eq!(err, None, "{n} robots");
+        assert!(gap < 1e-4, "{n} robots: the arms open by {gap} m");
+        assert!((s.final_speed_along_m_s - 0.0966).abs() < 5e-4, "{n} robots: {s:?}");
+        assert!(s.max_energy_excess < 0.7, "{n} robots: {s:?}");
+    }
+}
+
+#[test]
+#[ignore = "a measurement (minutes): cargo test --release --test robustness -- --ignored --nocapture"]
+fn the_largest_mass_ratio_that_holds() {
+    let base = common::scene("paper_pheeno.ron");
+    for n in [100.0, 120.0, 160.0, 240.0, 320.0] {
+        let scene = cotransport::sweep::apply(&base, "robots", n).unwrap();
+        let mut sim = Simulation::new(&scene);
+        let start = std::time::Instant::now();
+        let (gap, err) = run(&mut sim, 3_000);
+        let s = sim.summary();
+        println!(
+            "{n} Pheenos (ratio {:.0}, {} iterations): gap {gap:.2e} m, speed {:.5}, excess {:.3}, {:.1} µs/step, {err:?}",
+            n * 0.1,
+            cotransport::physics::joint_pgs_iterations(n * 0.1, 1.0),
+            s.final_speed_along_m_s,
+            s.max_energy_excess,
+            start.elapsed().as_secs_f64() / 3e-3
+        );
+    }
+}
