@@ -165,8 +165,9 @@ impl Simulation {
         let step = world.resource::<SimClock>().step;
         crate::lifecycle::set_step(step);
         if let Err(payload) = std::panic::catch_unwind(AssertUnwindSafe(|| world.run_schedule(SimStep))) {
+            // The step as the panic hook names it: the one being run, counted from 0.
             return Err(SimError {
-                step: step + 1,
+                step,
                 entity: self.scene.name.clone(),
                 reason: panic_text(&*payload),
                 internal: true,
@@ -268,6 +269,8 @@ impl Simulation {
             max_energy_excess: world.resource::<crate::physics::energy::EnergyBudget>().worst_excess_of_tolerance,
             final_speed_along_m_s: along,
             final_speed_across_m_s: across,
+            events: world.resource::<Recorder>().timeline.finished(dt),
+            supervisor: world.resource::<Recorder>().timeline.supervisor.clone(),
             wall_s,
             steps_per_s: if wall_s > 0.0 { steps as f64 / wall_s } else { 0.0 },
             real_time_factor: if wall_s > 0.0 { simulated_s / wall_s } else { 0.0 },

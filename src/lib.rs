@@ -10,12 +10,13 @@
 //! is restated, with its equation numbers, in `shared/paper/NOTES.md`.
 //!
 //! One step of the fixed schedule [`schedule::SimStep`]:
-//! `Broadcast -> Sense -> Control -> Record -> Actuate -> Physics -> Advance`.
+//! `Events -> Supervise -> Broadcast -> Sense -> Control -> Record -> Actuate -> Physics -> Advance`.
 
 pub mod analysis;
 pub mod app;
 pub mod baseline;
 pub mod control;
+pub mod events;
 pub mod figures;
 pub mod lifecycle;
 pub mod physics;
@@ -24,6 +25,7 @@ pub mod robot;
 pub mod scene;
 pub mod schedule;
 pub mod sensors;
+pub mod supervisor;
 pub mod sweep;
 pub mod telemetry;
 pub mod trials;
@@ -55,9 +57,7 @@ impl CotransportPlugins {
         // Point masses are one body with the load: no joint to converge.
         let pgs_iterations = match scene.robot_kind() {
             scene::RobotKind::PointMass => 1,
-            scene::RobotKind::DiffDrive => {
-                physics::joint_pgs_iterations(scene.robots.iter().map(|r| r.mass).sum(), scene.load.mass)
-            }
+            scene::RobotKind::DiffDrive => physics::joint_pgs_iterations(physics::joint_mass_ratio(scene)),
         };
         CotransportPlugins {
             dt: scene.sim.dt,
@@ -80,6 +80,8 @@ impl PluginGroup for CotransportPlugins {
                 solver_iterations: self.solver_iterations,
                 pgs_iterations: self.pgs_iterations,
             })
+            .add(events::EventsPlugin)
+            .add(supervisor::SupervisorPlugin)
             .add(robot::RobotPlugin { kind: self.kind })
             .add(sensors::SensorPlugin { kind: self.kind })
             .add(control::ControlPlugin { kind: self.kind })

@@ -65,8 +65,7 @@ pub fn install_signal_handlers() -> std::io::Result<()> {
     std::thread::Builder::new().name("signals".into()).spawn(move || {
         for signal in signals.forever() {
             if INTERRUPT.compare_exchange(0, signal, Ordering::Relaxed, Ordering::Relaxed).is_err() {
-                remove_partials();
-                std::process::exit(i32::from(exit_code(signal)));
+                remove_partials_and_exit(i32::from(exit_code(signal)));
             }
         }
     })?;
@@ -87,15 +86,16 @@ pub fn unregister_partial(path: &Path) {
     }
 }
 
-/// Removes every registered temporary file.
-pub fn remove_partials() {
-    let paths: Vec<PathBuf> = match PARTIALS.lock() {
-        Ok(mut set) => std::mem::take(&mut *set).into_iter().collect(),
-        Err(_) => return,
-    };
-    for p in paths {
-        let _ = std::fs::remove_file(p);
+/// Removes every registered temporary file and exits with `code`, holding the registry so
+/// that no thread can make another one meanwhile.
+pub fn remove_partials_and_exit(code: i32) -> ! {
+    let guard = PARTIALS.lock();
+    if let Ok(set) = &guard {
+        for p in set.iter() {
+            let _ = std::fs::remove_file(p);
+        }
     }
+    std::process::exit(code)
 }
 
 /// Writes `target` through the temporary file `temp`: `write` fills `temp`, which is then
@@ -212,8 +212,7 @@ pub fn install_panic_hook() {
                     default(info);
                 }
                 eprintln!("{}", internal_error_line(&message));
-                remove_partials();
-                std::process::exit(1);
+                remove_partials_and_exit(1);
             }
         }
     }));

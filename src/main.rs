@@ -168,8 +168,8 @@ struct Cli {
     /// Scene file (RON); the embedded default scene when omitted.
     #[arg(long, value_name = "FILE")]
     scene: Option<PathBuf>,
-    /// Number of fixed steps to run (overrides the scene's duration).
-    #[arg(long, value_name = "N")]
+    /// Number of fixed steps to run (overrides the scene's duration; at most 1e11).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100_000_000_000))]
     steps: Option<u64>,
     /// Directory for load.csv, robots.csv and summary.json (created if needed).
     #[arg(long, value_name = "DIR")]
@@ -210,9 +210,6 @@ fn main() -> ExitCode {
     // first Ctrl-C or SIGTERM stops a run at a step boundary with its results kept, a second
     // one quits at once (src/lifecycle.rs).
     cotransport::lifecycle::install_panic_hook();
-    if let Err(e) = cotransport::lifecycle::install_signal_handlers() {
-        eprintln!("warning: cannot handle SIGINT and SIGTERM ({e}): an interrupt will lose the run");
-    }
     let args = match Args::try_parse() {
         Ok(args) => args,
         Err(e) => {
@@ -265,6 +262,7 @@ fn open_window(_cli: &Cli, _scene: Scene) -> Result<(), (u8, String)> {
 }
 
 fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)> {
+    handle_interrupts();
     let steps = cli.steps.unwrap_or_else(|| scene.duration_steps());
     let seed = cli.seed.unwrap_or(scene.sim.seed);
     let threads = threads(cli.threads);
@@ -320,7 +318,7 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
             println!("written to {} (trial_NNN/, trials.csv, summary.json)", dir.display());
         }
     }
-    match cotransport::lifecycle::interrupt() {
+    match cotransport::lifecycle::interrupt().filter(|_| !trials.cut.is_empty() || trials.ran.len() < count) {
         None => Ok(()),
         Some(signal) => Err((
             cotransport::lifecycle::exit_code(signal),
@@ -332,6 +330,14 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
                 count - trials.ran.len()
             ),
         )),
+    }
+}
+
+/// Commands that step a simulation stop at a step boundary on the first SIGINT or SIGTERM
+/// (the others keep the default: the signal ends them).
+fn handle_interrupts() {
+    if let Err(e) = cotransport::lifecycle::install_signal_handlers() {
+        eprintln!("warning: cannot handle SIGINT and SIGTERM ({e}): an interrupt will lose the run");
     }
 }
 
@@ -376,6 +382,7 @@ fn sweep(args: SweepArgs) -> Result<(), (u8, String)> {
         progress: !args.quiet,
         inject_panic: args.inject_panic,
     };
+    handle_interrupts();
     let report = run_sweep(&scene, args.set, &options).map_err(|e| (2, e.to_string()))?;
     if !args.quiet {
         let shard = match args.shard {
@@ -465,6 +472,7 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
     }
     let steps = cli.steps.unwrap_or_else(|| scene.duration_steps());
     cotransport::lifecycle::set_context(&scene.name);
+    handle_interrupts();
     let mut sim = match &cli.out {
         Some(dir) => Simulation::with_output(&scene, dir).map_err(|e| (2, e.to_string()))?,
         None => Simulation::new(&scene),

@@ -10,8 +10,10 @@
 //! I_c wd   = sum (R(theta) (r_i - c)) x u_i
 //! ```
 //!
-//! Each robot's command is computed from its velocity `pd_c + w x R (r_i - c)` once per
-//! control period `dt` and held over it (the robots' controllers are sampled at the
+//! The scene's events (failures, stuck actuators, new commands, pushes, added masses) and the
+//! load's viscous drag are applied as the simulation documents them (`crate::events`), each
+//! implemented again here. Each robot's command is computed from its velocity
+//! `pd_c + w x R (r_i - c)` once per control period `dt` and held over it (the robots' controllers are sampled at the
 //! simulation's step); the rigid body's continuous motion over the period is integrated
 //! with RK4 in `substeps` sub-steps.
 //!
@@ -21,6 +23,7 @@
 //! axis theorem, not the simulation's shoelace sums) are implemented again below, so that a
 //! mistake in either shows up as a disagreement.
 
+use crate::events::{EventSpec, TimedEvent};
 use crate::scene::{ControllerSpec, Scene, ShapeSpec};
 use nalgebra::{Rotation2, Vector2};
 
@@ -97,6 +100,21 @@ pub struct Reference {
     layers: [f64; 2],
     dt: f64,
     substeps: u32,
+    /// Viscous drag `(linear N s/m, angular N m s)`, if any.
+    drag: Option<(f64, f64)>,
+    /// The scene's events, `(first step, index, event)`, in the order they take effect.
+    events: Vec<(u64, usize, TimedEvent)>,
+    next_event: usize,
+    /// Each robot: `0` working, `1` failed, `2` stuck; and its last healthy force.
+    actuators: Vec<(u8, Vector2<f64>)>,
+    /// Pushes: `[from, until)` steps, world force (N), load-frame point (m).
+    pushes: Vec<(u64, u64, Vector2<f64>, Vector2<f64>)>,
+}
+
+/// The first step of an event at `at` (s): the first `k` with `k dt >= at - dt / 2`.
+fn first_step(at: f64, dt: f64) -> u64 {
+    let k = (at / dt - 0.5).ceil();
+    if k > 0.0 { k as u64 } else { 0 }
 }
 
 fn cross(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
@@ -140,6 +158,61 @@ impl Reference {
             layers: [eps1, eps2],
             dt: scene.sim.dt,
             substeps,
+            drag: scene.load.drag.map(|d| (d.linear, d.angular)),
+            events: {
+                let mut e: Vec<(u64, usize, TimedEvent)> = scene
+                    .events
+                    .iter()
+                    .enumerate()
+                    .map(|(i, e)| (first_step(e.at, scene.sim.dt), i, e.clone()))
+                    .collect();
+                e.sort_by_key(|x| (x.0, x.1));
+                e
+            },
+            next_event: 0,
+            actuators: vec![(0, Vector2::zeros()); scene.robots.len()],
+            pushes: Vec::new(),
+        }
+    }
+
+    /// Applies the events due at the current step (before its commands are computed).
+    fn apply_events(&mut self) {
+        while let Some((k, _, e)) = self.events.get(self.next_event).cloned() {
+            if k > self.steps {
+                break;
+            }
+            self.next_event += 1;
+            match e.event {
+                EventSpec::FailRobot { robot } => self.actuators[robot].0 = 1,
+                EventSpec::StuckRobot { robot } => self.actuators[robot].0 = 2,
+                EventSpec::RecoverRobot { robot } => self.actuators[robot].0 = 0,
+                EventSpec::SetTarget { speed, direction_deg } => {
+                    self.speed = speed;
+                    self.phi = direction_deg.to_radians();
+                }
+                EventSpec::Push { force, point, duration } => {
+                    let until = first_step(e.at + duration, self.dt).max(k + 1);
+                    self.pushes.push((k, until, Vector2::new(force.0, force.1), Vector2::new(point.0, point.1)));
+                }
+                EventSpec::AddMass { mass: m, point } => {
+                    // The new composite CG, `d` from the old one (body frame); the inertia
+                    // moved to it by the parallel axis theorem; the state re-expressed there,
+                    // every point keeping its velocity.
+                    let q = Vector2::new(point.0, point.1) + self.load_cg;
+                    let total = self.mass + m;
+                    let d = q * (m / total);
+                    self.inertia += self.mass * d.norm_squared() + m * (q - d).norm_squared();
+                    self.mass = total;
+                    for a in &mut self.arms {
+                        *a -= d;
+                    }
+                    self.load_cg -= d;
+                    let rd = Rotation2::new(self.state.theta) * d;
+                    self.state.p += rd;
+                    self.state.v += self.state.omega * Vector2::new(-rd.y, rd.x);
+                }
+                EventSpec::SensorBias { .. } => {}
+            }
         }
     }
 
@@ -162,19 +235,43 @@ impl Reference {
             .collect()
     }
 
-    /// Advances one control period: commands from the current state, held while RK4
-    /// integrates the rigid body.
+    /// Advances one control period: the events due, then the commands and the drag from the
+    /// current state, held while RK4 integrates the rigid body.
     pub fn step(&mut self) {
-        let forces: Vec<Vector2<f64>> = self
-            .robot_velocities()
-            .iter()
-            .zip(&self.max_force)
-            .map(|(v, &limit)| sliding_mode_law(*v, self.speed, self.phi, self.gains, self.layers, limit))
-            .collect();
-        let total: Vector2<f64> = forces.iter().sum();
+        self.apply_events();
+        let velocities = self.robot_velocities();
+        // Every force on the body: (arm from the composite CG in the body frame, world force).
+        let mut applied: Vec<(Vector2<f64>, Vector2<f64>)> = Vec::with_capacity(self.arms.len() + 2);
+        for (i, v) in velocities.iter().enumerate() {
+            let law = sliding_mode_law(*v, self.speed, self.phi, self.gains, self.layers, self.max_force[i]);
+            let u = match self.actuators[i].0 {
+                0 => {
+                    self.actuators[i].1 = law;
+                    law
+                }
+                2 => self.actuators[i].1,
+                _ => continue,
+            };
+            applied.push((self.arms[i], u));
+        }
+        let k = self.steps;
+        self.pushes.retain(|p| p.1 > k);
+        for &(from, _, force, point) in &self.pushes {
+            if from <= k {
+                applied.push((point + self.load_cg, force));
+            }
+        }
+        let mut torque_extra = 0.0;
+        if let Some((linear, angular)) = self.drag {
+            let r = Rotation2::new(self.state.theta) * self.load_cg;
+            let v_cg = self.state.v + self.state.omega * Vector2::new(-r.y, r.x);
+            applied.push((self.load_cg, -linear * v_cg));
+            torque_extra = -angular * self.state.omega;
+        }
+        let total: Vector2<f64> = applied.iter().map(|(_, f)| f).sum();
         let deriv = |s: &RigidState| -> RigidState {
             let rot = Rotation2::new(s.theta);
-            let torque: f64 = self.arms.iter().zip(&forces).map(|(a, f)| cross(&(rot * a), f)).sum();
+            let torque: f64 = applied.iter().map(|(a, f)| cross(&(rot * a), f)).sum::<f64>() + torque_extra;
             RigidState { p: s.v, theta: s.omega, v: total / self.mass, omega: torque / self.inertia }
         };
         let add = |s: &RigidState, d: &RigidState, h: f64| RigidState {

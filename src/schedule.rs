@@ -2,12 +2,14 @@
 //! step, and the clock that counts them.
 //!
 //! ```text
-//! Broadcast -> Sense -> Control -> Record -> Actuate -> Physics -> Advance
+//! Events -> Supervise -> Broadcast -> Sense -> Control -> Record -> Actuate -> Physics -> Advance
 //! ```
-//! The first four observe the state at `t_k = k dt` (the command in force reaches every
-//! robot's receiver; each robot reads its sensors and computes its command; telemetry
-//! records that state together with the commands computed from it); the last three advance
-//! it to `t_{k+1}` (commands become forces, rapier steps, the clock ticks). Running the schedule with [`StepMode::advance`] false performs only the
+//! The first six observe the state at `t_k = k dt`: the scene's timeline applies the events
+//! due (a failed robot, a new command, a push, a payload change); an outside supervisor
+//! (waypoints) may broadcast a new command; the command in force reaches every robot's
+//! receiver; each robot reads its sensors and computes its command; telemetry records that
+//! state together with the commands computed from it. The last three advance it to
+//! `t_{k+1}` (commands become forces, rapier steps, the clock ticks). Running the schedule with [`StepMode::advance`] false performs only the
 //! observation: that is how the final state of a run is recorded.
 //!
 //! Nothing here reads a wall clock: a run is `N` calls of the schedule, so it is
@@ -24,6 +26,10 @@ pub struct SimStep;
 /// The phases of a step, chained in this order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SimSystems {
+    /// The scene's timeline: the events due at this step take effect.
+    Events,
+    /// An outside observer of the load (a waypoint supervisor) broadcasts a new command.
+    Supervise,
     /// The broadcast command in force reaches every robot's receiver (its own target).
     Broadcast,
     /// Each robot's sensors are written from the physical state.
@@ -85,6 +91,8 @@ impl Plugin for SchedulePlugin {
             .configure_sets(
                 SimStep,
                 (
+                    SimSystems::Events,
+                    SimSystems::Supervise,
                     SimSystems::Broadcast,
                     SimSystems::Sense,
                     SimSystems::Control,

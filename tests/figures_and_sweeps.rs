@@ -350,7 +350,7 @@ fn invalid_sweep_values_name_the_point_and_the_field() {
     assert_eq!(code, 2);
     assert_eq!(
         stderr.trim(),
-        "error: point 0 (load.colour=1): load.colour: no field 'colour' (fields here: inertia, mass, pose, shape)"
+        "error: point 0 (load.colour=1): load.colour: no field 'colour' (fields here: drag, inertia, mass, pose, shape)"
     );
 }
 

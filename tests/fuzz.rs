@@ -146,7 +146,10 @@ fn exercise(text: &str, steps: u64) -> Outcome {
     if scene.robot_kind() == RobotKind::PointMass && scene.robots.len() <= 20 {
         let _ = analyze(&scene, &AnalysisOptions { orientations: 8, ..AnalysisOptions::default() });
     }
-    let mut sim = Simulation::new(&scene);
+    let mut sim = match Simulation::try_new(&scene) {
+        Ok(sim) => sim,
+        Err(e) => panic!("{e}"),
+    };
     let steps = steps.min(scene.duration_steps().max(1));
     match sim.run(steps) {
         Ok(_) => {
@@ -155,6 +158,9 @@ fn exercise(text: &str, steps: u64) -> Outcome {
             let _ = sim.finish();
             Outcome::Ran
         }
+        // A panic inside a step is caught by the simulation and returned as an internal
+        // error: that is a panic too.
+        Err(e) if e.internal => panic!("{e}"),
         Err(_) => Outcome::Failed,
     }
 }

@@ -130,7 +130,10 @@ fn sigterm_and_ctrl_c_keep_a_valid_interrupted_run() {
 }
 
 #[test]
-fn a_second_ctrl_c_quits_at_once_leaving_no_temporary_file() {
+fn a_second_signal_quits_at_once_leaving_no_temporary_file() {
+    // One signal asks for a graceful stop (summary.json written); a second right after it,
+    // before the run could finish its files, quits at once: no summary.json and no temporary
+    // file. (Two signals of one kind sent together may arrive as one; two kinds do not.)
     let dir = common::temp_dir("twice");
     let d = dir.display().to_string();
     let scene = scene_path("pheeno_50.ron");
@@ -141,10 +144,14 @@ fn a_second_ctrl_c_quits_at_once_leaving_no_temporary_file() {
         assert!(start.elapsed() < Duration::from_secs(60));
         std::thread::sleep(Duration::from_millis(20));
     }
-    signal(&child, "INT");
-    signal(&child, "INT");
+    // Both from one shell, microseconds apart: the run has no time to finish its files.
+    let pid = child.id().to_string();
+    let both = std::process::Command::new("sh").args(["-c", &format!("kill -TERM {pid}; kill -INT {pid}")]).status();
+    assert!(both.unwrap().success());
     let status = child.wait().unwrap();
-    assert_eq!(status.code(), Some(130));
+    // Pending signals are read in signal-number order: either may count as the second.
+    assert!(matches!(status.code(), Some(130 | 143)), "{status:?}");
+    assert!(!dir.join("summary.json").exists(), "it quit before finishing its files");
     no_partials(&dir);
     let _ = std::fs::remove_dir_all(&dir);
 }

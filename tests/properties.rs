@@ -9,6 +9,7 @@ use cotransport::scene::{
 };
 use cotransport::sensors::noise::SensorSpec;
 use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
 
 /// Log-uniform over `[lo, hi]`.
 fn log(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
@@ -35,14 +36,17 @@ fn shape() -> impl Strategy<Value = (ShapeSpec, f64)> {
 
 fn drive() -> impl Strategy<Value = DiffDriveSpec> {
     (
-        (log(1e-3, 10.0), log(1e-3, 10.0), log(1e-3, 10.0), log(1e-12, 1e3)),
+        (log(1e-3, 10.0), prop::option::of(log(1e-12, 1e12)), log(1e-3, 10.0), log(1e-3, 10.0), log(1e-12, 1e3)),
         (log(1e-9, 1e3), log(1e-9, 1e4), log(1e-3, 10.0), 0.0..100.0f64, any::<bool>()),
     )
         .prop_map(
-            |((body_radius, wheel_radius, track_width, wheel_inertia), (damping, max_torque, friction, arm, yaw))| {
+            |(
+                (body_radius, inertia, wheel_radius, track_width, wheel_inertia),
+                (damping, max_torque, friction, arm, yaw),
+            )| {
                 DiffDriveSpec {
                     body_radius,
-                    inertia: None,
+                    inertia,
                     wheel_radius,
                     track_width,
                     wheel_inertia,
@@ -56,32 +60,44 @@ fn drive() -> impl Strategy<Value = DiffDriveSpec> {
         )
 }
 
-fn sensors(dt: f64) -> impl Strategy<Value = SensorSpec> {
+/// Noisy sensors, the encoders read every `1..10_000` steps of the scene's `dt`.
+fn sensors() -> impl Strategy<Value = (SensorSpec, u32)> {
     (
-        (any::<bool>(), log(1.0, 1e9), 1u32..50, 0.0..180.0f64, -180.0..180.0f64, 0.0..1e3f64),
+        (any::<bool>(), log(1.0, 1e9), 1u32..10_000, 0.0..180.0f64, -180.0..180.0f64, 0.0..1e3f64),
         (0.0..180.0f64, log(1e-4, 1e7), 0.0..1e4f64, -1e4..1e4f64, log(1e-4, 1e7), log(1e-4, 1e7)),
     )
-        .prop_map(move |((noise, counts, every, cn, cb, walk), (dist, period, an, ab, th, ts))| SensorSpec {
-            noise,
-            counts_per_rev: counts,
-            encoder_hz: 1.0 / (every as f64 * dt),
-            compass_noise_deg: cn,
-            compass_bias_deg: cb,
-            compass_walk_deg_per_sqrt_s: walk,
-            compass_disturbance_deg: dist,
-            compass_disturbance_period_s: period,
-            accel_noise: an,
-            accel_bias: ab,
-            tau_heading_s: th,
-            tau_speed_s: ts,
+        .prop_map(|((noise, counts, every, cn, cb, walk), (dist, period, an, ab, th, ts))| {
+            let spec = SensorSpec {
+                noise,
+                counts_per_rev: counts,
+                encoder_hz: 1.0, // set from the scene's dt below
+                compass_noise_deg: cn,
+                compass_bias_deg: cb,
+                compass_walk_deg_per_sqrt_s: walk,
+                compass_disturbance_deg: dist,
+                compass_disturbance_period_s: period,
+                accel_noise: an,
+                accel_bias: ab,
+                tau_heading_s: th,
+                tau_speed_s: ts,
+            };
+            (spec, every)
         })
+}
+
+/// One robot's own values: where (a fraction of the inscribed radius, an angle), its mass,
+/// its force limit, its heading and its drive.
+type RobotDraw = (f64, f64, f64, f64, f64, DiffDriveSpec);
+
+fn robot() -> impl Strategy<Value = RobotDraw> {
+    (0.0..1.0f64, 0.0..std::f64::consts::TAU, log(1e-6, 1e6), log(1e-9, 1e6), -3600.0..3600.0f64, drive())
 }
 
 fn scene() -> impl Strategy<Value = Scene> {
     (
-        (log(1e-6, 0.1), 0.0..100.0f64, -3600.0..3600.0f64, any::<u64>()),
-        (shape(), log(1e-6, 1e6), prop::option::of(log(1e-12, 1e12)), -1e6..1e6f64, -3600.0..3600.0f64),
-        (any::<bool>(), 1usize..7, prop::collection::vec((0.0..1.0f64, 0.0..std::f64::consts::TAU, log(1e-6, 1e6)), 7)),
+        (log(1e-6, 0.1), 1u64..50, log(1.0, 1e7), 0.0..100.0f64, -3600.0..3600.0f64, any::<u64>()),
+        (shape(), log(1e-6, 1e6), prop::option::of(log(1e-12, 1e12)), -1e6..1e6f64, -1e6..1e6f64, -3600.0..3600.0f64),
+        (any::<bool>(), prop::collection::vec(robot(), 1..12)),
         (
             log(1e-9, 1e6),
             log(1e-9, 1e6),
@@ -90,14 +106,14 @@ fn scene() -> impl Strategy<Value = Scene> {
             log(1e-9, 10.0),
             prop::option::of(log(1e-9, 1e4)),
         ),
-        (drive(), prop::collection::vec(-3600.0..3600.0f64, 7), prop::option::of(sensors(1e-3)), log(1e-9, 1e6)),
+        (log(1e-9, 1e4), log(1e-9, 1e4), prop::option::of(sensors())),
     )
         .prop_map(|(sim, load, team, gains, dd)| {
-            let (dt, speed, direction, seed) = sim;
-            let ((shape, inscribed), mass, inertia, x, theta) = load;
-            let (diff_drive, n, spots) = team;
+            let (dt, record_every, world_radius, speed, direction, seed) = sim;
+            let ((shape, inscribed), mass, inertia, x, y, theta) = load;
+            let (diff_drive, draws) = team;
             let (k1, k2, e1, e2, eh, accel) = gains;
-            let (d, headings, sensor, max_force) = dd;
+            let (k_h, k_v, sensor) = dd;
             // A uniform plate's inertia needs the shape's centroid at the origin: every shape
             // here is centred except the jittered polygon, which then gets one.
             let inertia = match shape {
@@ -105,50 +121,58 @@ fn scene() -> impl Strategy<Value = Scene> {
                 _ => inertia,
             };
             let kind = if diff_drive { RobotKind::DiffDrive } else { RobotKind::PointMass };
-            let robots = (0..n)
-                .map(|i| {
-                    let (u, a, m) = spots[i];
+            let robots = draws
+                .iter()
+                .map(|&(u, a, m, max_force, heading, d)| {
                     let r = inscribed * u.sqrt();
                     RobotSpec {
                         kind,
                         attach: (r * a.cos(), r * a.sin()),
                         mass: m,
                         max_force: (!diff_drive).then_some(max_force),
-                        heading_deg: diff_drive.then_some(headings[i]),
+                        heading_deg: diff_drive.then_some(heading),
                         drive: diff_drive.then_some(d),
                     }
                 })
                 .collect();
             let controller = if diff_drive {
-                ControllerSpec::HeadingSpeed {
-                    k_h: k1.min(1e4),
-                    k_v: k2.min(1e4),
-                    eps_h: eh,
-                    eps_v: e2,
-                    accel_limit: accel,
-                }
+                ControllerSpec::HeadingSpeed { k_h, k_v, eps_h: eh, eps_v: e2, accel_limit: accel }
             } else {
                 ControllerSpec::SlidingMode { k1, k2, eps1: e1, eps2: e2 }
             };
             Scene {
                 name: "property".into(),
                 description: String::new(),
-                sim: SimSettings { dt, duration: 100.0 * dt, record_interval: dt, seed, world_radius: 1e7 },
+                sim: SimSettings {
+                    dt,
+                    duration: 100.0 * dt,
+                    record_interval: record_every as f64 * dt,
+                    seed,
+                    world_radius,
+                },
                 target: TargetSpec { speed, direction_deg: direction },
-                load: LoadSpec { shape, mass, inertia, pose: PoseSpec { x, y: -x, theta_deg: theta } },
+                load: LoadSpec { shape, mass, inertia, pose: PoseSpec { x, y, theta_deg: theta }, drag: None },
                 robots,
                 controller,
                 sensors: if diff_drive {
-                    sensor.map(|s| SensorSpec { encoder_hz: s.encoder_hz * 1e-3 / dt, ..s })
+                    sensor.map(|(s, every)| SensorSpec { encoder_hz: 1.0 / (every as f64 * dt), ..s })
                 } else {
                     None
                 },
+                events: Vec::new(),
+                supervisor: None,
             }
         })
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 500, failure_persistence: None, ..ProptestConfig::default() })]
+    // A fixed seed: a failure replays as it is, and proptest prints the shrunk scene.
+    #![proptest_config(ProptestConfig {
+        cases: 500,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(2026),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn valid_scenes_run_without_panicking(scene in scene()) {
@@ -156,13 +180,20 @@ proptest! {
         let parsed = Scene::from_ron_str(&text, "property.ron");
         prop_assert!(parsed.is_ok(), "a scene within every range is valid: {:?}\n{}", parsed.err(), text);
         let scene = parsed.unwrap();
-        let mut sim = Simulation::new(&scene);
+        let mut sim = Simulation::try_new(&scene).map_err(|e| TestCaseError::fail(e.to_string()))?;
         match sim.run(100) {
             Ok(_) => {
                 let s = sim.load_state();
                 prop_assert!(s.position.is_finite() && s.velocity.is_finite() && s.omega.is_finite(), "{s:?}");
             }
-            Err(e) => prop_assert!(!e.internal, "a named SimError, not a caught panic: {e}"),
+            Err(e) => {
+                prop_assert!(!e.internal, "a named SimError, not a caught panic: {e}");
+                // Joints that one Gauss–Seidel iteration holds do not break the energy budget:
+                // there it would be a false alarm.
+                let light = scene.robot_kind() == RobotKind::PointMass
+                    || cotransport::physics::joint_mass_ratio(&scene) <= 2.0;
+                prop_assert!(!(light && e.reason.contains("kinetic energy")), "{e}\n{text}");
+            }
         }
     }
 }

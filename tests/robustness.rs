@@ -38,8 +38,8 @@ fn arm_gap(sim: &mut Simulation) -> f64 {
 #[test]
 fn the_energy_budget_never_fires_on_the_shipped_scenes() {
     // Every shipped scene for its duration, the paper's three for 120 s. The budget's excess
-    // as a fraction of its tolerance (1 fires): measured at most 0.41 (pheeno_50; the
-    // point-mass scenes 0.001 at most); bound 0.7.
+    // as a fraction of its tolerance (1 fires): measured at most 0.24 (pheeno_mixed_headings;
+    // the point-mass scenes 0.001 at most); bound 0.5.
     let mut worst: f64 = 0.0;
     for entry in std::fs::read_dir(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")).unwrap() {
         let path = entry.unwrap().path();
@@ -56,7 +56,7 @@ fn the_energy_budget_never_fires_on_the_shipped_scenes() {
         assert!(r.is_ok(), "{}: {r:?}", scene.name);
         worst = worst.max(excess);
     }
-    assert!(worst < 0.7, "worst {worst}");
+    assert!(worst < 0.5, "worst {worst}");
 }
 
 #[test]
@@ -74,7 +74,7 @@ fn exploding_joints_fail_the_energy_budget_and_iterations_from_the_mass_ratio_ho
     assert!(err.starts_with("simulation failed at step ") && err.contains(": team: kinetic energy "), "{err}");
     let step: u64 = err["simulation failed at step ".len()..].split(':').next().unwrap().parse().unwrap();
     assert!(step < 50, "caught within 0.05 s: step {step}");
-    // With the iterations chosen from the mass ratio (2 x 6 = 12) the same team holds: the load
+    // With the iterations chosen from the ratio (the larger of mass and moment) the same team holds: the load
     // moves at the team's 0.0966 m/s (as 5 Pheenos carry it), the arms' joints stay closed to
     // 0.1 mm and the energy stays within its budget.
     for n in [55.0, 60.0, 80.0] {
@@ -89,27 +89,62 @@ fn exploding_joints_fail_the_energy_budget_and_iterations_from_the_mass_ratio_ho
         assert_eq!(err, None, "{n} robots");
         assert!(gap < 1e-4, "{n} robots: the arms open by {gap} m");
         assert!((s.final_speed_along_m_s - 0.0966).abs() < 5e-4, "{n} robots: {s:?}");
-        assert!(s.max_energy_excess < 0.7, "{n} robots: {s:?}");
+        // Measured at most 0.57.
+        assert!(s.max_energy_excess < 0.8, "{n} robots: {s:?}");
     }
 }
 
 #[test]
-#[ignore = "a measurement (minutes): cargo test --release --test robustness -- --ignored --nocapture"]
-fn the_largest_mass_ratio_that_holds() {
+fn a_moment_ratio_of_39_holds_and_59_does_not() {
+    // 160 Pheenos (16 kg, a moment ratio of 39 about the paper's 0.33 kg m² load) hold with
+    // the 64 iterations of the rule (the arms closed to a micrometre, the load at the team's
+    // speed, the budget kept); 240 (59, at the cap) do not: the energy budget stops the run
+    // within 0.01 s. Measured: 1.3e-7 m, 0.09665 m/s, excess 0.048 of the tolerance at 160;
+    // stopped at step 7 at 240.
     let base = common::scene("paper_pheeno.ron");
-    for n in [100.0, 120.0, 160.0, 240.0, 320.0] {
-        let scene = cotransport::sweep::apply(&base, "robots", n).unwrap();
-        let mut sim = Simulation::new(&scene);
-        let start = std::time::Instant::now();
-        let (gap, err) = run(&mut sim, 3_000);
-        let s = sim.summary();
-        println!(
-            "{n} Pheenos (ratio {:.0}, {} iterations): gap {gap:.2e} m, speed {:.5}, excess {:.3}, {:.1} µs/step, {err:?}",
-            n * 0.1,
-            cotransport::physics::joint_pgs_iterations(n * 0.1, 1.0),
-            s.final_speed_along_m_s,
-            s.max_energy_excess,
-            start.elapsed().as_secs_f64() / 3e-3
-        );
+    let scene = cotransport::sweep::apply(&base, "robots", 160.0).unwrap();
+    let ratio = cotransport::physics::joint_mass_ratio(&scene);
+    assert!((ratio - 39.3).abs() < 0.1 && cotransport::physics::joint_pgs_iterations(ratio) == 64, "{ratio}");
+    let mut sim = Simulation::new(&scene);
+    let (gap, err) = run(&mut sim, 2_000);
+    let s = sim.summary();
+    println!("160 Pheenos: gap {gap:.2e} m, speed {:.5}, excess {:.3}", s.final_speed_along_m_s, s.max_energy_excess);
+    assert_eq!(err, None);
+    assert!(gap < 1e-6 && (s.final_speed_along_m_s - 0.0966).abs() < 5e-4 && s.max_energy_excess < 0.7, "{s:?}");
+    let scene = cotransport::sweep::apply(&base, "robots", 240.0).unwrap();
+    let mut sim = Simulation::new(&scene);
+    let (_, err) = run(&mut sim, 2_000);
+    let err = err.expect("ratio 24 does not hold");
+    println!("240 Pheenos: {err}");
+    assert!(err.contains(": team: kinetic energy "), "{err}");
+}
+
+#[test]
+fn no_point_of_the_issues_grid_is_ok_with_a_load_faster_than_its_robots() {
+    // The grid that exploded before (55 to 80 Pheenos, 1 to 10 kg loads, two steps): every
+    // point either holds, its load no faster than the Pheenos drive (their top speed is about
+    // 0.3 m/s), or fails with a named error.
+    let dir = common::temp_dir("grid");
+    let d = dir.display().to_string();
+    let out = common::bin()
+        .args(["sweep", "--scene", &format!("{}/scenes/paper_pheeno.ron", env!("CARGO_MANIFEST_DIR"))])
+        .args(["--set", "robots=55,80", "--set", "load_mass=1,3,10", "--set", "dt=0.001,0.0005", "--steps", "2000"])
+        .args(["--out", &d, "--quiet"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = cotransport::sweep::read_rows(&dir.join("sweep.csv")).unwrap();
+    assert_eq!(rows.len(), 12);
+    for row in &rows {
+        let cells: Vec<&str> = row.split(',').collect();
+        if cells[5] == "ok" {
+            let speed = cells[8].parse::<f64>().unwrap().hypot(cells[9].parse::<f64>().unwrap());
+            assert!(speed < 0.3, "{row}");
+        } else {
+            assert!(row.contains("simulation failed"), "{row}");
+        }
     }
+    println!("{} of 12 points ok", rows.iter().filter(|r| r.contains(",ok,")).count());
+    assert!(rows.iter().all(|r| r.contains(",ok,")), "every point holds: {rows:?}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

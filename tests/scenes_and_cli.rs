@@ -171,7 +171,7 @@ fn parse_errors_name_line_column_and_cause() {
     assert!(e.starts_with(&format!("s.ron:{}:", line_of(&t, "colour"))), "{e}");
     assert!(
         e.contains(
-            "Unexpected field named `colour` in `LoadSpec`, expected one of `shape`, `mass`, `inertia`, or `pose`"
+            "Unexpected field named `colour` in `LoadSpec`, expected one of `shape`, `mass`, `inertia`, `pose`, or `drag`"
         ),
         "{e}"
     );
@@ -225,7 +225,8 @@ fn cli_runs_and_writes_the_files() {
     }
     assert!(summary["converged_at_s"].is_null(), "not yet converged after 0.1 s");
     let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
-    assert_eq!(leftovers.len(), 3, "only the three result files: {leftovers:?}");
+    assert_eq!(leftovers.len(), 4, "only the four result files: {leftovers:?}");
+    assert_eq!(std::fs::read_to_string(dir.join("events.csv")).unwrap(), "t,event,robot,details\n", "no events");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -18,10 +18,16 @@
 //! energy (impulse joints that explode when the robots outweigh the load) breaks it.
 //!
 //! **Tolerance.** The excess `E(k) - E(0) - W(k)` may not exceed [`RELATIVE_TOLERANCE`] of the
-//! energy that has flowed (`E(0) + sum |dW| + max E`) plus [`ABSOLUTE_TOLERANCE_J`]. It covers
-//! f32 rounding and the joints' constraint stabilisation (measured on the shipped scenes
-//! over 120 s: at most a few 1e-4 of the flow; see `tests/robustness.rs`). A violation is a
-//! [`super::SimFailure`] naming the step, the energy and the budget.
+//! energy that has flowed (`E(0) + sum |dW|`, and at least the largest `E` seen) plus
+//! [`ABSOLUTE_TOLERANCE_J`] per kilogram of the bodies (at least once). It covers f32 rounding and the joints' constraint stabilisation:
+//! measured on the shipped scenes (the paper's over 120 s, the others over their duration) at
+//! most 0.24 of it (2.4e-3 of the flow, `pheeno_mixed_headings`), and on heavy teams that hold
+//! 0.57 (`tests/robustness.rs`). The absolute term covers the first milliseconds, when the
+//! joints take up the robots' first forces (1e-9 J over 1e-8 J on the experiment's Pheenos),
+//! and the joints' correction of f32 positions on heavy, far-flung teams (the property tests
+//! draw masses from 1e-6 to 1e6 kg and arms up to 100 m); a team whose start-up energies are a
+//! thousand times larger per kilogram could exceed it. A violation is
+//! a [`super::SimFailure`] naming the step, the energy and the budget.
 
 use super::SimFailure;
 use crate::schedule::SimClock;
@@ -32,8 +38,11 @@ use bevy_rapier2d::prelude::{ExternalForce, Velocity};
 /// Largest excess of kinetic energy over its budget, as a fraction of the energy that has
 /// flowed through the bodies.
 pub const RELATIVE_TOLERANCE: f64 = 0.01;
-/// Plus this much, J: in the first milliseconds of a run, while the joints take up the
-/// robots' first forces, the energy runs 1e-9 J over its budget on energies of 1e-8 J.
+/// Plus this much per kilogram of the bodies (and at least this much), J/kg: in the first
+/// milliseconds of a run, while the joints take up the robots' first forces, the energy runs
+/// 1e-9 J over its budget on energies of 1e-8 J; and rapier's f32 positions, corrected by the
+/// joints, put in energy in proportion to the mass they move (1.5e-9 J/kg a step for a
+/// 12-tonne load held by 48 m arms at 1 us steps).
 pub const ABSOLUTE_TOLERANCE_J: f64 = 1e-6;
 
 /// A rapier body's mass properties about its origin (which is its centre of mass), for the
@@ -71,6 +80,8 @@ pub struct EnergyBudget {
     pub flow_j: f64,
     /// Kinetic energy now, J.
     pub kinetic_j: f64,
+    /// The bodies' mass, kg (the absolute tolerance scales with it).
+    pub mass_kg: f64,
     /// Largest excess `E - E0 - W` seen, as a fraction of the tolerance then in force
     /// (`RELATIVE_TOLERANCE flow + ABSOLUTE_TOLERANCE_J`): 1 fires the check; 0 or less
     /// when the energy never exceeded its budget.
@@ -79,6 +90,12 @@ pub struct EnergyBudget {
 }
 
 impl EnergyBudget {
+    /// Credits energy brought in from outside other than by a force (a mass put on moving), J.
+    pub fn credit(&mut self, j: f64) {
+        self.work_j += j;
+        self.flow_j += j.abs();
+    }
+
     /// The budget now: `E(0) + W`, J.
     pub fn budget_j(&self) -> f64 {
         self.initial_j + self.work_j
@@ -109,8 +126,9 @@ pub fn check_energy(
     mut failure: ResMut<SimFailure>,
 ) {
     let dt = clock.dt;
-    let (mut before, mut after, mut work) = (0.0, 0.0, 0.0);
+    let (mut before, mut after, mut work, mut total_mass) = (0.0, 0.0, 0.0, 0.0);
     for (v, mass, probe) in &bodies {
+        total_mass += mass.mass;
         let (v1, w1) = (v.linear.as_dvec2(), v.angular as f64);
         before += kinetic(mass, probe.velocity, probe.omega);
         after += kinetic(mass, v1, w1);
@@ -126,8 +144,9 @@ pub fn check_energy(
     b.flow_j += work.abs();
     b.flow_j = b.flow_j.max(after);
     b.kinetic_j = after;
+    b.mass_kg = total_mass;
     let excess = after - b.budget_j();
-    let tolerance = RELATIVE_TOLERANCE * b.flow_j + ABSOLUTE_TOLERANCE_J;
+    let tolerance = RELATIVE_TOLERANCE * b.flow_j + ABSOLUTE_TOLERANCE_J * b.mass_kg.max(1.0);
     b.worst_excess_of_tolerance = b.worst_excess_of_tolerance.max(excess / tolerance);
     if failure.first.is_none() && excess > tolerance {
         failure.first = Some((

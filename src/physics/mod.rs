@@ -35,16 +35,33 @@ use bevy::math::DVec2;
 use bevy::prelude::*;
 use bevy_rapier2d::plugin::context::RapierRigidBodySet;
 use bevy_rapier2d::prelude::*;
+use serde::{Deserialize, Serialize};
 
 /// Marks the payload entity.
 #[derive(Component, Debug, Clone, Copy, Default)]
 pub struct Load;
 
-/// Where the load's own frame sits in the rapier body's frame.
+/// Where the load's own frame and the body's centre of mass sit in the rapier body's frame.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct LoadFrame {
-    /// The load's CG in the body frame (whose origin is the composite CG), m.
+    /// The load's CG in the body frame (whose origin is the initial composite CG), m.
     pub cg_in_body: DVec2,
+    /// The body's centre of mass in the body frame, m: zero until an `AddMass` event moves it.
+    /// rapier's velocity and forces are those of, and about, this point.
+    pub com_in_body: DVec2,
+    /// The load's own mass `m_o`, kg.
+    pub load_mass: f64,
+}
+
+/// Viscous drag on the load (scene field `load.drag`): a force `-linear v` at the load's own
+/// CG and a torque `-angular w`, evaluated every step.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadDrag {
+    /// N s/m
+    pub linear: f64,
+    /// N m s
+    pub angular: f64,
 }
 
 /// The load's state in the world frame, `f64`, written after every physics step.
@@ -58,9 +75,9 @@ pub struct LoadState {
     pub velocity: DVec2,
     /// Angular velocity, rad/s.
     pub omega: f64,
-    /// Position of the body origin (the composite CG), m.
+    /// Position of the body origin (the initial composite CG), m.
     pub body_position: DVec2,
-    /// Velocity of the body origin (the composite CG), m/s.
+    /// Velocity of the body origin, m/s.
     pub body_velocity: DVec2,
 }
 
@@ -131,13 +148,36 @@ pub struct WorldBounds {
 /// together than the load they hold converge slowly, and a team of Pheenos on the paper's
 /// 1 kg load explodes (hundreds of m/s within 0.01 s) from a robots-to-load mass ratio of
 /// about 3 with rapier's default single iteration (more solver iterations, substeps or
-/// warm-started joints do not help; these do). Measured (`tests/robustness.rs`): a ratio up
-/// to 2 holds with 1; 4 needs 4; 6 needs 8 to 16; 8 needs 16; so 1 up to a ratio of 2, then
-/// `2 x ratio`, at most 64. With it, ratios up to 16 hold (the arms closed to 2e-7 m); 24
-/// does not (the energy budget stops the run).
-pub fn joint_pgs_iterations(robots_mass: f64, load_mass: f64) -> usize {
-    let ratio = robots_mass / load_mass;
+/// warm-started joints do not help; these do). What counts is the larger of two ratios: the
+/// robots' mass to the load's, and their moment about the load's CG (`sum m_i |r_i|^2`) to the
+/// load's inertia (55 Pheenos on a 10 kg load of the paper's 0.33 kg m² explode too: a mass
+/// ratio of 0.55 but a moment ratio of 10). Measured with the paper's Pheenos: a ratio up to 2
+/// holds with 1; 4 needs 4; 6 needs 8 to 16; 8 needs 16; so 1 up to a ratio of 2, then
+/// `2 x ratio`, at most 64. Then 160 Pheenos on 1 kg (a moment ratio of 39) hold, the arms
+/// closed to 2e-7 m; 240 (59, at the cap) do not: the energy budget stops the run.
+/// `tests/robustness.rs` checks both, and the grid of team sizes, load masses and steps that
+/// exploded.
+pub fn joint_pgs_iterations(ratio: f64) -> usize {
     if ratio <= 2.0 { 1 } else { (2.0 * ratio).ceil().min(64.0) as usize }
+}
+
+/// The ratio [`joint_pgs_iterations`] needs for a team of separate robot bodies: the larger
+/// of the robots' mass over the load's and their moment `sum m_i |r_i|^2` about the load's CG
+/// over its inertia, `r_i` the robot's centre (its arm's pivot) in the load frame.
+pub fn joint_mass_ratio(scene: &crate::scene::Scene) -> f64 {
+    let theta0 = scene.load.pose.theta_deg.to_radians();
+    let mass: f64 = scene.robots.iter().map(|r| r.mass).sum();
+    let moment: f64 = scene
+        .robots
+        .iter()
+        .map(|r| {
+            let arm = r.drive.unwrap_or_default().arm_length;
+            let heading = r.heading_deg.map(f64::to_radians).unwrap_or(theta0);
+            let centre = DVec2::new(r.attach.0, r.attach.1) - DVec2::from_angle(heading - theta0) * arm;
+            r.mass * centre.length_squared()
+        })
+        .sum();
+    (mass / scene.load.mass).max(moment / scene.load_inertia())
 }
 
 /// rapier in [`SimStep`], with no gravity (the plane is horizontal; the load is held above
@@ -186,7 +226,12 @@ impl Plugin for PhysicsPlugin {
         )
         .add_systems(
             SimStep,
-            (start_load_wrench, apply_load_wrench.after(start_load_wrench)).in_set(SimSystems::Actuate),
+            (
+                start_load_wrench,
+                apply_drag.after(start_load_wrench).before(apply_load_wrench),
+                apply_load_wrench.after(start_load_wrench),
+            )
+                .in_set(SimSystems::Actuate),
         )
         .add_systems(
             SimStep,
@@ -210,10 +255,21 @@ pub fn start_load_wrench(load: Single<(&LoadState, &ExternalDisturbance, &mut Lo
     wrench.add_at(disturbance.force, DVec2::from_angle(state.theta).rotate(disturbance.at_body));
 }
 
-/// Hands the step's load wrench to rapier.
-pub fn apply_load_wrench(load: Single<(&LoadWrench, &mut ExternalForce), With<Load>>) {
-    let (wrench, mut external) = load.into_inner();
-    *external = ExternalForce { force: wrench.force.as_vec2(), torque: wrench.torque as f32 };
+/// Adds the load's viscous drag (if it has one) to the step's wrench, from its state now.
+pub fn apply_drag(mut load: Query<(&LoadState, &LoadFrame, &LoadDrag, &mut LoadWrench), With<Load>>) {
+    for (state, frame, drag, mut wrench) in &mut load {
+        let arm = DVec2::from_angle(state.theta).rotate(frame.cg_in_body);
+        wrench.add_at(-drag.linear * state.velocity, arm);
+        wrench.torque -= drag.angular * state.omega;
+    }
+}
+
+/// Hands the step's load wrench to rapier, its torque about the body's centre of mass.
+pub fn apply_load_wrench(load: Single<(&LoadState, &LoadFrame, &LoadWrench, &mut ExternalForce), With<Load>>) {
+    let (state, frame, wrench, mut external) = load.into_inner();
+    let com = DVec2::from_angle(state.theta).rotate(frame.com_in_body);
+    let torque = wrench.torque - com.perp_dot(wrench.force);
+    *external = ExternalForce { force: wrench.force.as_vec2(), torque: torque as f32 };
 }
 
 /// Floating origin: translates every body so that the load body is back at the origin,
@@ -252,9 +308,11 @@ pub fn read_back_load_state(
     // Unwrap: the new angle is the one nearest the previous.
     let theta = state.theta + wrap_angle(wrapped - state.theta);
     let body_position = origin.offset + transform.translation.truncate().as_dvec2();
-    let body_velocity = velocity.linear.as_dvec2();
     let omega = velocity.angular as f64;
-    let r = DVec2::from_angle(theta).rotate(frame.cg_in_body);
+    let rotation = DVec2::from_angle(theta);
+    // rapier's velocity is that of the centre of mass: the origin's follows from it.
+    let body_velocity = velocity.linear.as_dvec2() - omega * rotation.rotate(frame.com_in_body).perp();
+    let r = rotation.rotate(frame.cg_in_body);
     *state = LoadState {
         position: body_position + r,
         theta,

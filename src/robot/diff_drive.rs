@@ -68,7 +68,7 @@ type WheelContactData<'a> = (
     &'a Transform,
     &'a Velocity,
     &'a WheelTorques,
-    &'a Actuator,
+    &'a mut Actuator,
     &'a mut Wheels,
     &'a mut ExternalForce,
     &'a mut TyreState,
@@ -76,11 +76,11 @@ type WheelContactData<'a> = (
 
 /// Motor torques and the ground's reaction: advances each robot's wheel speeds and puts the
 /// ground's force and torque on its body for rapier's step. A failed actuator applies no
-/// torque (its wheels still roll).
+/// torque (its wheels still roll); a stuck one its last healthy torques.
 pub fn apply_wheel_contact(clock: Res<crate::schedule::SimClock>, mut robots: Query<WheelContactData>) {
     let dt = clock.dt;
-    for (drive, transform, velocity, torques, actuator, mut wheels, mut external, mut tyres) in &mut robots {
-        let tau = if actuator.enabled { [torques.right, torques.left] } else { [0.0, 0.0] };
+    for (drive, transform, velocity, torques, mut actuator, mut wheels, mut external, mut tyres) in &mut robots {
+        let tau = actuator.actuate([torques.right, torques.left]);
         let body = BodyVelocity { linear: velocity.linear.as_dvec2(), angular: velocity.angular as f64 };
         let c = drive.base.contact(yaw_of(transform), body, wheels.0, tau, tyres.lateral_drift, dt);
         wheels.0 = c.wheels;

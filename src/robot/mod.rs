@@ -30,17 +30,45 @@ pub struct Attachment {
     pub in_body: DVec2,
 }
 
-/// A robot's actuator: a failed one (`enabled: false`) applies no force, whatever its
-/// controller commands.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Actuator {
-    /// Whether the actuator works.
-    pub enabled: bool,
+/// What a robot's actuator does with its controller's command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ActuatorState {
+    /// It applies the command.
+    #[default]
+    Working,
+    /// It applies nothing, whatever the controller commands (sensors and mass stay).
+    Failed,
+    /// It repeats the command of its last healthy step, forever.
+    Stuck,
 }
 
-impl Default for Actuator {
-    fn default() -> Self {
-        Actuator { enabled: true }
+/// A robot's actuator: its state and the command it applied last while working.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct Actuator {
+    /// Working, failed or stuck.
+    pub state: ActuatorState,
+    /// The last command applied while working: a point mass's force (N, world frame) or a
+    /// differential-drive robot's wheel torques (right, left; N m).
+    pub held: [f64; 2],
+}
+
+impl Actuator {
+    /// Whether it applies its controller's command.
+    pub fn working(&self) -> bool {
+        self.state == ActuatorState::Working
+    }
+
+    /// The command to apply this step given the controller's `command`: the command itself
+    /// (kept as the last healthy one), the held one when stuck, zero when failed.
+    pub fn actuate(&mut self, command: [f64; 2]) -> [f64; 2] {
+        match self.state {
+            ActuatorState::Working => {
+                self.held = command;
+                command
+            }
+            ActuatorState::Stuck => self.held,
+            ActuatorState::Failed => [0.0; 2],
+        }
     }
 }
 

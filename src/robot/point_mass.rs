@@ -31,16 +31,17 @@ impl Plugin for PointMassPlugin {
 
 /// Adds the robots' forces `u_i` (world frame) to the load body's wrench: the force and its
 /// torque about the body origin (the composite CG), `tau = sum (R r_i) x u_i`. A robot whose
-/// actuator has failed applies nothing.
+/// actuator has failed applies nothing; a stuck one its last healthy force.
 pub fn apply_point_mass_forces(
-    robots: Query<(&Attachment, &ForceCommand, &Actuator), With<PointMass>>,
+    mut robots: Query<(&Attachment, &ForceCommand, &mut Actuator), With<PointMass>>,
     load: Single<(&LoadState, &mut LoadWrench), With<Load>>,
 ) {
     let (state, mut wrench) = load.into_inner();
     let rotation = DVec2::from_angle(state.theta);
-    for (attachment, command, actuator) in &robots {
-        if actuator.enabled {
-            wrench.add_at(command.0, rotation.rotate(attachment.in_body));
+    for (attachment, command, mut actuator) in &mut robots {
+        let [x, y] = actuator.actuate([command.0.x, command.0.y]);
+        if actuator.state != crate::robot::ActuatorState::Failed {
+            wrench.add_at(DVec2::new(x, y), rotation.rotate(attachment.in_body));
         }
     }
 }

@@ -31,10 +31,13 @@ pub fn grid_team(n: usize) -> Scene {
             mass: 0.1 * n as f64,
             inertia: None,
             pose: PoseSpec::default(),
+            drag: None,
         },
         robots,
         controller: ControllerSpec::SlidingMode { k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01 },
         sensors: None,
+        events: Vec::new(),
+        supervisor: None,
     }
 }
 

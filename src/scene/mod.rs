@@ -50,6 +50,14 @@ pub struct Scene {
     /// controller reads (Sec. VII). Omitted: ideal heading and wheel-speed readings.
     #[serde(default)]
     pub sensors: Option<crate::sensors::noise::SensorSpec>,
+    /// The timeline: failures, pushes, payload changes, new commands (see
+    /// [`crate::events`]). Omitted: none. In any order.
+    #[serde(default)]
+    pub events: Vec<crate::events::TimedEvent>,
+    /// An outside observer that steers the team by broadcasting commands (see
+    /// [`crate::supervisor`]). Omitted: none.
+    #[serde(default)]
+    pub supervisor: Option<crate::supervisor::SupervisorSpec>,
 }
 
 /// Integration and recording settings.
@@ -108,6 +116,10 @@ pub struct LoadSpec {
     /// Initial pose of the load frame in the world.
     #[serde(default)]
     pub pose: PoseSpec,
+    /// Viscous drag: a force `-linear v` at the load's CG (N s/m) and a torque `-angular w`
+    /// (N m s). Omitted: none (the paper's load is held above the ground).
+    #[serde(default)]
+    pub drag: Option<crate::physics::LoadDrag>,
 }
 
 /// An outline in the load frame, m.

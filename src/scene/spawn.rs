@@ -6,6 +6,7 @@ use crate::control::heading_speed::MotorServo;
 use crate::control::{
     BroadcastCommand, ForceCommand, ForceLimit, HeadingSpeedGains, SlidingModeGains, SlidingVariables, TransportTarget,
 };
+use crate::events::{CarriedMass, Timeline};
 use crate::physics::energy::{BodyMass, EnergyProbe};
 use crate::physics::{ExternalDisturbance, Load, LoadFrame, LoadState, LoadWrench, WorldOrigin};
 use crate::robot::wheels::{GRAVITY, WheelBase};
@@ -14,7 +15,8 @@ use crate::robot::{
     WheelTorques, Wheels,
 };
 use crate::sensors::noise::{ComplementaryFilter, SensorSuite};
-use crate::sensors::{HeadingSensor, NoisySensors, StateEstimate, VelocitySensor, WheelEncoders};
+use crate::sensors::{CompassBias, HeadingSensor, NoisySensors, StateEstimate, VelocitySensor, WheelEncoders};
+use crate::supervisor::Supervisor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 use bevy_rapier2d::prelude::*;
@@ -55,6 +57,7 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
     origin.offset = body0;
 
     let collider = load_collider(scene, -c);
+    let carried = CarriedMass { mass: mass.robots_mass, com: mass.robots_com, inertia: mass.robots_inertia };
     let load_entity = commands
         .spawn((
             (Load, SceneEntity, RigidBody::Dynamic, Sleeping::disabled()),
@@ -68,12 +71,9 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
                 principal_inertia: mass.load_inertia as f32,
             }),
             // The robots' point masses, as one mass-properties term of the body (body frame).
-            AdditionalMassProperties::MassProperties(MassProperties {
-                local_center_of_mass: mass.robots_com.as_vec2(),
-                mass: mass.robots_mass as f32,
-                principal_inertia: mass.robots_inertia as f32,
-            }),
-            LoadFrame { cg_in_body: -c },
+            carried.rapier(),
+            carried,
+            LoadFrame { cg_in_body: -c, com_in_body: DVec2::ZERO, load_mass: mass.load_mass },
             (ExternalDisturbance::default(), LoadWrench::default()),
             (BodyMass { mass: mass.mass, inertia: mass.inertia }, EnergyProbe::default()),
             LoadState {
@@ -86,9 +86,16 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
             },
         ))
         .id();
+    if let Some(drag) = load.drag {
+        commands.entity(load_entity).insert(drag);
+    }
 
     let target = TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() };
     commands.insert_resource(BroadcastCommand(target));
+    commands.insert_resource(Timeline::new(&scene.events, scene.sim.dt));
+    if let Some(spec) = &scene.supervisor {
+        commands.spawn((SceneEntity, Supervisor::new(spec, scene.sim.dt)));
+    }
     let layers = BoundaryLayers(scene.controller.boundary_layers());
     let ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } = scene.controller else {
         spawn_diff_drive_team(commands, scene, load_entity, origin, target, layers);
@@ -192,7 +199,7 @@ fn spawn_diff_drive_team(
             }),
             ImpulseJoint::new(load, joint),
             (drive, Wheels::default(), MotorServo::tuned(&drive, encoder_period)),
-            (WheelEncoders::default(), HeadingSensor(heading), VelocitySensor::default()),
+            (WheelEncoders::default(), HeadingSensor(heading), VelocitySensor::default(), CompassBias::default()),
             StateEstimate { heading, speed: 0.0 },
             RobotKinematics { position: centre_world, velocity: DVec2::ZERO, heading },
             (target, gains, layers),

@@ -142,6 +142,10 @@ impl Check {
 pub fn validate(scene: &Scene) -> Vec<FieldError> {
     use ranges::*;
     let mut c = Check(Vec::new());
+    // The name is printed in messages and file names: one line of text.
+    if scene.name.is_empty() || scene.name.chars().any(|ch| ch.is_control()) || scene.name.len() > 200 {
+        c.fail("name", format!("must be one line of 1 to 200 characters, got {:?}", scene.name));
+    }
     let s = &scene.sim;
     if s.dt.is_finite() && s.dt > 0.1 {
         c.fail("sim.dt", format!("must be <= 0.1 s, got {}", s.dt));
@@ -281,7 +285,7 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
             );
         }
         c.positive_within("sensors.counts_per_rev", sensors.counts_per_rev, COUNTS);
-        c.positive("sensors.encoder_hz", sensors.encoder_hz);
+        c.positive_within("sensors.encoder_hz", sensors.encoder_hz, (1.0 / TIME.1, 1e6, "Hz"));
         let hz = sensors.encoder_hz;
         // (Ideal readings, `noise: false`, read the encoders every step: no rate to check.)
         if sensors.noise && hz.is_finite() && hz > 0.0 && s.dt.is_finite() && s.dt > 0.0 {
@@ -316,6 +320,7 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
         c.positive_within("sensors.tau_heading_s", sensors.tau_heading_s, TIME);
         c.positive_within("sensors.tau_speed_s", sensors.tau_speed_s, TIME);
     }
+    validate_timeline(&mut c, scene, outline.as_ref());
     let needed = match kind {
         RobotKind::PointMass => "SlidingMode",
         RobotKind::DiffDrive => "HeadingSpeed",
@@ -328,6 +333,116 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
         c.fail("controller", format!("a {} team runs {needed}, got {given}", kind.name()));
     }
     c.0
+}
+
+/// A point of the load frame inside the load's outline (within the attachment tolerance).
+fn inside_load(scene: &Scene, outline: &Polygon, (x, y): (f64, f64)) -> bool {
+    match scene.load.shape {
+        ShapeSpec::Circle(radius) => x.hypot(y) <= radius + ATTACH_TOLERANCE_M,
+        _ => outline.contains([x, y], ATTACH_TOLERANCE_M),
+    }
+}
+
+/// The drag, the events and the supervisor.
+fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
+    use crate::events::EventSpec;
+    use ranges::*;
+    if let Some(d) = scene.load.drag {
+        c.non_negative_within("load.drag.linear", d.linear, (0.0, 1e6, "N s/m"));
+        c.non_negative_within("load.drag.angular", d.angular, (0.0, 1e6, "N m s"));
+    }
+    let n = scene.robots.len();
+    let duration = scene.sim.duration;
+    for (i, e) in scene.events.iter().enumerate() {
+        let p = |f: &str| format!("events[{i}].{f}");
+        if !e.at.is_finite() {
+            c.fail(p("at"), format!("must be a finite number, got {}", e.at));
+        } else if e.at < 0.0 || (duration.is_finite() && e.at > duration) {
+            c.fail(p("at"), format!("must be within the run, 0 to sim.duration = {duration} s, got {}", e.at));
+        }
+        if let Some(r) = e.event.robot()
+            && r >= n
+        {
+            c.fail(p("event.robot"), format!("{r} is out of range ({n} robots)"));
+        }
+        let point = |c: &mut Check, (x, y): (f64, f64)| {
+            if !(x.is_finite() && y.is_finite()) {
+                c.fail(p("event.point"), format!("must be finite, got ({x}, {y})"));
+            } else if let Some(poly) = outline
+                && !inside_load(scene, poly, (x, y))
+            {
+                c.fail(
+                    p("event.point"),
+                    format!("({x}, {y}) m lies outside the load's shape (by more than {ATTACH_TOLERANCE_M} m)"),
+                );
+            }
+        };
+        match e.event {
+            EventSpec::SetTarget { speed, direction_deg } => {
+                c.non_negative_within(p("event.speed"), speed, SPEED);
+                c.within(p("event.direction_deg"), direction_deg, ANGLE_DEG);
+            }
+            EventSpec::Push { force, point: at, duration } => {
+                c.within(p("event.force.0"), force.0, (-FORCE.1, FORCE.1, "N"));
+                c.within(p("event.force.1"), force.1, (-FORCE.1, FORCE.1, "N"));
+                point(c, at);
+                c.positive_within(p("event.duration"), duration, DURATION);
+            }
+            EventSpec::AddMass { mass, point: at } => {
+                c.positive_within(p("event.mass"), mass, MASS);
+                point(c, at);
+            }
+            EventSpec::SensorBias { heading_deg, .. } => {
+                if scene.robot_kind() != RobotKind::DiffDrive {
+                    c.fail(
+                        p("event"),
+                        format!(
+                            "SensorBias biases a DiffDrive robot's compass; this is a {} team",
+                            scene.robot_kind().name()
+                        ),
+                    );
+                }
+                c.within(p("event.heading_deg"), heading_deg, (-COMPASS_DEG.1, COMPASS_DEG.1, "deg"));
+            }
+            EventSpec::FailRobot { .. } | EventSpec::StuckRobot { .. } | EventSpec::RecoverRobot { .. } => {}
+        }
+    }
+    if let Some(crate::supervisor::SupervisorSpec::Waypoints { points, speed, tolerance, rate_hz, latency_s }) =
+        &scene.supervisor
+    {
+        if points.is_empty() {
+            c.fail("supervisor.points", "must list at least one waypoint, got none");
+        }
+        for (k, &(x, y)) in points.iter().enumerate() {
+            c.within(format!("supervisor.points[{k}].0"), x, POSITION);
+            c.within(format!("supervisor.points[{k}].1"), y, POSITION);
+        }
+        c.positive_within("supervisor.speed", *speed, SPEED);
+        c.positive_within("supervisor.tolerance", *tolerance, (1e-6, 1e6, "m"));
+        let dt = scene.sim.dt;
+        if !(rate_hz.is_finite() && *rate_hz > 0.0) {
+            c.fail("supervisor.rate_hz", format!("must be > 0, got {rate_hz}"));
+        } else if dt.is_finite() && dt > 0.0 {
+            let steps = crate::supervisor::period_steps(*rate_hz, dt);
+            if steps < 1.0 - 1e-9 || (steps - steps.round()).abs() > 1e-6 * steps {
+                c.fail(
+                    "supervisor.rate_hz",
+                    format!("must make its period a whole number (at least 1) of sim.dt = {dt} s steps, got {rate_hz} Hz ({steps:.3} steps)"),
+                );
+            }
+        }
+        if !(latency_s.is_finite() && *latency_s >= 0.0) {
+            c.fail("supervisor.latency_s", format!("must be >= 0, got {latency_s}"));
+        } else if dt.is_finite() && dt > 0.0 {
+            let steps = latency_s / dt;
+            if (steps - steps.round()).abs() > 1e-6 * steps.max(1.0) || *latency_s > duration {
+                c.fail(
+                    "supervisor.latency_s",
+                    format!("must be a whole number of sim.dt = {dt} s steps within the run, got {latency_s} s"),
+                );
+            }
+        }
+    }
 }
 
 /// Checks the shape; returns whether it is usable for geometry (and for parry: a polygon
@@ -371,6 +486,16 @@ fn polygon_quality(c: &mut Check, v: &[(f64, f64)]) {
     });
     let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
     let size = w.hypot(h);
+    if w < ranges::SHAPE.0 || h < ranges::SHAPE.0 {
+        c.fail(
+            "load.shape",
+            format!(
+                "polygon's bounding box is {w:.3e} m x {h:.3e} m; each side must be at least {} m",
+                ranges::SHAPE.0
+            ),
+        );
+        return;
+    }
     let area = p.signed_area().abs();
     if area < 1e-9 {
         c.fail("load.shape", format!("polygon has no area: {area:.1e} m² (at least 1e-9 m² needed)"));

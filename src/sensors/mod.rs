@@ -24,6 +24,11 @@ pub struct VelocitySensor(pub DVec2);
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct HeadingSensor(pub f64);
 
+/// A constant error of a differential-drive robot's compass, rad (a `SensorBias` event sets
+/// it; 0 by default): its heading reading, ideal or noisy, is off by this much.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct CompassBias(pub f64);
+
 /// A differential-drive robot's wheel encoders: its wheel speeds, rad/s.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct WheelEncoders(pub WheelSpeeds);
@@ -90,7 +95,7 @@ pub fn sense_diff_drive(
     mut robots: Query<(
         (&Transform, &Velocity, &Wheels, &DiffDrive),
         (&mut WheelEncoders, &mut HeadingSensor, &mut VelocitySensor, &mut StateEstimate),
-        (&mut RobotKinematics, &mut TyreState),
+        (&mut RobotKinematics, &mut TyreState, &CompassBias),
         Option<&mut NoisySensors>,
     )>,
 ) {
@@ -98,7 +103,7 @@ pub fn sense_diff_drive(
     for (
         (transform, velocity, wheels, drive),
         (mut encoders, mut heading, mut v, mut estimate),
-        (mut truth, mut tyres),
+        (mut truth, mut tyres, bias),
         noisy,
     ) in &mut robots
     {
@@ -116,18 +121,18 @@ pub fn sense_diff_drive(
         match noisy {
             None => {
                 encoders.0 = wheels.0;
-                heading.0 = yaw;
-                *estimate = StateEstimate { heading: yaw, speed: r * 0.5 * (wheels.0.right + wheels.0.left) };
+                heading.0 = yaw + bias.0;
+                *estimate = StateEstimate { heading: heading.0, speed: r * 0.5 * (wheels.0.right + wheels.0.left) };
             }
             Some(mut n) => {
                 let forward = DVec2::from_angle(yaw).dot(v.0);
                 let read = n.suite.read(t, [wheels.0.right, wheels.0.left], yaw, forward);
                 encoders.0 = WheelSpeeds { right: read.wheels[0], left: read.wheels[1] };
-                heading.0 = read.compass;
+                heading.0 = read.compass + bias.0;
                 let odo = r * (read.wheel_turn[0] - read.wheel_turn[1]) / drive.base.track_width;
                 let encoder_speed = r * 0.5 * (read.wheels[0] + read.wheels[1]);
                 let spec = n.suite.spec;
-                n.filter.update(&spec, dt, odo, encoder_speed, read.compass, read.accel);
+                n.filter.update(&spec, dt, odo, encoder_speed, heading.0, read.accel);
                 *estimate = StateEstimate { heading: n.filter.heading, speed: n.filter.speed };
             }
         }

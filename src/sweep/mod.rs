@@ -426,7 +426,7 @@ mod tests {
         Scene::from_ron_str(&s.to_ron(), "resized").expect("the resized team is valid");
         assert_eq!(
             apply(&scene, "load.colour", 1.0).unwrap_err(),
-            "load.colour: no field 'colour' (fields here: inertia, mass, pose, shape)"
+            "load.colour: no field 'colour' (fields here: drag, inertia, mass, pose, shape)"
         );
         assert_eq!(
             apply(&scene, "k_h", 1.0).unwrap_err(),

@@ -292,7 +292,15 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&p) = todo.get(k) else { break };
                     let row = match grid.scene(base, p) {
-                        Ok(scene) => run_point(grid, &scene, p, options),
+                        // A panic anywhere in the run (outside a step too) is the point's row.
+                        Ok(scene) => std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                            run_point(grid, &scene, p, options)
+                        }))
+                        .unwrap_or_else(|_| {
+                            let message = crate::lifecycle::take_panic_message().unwrap_or_else(|| "a panic".into());
+                            let line = crate::lifecycle::internal_error_line(&message);
+                            Some((failed_row(grid, p, &scene.robots.len().to_string(), &line), false))
+                        }),
                         // Not reached (every point was validated above), but a row all the same.
                         Err(e) => Some((failed_row(grid, p, "", &e.to_string()), false)),
                     };
@@ -326,7 +334,8 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
         skipped,
         failed,
         csv,
-        interrupted: crate::lifecycle::interrupt(),
+        // A signal that came after the last point ran interrupted nothing.
+        interrupted: crate::lifecycle::interrupt().filter(|_| written < todo.len()),
     })
 }
 

@@ -24,9 +24,11 @@
 
 mod output;
 mod summary;
+mod timeline;
 
 pub use output::{OutputDir, OutputError};
 pub use summary::Summary;
+pub use timeline::{EVENTS_HEADER, EventMetrics, SupervisorMetrics, TimelineMetrics, record_events, record_supervisor};
 
 use crate::control::{BroadcastCommand, ForceCommand, SlidingVariables, TransportTarget, true_sliding_variables};
 use crate::physics::{Load, LoadState, wrap_angle};
@@ -255,6 +257,8 @@ pub struct Recorder {
     pub output: Option<OutputDir>,
     /// Series kept in memory (the window's live plots), if asked for.
     pub samples: Option<Samples>,
+    /// After each event, and the supervisor's (see `timeline`).
+    pub timeline: TimelineMetrics,
     time_decimals: usize,
 }
 
@@ -263,7 +267,14 @@ impl Recorder {
     pub fn new(record_every: u64, dt: f64, output: Option<OutputDir>) -> Self {
         // Enough decimals to tell two recorded times apart, and one more.
         let time_decimals = (-(dt * record_every as f64).log10()).ceil().max(0.0) as usize + 1;
-        Recorder { record_every, metrics: RunMetrics::new(dt), output, samples: None, time_decimals }
+        Recorder {
+            record_every,
+            metrics: RunMetrics::new(dt),
+            output,
+            samples: None,
+            timeline: TimelineMetrics::default(),
+            time_decimals,
+        }
     }
 }
 
@@ -272,7 +283,7 @@ pub struct TelemetryPlugin;
 
 impl Plugin for TelemetryPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, record.in_set(SimSystems::Record));
+        app.add_systems(SimStep, (record, record_events, record_supervisor).chain().in_set(SimSystems::Record));
     }
 }
 

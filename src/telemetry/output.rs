@@ -1,7 +1,7 @@
 //! The output directory: CSV files streamed to temporary names, renamed into place with
 //! `summary.json` only when the run succeeds.
 
-use super::LOAD_HEADER;
+use super::{EVENTS_HEADER, LOAD_HEADER};
 use std::fmt;
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
@@ -36,9 +36,11 @@ impl Stream {
     fn create(dir: &Path, name: &str, header: &str) -> Result<Stream, OutputError> {
         let target = dir.join(name);
         let temp = dir.join(format!(".{name}.partial"));
-        let file =
-            File::create(&temp).map_err(|source| OutputError { path: temp.clone(), action: "create file", source })?;
         crate::lifecycle::register_partial(&temp);
+        let file = File::create(&temp).map_err(|source| {
+            crate::lifecycle::unregister_partial(&temp);
+            OutputError { path: temp.clone(), action: "create file", source }
+        })?;
         let mut writer = BufWriter::with_capacity(1 << 16, file);
         writeln!(writer, "{header}").map_err(|source| OutputError { path: temp.clone(), action: "write", source })?;
         Ok(Stream { temp, target, writer })
@@ -50,6 +52,7 @@ pub struct OutputDir {
     dir: PathBuf,
     load: Stream,
     robots: Stream,
+    events: Stream,
     error: Option<OutputError>,
 }
 
@@ -63,14 +66,23 @@ impl OutputDir {
             source,
         })?;
         let load = Stream::create(dir, "load.csv", LOAD_HEADER)?;
-        let robots = match Stream::create(dir, "robots.csv", robots_header) {
-            Ok(r) => r,
-            Err(e) => {
-                let _ = fs::remove_file(&load.temp);
-                return Err(e);
+        let mut made = vec![load];
+        for (name, header) in [("robots.csv", robots_header), ("events.csv", EVENTS_HEADER)] {
+            match Stream::create(dir, name, header) {
+                Ok(s) => made.push(s),
+                Err(e) => {
+                    for s in &made {
+                        let _ = fs::remove_file(&s.temp);
+                        crate::lifecycle::unregister_partial(&s.temp);
+                    }
+                    return Err(e);
+                }
             }
-        };
-        Ok(OutputDir { dir: dir.to_path_buf(), load, robots, error: None })
+        }
+        let events = made.pop().expect("three streams");
+        let robots = made.pop().expect("three streams");
+        let load = made.pop().expect("three streams");
+        Ok(OutputDir { dir: dir.to_path_buf(), load, robots, events, error: None })
     }
 
     fn write_with(
@@ -96,7 +108,12 @@ impl OutputDir {
         Self::write_with(&mut self.robots, &mut self.error, f);
     }
 
-    /// Flushes the CSV files, writes `summary.json`, and renames all three into place.
+    /// Appends to `events.csv`; the first error is kept and reported by [`Self::commit`].
+    pub fn write_events(&mut self, f: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) {
+        Self::write_with(&mut self.events, &mut self.error, f);
+    }
+
+    /// Flushes the CSV files, writes `summary.json`, and renames them all into place.
     pub fn commit(mut self, summary_json: &str) -> Result<(), OutputError> {
         let result = self.try_commit(summary_json);
         if result.is_err() {
@@ -109,7 +126,7 @@ impl OutputDir {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
-        for s in [&mut self.load, &mut self.robots] {
+        for s in [&mut self.load, &mut self.robots, &mut self.events] {
             s.writer.flush().map_err(|source| OutputError { path: s.temp.clone(), action: "write", source })?;
         }
         let summary_temp = self.dir.join(".summary.json.partial");
@@ -120,9 +137,12 @@ impl OutputDir {
             source,
         })?;
         let summary = (summary_temp, self.dir.join("summary.json"));
-        for (from, to) in
-            [(&self.load.temp, &self.load.target), (&self.robots.temp, &self.robots.target), (&summary.0, &summary.1)]
-        {
+        for (from, to) in [
+            (&self.load.temp, &self.load.target),
+            (&self.robots.temp, &self.robots.target),
+            (&self.events.temp, &self.events.target),
+            (&summary.0, &summary.1),
+        ] {
             fs::rename(from, to).map_err(|source| OutputError {
                 path: to.clone(),
                 action: "rename into place",
@@ -148,7 +168,7 @@ impl OutputDir {
             action: "create directory",
             source,
         })?;
-        for s in [&mut self.load, &mut self.robots] {
+        for s in [&mut self.load, &mut self.robots, &mut self.events] {
             s.writer.flush().map_err(|source| OutputError { path: s.temp.clone(), action: "write", source })?;
         }
         let copy = |from: Option<&Path>, name: &str| -> Result<(), OutputError> {
@@ -169,6 +189,7 @@ impl OutputDir {
         };
         copy(Some(&self.load.temp), "load.csv")?;
         copy(Some(&self.robots.temp), "robots.csv")?;
+        copy(Some(&self.events.temp), "events.csv")?;
         copy(None, "summary.json")
     }
 
@@ -178,7 +199,7 @@ impl OutputDir {
     }
 
     fn remove_temps(&self) {
-        for p in [&self.load.temp, &self.robots.temp, &self.dir.join(".summary.json.partial")] {
+        for p in [&self.load.temp, &self.robots.temp, &self.events.temp, &self.dir.join(".summary.json.partial")] {
             let _ = fs::remove_file(p);
             crate::lifecycle::unregister_partial(p);
         }

@@ -55,13 +55,18 @@ pub struct Summary {
     pub max_rotation_rad: f64,
     /// Largest excess of the bodies' kinetic energy over its budget (initial energy plus the
     /// work of the external forces), as a fraction of the check's tolerance (1 % of the energy
-    /// that has flowed, plus 1e-6 J): at 1 the run fails; at most 0 when the energy never
+    /// that has flowed, plus 1e-6 J per kilogram of the bodies): at 1 the run fails; at most 0 when the energy never
     /// exceeded its budget (see `crate::physics::energy`).
     pub max_energy_excess: f64,
     /// Final load CG speed along `phi`, m/s.
     pub final_speed_along_m_s: f64,
     /// Final load CG speed across `phi` (positive to the left), m/s.
     pub final_speed_across_m_s: f64,
+    /// After each event of the timeline: its time, the team's recovery, the largest speed
+    /// error and lateral offset until the next (see `crate::telemetry::timeline`).
+    pub events: Vec<super::EventMetrics>,
+    /// The waypoint supervisor's metrics, when the scene has one.
+    pub supervisor: Option<super::SupervisorMetrics>,
     /// Wall-clock time of the stepping loop, s.
     pub wall_s: f64,
     /// Steps per wall-clock second.
@@ -94,6 +99,22 @@ impl fmt::Display for Summary {
             ("wall time", format!("{:.3} s ({:.0} steps/s)", self.wall_s, self.steps_per_s)),
             ("real-time factor", format!("{:.1}x", self.real_time_factor)),
         ];
+        if !self.events.is_empty() {
+            let recovered = self.events.iter().filter(|e| e.recovered_at_s.is_some()).count();
+            rows.push(("events", format!("{} (the team recovered after {recovered})", self.events.len())));
+        }
+        if let Some(s) = &self.supervisor {
+            let reached = s.reached_at_s.iter().filter(|r| r.is_some()).count();
+            rows.push((
+                "waypoints",
+                format!(
+                    "{reached} of {} reached; cross-track error max {:.4} m, rms {:.4} m",
+                    s.waypoints.len(),
+                    s.max_cross_track_m,
+                    s.rms_cross_track_m
+                ),
+            ));
+        }
         if self.status != "complete" {
             rows.insert(0, ("status", format!("{} after {} steps", self.status, self.completed_steps)));
         }

@@ -138,7 +138,7 @@ pub fn draw_world(
     for (robot, attachment, k, d, tau, actuator, estimate) in pheenos.iter(world) {
         let (p, f) = (k.position, DVec2::from_angle(k.heading));
         let n = f.perp();
-        let color = if actuator.enabled { palette.robot(robot.index) } else { DISABLED };
+        let color = if actuator.working() { palette.robot(robot.index) } else { DISABLED };
         gizmos.line_2d(p.as_vec2(), (p + f * d.body_radius).as_vec2(), Color::BLACK);
         // What the robot believes its heading is (its filter's estimate), a little longer.
         if let Some(est) = estimate
@@ -154,7 +154,7 @@ pub fn draw_world(
         }
         gizmos.line_2d(p.as_vec2(), load.body_point_to_world(attachment.in_body).as_vec2(), LOAD_EDGE);
         let drive = 0.5 * (tau.right + tau.left) / d.max_torque;
-        if actuator.enabled && drive.abs() > 1e-3 {
+        if actuator.working() && drive.abs() > 1e-3 {
             gizmos.arrow_2d(p.as_vec2(), (p + f * drive * 0.3).as_vec2(), color);
         }
     }
@@ -163,7 +163,7 @@ pub fn draw_world(
     for (robot, attachment, command, limit, actuator) in robots.iter(world) {
         let p = load.body_point_to_world(attachment.in_body);
         let tip = p + command.0 / limit.0.max(1e-12) * 0.3;
-        if actuator.enabled && (tip - p).length() > 1e-4 {
+        if actuator.working() && (tip - p).length() > 1e-4 {
             gizmos.arrow_2d(p.as_vec2(), tip.as_vec2(), palette.robot(robot.index));
         }
     }

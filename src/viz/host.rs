@@ -59,6 +59,7 @@ impl SimHost {
         static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
         let run = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let stream_dir = std::env::temp_dir().join(format!("cotransport-window-{}-{run}", std::process::id()));
+        crate::lifecycle::set_context(&scene.name);
         let mut sim = Simulation::with_output(scene, &stream_dir)?;
         sim.app.world_mut().resource_mut::<Recorder>().samples = Some(Samples::default());
         Ok(SimHost { sim, scene_path, failure: None, stream_dir })

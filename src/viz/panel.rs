@@ -3,7 +3,7 @@
 
 use super::draw::Palette;
 use super::window::{Host, VizState, WorldCamera};
-use crate::robot::{Actuator, Robot};
+use crate::robot::{Actuator, ActuatorState, Robot};
 use crate::scene::ControllerSpec;
 use crate::sensors::NoisySensors;
 use bevy::camera::Viewport;
@@ -117,7 +117,7 @@ fn contents(ui: &mut egui::Ui, host: &mut super::host::SimHost, state: &mut VizS
     ui.label("Actuators (click a robot in the view, or here); drag the load to push it:");
     let world = host.sim.app.world_mut();
     let mut robots: Vec<(usize, bool)> =
-        world.query::<(&Robot, &Actuator)>().iter(world).map(|(r, a)| (r.index, a.enabled)).collect();
+        world.query::<(&Robot, &Actuator)>().iter(world).map(|(r, a)| (r.index, a.working())).collect();
     robots.sort();
     let mut toggled = None;
     ui.horizontal_wrapped(|ui| {
@@ -135,7 +135,7 @@ fn contents(ui: &mut egui::Ui, host: &mut super::host::SimHost, state: &mut VizS
     if let Some(i) = toggled {
         for (r, mut a) in world.query::<(&Robot, &mut Actuator)>().iter_mut(world) {
             if r.index == i {
-                a.enabled = !a.enabled;
+                a.state = if a.working() { ActuatorState::Failed } else { ActuatorState::Working };
             }
         }
     }

@@ -6,7 +6,7 @@ use super::host::{SimHost, StepBudget};
 use super::panel;
 use crate::control::{BroadcastCommand, HeadingSpeedGains, SlidingModeGains, TransportTarget};
 use crate::physics::{ExternalDisturbance, Load, LoadFrame};
-use crate::robot::{Actuator, Attachment, BoundaryLayers, DiffDrive, Robot, RobotKinematics};
+use crate::robot::{Actuator, ActuatorState, Attachment, BoundaryLayers, DiffDrive, Robot, RobotKinematics};
 use crate::scene::{ControllerSpec, DEFAULT_SCENE_NAME, Scene};
 use bevy::asset::RenderAssetUsages;
 use bevy::camera::{CameraOutputMode, visibility::RenderLayers};
@@ -457,7 +457,7 @@ fn mouse(
             .filter(|(d, _)| *d <= ROBOT_DOT_PX as f64 + 3.0)
             .min_by(|a, b| a.0.total_cmp(&b.0));
         if let Some((_, mut actuator)) = hit {
-            actuator.enabled = !actuator.enabled;
+            actuator.state = if actuator.working() { ActuatorState::Failed } else { ActuatorState::Working };
         } else {
             let in_load = DVec2::from_angle(-load.theta).rotate(cursor.as_dvec2() - load.position);
             let inside = host.0.sim.scene().load_polygon().contains([in_load.x, in_load.y], 0.0);
@@ -597,8 +597,8 @@ fn sync_visuals(
     let robots: Vec<(usize, DVec2, bool, f32)> = robots
         .iter(world)
         .map(|(r, a, act, dd)| match dd {
-            Some((k, d)) => (r.index, k.position, act.enabled, d.body_radius as f32),
-            None => (r.index, load.body_point_to_world(a.in_body), act.enabled, ROBOT_DOT_PX * px),
+            Some((k, d)) => (r.index, k.position, act.working(), d.body_radius as f32),
+            None => (r.index, load.body_point_to_world(a.in_body), act.working(), ROBOT_DOT_PX * px),
         })
         .collect();
     for (dot, mut t, material) in &mut dots {

@@ -102,10 +102,13 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
             mass,
             inertia: Some(rng.random_range(0.1..2.0)),
             pose: PoseSpec { x: 0.0, y: 0.0, theta_deg: rng.random_range(-180.0..180.0) },
+            drag: None,
         },
         robots,
         controller: ControllerSpec::SlidingMode { k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01 },
         sensors: None,
+        events: Vec::new(),
+        supervisor: None,
     }
 }
 
