@@ -143,7 +143,7 @@ impl BareLoop {
             pipeline: PhysicsPipeline::new(),
             params: IntegrationParameters {
                 dt: scene.sim.dt as f32,
-                // Joints need the solver's iterations; a lone body does not (see physics.rs).
+                // Joints need the solver's iterations; a lone body does not (see physics/mod.rs).
                 num_solver_iterations: if compound { 1 } else { 4 },
                 ..Default::default()
             },

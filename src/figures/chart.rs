@@ -90,6 +90,8 @@ pub struct Panel {
     pub markers: Vec<(f64, f64, RGBColor)>,
     /// Metres per pixel equal on both axes (paths in the plane).
     pub equal_aspect: bool,
+    /// Vertical marker lines `(x, label)` across the whole chart (event times).
+    pub vlines: Vec<(f64, String)>,
 }
 
 impl Panel {
@@ -358,6 +360,18 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
         }
     }
     chart.draw_series(panel.markers.iter().map(|&(x, y, c)| Circle::new((x, y), 4, c.filled())))?;
+    // Event times: a grey dashed line across the chart, labelled at its top.
+    let grey = RGBColor(110, 110, 110);
+    for (x, label) in panel.vlines.iter().filter(|(x, _)| *x >= xs.0 && *x <= xs.1) {
+        let style = ShapeStyle::from(grey).stroke_width(1);
+        chart.draw_series(DashedLineSeries::new([(*x, ys.0), (*x, ys.1)], 4, 4, style))?;
+        let top = ys.1 - 0.02 * (ys.1 - ys.0);
+        chart.draw_series(std::iter::once(Text::new(
+            label.clone(),
+            (*x + 0.006 * (xs.1 - xs.0), top),
+            ("sans-serif", 12).into_font().color(&grey).pos(Pos::new(HPos::Left, VPos::Top)),
+        )))?;
+    }
     if let Some(corner) = legend {
         chart
             .configure_series_labels()

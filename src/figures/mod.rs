@@ -135,8 +135,39 @@ pub fn plot_dir(dir: &Path, formats: Formats) -> Result<Vec<PathBuf>, FigureErro
     Ok(written)
 }
 
+/// The event times of a run (`events.csv`, if there is one): `(t, label)`.
+fn read_events(dir: &Path) -> Result<Vec<(f64, String)>, FigureError> {
+    let path = dir.join("events.csv");
+    if !path.is_file() {
+        return Ok(Vec::new());
+    }
+    let table = read_text_csv(&path)?;
+    let (t, name, robot) = (table.text("t"), table.text("event"), table.text("robot"));
+    Ok(t.iter()
+        .zip(&name)
+        .zip(&robot)
+        .filter(|((_, n), _)| **n != "Supervisor")
+        .filter_map(|((t, n), r)| {
+            let label = if r.is_empty() { n.to_string() } else { format!("{n} {r}") };
+            t.parse::<f64>().ok().map(|t| (t, label))
+        })
+        .collect())
+}
+
+/// The supervisor's waypoints in a run's `summary.json`, m.
+fn read_waypoints(path: &Path) -> Vec<(f64, f64)> {
+    let Ok(text) = std::fs::read_to_string(path) else { return Vec::new() };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { return Vec::new() };
+    v.pointer("/supervisor/waypoints")
+        .and_then(|w| w.as_array())
+        .map(|a| a.iter().filter_map(|p| Some((p.get(0)?.as_f64()?, p.get(1)?.as_f64()?))).collect())
+        .unwrap_or_default()
+}
+
 fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     let info = read_info(&dir.join("summary.json"))?;
+    let events = read_events(dir)?;
+    let waypoints = read_waypoints(&dir.join("summary.json"));
     let load = read_csv(&dir.join("load.csv"))?;
     let robots = read_csv(&dir.join("robots.csv"))?;
     let (t, x, y, theta) = (load.column("t")?, load.column("x")?, load.column("y")?, load.column("theta")?);
@@ -188,6 +219,13 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         format!("desired path ({} m/s, {} deg)", value_label(commands[0].0), value_label(commands[0].1.to_degrees()))
     };
     paths.lines.push(Line::dashed(desired, RGBColor(255, 200, 0), Some(desired_label)));
+    if !waypoints.is_empty() {
+        // The supervisor's path: from the load's start through its waypoints.
+        let mut route = vec![(x0, y0)];
+        route.extend(&waypoints);
+        paths.lines.push(Line::dashed(route, RGBColor(120, 120, 120), Some("waypoints".into())));
+        paths.markers.extend(waypoints.iter().map(|&(x, y)| (x, y, RGBColor(120, 120, 120))));
+    }
     let trajectories = Figure {
         name: "trajectories".into(),
         caption: format!("{}: trajectories of the load and the robots", info.scene),
@@ -198,10 +236,12 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     };
 
     // Sliding variables over the first seconds (Figs. 4, 8).
+    let last_event = events.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
     let window = match info.converged_at {
         Some(tc) => (2.5 * tc).max(1.0),
         None => 10.0,
     }
+    .max(last_event + 3.0)
     .min(info.simulated_s.max(t_end));
     let sliding_panel = |k: usize, s: &[f64]| {
         let name = &info.sliding[k];
@@ -220,6 +260,7 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         for sign in [-1.0, 1.0] {
             p.lines.push(Line::dashed(vec![(0.0, sign * eps), (window, sign * eps)], BLACK, None));
         }
+        p.vlines = events.clone();
         p
     };
     let established = |at: Option<f64>, since: Option<f64>, what: &str| match (at, since) {
@@ -254,17 +295,21 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     let span = drift_m.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
     let (scale, unit) = chart::length_unit(span);
     let drift: Vec<(f64, f64)> = drift_m.iter().map(|&(t, d)| (t, d * scale)).collect();
+    let (vx, vy) = (load.column("vx")?, load.column("vy")?);
+    let speed: Vec<(f64, f64)> = t.iter().zip(vx.iter().zip(vy)).map(|(&t, (&a, &b))| (t, a.hypot(b))).collect();
+    let v_des: Vec<(f64, f64)> = t.iter().zip(&commands).map(|(&t, c)| (t, c.0)).collect();
     let rotation_drift = Figure {
         name: "rotation_drift".into(),
-        caption: format!("{}: rotation of the load and its drift off the desired path ({settled})", info.scene),
-        size: (1000, 800),
-        grid: (2, 1),
+        caption: format!("{}: rotation, drift off the desired path and speed of the load ({settled})", info.scene),
+        size: (1000, 1100),
+        grid: (3, 1),
         panels: vec![
             Panel {
                 title: "load rotation theta - theta0".into(),
                 x_label: "t (s)".into(),
                 y_label: "rotation (rad)".into(),
                 lines: vec![Line::solid(thin(rotation, MAX_POINTS), BLACK, 2, None)],
+                vlines: events.clone(),
                 ..Panel::default()
             },
             Panel {
@@ -272,6 +317,18 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
                 x_label: "t (s)".into(),
                 y_label: format!("drift ({unit})"),
                 lines: vec![Line::solid(thin(drift, MAX_POINTS), RED, 2, None)],
+                vlines: events.clone(),
+                ..Panel::default()
+            },
+            Panel {
+                title: "speed of the load CG and the v_des in force".into(),
+                x_label: "t (s)".into(),
+                y_label: "speed (m/s)".into(),
+                lines: vec![
+                    Line::solid(thin(speed, MAX_POINTS), BLACK, 2, Some("speed".into())),
+                    Line::dashed(thin(v_des, MAX_POINTS), RGBColor(255, 200, 0), Some("v_des".into())),
+                ],
+                vlines: events.clone(),
                 ..Panel::default()
             },
         ],
@@ -323,6 +380,8 @@ fn trials_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     let trials = v.get("trials").and_then(|x| x.as_u64()).unwrap_or(0);
     let scene = v.get("scene").and_then(|x| x.as_str()).unwrap_or("trials");
     let t = table.column("t")?;
+    // The trials share their scene's events: the first trial's.
+    let events = read_events(&dir.join("trial_000"))?;
     let band = |mean: &[f64], std: &[f64], xs: &[f64]| -> Vec<(f64, f64, f64)> {
         xs.iter().zip(mean.iter().zip(std)).map(|(&x, (&m, &s))| (x, m - s, m + s)).collect()
     };
@@ -349,6 +408,7 @@ fn trials_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
             y_label: format!("{key} ({unit})"),
             bands: vec![Band { points: band(mean, std, t), colour: blue, label: Some("± 1 std".into()) }],
             lines: vec![Line::solid(line(t, mean), blue, 2, Some("mean".into()))],
+            vlines: events.clone(),
             ..Panel::default()
         };
         if let Some(target) = target {

@@ -486,6 +486,11 @@ fn polygon_quality(c: &mut Check, v: &[(f64, f64)]) {
     });
     let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
     let size = w.hypot(h);
+    let area = p.signed_area().abs();
+    if area < 1e-9 {
+        c.fail("load.shape", format!("polygon has no area: {area:.1e} m² (at least 1e-9 m² needed)"));
+        return;
+    }
     if w < ranges::SHAPE.0 || h < ranges::SHAPE.0 {
         c.fail(
             "load.shape",
@@ -494,11 +499,6 @@ fn polygon_quality(c: &mut Check, v: &[(f64, f64)]) {
                 ranges::SHAPE.0
             ),
         );
-        return;
-    }
-    let area = p.signed_area().abs();
-    if area < 1e-9 {
-        c.fail("load.shape", format!("polygon has no area: {area:.1e} m² (at least 1e-9 m² needed)"));
         return;
     }
     let n = v.len();

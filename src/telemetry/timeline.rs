@@ -85,6 +85,8 @@ pub struct SupervisorMetrics {
     #[serde(skip)]
     polyline: Vec<DVec2>,
     #[serde(skip)]
+    logged: Option<(f64, f64)>,
+    #[serde(skip)]
     sum_squares: f64,
     #[serde(skip)]
     samples: u64,
@@ -187,6 +189,7 @@ pub fn record_supervisor(
         return;
     };
     let p = load.position;
+    let recorder = &mut *recorder;
     let m = recorder.timeline.supervisor.get_or_insert_with(|| {
         let mut polyline = vec![p];
         polyline.extend(&s.points);
@@ -209,4 +212,22 @@ pub fn record_supervisor(
     }
     m.last_reached = m.reached_at_s.last().is_some_and(|r| r.is_some());
     m.last_broadcast = s.last.map(|(t, c)| [t, c.speed, crate::telemetry::degrees(c.direction)]);
+    // Its broadcasts in events.csv, when they change the command.
+    if let Some((t, c)) = s.last
+        && t == clock.time()
+        && m.logged != Some((c.speed, c.direction))
+    {
+        m.logged = Some((c.speed, c.direction));
+        let d = recorder.time_decimals;
+        if let Some(out) = recorder.output.as_mut() {
+            out.write_events(|w| {
+                writeln!(
+                    w,
+                    "{t:.d$},Supervisor,,\"speed {} m/s, direction {} deg\"",
+                    c.speed,
+                    crate::telemetry::degrees(c.direction)
+                )
+            });
+        }
+    }
 }

@@ -103,6 +103,18 @@ pub fn draw_world(
     }
     gizmos.arrow_2d(start.as_vec2(), (start + dir * 0.5).as_vec2(), PATH);
 
+    // The supervisor's waypoints and the path through them from the load's start.
+    let world = host.0.sim.app.world_mut();
+    let mut supervisors = world.query::<&crate::supervisor::Supervisor>();
+    if let Some(sup) = supervisors.iter(world).next() {
+        let mut route = vec![start.as_vec2()];
+        route.extend(sup.points.iter().map(|p| p.as_vec2()));
+        gizmos.linestrip_2d(route, PATH.with_alpha(0.6));
+        for (k, p) in sup.points.iter().enumerate() {
+            let colour = if k < sup.current { PATH.with_alpha(0.4) } else { PATH };
+            gizmos.circle_2d(p.as_vec2(), sup.tolerance.max(0.02) as f32, colour);
+        }
+    }
     let load = host.0.load();
     if state.trails {
         let samples = host.0.samples();

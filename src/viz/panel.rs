@@ -10,7 +10,7 @@ use bevy::camera::Viewport;
 use bevy::prelude::*;
 use bevy::window::PrimaryWindow;
 use bevy_egui::{EguiContexts, egui};
-use egui_plot::{HLine, Legend, Line, Plot, PlotPoints};
+use egui_plot::{HLine, Legend, Line, Plot, PlotPoints, VLine};
 
 /// Width of the panel, logical px.
 pub const PANEL_WIDTH: f32 = 360.0;
@@ -141,6 +141,7 @@ fn contents(ui: &mut egui::Ui, host: &mut super::host::SimHost, state: &mut VizS
     }
 
     ui.separator();
+    timeline(ui, host);
     plots(ui, host, state, palette);
 
     ui.separator();
@@ -238,8 +239,59 @@ fn analysis(ui: &mut egui::Ui, host: &super::host::SimHost, state: &mut VizState
     });
 }
 
+/// The scene's timeline: every event with its time, what has happened and what comes next;
+/// and the supervisor's latest broadcast.
+fn timeline(ui: &mut egui::Ui, host: &super::host::SimHost) {
+    let scene = host.sim.scene();
+    let world = host.sim.world();
+    if !scene.events.is_empty() {
+        let timeline = world.resource::<crate::events::Timeline>();
+        ui.label("Timeline (the scene's events):");
+        for (k, (step, _, e)) in timeline.events.iter().enumerate() {
+            let mark = if k < timeline.next {
+                "done"
+            } else if k == timeline.next {
+                "next"
+            } else {
+                ""
+            };
+            let robot = e.event.robot().map(|r| format!(" robot {r}")).unwrap_or_default();
+            let t = *step as f64 * scene.sim.dt;
+            let line = format!("{t:>7.3} s  {:<12}{robot}: {}  {mark}", e.event.name(), e.event.details());
+            ui.label(egui::RichText::new(line).small().monospace());
+        }
+    }
+    let mut q = world.try_query::<&crate::supervisor::Supervisor>();
+    if let Some(sup) = q.as_mut().and_then(|q| q.iter(world).next()) {
+        let line = match sup.last {
+            Some((t, c)) => format!(
+                "Supervisor: at {t:.2} s broadcast {:.3} m/s along {:.1} deg; waypoint {} of {}",
+                c.speed,
+                c.direction.to_degrees(),
+                (sup.current + 1).min(sup.points.len()),
+                sup.points.len()
+            ),
+            None => "Supervisor: no broadcast yet".into(),
+        };
+        ui.label(egui::RichText::new(line).small());
+    }
+}
+
+/// The event times of the scene, s (for the plots' vertical lines).
+fn event_times(host: &super::host::SimHost) -> Vec<(f64, String)> {
+    let scene = host.sim.scene();
+    let timeline = host.sim.world().resource::<crate::events::Timeline>();
+    timeline.events.iter().map(|(step, _, e)| (*step as f64 * scene.sim.dt, e.event.name().to_string())).collect()
+}
+
 fn plots(ui: &mut egui::Ui, host: &super::host::SimHost, state: &VizState, palette: &Palette) {
     let s = host.samples();
+    let events = event_times(host);
+    let marks = |p: &mut egui_plot::PlotUi| {
+        for (t, name) in &events {
+            p.vline(VLine::new(name.clone(), *t).color(egui::Color32::DARK_GRAY));
+        }
+    };
     let eps = state.broadcast.controller.boundary_layers();
     // At most ~1000 points a line, and at most 20 robots' lines, to keep frames short.
     let stride = (s.t.len() / 1000).max(1);
@@ -256,6 +308,7 @@ fn plots(ui: &mut egui::Ui, host: &super::host::SimHost, state: &VizState, palet
             }
             p.hline(HLine::new("+eps", eps[k]).color(egui::Color32::GRAY));
             p.hline(HLine::new("-eps", -eps[k]).color(egui::Color32::GRAY));
+            marks(p);
         });
     }
     let line = |v: &Vec<f64>| -> PlotPoints { s.t.iter().zip(v).step_by(stride).map(|(t, y)| [*t, *y]).collect() };
@@ -263,6 +316,7 @@ fn plots(ui: &mut egui::Ui, host: &super::host::SimHost, state: &VizState, palet
     Plot::new("speed").height(90.0).include_y(0.0).show(ui, |p| {
         p.line(Line::new("speed", line(&s.speed)));
         p.hline(HLine::new("v_des", state.broadcast.speed).color(egui::Color32::RED));
+        marks(p);
     });
     ui.label("load heading (°) and phi");
     Plot::new("heading").height(90.0).show(ui, |p| {
@@ -270,10 +324,12 @@ fn plots(ui: &mut egui::Ui, host: &super::host::SimHost, state: &VizState, palet
         // The samples are headings in (-180, 180]: phi is drawn there too, whatever its turns.
         let phi = crate::physics::wrap_angle(state.broadcast.direction_deg.to_radians()).to_degrees();
         p.hline(HLine::new("phi", phi).color(egui::Color32::RED));
+        marks(p);
     });
     ui.label("lateral drift from the desired path (m)");
     Plot::new("drift").height(90.0).legend(Legend::default()).show(ui, |p| {
         p.line(Line::new("drift", line(&s.drift)));
+        marks(p);
     });
 }
 

@@ -94,6 +94,8 @@ pub struct VizState {
     pub trails: bool,
     /// The broadcast being edited; written to every robot when it changes.
     pub broadcast: Broadcast,
+    /// The command in force after the last frame (to see the run change it).
+    pub last_command: Option<crate::control::TransportTarget>,
     /// Scenes to pick from: label and file (`None`: the embedded default).
     pub scenes: Vec<(String, Option<PathBuf>)>,
     /// Index into `scenes` of the running one.
@@ -201,6 +203,7 @@ pub fn run_window(options: WindowOptions) -> Result<(), String> {
         center: Vec2::ZERO,
         trails: true,
         broadcast: Broadcast::of(&options.scene),
+        last_command: None,
         scenes,
         selected,
         load_request: None,
@@ -383,6 +386,7 @@ fn load_requested_scene(
     spawn_scene_visuals(commands, &scene, &palette, meshes, materials);
     state.selected = index;
     state.broadcast = Broadcast::of(&scene);
+    state.last_command = None;
     state.analysis = None;
     state.budget.carry_s = 0.0;
     state.status = format!("loaded {label}");
@@ -533,8 +537,16 @@ fn drive(mut host: NonSendMut<Host>, mut state: ResMut<VizState>, time: Res<Time
     if state.smoke.is_some() {
         state.frame_times.push(frame_s);
     }
+    // The command in force may have been changed by the run itself (a SetTarget event, the
+    // supervisor): the panel then shows it, rather than sending its old values back.
+    let current = host.0.sim.world().resource::<BroadcastCommand>().0;
+    if state.last_command.is_some_and(|c| c != current) {
+        state.broadcast.speed = current.speed;
+        state.broadcast.direction_deg = crate::telemetry::degrees(current.direction);
+    }
     let broadcast = state.broadcast.clone();
     broadcast_to_robots(&mut host.0, &broadcast);
+    state.last_command = Some(host.0.sim.world().resource::<BroadcastCommand>().0);
     let dt = host.0.sim.scene().sim.dt;
     let steps = if state.step_once {
         state.step_once = false;

@@ -1,0 +1,351 @@
+//! Experiments on a timeline: failures, stuck actuators, new commands, pushes, payload changes
+//! and a waypoint supervisor, each checked against a physical claim, against the exact
+//! reference, and for its errors.
+
+mod common;
+
+use bevy::ecs::system::RunSystemOnce;
+use bevy::math::DVec2;
+use bevy::prelude::*;
+use cotransport::app::Simulation;
+use cotransport::events::{EventSpec, TimedEvent};
+use cotransport::physics::energy::BodyMass;
+use cotransport::physics::{Load, LoadDrag, LoadFrame, LoadState};
+use cotransport::reference::Reference;
+use cotransport::robot::{Actuator, Robot};
+use cotransport::scene::{Scene, SceneError};
+
+fn ev(at: f64, event: EventSpec) -> TimedEvent {
+    TimedEvent { at, event }
+}
+
+fn paper() -> Scene {
+    common::scene("paper_point_mass.ron")
+}
+
+/// The load CG's speed now, m/s.
+fn speed(sim: &mut Simulation) -> f64 {
+    sim.load_state().velocity.length()
+}
+
+#[test]
+fn one_of_five_failed_the_team_still_reaches_v_des_when_the_rest_suffices() {
+    // On a dragged load (1.5 N s/m) the team needs linear x v_des = 0.15 N along phi. With
+    // robot 1 failed the other four have 0.4 N: the load keeps 0.1 m/s, to the sliding-mode
+    // layer's offset under drag (measured 0.0990 m/s: 1 %; bound 2 %). With four failed, the
+    // one left has 0.1 N
+    // < 0.15 N: the load can reach at most 0.1 / 1.5 = 0.0667 m/s (measured 0.06667).
+    let mut scene = paper();
+    scene.load.drag = Some(LoadDrag { linear: 1.5, angular: 0.3 });
+    scene.sim.duration = 20.0;
+    let one = Scene { events: vec![ev(5.0, EventSpec::FailRobot { robot: 1 })], ..scene.clone() };
+    let mut sim = Simulation::new(&one);
+    sim.run(20_000).unwrap();
+    let s = sim.finish().unwrap();
+    println!("one of five failed: {:?} {:?}", s.final_speed_along_m_s, s.events);
+    assert!((s.final_speed_along_m_s - 0.1).abs() < 0.002, "{s:?}");
+    // The four stay inside their layers throughout (measured: recovered at once, 5.0 s).
+    assert!(s.events[0].recovered_at_s.is_some_and(|t| t < 6.0), "{:?}", s.events);
+    let four = Scene { events: (1..5).map(|r| ev(5.0, EventSpec::FailRobot { robot: r })).collect(), ..scene };
+    let mut sim = Simulation::new(&four);
+    sim.run(20_000).unwrap();
+    let v = speed(&mut sim);
+    println!("four of five failed: {v} m/s");
+    assert!(v <= 0.1 / 1.5 + 1e-4 && v > 0.06, "{v} m/s, at most 0.0667 m/s");
+}
+
+#[test]
+fn a_stuck_robots_force_is_constant() {
+    // Robot 2 sticks at 0.2 s, mid-transient: from then on it applies the force it commanded
+    // at its last healthy step (t = 0.199 s), while its controller's command keeps changing.
+    let scene = Scene { events: vec![ev(0.2, EventSpec::StuckRobot { robot: 2 })], ..paper() };
+    let mut sim = Simulation::new(&scene);
+    let robot2 = |sim: &mut Simulation| {
+        let world = sim.app.world_mut();
+        let mut q = world.query::<(&Robot, &Actuator, &cotransport::control::ForceCommand)>();
+        q.iter(world).find(|r| r.0.index == 2).map(|(_, a, c)| (a.held, c.0)).unwrap()
+    };
+    sim.run(200).unwrap();
+    let (_, last_healthy) = robot2(&mut sim);
+    let mut commanded = Vec::new();
+    for _ in 0..300 {
+        sim.run(1).unwrap();
+        let (held, command) = robot2(&mut sim);
+        assert_eq!(held, [last_healthy.x, last_healthy.y], "the applied force stays that of step 199");
+        commanded.push(command);
+    }
+    assert!(commanded.windows(2).any(|w| w[0] != w[1]), "the controller's command changes meanwhile");
+}
+
+#[test]
+fn add_mass_matches_the_composite_body_and_keeps_every_point_moving() {
+    // 0.4 kg at (0.3, -0.2) m at 10 s on the paper's load and team.
+    let scene = common::scene("payload_change.ron");
+    let mut sim = Simulation::new(&scene);
+    sim.run(10_000).unwrap();
+    let before = sim.load_state();
+    let points = [DVec2::new(1.0, 0.4), DVec2::new(-0.8, 0.6), DVec2::ZERO];
+    let point_velocity = |s: &LoadState, p: DVec2, frame: &LoadFrame| s.body_point_velocity(p + frame.cg_in_body);
+    let world = sim.app.world_mut();
+    let frame0 = *world.query_filtered::<&LoadFrame, With<Load>>().single(world).unwrap();
+    let v_before: Vec<DVec2> = points.iter().map(|p| point_velocity(&before, *p, &frame0)).collect();
+    // The event takes effect at step 10,000, before its commands: apply it alone.
+    world.run_system_once(cotransport::events::apply_events).unwrap();
+    let (frame, mass, velocity) = {
+        let mut q = world.query_filtered::<(&LoadFrame, &BodyMass, &bevy_rapier2d::prelude::Velocity), With<Load>>();
+        let (f, m, v) = q.single(world).unwrap();
+        (*f, *m, *v)
+    };
+    // Closed form: robots and load and the new mass as one rigid body (load frame).
+    let parts: Vec<(f64, DVec2)> = scene
+        .robots
+        .iter()
+        .map(|r| (r.mass, DVec2::new(r.attach.0, r.attach.1)))
+        .chain([(1.0, DVec2::ZERO), (0.4, DVec2::new(0.3, -0.2))])
+        .collect();
+    let total: f64 = parts.iter().map(|p| p.0).sum();
+    let cg = parts.iter().map(|p| p.1 * p.0).sum::<DVec2>() / total;
+    let inertia = 0.33 + parts.iter().map(|(m, r)| m * (*r - cg).length_squared()).sum::<f64>();
+    assert!((mass.mass - 1.9).abs() < 1e-12 && (total - 1.9).abs() < 1e-12);
+    let com_load = frame.com_in_body - frame.cg_in_body;
+    assert!((com_load - cg).length() < 1e-12, "CG {com_load} vs {cg}");
+    assert!((mass.inertia - inertia).abs() < 1e-12, "inertia {} vs {inertia}", mass.inertia);
+    // Every point keeps its velocity (f32 velocities: 1e-7 m/s).
+    let (v_com, w) = (velocity.linear.as_dvec2(), velocity.angular as f64);
+    let rotation = DVec2::from_angle(before.theta);
+    for (p, v0) in points.iter().zip(&v_before) {
+        let v1 = v_com + w * rotation.rotate(*p + frame.cg_in_body - frame.com_in_body).perp();
+        assert!((v1 - *v0).length() < 1e-7, "point {p}: {v0} before, {v1} after");
+    }
+}
+
+#[test]
+fn a_push_on_a_dragged_load_decays_with_m_over_linear() {
+    // Every robot failed: only the drag acts after the push, so the load's speed decays as
+    // exp(-t / tau), tau = M / linear = 1.5 kg / 1.5 N s/m = 1 s (the robots' mass rides
+    // along). The push is through the CG, so it does not turn the load.
+    let mut scene = paper();
+    scene.load.drag = Some(LoadDrag { linear: 1.5, angular: 0.3 });
+    let cg = cotransport::scene::TeamMass::of(&scene).cg;
+    scene.events = (0..5).map(|r| ev(0.0, EventSpec::FailRobot { robot: r })).collect();
+    scene.events.push(ev(1.0, EventSpec::Push { force: (0.3, 0.1), point: (cg.x, cg.y), duration: 0.5 }));
+    let mut sim = Simulation::new(&scene);
+    sim.run(1_500).unwrap();
+    let v0 = speed(&mut sim);
+    sim.run(1_000).unwrap();
+    let v1 = speed(&mut sim);
+    let ratio = v1 / v0;
+    println!("after the push: {v0} m/s, 1 s later {v1} m/s: ratio {ratio} (exp(-1) = {})", (-1.0f64).exp());
+    assert!(v0 > 0.05, "the push moved the load: {v0} m/s");
+    // Explicit Euler at 1 ms: (1 - dt / tau)^1000 = 0.36770 against e^-1 = 0.36788; 0.1 %.
+    assert!((ratio - (-1.0f64).exp()).abs() < 1e-3, "{ratio}");
+}
+
+#[test]
+fn set_target_is_followed_within_the_converge_time() {
+    // A new command at 10 s: 0.06 m/s along 120 deg. The paper's team converged in 0.272 s
+    // from rest; after the turn it is inside its layers again within 1 s, and the load settled
+    // on the new command within 1.5 s (measured: 0.341 s and 0.368 s).
+    let scene = Scene {
+        events: vec![ev(10.0, EventSpec::SetTarget { speed: 0.06, direction_deg: 120.0 })],
+        sim: cotransport::scene::SimSettings { duration: 15.0, ..paper().sim },
+        ..paper()
+    };
+    let mut sim = Simulation::new(&scene);
+    sim.run(scene.duration_steps()).unwrap();
+    let s = sim.finish().unwrap();
+    let e = &s.events[0];
+    println!("{e:?}; settled {:?}", s.settled_at_s);
+    assert_eq!((e.event, e.time_s), ("SetTarget", 10.0));
+    let recovered = e.recovered_at_s.expect("back inside the layers");
+    assert!(recovered > 10.0 && recovered < 11.0, "{recovered}");
+    assert!(s.settled_at_s.is_some_and(|t| t > 10.0 && t < 11.5), "{s:?}");
+    assert!((s.final_speed_along_m_s - 0.06).abs() < 1e-4 && s.target_direction_deg == 120.0, "{s:?}");
+}
+
+#[test]
+fn the_supervisor_reaches_every_waypoint_close_to_the_path() {
+    let scene = common::scene("waypoints.ron");
+    let mut sim = Simulation::new(&scene);
+    sim.run(scene.duration_steps()).unwrap();
+    let s = sim.finish().unwrap();
+    let m = s.supervisor.clone().expect("a supervisor");
+    println!("{m:?}");
+    assert!(m.last_reached && m.reached_at_s.iter().all(|r| r.is_some()), "{m:?}");
+    // Each 2 m side at 0.1 m/s takes 20 s, plus the turns.
+    let times: Vec<f64> = m.reached_at_s.iter().map(|r| r.unwrap()).collect();
+    for (k, w) in times.windows(2).enumerate() {
+        assert!(w[1] - w[0] > 19.0 && w[1] - w[0] < 23.0, "leg {k}: {times:?}");
+    }
+    // Measured: 6.8 mm at most (at the corners: the turn, 0.25 s late), rms 1.9 mm.
+    assert!(m.max_cross_track_m < 0.01 && m.rms_cross_track_m < 0.003, "{m:?}");
+    // At the end it asks for speed 0 and the load stops there.
+    assert!(m.last_broadcast.is_some_and(|b| b[1] == 0.0) && s.final_speed_along_m_s.abs() < 1e-3, "{s:?}");
+}
+
+/// Steps the app and the reference side by side; returns the largest position and orientation
+/// differences of the load, with rapier's half-step offset taken out.
+fn reference_errors(scene: &Scene, steps: u64) -> (f64, f64) {
+    let mut sim = Simulation::new(scene);
+    let mut reference = Reference::new(scene, 4);
+    let h = scene.sim.dt / 2.0;
+    let (mut dp, mut dth) = (0.0f64, 0.0f64);
+    for _ in 0..steps {
+        sim.step().unwrap();
+        reference.step();
+        let s = sim.load_state();
+        let (p, v) = (reference.load_position(), reference.load_velocity());
+        dp = dp.max((s.position.x - p.x - v.x * h).hypot(s.position.y - p.y - v.y * h));
+        dth = dth.max((s.theta - reference.theta() - reference.omega() * h).abs());
+    }
+    (dp, dth)
+}
+
+#[test]
+fn every_event_and_the_drag_match_the_exact_reference() {
+    // A failure, a stuck actuator, a recovery, a new command, two pushes and an added mass on
+    // a dragged load: the app against the reference, which implements each again, over 30 s.
+    let mut scene = paper();
+    scene.sim.duration = 30.0;
+    scene.load.drag = Some(LoadDrag { linear: 0.8, angular: 0.2 });
+    scene.events = vec![
+        ev(3.0, EventSpec::FailRobot { robot: 1 }),
+        ev(5.0, EventSpec::StuckRobot { robot: 3 }),
+        ev(9.0, EventSpec::RecoverRobot { robot: 3 }),
+        ev(11.0, EventSpec::SetTarget { speed: 0.07, direction_deg: -45.0 }),
+        ev(13.0, EventSpec::Push { force: (0.2, -0.1), point: (0.5, 0.3), duration: 0.7 }),
+        ev(16.0, EventSpec::AddMass { mass: 0.5, point: (-0.4, 0.3) }),
+        ev(18.0, EventSpec::RecoverRobot { robot: 1 }),
+        ev(21.0, EventSpec::Push { force: (-0.05, 0.15), point: (-0.6, -0.2), duration: 2.0 }),
+    ];
+    let scene = Scene::from_ron_str(&scene.to_ron(), "events.ron").unwrap();
+    let (dp, dth) = reference_errors(&scene, scene.duration_steps());
+    println!("all events vs reference over 30 s: {dp:.3e} m, {dth:.3e} rad");
+    // The bounds, 1 mm and 1 mrad; measured 1.8e-5 m and 4.1e-7 rad.
+    assert!(dp < 1e-3 && dth < 1e-3, "{dp} m, {dth} rad");
+    assert!(dp < 3e-5 && dth < 1e-6, "near what is measured: {dp} m, {dth} rad");
+}
+
+#[test]
+fn event_runs_are_deterministic_and_write_events_csv() {
+    let scene = common::scene("gust.ron");
+    let dirs = [common::temp_dir("ev-a"), common::temp_dir("ev-b")];
+    for dir in &dirs {
+        let mut sim = Simulation::with_output(&scene, dir).unwrap();
+        sim.run(16_000).unwrap();
+        sim.finish().unwrap();
+    }
+    for f in ["load.csv", "robots.csv", "events.csv", "summary.json"] {
+        let (a, b) = (std::fs::read(dirs[0].join(f)).unwrap(), std::fs::read(dirs[1].join(f)).unwrap());
+        if f == "summary.json" {
+            continue; // wall time differs
+        }
+        assert!(a == b, "{f} differs");
+    }
+    let events = std::fs::read_to_string(dirs[0].join("events.csv")).unwrap();
+    assert_eq!(
+        events,
+        "t,event,robot,details\n8.000,Push,,\"force (0.15, -0.05) N at (0.4, 0.2) m for 0.5 s\"\n14.000,Push,,\"force (-0.1, 0.2) N at (-0.5, 0) m for 1 s\"\n"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dirs[0].join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["events"].as_array().unwrap().len(), 2);
+    assert_eq!(summary["events"][1]["time_s"], 14.0);
+    for d in &dirs {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn an_event_takes_effect_at_the_step_that_rounds_to_its_time() {
+    // at = 0.0105 s with dt = 1 ms: the first k with k dt >= at - dt / 2 = 0.01 s is k = 10.
+    assert_eq!(cotransport::events::event_step(0.0105, 1e-3), 10);
+    assert_eq!(cotransport::events::event_step(0.0104, 1e-3), 10);
+    assert_eq!(cotransport::events::event_step(0.0106, 1e-3), 11);
+    assert_eq!(cotransport::events::event_step(0.0, 1e-3), 0);
+    // A push of 0.5 s from 8 s acts on the 500 steps 8000..8499.
+    let scene = Scene {
+        events: vec![ev(8.0, EventSpec::Push { force: (1.0, 0.0), point: (0.0, 0.0), duration: 0.5 })],
+        ..paper()
+    };
+    let mut sim = Simulation::new(&scene);
+    let wrench = |sim: &mut Simulation| {
+        let world = sim.app.world_mut();
+        world.query_filtered::<&cotransport::physics::LoadWrench, With<Load>>().single(world).unwrap().force
+    };
+    sim.run(8_000).unwrap();
+    let quiet = wrench(&mut sim);
+    let mut pushed = 0;
+    for _ in 0..600 {
+        sim.run(1).unwrap();
+        if (wrench(&mut sim) - quiet).x > 0.5 {
+            pushed += 1;
+        }
+    }
+    assert_eq!(pushed, 500);
+}
+
+#[test]
+fn events_and_the_supervisor_are_swept_by_path_and_bad_ones_are_one_line_errors() {
+    let scene = common::scene("fault_one_of_five.ron");
+    let s = cotransport::sweep::apply(&scene, "events.0.at", 7.5).unwrap();
+    assert_eq!(s.events[0].at, 7.5);
+    let s = cotransport::sweep::apply(&scene, "events.1.event.robot", 3.0).unwrap();
+    assert_eq!(s.events[1].event, EventSpec::RecoverRobot { robot: 3 });
+    let payload = common::scene("payload_change.ron");
+    let s = cotransport::sweep::apply(&payload, "events.0.event.mass", 0.8).unwrap();
+    assert_eq!(s.events[0].event, EventSpec::AddMass { mass: 0.8, point: (0.3, -0.2) });
+    let invalid = |events: &str| -> Vec<String> {
+        let text = cotransport::scene::DEFAULT_SCENE_RON
+            .replace("controller: SlidingMode", &format!("events: [{events}],\n    controller: SlidingMode"));
+        match Scene::from_ron_str(&text, "t.ron") {
+            Err(SceneError::Invalid { errors, .. }) => errors.iter().map(|e| e.to_string()).collect(),
+            other => panic!("{other:?}"),
+        }
+    };
+    assert_eq!(
+        invalid("(at: 1.0, event: FailRobot(robot: 7))"),
+        vec!["events[0].event.robot: 7 is out of range (5 robots)"]
+    );
+    assert_eq!(
+        invalid("(at: 1.0, event: FailRobot(robot: 0)), (at: 500.0, event: StuckRobot(robot: 1))"),
+        vec!["events[1].at: must be within the run, 0 to sim.duration = 120 s, got 500"]
+    );
+    assert_eq!(
+        invalid("(at: 2.0, event: AddMass(mass: -1.0, point: (5.0, 0.0)))"),
+        vec![
+            "events[0].event.mass: must be > 0, got -1",
+            "events[0].event.point: (5, 0) m lies outside the load's shape (by more than 0.001 m)"
+        ]
+    );
+    assert_eq!(
+        invalid("(at: 2.0, event: Push(force: (NaN, 0.0), point: (0.0, 0.0), duration: 0.0))"),
+        vec![
+            "events[0].event.force.0: must be a finite number, got NaN",
+            "events[0].event.duration: must be > 0, got 0"
+        ]
+    );
+    assert_eq!(
+        invalid("(at: 2.0, event: SensorBias(robot: 0, heading_deg: 5.0))"),
+        vec!["events[0].event: SensorBias biases a DiffDrive robot's compass; this is a PointMass team"]
+    );
+    let text = cotransport::scene::DEFAULT_SCENE_RON.replace(
+        "controller: SlidingMode",
+        "supervisor: Some(Waypoints(points: [], speed: 0.1, tolerance: 0.05, rate_hz: 3.0, latency_s: 0.25)),\n    controller: SlidingMode",
+    );
+    let e = Scene::from_ron_str(&text, "t.ron").unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "t.ron: invalid scene (2 errors): supervisor.points: must list at least one waypoint, got none; supervisor.rate_hz: must make its period a whole number (at least 1) of sim.dt = 0.001 s steps, got 3 Hz (333.333 steps)"
+    );
+}
+
+#[test]
+fn trials_apply_the_events_in_every_trial() {
+    let scene = common::scene("pheeno_compass_fault.ron");
+    let trials = cotransport::trials::run_trials(&scene, 12_000, 2, 1, 2, None).unwrap();
+    for s in &trials.summaries {
+        assert_eq!(s.events.len(), 1);
+        assert_eq!((s.events[0].event, s.events[0].robot, s.events[0].time_s), ("SensorBias", Some(0), 10.0));
+    }
+}
