@@ -171,7 +171,7 @@ struct Cli {
     /// Number of fixed steps to run (overrides the scene's duration; at most 1e11).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100_000_000_000))]
     steps: Option<u64>,
-    /// Directory for load.csv, robots.csv and summary.json (created if needed).
+    /// Directory for load.csv, robots.csv, events.csv and summary.json (created if needed).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Run K trials of the scene with seeds derived from --seed (headless, in parallel).

@@ -191,7 +191,7 @@ impl Reference {
                     self.phi = direction_deg.to_radians();
                 }
                 EventSpec::Push { force, point, duration } => {
-                    let until = first_step(e.at + duration, self.dt).max(k + 1);
+                    let until = first_step(e.at + duration, self.dt);
                     self.pushes.push((k, until, Vector2::new(force.0, force.1), Vector2::new(point.0, point.1)));
                 }
                 EventSpec::AddMass { mass: m, point } => {

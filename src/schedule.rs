@@ -65,7 +65,8 @@ impl SimClock {
 /// Whether a run of [`SimStep`] advances the state or only observes it.
 #[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StepMode {
-    /// `false`: sense, control and record only (no forces, no physics, no tick).
+    /// `false`: broadcast, sense, control and record only (no event, no supervisor, no forces,
+    /// no physics, no tick).
     pub advance: bool,
 }
 
@@ -103,7 +104,19 @@ impl Plugin for SchedulePlugin {
                 )
                     .chain(),
             )
-            .configure_sets(SimStep, (SimSystems::Actuate, SimSystems::Physics, SimSystems::Advance).run_if(advancing))
+            .configure_sets(
+                SimStep,
+                // The final observation records the state as it is: no event, no supervisor's
+                // look, no step.
+                (
+                    SimSystems::Events,
+                    SimSystems::Supervise,
+                    SimSystems::Actuate,
+                    SimSystems::Physics,
+                    SimSystems::Advance,
+                )
+                    .run_if(advancing),
+            )
             .add_systems(SimStep, tick.in_set(SimSystems::Advance));
     }
 }

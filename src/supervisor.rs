@@ -20,6 +20,7 @@ use std::collections::VecDeque;
 
 /// The scene's `supervisor`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum SupervisorSpec {
     /// Steer along waypoints.
     Waypoints {
@@ -165,5 +166,75 @@ pub fn distance_to_polyline(p: DVec2, line: &[DVec2]) -> f64 {
                 (p - (a + ab * t)).length()
             })
             .fold(f64::INFINITY, f64::min),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bevy::ecs::system::RunSystemOnce;
+
+    /// A supervisor at `rate_hz` with `latency_s` on 0.01 s steps, the load at (0, k) m at
+    /// step k, a waypoint far along +x: the direction it broadcasts tells which position it
+    /// saw, `y_seen = -1000 tan(direction)`.
+    fn run(rate_hz: f64, latency_s: f64, steps: u64) -> Vec<(u64, f64)> {
+        let spec =
+            SupervisorSpec::Waypoints { points: vec![(1000.0, 0.0)], speed: 0.1, tolerance: 0.01, rate_hz, latency_s };
+        let mut world = World::new();
+        world.insert_resource(SimClock { step: 0, dt: 0.01 });
+        world.insert_resource(BroadcastCommand(TransportTarget { speed: 0.0, direction: 0.0 }));
+        world.spawn((Load, LoadState::default()));
+        world.spawn(Supervisor::new(&spec, 0.01));
+        let mut looks = Vec::new();
+        for k in 0..steps {
+            world.resource_mut::<SimClock>().step = k;
+            let mut q = world.query_filtered::<&mut LoadState, With<Load>>();
+            q.single_mut(&mut world).unwrap().position = DVec2::new(0.0, k as f64);
+            world.run_system_once(supervise).unwrap();
+            let mut s = world.query::<&Supervisor>();
+            if let Some((t, target)) = s.single(&world).unwrap().last
+                && (t / 0.01).round() as u64 == k
+            {
+                looks.push((k, -1000.0 * target.direction.tan()));
+            }
+        }
+        looks
+    }
+
+    #[test]
+    fn it_looks_every_period_at_the_position_latency_old() {
+        // 10 Hz on 0.01 s steps: every 10 steps; 0.05 s: 5 steps old (the start before that).
+        let looks = run(10.0, 0.05, 41);
+        let expected = [(0, 0.0), (10, 5.0), (20, 15.0), (30, 25.0), (40, 35.0)];
+        assert_eq!(looks.len(), expected.len(), "{looks:?}");
+        for ((k, y), (ek, ey)) in looks.iter().zip(expected) {
+            assert_eq!(*k, ek);
+            assert!((y - ey).abs() < 1e-9, "step {k}: saw y = {y}, expected {ey}");
+        }
+        // No latency, 25 Hz: every 4 steps, the position now.
+        let looks = run(25.0, 0.0, 9);
+        assert_eq!(looks.iter().map(|l| l.0).collect::<Vec<_>>(), [0, 4, 8]);
+        assert!(looks.iter().all(|(k, y)| (y - *k as f64).abs() < 1e-9), "{looks:?}");
+    }
+
+    #[test]
+    fn it_passes_reached_waypoints_and_stops_after_the_last() {
+        let spec = SupervisorSpec::Waypoints {
+            points: vec![(1.0, 0.0), (1.02, 0.0), (1.0, 1.0)],
+            speed: 0.1,
+            tolerance: 0.05,
+            rate_hz: 10.0,
+            latency_s: 0.0,
+        };
+        let mut s = Supervisor::new(&spec, 0.01);
+        let heading = TransportTarget { speed: 0.1, direction: 0.3 };
+        // Within 0.05 m of the first two at once: it heads straight for the third, +y.
+        let next = s.decide(DVec2::new(1.0, 0.01), heading);
+        assert_eq!(s.current, 2);
+        assert!((next.direction - std::f64::consts::FRAC_PI_2).abs() < 1e-12 && next.speed == 0.1, "{next:?}");
+        // 0.06 m from the last: not reached yet; at 0.04 m: reached, speed 0, direction kept.
+        assert_eq!(s.decide(DVec2::new(1.0, 0.94), next).speed, 0.1);
+        let stop = s.decide(DVec2::new(1.0, 0.96), next);
+        assert_eq!((s.current, stop), (3, TransportTarget { speed: 0.0, direction: next.direction }));
     }
 }

@@ -11,7 +11,7 @@
 //!   healthy step, forever. `RecoverRobot`: it works again (from failed or stuck).
 //! - `SetTarget`: a new broadcast command (the command in force, [`BroadcastCommand`]).
 //! - `Push`: a world-frame force (N) at a load-frame point (m), on the steps whose `t_k` lie in
-//!   `[at, at + duration)` with the same rounding.
+//!   `[at, at + duration)` with the same rounding (a push shorter than half a step acts on none).
 //! - `AddMass`: a point mass (kg) put rigidly on the load at a load-frame point (m), moving
 //!   with the load: the body's mass, centre of mass and inertia change, and the velocity of
 //!   every point of the load is continuous across the event.
@@ -41,6 +41,7 @@ pub struct TimedEvent {
 
 /// What can happen on the timeline.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum EventSpec {
     /// The robot's actuator gives no force from now on (its sensors and mass stay).
     FailRobot {
@@ -277,7 +278,7 @@ pub fn apply_events(
             }
             EventSpec::Push { force, point, duration } => {
                 // The steps with t_k in [at, at + duration), rounded as the start is.
-                let until = event_step(at + duration, clock.dt).max(step + 1);
+                let until = event_step(at + duration, clock.dt);
                 let (f, p) = (DVec2::new(force.0, force.1), DVec2::new(point.0, point.1));
                 timeline.pushes.push(ActivePush { from: step, until, force: f, point: p });
             }

@@ -45,8 +45,8 @@ pub const RELATIVE_TOLERANCE: f64 = 0.01;
 /// 12-tonne load held by 48 m arms at 1 us steps).
 pub const ABSOLUTE_TOLERANCE_J: f64 = 1e-6;
 
-/// A rapier body's mass properties about its origin (which is its centre of mass), for the
-/// energy budget.
+/// A rapier body's mass and its inertia about its centre of mass (rapier's velocities are
+/// those of that point), for the energy budget; an `AddMass` event updates both.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct BodyMass {
     /// kg

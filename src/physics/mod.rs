@@ -20,9 +20,13 @@
 //! # Frames and precision
 //! rapier's state is `f32`. Two choices keep it exact enough to match the `f64` reference
 //! to well under a millimetre over 120 s:
-//! - the body's origin is the **composite** centre of mass `c` (load plus robots), so
-//!   rapier's local centre of mass is zero and its integration adds `v dt` to a small
-//!   number; the load's own CG sits at `-c` in the body frame ([`LoadFrame`]);
+//! - the body's origin is the **composite** centre of mass `c` (load plus robots) at the
+//!   start, so rapier's local centre of mass is zero and its integration adds `v dt` to a
+//!   small number; the load's own CG sits at `-c` in the body frame ([`LoadFrame`]). An
+//!   `AddMass` event moves the centre of mass off the origin (by 0.07 m in
+//!   `payload_change.ron`): rapier then integrates about it, and the f32 rounding of that arm
+//!   each step adds up to 1.1e-5 m against the reference over that scene's 120 s (2.4e-6 m
+//!   without the event; `tests/timeline.rs`);
 //! - a **floating origin**: after every step all bodies are translated back so that the
 //!   load body sits at the origin, and the shift is accumulated in `f64` ([`WorldOrigin`]).
 //!   Without it, adding `0.1 m/s * 1 ms` to an f32 coordinate near 10 m rounds by up to a
@@ -101,7 +105,8 @@ impl LoadState {
 pub struct LoadWrench {
     /// Force, world frame, N.
     pub force: DVec2,
-    /// Torque about the body's origin (the composite CG), N m.
+    /// Torque about the body's origin (the initial composite CG), N m; [`apply_load_wrench`]
+    /// moves it to the centre of mass.
     pub torque: f64,
 }
 

@@ -26,7 +26,7 @@ pub struct Robot {
 pub struct Attachment {
     /// The attachment point `r_i^B` in the load frame (origin at the load's CG), m.
     pub in_load: DVec2,
-    /// The same point in the rapier body frame (origin at the composite CG), m.
+    /// The same point in the rapier body frame (origin at the initial composite CG), m.
     pub in_body: DVec2,
 }
 

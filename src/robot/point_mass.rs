@@ -30,7 +30,7 @@ impl Plugin for PointMassPlugin {
 }
 
 /// Adds the robots' forces `u_i` (world frame) to the load body's wrench: the force and its
-/// torque about the body origin (the composite CG), `tau = sum (R r_i) x u_i`. A robot whose
+/// torque about the body origin (the initial composite CG), `tau = sum (R r_i) x u_i`. A robot whose
 /// actuator has failed applies nothing; a stuck one its last healthy force.
 pub fn apply_point_mass_forces(
     mut robots: Query<(&Attachment, &ForceCommand, &mut Actuator), With<PointMass>>,

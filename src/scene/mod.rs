@@ -252,6 +252,7 @@ impl Default for DiffDriveSpec {
 
 /// The controller every robot runs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum ControllerSpec {
     /// The sliding-mode controller of Sec. IV, eq. (17)–(20), with `sgn` replaced by
     /// `sat(s / eps)` (Sec. VI).

@@ -1,5 +1,6 @@
 //! Telemetry: the run's metrics (convergence into the boundary layers, settling of the load,
-//! drift, rotation), the recorded rows of `load.csv` and `robots.csv`, and `summary.json`.
+//! drift, rotation), the recorded rows of `load.csv` and `robots.csv`, the timeline's
+//! `events.csv` and each event's recovery (`timeline.rs`), and `summary.json`.
 //!
 //! Metrics are updated every step; rows are written every `record_every` steps, the first
 //! at `t = 0`. Files are written under temporary names and renamed into place only when

@@ -3,7 +3,8 @@
 //!
 //! **After an event**, until the next one (or the end of the run): `recovered_at_s`, the
 //! first time after which every *working* robot's true sliding variables stay inside their
-//! boundary layers to the end of that window (`null` if they never do); the largest load
+//! boundary layers to the end of that window (`null` if they never do, or if no robot works:
+//! no dwell is asked for); the largest load
 //! speed error `| |v| - v_des |` against the command in force (m/s); and the largest lateral
 //! offset of the load CG from the desired path of the command in force (m, as
 //! `max_lateral_drift_m`). Events that take effect at the same step share their window.
@@ -112,6 +113,11 @@ impl TimelineMetrics {
     }
 }
 
+/// Decimals that tell two steps of `dt` (s) apart, for event times.
+fn step_decimals(dt: f64) -> usize {
+    (-dt.log10()).ceil().max(0.0) as usize
+}
+
 type EventRobot<'a> = (&'a Robot, &'a RobotKinematics, &'a BoundaryLayers, &'a Actuator);
 
 /// Writes `events.csv`'s rows and updates the metrics after each event.
@@ -147,7 +153,7 @@ pub fn record_events(
         }
         if let Some(out) = recorder.output.as_mut() {
             let t = step as f64 * dt;
-            let d = recorder.time_decimals;
+            let d = step_decimals(dt);
             out.write_events(|w| {
                 for a in &timeline.applied {
                     let robot = a.event.robot().map(|r| r.to_string()).unwrap_or_default();
@@ -161,10 +167,13 @@ pub fn record_events(
         return;
     }
     let c = command.0;
-    let outside = robots.iter().any(|(robot, truth, layers, actuator)| {
-        let s = true_sliding_variables(robot.kind, truth, &c);
-        actuator.working() && (s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1])
-    });
+    // A team with no working robot cannot recover: that counts as outside.
+    let working = robots.iter().any(|(.., actuator)| actuator.working());
+    let outside = !working
+        || robots.iter().any(|(robot, truth, layers, actuator)| {
+            let s = true_sliding_variables(robot.kind, truth, &c);
+            actuator.working() && (s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1])
+        });
     let speed_error = (load.velocity.length() - c.speed).abs();
     let m = &recorder.metrics;
     let offset = DVec2::from_angle(c.direction).perp_dot(load.position - m.segment_start).abs();
@@ -218,7 +227,7 @@ pub fn record_supervisor(
         && m.logged != Some((c.speed, c.direction))
     {
         m.logged = Some((c.speed, c.direction));
-        let d = recorder.time_decimals;
+        let d = step_decimals(clock.dt);
         if let Some(out) = recorder.output.as_mut() {
             out.write_events(|w| {
                 writeln!(

@@ -658,12 +658,15 @@ fn save_requests(mut commands: Commands, mut host: NonSendMut<Host>, mut state: 
             // The run's figures too, drawn from the files just written.
             Ok(_) => match crate::figures::plot_dir(&dir, crate::figures::Formats::default()) {
                 Ok(files) => format!(
-                    "saved {}/{{load.csv, robots.csv, summary.json}} and {} figures in figures/",
+                    "saved {}/{{load.csv, robots.csv, events.csv, summary.json}} and {} figures in figures/",
                     dir.display(),
                     files.len()
                 ),
                 Err(e) => {
-                    format!("saved {}/{{load.csv, robots.csv, summary.json}}; figures failed: {e}", dir.display())
+                    format!(
+                        "saved {}/{{load.csv, robots.csv, events.csv, summary.json}}; figures failed: {e}",
+                        dir.display()
+                    )
                 }
             },
             Err(e) => format!("save failed: {e}"),
