@@ -388,6 +388,41 @@ fn events_and_the_supervisor_are_swept_by_path_and_bad_ones_are_one_line_errors(
         "supervisor: Some(Waypoints(points: [], speed: 0.1, tolerance: 0.05, rate_hz: 3.0, latency_s: 0.25)),\n    controller: SlidingMode",
     );
     let e = Scene::from_ron_str(&text, "t.ron").unwrap_err().to_string();
+    // The supervisor's fields are swept by path too.
+    let s = cotransport::sweep::apply(&common::scene("waypoints.ron"), "supervisor.latency_s", 0.5).unwrap();
+    assert!(
+        matches!(s.supervisor, Some(cotransport::supervisor::SupervisorSpec::Waypoints { latency_s, .. }) if latency_s == 0.5)
+    );
+    // An event in the last half step would fall on the final state: no step applies it.
+    assert_eq!(
+        invalid("(at: 119.9996, event: FailRobot(robot: 0))"),
+        vec![
+            "events[0].at: 119.9996 s takes effect at the run's end (the first step with k dt >= at - dt/2 is its last instant, 120 s); give a time before 119.9995 s"
+        ]
+    );
+    // Unknown fields are errors with their place, in events, supervisor and controller alike.
+    for (from, to, message) in [
+        (
+            "controller: SlidingMode",
+            "events: [(at: 1.0, event: FailRobot(robot: 0, force: 1.0))],\n    controller: SlidingMode",
+            "Unexpected field named `force`",
+        ),
+        (
+            "controller: SlidingMode",
+            "events: [(at: 1.0, when: 2.0, event: FailRobot(robot: 0))],\n    controller: SlidingMode",
+            "Unexpected field named `when`",
+        ),
+        (
+            "controller: SlidingMode",
+            "supervisor: Some(Waypoints(points: [(1.0, 0.0)], speed: 0.1, tolerance: 0.05, rate_hz: 2.0, latency_s: 0.25, gain: 1.0)),\n    controller: SlidingMode",
+            "Unexpected field named `gain`",
+        ),
+        ("eps2: 0.01)", "eps2: 0.01, eps3: 0.01)", "Unexpected field named `eps3`"),
+    ] {
+        let text = cotransport::scene::DEFAULT_SCENE_RON.replace(from, to);
+        let e = Scene::from_ron_str(&text, "t.ron").unwrap_err().to_string();
+        assert!(e.starts_with("t.ron:") && e.contains(message) && !e.contains('\n'), "{e}");
+    }
     assert_eq!(
         e,
         "t.ron: invalid scene (2 errors): supervisor.points: must list at least one waypoint, got none; supervisor.rate_hz: must make its period a whole number (at least 1) of sim.dt = 0.001 s steps, got 3 Hz (333.333 steps)"
@@ -486,7 +521,7 @@ fn a_compass_bias_turns_its_robot_and_a_zero_bias_takes_it_back() {
         "robot 0 on phi - 10 deg: {} deg",
         turned.to_degrees()
     );
-    assert!(others < 1e-3f64.to_radians(), "the others hold phi: {} deg", others.to_degrees());
+    assert!(others < 2e-4f64.to_radians(), "the others hold phi: {} deg", others.to_degrees());
     for (i, error, heading) in &after {
         assert_eq!(*error, 0.0, "robot {i} after the bias is removed");
         assert!(
@@ -539,17 +574,18 @@ fn a_failed_or_stuck_pheeno_applies_no_or_its_held_torques() {
     // Working, the team keeps its speed (0.0966 m/s: the layer of eps_v = 0.1 m/s);
     // failed, the wheels' damping stops it within 5 s (measured 1.4e-7 m/s left).
     assert!((speeds[0].1 - speeds[0].0).abs() < 1e-4 && speeds[0].1 > 0.09, "{:?}", speeds[0]);
-    assert!(speeds[1].1 < 1e-5, "failed, it stops: {:?}", speeds[1]);
+    assert!(speeds[1].1 < 1e-6, "failed, it stops: {:?}", speeds[1]);
 }
 
 #[test]
 fn an_added_mass_matches_the_exact_reference_over_120_s() {
     // payload_change.ron: 0.4 kg at (0.3, -0.2) m at 10 s. From then rapier integrates about a
     // centre of mass 0.07 m off the body's origin, and the f32 rounding of that arm each step
-    // adds up: measured 1.1e-5 m (the paper scene without it: 2.4e-6 m) and 2.1e-10 rad, with
-    // rapier's half-step offset out; bounds with a 50 % margin.
+    // adds up: measured 1.2e-4 m over 120 s (1.1e-5 m over the scene's own 20 s; the paper
+    // scene without the event: 2.4e-6 m over 120 s) and 2.1e-10 rad, with rapier's half-step
+    // offset out; bounds with a 50 % margin.
     let scene = common::scene("payload_change.ron");
-    let (dp, dth) = reference_errors(&scene, scene.duration_steps());
+    let (dp, dth) = reference_errors(&scene, 120_000);
     println!("payload_change vs reference over 120 s: {dp:.3e} m, {dth:.3e} rad");
-    assert!(dp < 1.7e-5 && dth < 3.2e-10, "{dp} m, {dth} rad");
+    assert!(dp < 1.8e-4 && dth < 3.2e-10, "{dp} m, {dth} rad");
 }

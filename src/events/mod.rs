@@ -11,7 +11,8 @@
 //!   healthy step, forever. `RecoverRobot`: it works again (from failed or stuck).
 //! - `SetTarget`: a new broadcast command (the command in force, [`BroadcastCommand`]).
 //! - `Push`: a world-frame force (N) at a load-frame point (m), on the steps whose `t_k` lie in
-//!   `[at, at + duration)` with the same rounding (a push shorter than half a step acts on none).
+//!   `[at, at + duration)` with the same rounding (a push may act on no step when its window
+//!   holds no step time).
 //! - `AddMass`: a point mass (kg) put rigidly on the load at a load-frame point (m), moving
 //!   with the load: the body's mass, centre of mass and inertia change, and the velocity of
 //!   every point of the load is continuous across the event.

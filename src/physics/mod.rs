@@ -25,7 +25,8 @@
 //!   small number; the load's own CG sits at `-c` in the body frame ([`LoadFrame`]). An
 //!   `AddMass` event moves the centre of mass off the origin (by 0.07 m in
 //!   `payload_change.ron`): rapier then integrates about it, and the f32 rounding of that arm
-//!   each step adds up to 1.1e-5 m against the reference over that scene's 120 s (2.4e-6 m
+//!   each step adds up to 1.1e-5 m against the reference over that scene's 20 s, 1.2e-4 m run on
+//!   to 120 s (2.4e-6 m over 120 s
 //!   without the event; `tests/timeline.rs`);
 //! - a **floating origin**: after every step all bodies are translated back so that the
 //!   load body sits at the origin, and the shift is accumulated in `f64` ([`WorldOrigin`]).

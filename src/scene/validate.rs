@@ -359,6 +359,19 @@ fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
             c.fail(p("at"), format!("must be a finite number, got {}", e.at));
         } else if e.at < 0.0 || (duration.is_finite() && e.at > duration) {
             c.fail(p("at"), format!("must be within the run, 0 to sim.duration = {duration} s, got {}", e.at));
+        } else if scene.sim.dt > 0.0
+            && (e.at / scene.sim.dt - 0.5).ceil() >= scene.duration_steps() as f64
+            && scene.duration_steps() > 0
+        {
+            // It would take effect at step N, the final state, which no step advances from.
+            c.fail(
+                p("at"),
+                format!(
+                    "{} s takes effect at the run's end (the first step with k dt >= at - dt/2 is its last instant, {duration} s); give a time before {} s",
+                    e.at,
+                    duration - scene.sim.dt / 2.0
+                ),
+            );
         }
         if let Some(r) = e.event.robot()
             && r >= n

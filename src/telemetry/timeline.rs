@@ -115,7 +115,8 @@ impl TimelineMetrics {
 
 /// Decimals that tell two steps of `dt` (s) apart, for event times.
 fn step_decimals(dt: f64) -> usize {
-    (-dt.log10()).ceil().max(0.0) as usize
+    // The fewest decimals that write every multiple of dt exactly (0.0025 s: 4), at most 9.
+    (0..9).find(|&d| ((dt * 10f64.powi(d as i32)).round() - dt * 10f64.powi(d as i32)).abs() < 1e-9).unwrap_or(9)
 }
 
 type EventRobot<'a> = (&'a Robot, &'a RobotKinematics, &'a BoundaryLayers, &'a Actuator);
@@ -132,11 +133,14 @@ pub fn record_events(
     let step = clock.step;
     let dt = clock.dt;
     let recorder = &mut *recorder;
-    if !timeline.applied.is_empty() {
+    // Only those applied at this very step: the final observation repeats the last step's
+    // state without applying events, and must not record them again.
+    let applied: Vec<_> = timeline.applied.iter().filter(|a| a.step == step).collect();
+    if !applied.is_empty() {
         for e in recorder.timeline.events.iter_mut().filter(|e| e.open) {
             e.close(dt);
         }
-        for a in &timeline.applied {
+        for a in &applied {
             recorder.timeline.events.push(EventMetrics {
                 index: a.index,
                 event: a.event.name(),
@@ -155,7 +159,7 @@ pub fn record_events(
             let t = step as f64 * dt;
             let d = step_decimals(dt);
             out.write_events(|w| {
-                for a in &timeline.applied {
+                for a in &applied {
                     let robot = a.event.robot().map(|r| r.to_string()).unwrap_or_default();
                     writeln!(w, "{t:.d$},{},{robot},\"{}\"", a.event.name(), a.event.details().replace('"', "'"))?;
                 }
@@ -221,7 +225,7 @@ pub fn record_supervisor(
     }
     m.last_reached = m.reached_at_s.last().is_some_and(|r| r.is_some());
     m.last_broadcast = s.last.map(|(t, c)| [t, c.speed, crate::telemetry::degrees(c.direction)]);
-    // Its broadcasts in events.csv, when they change the command.
+    // Its broadcasts in events.csv, when they differ from the one logged last.
     if let Some((t, c)) = s.last
         && t == clock.time()
         && m.logged != Some((c.speed, c.direction))
