@@ -21,9 +21,11 @@ pub fn build_app(scene: &Scene, output: Option<OutputDir>) -> App {
 /// [`build_app`] with the simulation's plugins configured by hand (solver studies).
 pub fn build_app_with(scene: &Scene, output: Option<OutputDir>, plugins: CotransportPlugins) -> App {
     let mut app = App::new();
+    let mut recorder = Recorder::new(scene.record_every_steps(), scene.sim.dt, output);
+    recorder.state_columns = scene.controller.law().state_columns().len();
     app.add_plugins(MinimalPlugins)
         .insert_resource(ActiveScene(scene.clone()))
-        .insert_resource(Recorder::new(scene.record_every_steps(), scene.sim.dt, output))
+        .insert_resource(recorder)
         .add_plugins(plugins);
     app.finish();
     app.cleanup();
@@ -133,7 +135,7 @@ impl Simulation {
 
     /// A simulation that streams its rows under `dir` (created if needed).
     pub fn with_output(scene: &Scene, dir: &Path) -> Result<Simulation, OutputError> {
-        let output = OutputDir::create(dir, crate::telemetry::robots_header(scene.robot_kind()))?;
+        let output = OutputDir::create(dir, &crate::telemetry::robots_header(scene))?;
         Ok(Simulation { app: build_app(scene, Some(output)), scene: scene.clone(), wall_s: 0.0, interrupted: None })
     }
 
@@ -254,10 +256,8 @@ impl Simulation {
             simulated_s,
             target_speed_m_s: m.command.speed,
             target_direction_deg: crate::telemetry::degrees(m.command.direction),
-            sliding_variables: match self.scene.robot_kind() {
-                crate::scene::RobotKind::PointMass => ["s1", "s2"],
-                crate::scene::RobotKind::DiffDrive => ["s_h", "s_v"],
-            },
+            controller: self.scene.controller.key(),
+            sliding_variables: self.scene.controller.law().variables().map(|v| v.0),
             boundary_layers: m.layers,
             dwell_s: crate::telemetry::DWELL_S,
             converged_at_s: m.converged_at_s(),
@@ -269,6 +269,9 @@ impl Simulation {
             max_energy_excess: world.resource::<crate::physics::energy::EnergyBudget>().worst_excess_of_tolerance,
             final_speed_along_m_s: along,
             final_speed_across_m_s: across,
+            mean_internal_force_n: m.mean_internal_force_n(),
+            max_internal_force_n: m.internal_max_n,
+            mean_effort_n: m.mean_effort_n(),
             events: world.resource::<Recorder>().timeline.finished(dt),
             supervisor: world.resource::<Recorder>().timeline.supervisor.clone(),
             wall_s,

@@ -68,11 +68,27 @@ pub struct BareLoop {
 }
 
 impl BareLoop {
+    /// Whether the bare loop can run `scene`: a point-mass team with the sliding-mode law.
+    pub fn supports(scene: &Scene) -> Result<(), String> {
+        match (&scene.controller, scene.robot_kind()) {
+            (ControllerSpec::SlidingMode { .. }, crate::scene::RobotKind::PointMass) => Ok(()),
+            (c, kind) => Err(format!(
+                "the bare rapier loop runs point-mass teams with the SlidingMode law; this scene is a {} team running {}",
+                kind.name(),
+                c.variant()
+            )),
+        }
+    }
+
     /// Builds the rapier world of a point-mass scene.
     ///
     /// # Panics
-    /// If the scene is not a point-mass team.
+    /// If the scene is not a point-mass team running the sliding-mode law (the one law the
+    /// yardstick implements): see [`BareLoop::supports`].
     pub fn new(scene: &Scene, method: AttachmentMethod) -> BareLoop {
+        if let Err(e) = Self::supports(scene) {
+            panic!("{e}");
+        }
         let r: Vec<DVec2> = scene.robots.iter().map(|s| DVec2::new(s.attach.0, s.attach.1)).collect();
         let team = TeamMass::of(scene);
         let compound = matches!(method, AttachmentMethod::Compound | AttachmentMethod::CompoundColliders);
@@ -137,7 +153,7 @@ impl BareLoop {
             }
         }
         let ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } = scene.controller else {
-            panic!("the bare loop models point-mass teams (SlidingMode) only");
+            unreachable!("checked by supports")
         };
         BareLoop {
             pipeline: PhysicsPipeline::new(),

@@ -15,6 +15,7 @@
 pub mod analysis;
 pub mod app;
 pub mod baseline;
+pub mod compare;
 pub mod control;
 pub mod events;
 pub mod figures;
@@ -43,8 +44,10 @@ pub struct CotransportPlugins {
     pub solver_iterations: usize,
     /// rapier's Gauss–Seidel iterations per solver iteration (see [`physics::joint_pgs_iterations`]).
     pub pgs_iterations: usize,
-    /// The team's kind: only its sensing, control and actuation systems are scheduled.
+    /// The team's kind: only its sensing and actuation systems are scheduled.
     pub kind: scene::RobotKind,
+    /// The team's law: only its control systems are scheduled.
+    pub controller: scene::ControllerSpec,
 }
 
 impl CotransportPlugins {
@@ -65,6 +68,7 @@ impl CotransportPlugins {
             solver_iterations,
             pgs_iterations,
             kind: scene.robot_kind(),
+            controller: scene.controller.clone(),
         }
     }
 }
@@ -84,7 +88,7 @@ impl PluginGroup for CotransportPlugins {
             .add(supervisor::SupervisorPlugin)
             .add(robot::RobotPlugin { kind: self.kind })
             .add(sensors::SensorPlugin { kind: self.kind })
-            .add(control::ControlPlugin { kind: self.kind })
+            .add(control::ControlPlugin { controller: self.controller })
             .add(telemetry::TelemetryPlugin)
     }
 }

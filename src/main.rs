@@ -37,6 +37,41 @@ enum Command {
     Sweep(SweepArgs),
     /// Join the sweep.csv of a sweep's shards (`sweep --shard I/N`) into one.
     Merge(MergeArgs),
+    /// Run one scene (events, drag, noise, seeds and all) once per controller, in parallel:
+    /// one row per controller in DIR/compare.csv, each run's files under DIR/<controller>/.
+    Compare(CompareArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct CompareArgs {
+    /// Scene file (RON); the embedded default scene when omitted.
+    #[arg(long, value_name = "FILE")]
+    scene: Option<PathBuf>,
+    /// The controllers, comma-separated: sliding_mode, pi, proportional, constant_push,
+    /// leader_follower (point masses), heading_speed, heading_speed_pi (differential drive).
+    /// Gains: the scene's own law, its `compare: (...)` entry, or the law's default.
+    #[arg(long, value_name = "KEYS", value_delimiter = ',', required = true)]
+    controllers: Vec<String>,
+    /// Output directory.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Trials per controller, seeds derived from the scene's sim.seed as --trials does (the
+    /// row is their mean).
+    #[arg(long, value_name = "K", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    trials: u64,
+    /// Steps per run (default: the scene's duration).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100_000_000_000))]
+    steps: Option<u64>,
+    /// Threads (default: the machine's cores). Results do not depend on it.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
+    threads: Option<u64>,
+    /// Also draw the controllers' speed, lateral offset and internal force on shared axes
+    /// into DIR/figures/.
+    #[arg(long)]
+    plots: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    quiet: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -74,9 +109,10 @@ struct SweepArgs {
     #[arg(long, value_name = "FILE")]
     scene: Option<PathBuf>,
     /// A swept parameter, NAME=VALUES (repeat for a grid): values `0.1,0.2`, ranges `2:10` or
-    /// `0.1:0.5:0.1`, `lin(A,B,N)`, `log(A,B,N)`. Names: robots, k, eps, k1, k2, eps1, eps2,
-    /// k_h, k_v, eps_h, eps_v, accel_limit, speed, direction_deg, load_mass, load_inertia,
-    /// robot_mass, max_force, noise, dt, seed, or a scene field path (load.pose.theta_deg).
+    /// `0.1:0.5:0.1`, `lin(A,B,N)`, `log(A,B,N)`. Names: robots, k, eps, controller (law keys:
+    /// controller=pi,sliding_mode), the law's parameters (k1, kp, ki, force, v_min, k_h, ...),
+    /// speed, direction_deg, load_mass, load_inertia, robot_mass, max_force, noise, dt, seed, or
+    /// a scene field path (load.pose.theta_deg).
     #[arg(long = "set", value_name = "NAME=VALUES", required = true, value_parser = cotransport::sweep::parse_set)]
     set: Vec<cotransport::sweep::Param>,
     /// Output directory for sweep.json and sweep.csv.
@@ -238,6 +274,7 @@ fn main() -> ExitCode {
         Some(Command::Plot(a)) => plot(&a.dir, a.format.formats(), a.quiet),
         Some(Command::Sweep(a)) => sweep(a),
         Some(Command::Merge(a)) => merge(a),
+        Some(Command::Compare(a)) => compare(a),
         None => run(args.run),
     };
     match result {
@@ -413,6 +450,37 @@ fn sweep(args: SweepArgs) -> Result<(), (u8, String)> {
             ),
         )),
     }
+}
+
+fn compare(args: CompareArgs) -> Result<(), (u8, String)> {
+    use cotransport::compare::{CompareOptions, run_compare, table};
+    let scene = load_scene(args.scene.as_deref())?;
+    let options = CompareOptions {
+        controllers: args.controllers.clone(),
+        out: args.out.clone(),
+        trials: args.trials as usize,
+        steps: args.steps,
+        threads: threads(args.threads),
+    };
+    // Every controller's scene is checked before anything runs or is written.
+    cotransport::compare::scenes(&scene, &options.controllers).map_err(|e| (2, e.to_string()))?;
+    handle_interrupts();
+    let rows = run_compare(&scene, &options).map_err(|e| (if e.output { 1 } else { 2 }, e.to_string()))?;
+    if !args.quiet {
+        print!("{}", table(&rows));
+        println!("rows in {}", args.out.join("compare.csv").display());
+    }
+    if args.plots {
+        plot(&args.out, Default::default(), args.quiet)?;
+    }
+    if let Some(signal) = cotransport::lifecycle::interrupt() {
+        return Err((cotransport::lifecycle::exit_code(signal), format!("interrupted by {}", signal_name(signal))));
+    }
+    let failed: Vec<&str> = rows.iter().filter(|r| r.error.is_some()).map(|r| r.controller.as_str()).collect();
+    if !failed.is_empty() {
+        return Err((1, format!("{} failed (see compare.csv)", failed.join(", "))));
+    }
+    Ok(())
 }
 
 fn merge(args: MergeArgs) -> Result<(), (u8, String)> {

@@ -17,15 +17,80 @@
 //! simulation's step); the rigid body's continuous motion over the period is integrated
 //! with RK4 in `substeps` sub-steps.
 //!
-//! **Independent on purpose.** Nothing here calls the code it checks: the control law
-//! (17)–(20) with the boundary layer and the force limit, the composite mass, CG and
+//! **Independent on purpose.** Nothing here calls the code it checks: every point-mass law
+//! (the sliding-mode law (17)–(20) with the boundary layer, PI with conditional integration,
+//! P, the open-loop push, the leader–follower team) with the force limit, the composite mass, CG and
 //! inertia, and the uniform plate's moment of inertia (by a triangle fan and the parallel
 //! axis theorem, not the simulation's shoelace sums) are implemented again below, so that a
 //! mistake in either shows up as a disagreement.
 
 use crate::events::{EventSpec, TimedEvent};
-use crate::scene::{ControllerSpec, Scene, ShapeSpec};
+use crate::scene::{ControllerSpec, Role, Scene, ShapeSpec};
 use nalgebra::{Rotation2, Vector2};
+
+/// A robot's law as the reference implements it, from the scene's words (never the
+/// simulation's code): each maps the robot's velocity (world, m/s), the command in force, its
+/// limit (N), its integral `z` (target frame, m) and `dt` (s) to its force (world, N) and
+/// `z` for the next step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum RefLaw {
+    /// (17)–(20): `u* = -k sat(s / eps)`.
+    Sliding { k: [f64; 2], eps: [f64; 2] },
+    /// `u* = -(kp s + ki z)`, `z += s dt` unless `|u*| > limit`.
+    Pi { kp: f64, ki: f64 },
+    /// `u* = -kp s`.
+    P { kp: f64 },
+    /// `min(force, limit)` along `phi`.
+    Push { force: f64 },
+    /// `min(force, limit)` along the robot's own velocity when `|v| > v_min`.
+    Follower { force: f64, v_min: f64 },
+}
+
+impl RefLaw {
+    fn of(spec: &ControllerSpec) -> Result<RefLaw, String> {
+        Ok(match *spec {
+            ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } => RefLaw::Sliding { k: [k1, k2], eps: [eps1, eps2] },
+            ControllerSpec::PI { kp, ki } => RefLaw::Pi { kp, ki },
+            ControllerSpec::Proportional { kp } => RefLaw::P { kp },
+            ControllerSpec::ConstantPush { force } => RefLaw::Push { force },
+            _ => return Err(format!("the exact reference models point-mass laws, not {}", spec.variant())),
+        })
+    }
+
+    fn force(
+        &self,
+        v: Vector2<f64>,
+        speed: f64,
+        phi: f64,
+        limit: f64,
+        z: Vector2<f64>,
+        dt: f64,
+    ) -> (Vector2<f64>, Vector2<f64>) {
+        let (c, s) = (phi.cos(), phi.sin());
+        let s1 = c * v.x + s * v.y - speed;
+        let s2 = -s * v.x + c * v.y;
+        let world = |u1: f64, u2: f64| Vector2::new(c * u1 - s * u2, s * u1 + c * u2);
+        let clamp = |u: Vector2<f64>| {
+            let n = (u.x * u.x + u.y * u.y).sqrt();
+            if n > limit { u * (limit / n) } else { u }
+        };
+        match *self {
+            RefLaw::Sliding { k, eps } => (sliding_mode_law(v, speed, phi, k, eps, limit), z),
+            RefLaw::Pi { kp, ki } => {
+                let (u1, u2) = (-(kp * s1 + ki * z.x), -(kp * s2 + ki * z.y));
+                let saturated = (u1 * u1 + u2 * u2).sqrt() > limit;
+                let z_next = if saturated { z } else { z + Vector2::new(s1, s2) * dt };
+                (clamp(world(u1, u2)), z_next)
+            }
+            RefLaw::P { kp } => (clamp(world(-kp * s1, -kp * s2)), z),
+            RefLaw::Push { force } => (Vector2::new(c, s) * force.min(limit), z),
+            RefLaw::Follower { force, v_min } => {
+                let n = (v.x * v.x + v.y * v.y).sqrt();
+                (if n > v_min { v * (force.min(limit) / n) } else { Vector2::zeros() }, z)
+            }
+        }
+    }
+}
 
 /// The sliding-mode law (17)–(20) with `sat(s / eps)` and the force limit (norm clamped,
 /// direction kept), written out in components: velocity (world, m/s) -> force (world, N).
@@ -94,10 +159,8 @@ pub struct Reference {
     speed: f64,
     /// `phi`, rad.
     phi: f64,
-    /// `(k1, k2)`, N.
-    gains: [f64; 2],
-    /// `(eps1, eps2)`, m/s.
-    layers: [f64; 2],
+    /// Each robot's law and its integral `z` (target frame, m).
+    laws: Vec<(RefLaw, Vector2<f64>)>,
     dt: f64,
     substeps: u32,
     /// Viscous drag `(linear N s/m, angular N m s)`, if any.
@@ -125,8 +188,14 @@ impl Reference {
     /// The reference of a scene, with `substeps` RK4 sub-steps per control period.
     ///
     /// # Panics
-    /// If the scene is not a point-mass team (the only kind this reference models).
+    /// If the scene is not a point-mass team with a built-in law (see [`Reference::try_new`]).
     pub fn new(scene: &Scene, substeps: u32) -> Reference {
+        Reference::try_new(scene, substeps).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// The reference of a scene, or why it cannot model it (differential-drive teams, custom
+    /// laws).
+    pub fn try_new(scene: &Scene, substeps: u32) -> Result<Reference, String> {
         let r: Vec<Vector2<f64>> = scene.robots.iter().map(|s| Vector2::new(s.attach.0, s.attach.1)).collect();
         let m_o = scene.load.mass;
         let i_o = scene.load.inertia.unwrap_or_else(|| m_o * plate_moment_per_kg(&scene.load.shape).0);
@@ -137,25 +206,32 @@ impl Reference {
             + scene.robots.iter().zip(&r).map(|(s, ri)| s.mass * (ri - c).norm_squared()).sum::<f64>();
         let theta = scene.load.pose.theta_deg.to_radians();
         let p_load = Vector2::new(scene.load.pose.x, scene.load.pose.y);
-        let ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } = scene.controller else {
-            panic!("the exact reference models point-mass teams (SlidingMode) only");
+        let laws = match &scene.controller {
+            ControllerSpec::LeaderFollower { leader, force, v_min } => {
+                let lead = RefLaw::of(leader)?;
+                let follow = RefLaw::Follower { force: *force, v_min: *v_min };
+                scene
+                    .robots
+                    .iter()
+                    .map(|r| (if r.role == Role::Leader { lead } else { follow }, Vector2::zeros()))
+                    .collect()
+            }
+            spec => vec![(RefLaw::of(spec)?, Vector2::zeros()); scene.robots.len()],
         };
-        Reference {
+        if scene.robots.iter().any(|r| r.max_force.is_none()) {
+            return Err("the exact reference models point-mass teams only".into());
+        }
+        Ok(Reference {
             state: RigidState { p: p_load + Rotation2::new(theta) * c, theta, v: Vector2::zeros(), omega: 0.0 },
             steps: 0,
             mass,
             inertia,
             arms: r.iter().map(|ri| ri - c).collect(),
-            max_force: scene
-                .robots
-                .iter()
-                .map(|s| s.max_force.expect("a point-mass robot has a force limit"))
-                .collect(),
+            max_force: scene.robots.iter().map(|s| s.max_force.unwrap_or(0.0)).collect(),
             load_cg: -c,
             speed: scene.target.speed,
             phi: scene.target.direction_deg.to_radians(),
-            gains: [k1, k2],
-            layers: [eps1, eps2],
+            laws,
             dt: scene.sim.dt,
             substeps,
             drag: scene.load.drag.map(|d| (d.linear, d.angular)),
@@ -172,7 +248,7 @@ impl Reference {
             next_event: 0,
             actuators: vec![(0, Vector2::zeros()); scene.robots.len()],
             pushes: Vec::new(),
-        }
+        })
     }
 
     /// Applies the events due at the current step (before its commands are computed).
@@ -243,7 +319,10 @@ impl Reference {
         // Every force on the body: (arm from the composite CG in the body frame, world force).
         let mut applied: Vec<(Vector2<f64>, Vector2<f64>)> = Vec::with_capacity(self.arms.len() + 2);
         for (i, v) in velocities.iter().enumerate() {
-            let law = sliding_mode_law(*v, self.speed, self.phi, self.gains, self.layers, self.max_force[i]);
+            // Every robot's controller runs, whatever its actuator does (a PI integrates on).
+            let (rule, z) = self.laws[i];
+            let (law, z_next) = rule.force(*v, self.speed, self.phi, self.max_force[i], z, self.dt);
+            self.laws[i].1 = z_next;
             let u = match self.actuators[i].0 {
                 0 => {
                     self.actuators[i].1 = law;

@@ -156,7 +156,10 @@ fn plot_errors_are_one_line() {
     assert_eq!(code, 2);
     assert_eq!(
         stderr.trim(),
-        format!("error: {}: no run files (load.csv, trials.csv or sweep.csv): nothing to plot", empty.display())
+        format!(
+            "error: {}: no run files (load.csv, trials.csv, sweep.csv or compare.csv): nothing to plot",
+            empty.display()
+        )
     );
     let (code, _, stderr) = run(&["--steps", "10", "--plots"]);
     assert_eq!(

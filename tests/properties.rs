@@ -132,6 +132,7 @@ fn scene() -> impl Strategy<Value = Scene> {
                         max_force: (!diff_drive).then_some(max_force),
                         heading_deg: diff_drive.then_some(heading),
                         drive: diff_drive.then_some(d),
+                        role: Default::default(),
                     }
                 })
                 .collect();
@@ -161,6 +162,7 @@ fn scene() -> impl Strategy<Value = Scene> {
                 },
                 events: Vec::new(),
                 supervisor: None,
+                compare: None,
             }
         })
 }

@@ -142,7 +142,7 @@ fn validation_of_robot_kinds_and_their_controllers() {
         "HeadingSpeed(k_h: 0.03, k_v: 0.09, eps_h: 0.01, eps_v: 0.1)",
         "SlidingMode(k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01)",
     );
-    assert_eq!(invalid(&t), vec!["controller: a DiffDrive team runs HeadingSpeed, got SlidingMode"]);
+    assert_eq!(invalid(&t), vec!["controller: SlidingMode drives PointMass robots; this team is DiffDrive"]);
     let t = pheeno.replacen(
         "mass: 0.1, heading_deg: 0.0)",
         "mass: 0.1, heading_deg: 0.0, max_force: 1.0, drive: (wheel_radius: -0.01, arm_length: -1.0))",
@@ -198,7 +198,7 @@ fn cli_runs_and_writes_the_files() {
     assert!(stdout.contains("square_4") && stdout.contains("100 x 0.001 s"), "{stdout}");
     let load = std::fs::read_to_string(dir.join("load.csv")).unwrap();
     let lines: Vec<&str> = load.lines().collect();
-    assert_eq!(lines[0], "t,x,y,theta,vx,vy,omega,v_des,phi");
+    assert_eq!(lines[0], "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort");
     assert_eq!(lines.len(), 1 + 11, "rows at t = 0, 0.01, ..., 0.1");
     assert!(lines[1].starts_with("0.000,"), "{}", lines[1]);
     assert!(lines[11].starts_with("0.100,"), "{}", lines[11]);

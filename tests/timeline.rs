@@ -11,7 +11,6 @@ use cotransport::app::Simulation;
 use cotransport::events::{EventSpec, TimedEvent};
 use cotransport::physics::energy::BodyMass;
 use cotransport::physics::{Load, LoadDrag, LoadFrame, LoadState};
-use cotransport::reference::Reference;
 use cotransport::robot::{Actuator, Robot};
 use cotransport::scene::{Scene, SceneError};
 
@@ -224,24 +223,6 @@ fn the_supervisor_reaches_every_waypoint_close_to_the_path() {
     assert!(m.last_broadcast.is_some_and(|b| b[1] == 0.0) && s.final_speed_along_m_s.abs() < 1e-3, "{s:?}");
 }
 
-/// Steps the app and the reference side by side; returns the largest position and orientation
-/// differences of the load, with rapier's half-step offset taken out.
-fn reference_errors(scene: &Scene, steps: u64) -> (f64, f64) {
-    let mut sim = Simulation::new(scene);
-    let mut reference = Reference::new(scene, 4);
-    let h = scene.sim.dt / 2.0;
-    let (mut dp, mut dth) = (0.0f64, 0.0f64);
-    for _ in 0..steps {
-        sim.step().unwrap();
-        reference.step();
-        let s = sim.load_state();
-        let (p, v) = (reference.load_position(), reference.load_velocity());
-        dp = dp.max((s.position.x - p.x - v.x * h).hypot(s.position.y - p.y - v.y * h));
-        dth = dth.max((s.theta - reference.theta() - reference.omega() * h).abs());
-    }
-    (dp, dth)
-}
-
 #[test]
 fn every_event_and_the_drag_match_the_exact_reference() {
     // A failure, a stuck actuator, a recovery, a new command, two pushes and an added mass on
@@ -260,7 +241,7 @@ fn every_event_and_the_drag_match_the_exact_reference() {
         ev(21.0, EventSpec::Push { force: (-0.05, 0.15), point: (-0.6, -0.2), duration: 2.0 }),
     ];
     let scene = Scene::from_ron_str(&scene.to_ron(), "events.ron").unwrap();
-    let (dp, dth) = reference_errors(&scene, scene.duration_steps());
+    let (dp, dth) = common::reference_errors(&scene, scene.duration_steps());
     println!("all events vs reference over 30 s: {dp:.3e} m, {dth:.3e} rad");
     // The bounds, 1 mm and 1 mrad; measured 1.8e-5 m and 4.1e-7 rad.
     assert!(dp < 1e-3 && dth < 1e-3, "{dp} m, {dth} rad");
@@ -585,7 +566,7 @@ fn an_added_mass_matches_the_exact_reference_over_120_s() {
     // scene without the event: 2.4e-6 m over 120 s) and 2.1e-10 rad, with rapier's half-step
     // offset out; bounds with a 50 % margin.
     let scene = common::scene("payload_change.ron");
-    let (dp, dth) = reference_errors(&scene, 120_000);
+    let (dp, dth) = common::reference_errors(&scene, 120_000);
     println!("payload_change vs reference over 120 s: {dp:.3e} m, {dth:.3e} rad");
     assert!(dp < 1.8e-4 && dth < 3.2e-10, "{dp} m, {dth} rad");
 }

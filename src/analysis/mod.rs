@@ -481,8 +481,9 @@ pub fn analyze(scene: &Scene, options: &AnalysisOptions) -> Result<Analysis, Ana
     }
     let ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } = scene.controller else {
         return Err(AnalysisError(format!(
-            "analyze needs the SlidingMode controller of (19)-(20); scene '{}' runs another",
-            scene.name
+            "analyze covers the SlidingMode law of (19)-(20) only (Sec. V's analysis is of that law: PI, Proportional, ConstantPush, LeaderFollower and custom laws are not analysed); scene '{}' runs {}",
+            scene.name,
+            scene.controller.variant()
         )));
     };
     if options.margin.iter().any(|b| !(b.is_finite() && *b > 0.0)) {

@@ -21,10 +21,12 @@
 //! The robot's heading and speed come from its [`StateEstimate`]: ideal readings, or the
 //! complementary filter over noisy sensors ([`crate::sensors::noise`]).
 
+use super::registry::{Bound, ControlLaw, LawParam};
 use super::{SlidingVariables, TransportTarget, sliding_mode::sat};
 use crate::physics::wrap_angle;
 use crate::robot::wheels::WheelSpeeds;
 use crate::robot::{WheelTorques, diff_drive::DiffDrive};
+use crate::scene::{RobotKind, RobotSpec};
 use crate::schedule::{SimClock, SimStep, SimSystems};
 use crate::sensors::{StateEstimate, WheelEncoders};
 use bevy::prelude::*;
@@ -96,7 +98,7 @@ fn sliding_outputs(
 }
 
 /// Scales a pair down by one factor so that neither exceeds `limit` in magnitude.
-fn scale_into(pair: [f64; 2], limit: f64) -> [f64; 2] {
+pub fn scale_into(pair: [f64; 2], limit: f64) -> [f64; 2] {
     let largest = pair[0].abs().max(pair[1].abs());
     if largest > limit { pair.map(|t| t * limit / largest) } else { pair }
 }
@@ -133,6 +135,19 @@ pub fn heading_speed_accel_torques(
     let (s, [a_h, a_v]) = sliding_outputs(estimate.heading, estimate.speed, target, gains);
     let limit = gains.accel_limit.unwrap_or(f64::INFINITY);
     let accel = scale_into([a_v + a_h, a_v - a_h], limit);
+    HeadingSpeedOutput { s, torques: servo_torques(accel, encoders, drive, servo, dt) }
+}
+
+/// The motor driver in acceleration mode: each wheel's commanded rim acceleration (m/s²)
+/// integrated into a wheel-speed set-point that its proportional speed loop tracks, within
+/// the motor's limit (N m, right and left).
+pub fn servo_torques(
+    accel: [f64; 2],
+    encoders: WheelSpeeds,
+    drive: &DiffDrive,
+    servo: &mut MotorServo,
+    dt: f64,
+) -> [f64; 2] {
     let measured = [encoders.right, encoders.left];
     let r = drive.base.wheel_radius;
     let window = drive.max_torque / servo.gain;
@@ -142,7 +157,7 @@ pub fn heading_speed_accel_torques(
         servo.setpoint[k] = set;
         torques[k] = drive.base.damping * set + servo.gain * (set - measured[k]);
     }
-    HeadingSpeedOutput { s, torques: scale_into(torques, drive.max_torque) }
+    scale_into(torques, drive.max_torque)
 }
 
 /// Runs the law for every robot with heading and speed gains.
@@ -176,6 +191,44 @@ pub fn heading_speed_control(clock: Res<SimClock>, mut robots: Query<HeadingSpee
         };
         *torques = WheelTorques { right: out.torques[0], left: out.torques[1] };
         *s = out.s;
+    }
+}
+
+impl ControlLaw for HeadingSpeedGains {
+    fn name(&self) -> String {
+        "HeadingSpeed".into()
+    }
+    fn kind(&self) -> RobotKind {
+        RobotKind::DiffDrive
+    }
+    fn band(&self) -> [f64; 2] {
+        [self.eps_h, self.eps_v]
+    }
+    fn params(&self) -> Vec<LawParam> {
+        use crate::scene::ranges::{DRIVE_GAIN, LAYER_ANGLE, LAYER_SPEED};
+        let gain = Bound::Positive(DRIVE_GAIN.0, DRIVE_GAIN.1);
+        let unit = if self.accel_limit.is_some() { "m/s^2" } else { "N m" };
+        let mut p = vec![
+            LawParam::new("k_h", self.k_h, unit, gain),
+            LawParam::new("k_v", self.k_v, unit, gain),
+            LawParam::new("eps_h", self.eps_h, "rad", Bound::Positive(LAYER_ANGLE.0, LAYER_ANGLE.1)),
+            LawParam::new("eps_v", self.eps_v, "m/s", Bound::Positive(LAYER_SPEED.0, LAYER_SPEED.1)),
+        ];
+        if let Some(a) = self.accel_limit {
+            p.push(LawParam::new("accel_limit", a, "m/s^2", gain));
+        }
+        p
+    }
+    fn install(&self, app: &mut App) {
+        app.add_plugins(HeadingSpeedPlugin);
+    }
+    fn equip(&self, robot: &mut EntityCommands, _spec: &RobotSpec) {
+        robot.insert(*self);
+    }
+    fn retune(&self, world: &mut World) {
+        for mut g in world.query::<&mut HeadingSpeedGains>().iter_mut(world) {
+            *g = *self;
+        }
     }
 }
 

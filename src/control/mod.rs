@@ -1,8 +1,17 @@
 //! Control: what each robot is told (the broadcast target), what it commands, and one file
 //! per controller, each a pure law plus a thin system that moves one robot's own data
-//! through it.
+//! through it. [`registry`] lists the laws and what each declares about itself; the robot's
+//! kind (what it is: sensors, body, actuation) is separate from its law (how it decides).
 
+pub mod access;
+pub mod constant_push;
+pub mod custom;
 pub mod heading_speed;
+pub mod heading_speed_pi;
+pub mod leader_follower;
+pub mod pi;
+pub mod proportional;
+pub mod registry;
 pub mod sliding_mode;
 
 use crate::robot::RobotKinematics;
@@ -12,6 +21,7 @@ use bevy::math::DVec2;
 use bevy::prelude::*;
 
 pub use heading_speed::{HeadingSpeedGains, HeadingSpeedPlugin, heading_speed_torques};
+pub use registry::{Bound, CompareSpec, ControlLaw, ControllerSpec, LawParam};
 pub use sliding_mode::{SlidingModeGains, SlidingModeOutput, SlidingModePlugin, SlidingVariables, sliding_mode_force};
 
 /// The broadcast command every robot receives: the target speed and direction.
@@ -61,10 +71,27 @@ pub struct ForceLimit(pub f64);
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct ForceCommand(pub DVec2);
 
-/// The team's controller.
+/// A law's own state for telemetry (`robots.csv` columns the law declares, e.g. a PI law's
+/// integrals), in the law's units.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct LawState(pub [f64; 2]);
+
+/// Scales `force` down to norm `limit` when it is longer, keeping its direction (every
+/// point-mass law's force limit).
+pub fn clamp_norm(force: DVec2, limit: f64) -> DVec2 {
+    let norm = force.length();
+    if norm > limit { force * (limit / norm) } else { force }
+}
+
+/// Turns a command from the target frame `I_phi` back to the world frame, `R(phi) u*`.
+pub fn to_world(u_star: DVec2, direction: f64) -> DVec2 {
+    DVec2::from_angle(direction).rotate(u_star)
+}
+
+/// The team's controller: delivers the broadcast and schedules the scene's law.
 pub struct ControlPlugin {
-    /// The team's kind (each kind runs its own controller).
-    pub kind: crate::scene::RobotKind,
+    /// The law the team runs.
+    pub controller: ControllerSpec,
 }
 
 impl Plugin for ControlPlugin {
@@ -73,9 +100,6 @@ impl Plugin for ControlPlugin {
             SimStep,
             deliver_broadcast.in_set(SimSystems::Broadcast).run_if(resource_changed::<BroadcastCommand>),
         );
-        match self.kind {
-            crate::scene::RobotKind::PointMass => app.add_plugins(SlidingModePlugin),
-            crate::scene::RobotKind::DiffDrive => app.add_plugins(HeadingSpeedPlugin),
-        };
+        self.controller.law().install(app);
     }
 }

@@ -14,7 +14,9 @@
 //! for). With the paper's `k = 0.4 N` and `0.1 N` limit, the limit is what binds until
 //! `|s| < eps / 4`.
 
-use super::{ForceCommand, ForceLimit, TransportTarget};
+use super::registry::{Bound, ControlLaw, LawParam};
+use super::{ForceCommand, ForceLimit, TransportTarget, clamp_norm, to_world};
+use crate::scene::{RobotKind, RobotSpec};
 use crate::schedule::{SimStep, SimSystems};
 use crate::sensors::VelocitySensor;
 use bevy::math::DVec2;
@@ -84,12 +86,7 @@ pub fn sliding_mode_force(
 ) -> SlidingModeOutput {
     let s = sliding_variables(velocity, target);
     let u_star = DVec2::new(-gains.k1 * sat(s.s1 / gains.eps1), -gains.k2 * sat(s.s2 / gains.eps2));
-    let mut force = DVec2::from_angle(target.direction).rotate(u_star);
-    let norm = force.length();
-    if norm > max_force {
-        force *= max_force / norm;
-    }
-    SlidingModeOutput { s, force }
+    SlidingModeOutput { s, force: clamp_norm(to_world(u_star, target.direction), max_force) }
 }
 
 /// Runs the law for every robot that has sliding-mode gains.
@@ -118,6 +115,38 @@ pub fn sliding_mode_control(
         let out = sliding_mode_force(velocity.0, target, gains, limit.0);
         command.0 = out.force;
         *s = out.s;
+    }
+}
+
+impl ControlLaw for SlidingModeGains {
+    fn name(&self) -> String {
+        "SlidingMode".into()
+    }
+    fn kind(&self) -> RobotKind {
+        RobotKind::PointMass
+    }
+    fn band(&self) -> [f64; 2] {
+        [self.eps1, self.eps2]
+    }
+    fn params(&self) -> Vec<LawParam> {
+        use crate::scene::ranges::{FORCE, LAYER_SPEED};
+        vec![
+            LawParam::new("k1", self.k1, "N", Bound::Positive(FORCE.0, FORCE.1)),
+            LawParam::new("k2", self.k2, "N", Bound::Positive(FORCE.0, FORCE.1)),
+            LawParam::new("eps1", self.eps1, "m/s", Bound::Positive(LAYER_SPEED.0, LAYER_SPEED.1)),
+            LawParam::new("eps2", self.eps2, "m/s", Bound::Positive(LAYER_SPEED.0, LAYER_SPEED.1)),
+        ]
+    }
+    fn install(&self, app: &mut App) {
+        app.add_plugins(SlidingModePlugin);
+    }
+    fn equip(&self, robot: &mut EntityCommands, _spec: &RobotSpec) {
+        robot.insert(*self);
+    }
+    fn retune(&self, world: &mut World) {
+        for mut g in world.query::<&mut SlidingModeGains>().iter_mut(world) {
+            *g = *self;
+        }
     }
 }
 

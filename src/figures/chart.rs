@@ -351,7 +351,15 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
         let drawn = if line.dashed {
             chart.draw_series(DashedLineSeries::new(line.points.iter().copied(), 8, 5, style))?
         } else {
-            chart.draw_series(LineSeries::new(line.points.iter().copied(), style))?
+            // Thick polylines are joined with mitres, which shoot far out of the chart where
+            // the line doubles back (a step up then across): such lines are drawn in pieces
+            // cut at every turn sharper than a right angle on the page.
+            let pieces = split_at_sharp_turns(&line.points, (xspan / pw, yspan / ph));
+            let (last, rest) = pieces.split_last().expect("at least one piece");
+            for piece in rest {
+                chart.draw_series(LineSeries::new(piece.iter().copied(), style))?;
+            }
+            chart.draw_series(LineSeries::new(last.iter().copied(), style))?
         };
         if let Some(label) = &line.label {
             drawn
@@ -382,6 +390,26 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
             .draw()?;
     }
     Ok(())
+}
+
+/// A polyline cut into pieces at the points where it turns by more than a right angle, with
+/// `scale` the data units per pixel on each axis (consecutive pieces share the point).
+fn split_at_sharp_turns(points: &[(f64, f64)], scale: (f64, f64)) -> Vec<Vec<(f64, f64)>> {
+    let mut pieces = vec![Vec::new()];
+    for (k, &p) in points.iter().enumerate() {
+        let piece = pieces.last_mut().expect("one piece at least");
+        piece.push(p);
+        if k == 0 || k + 1 == points.len() {
+            continue;
+        }
+        let (a, b) = (points[k - 1], points[k + 1]);
+        let d1 = ((p.0 - a.0) / scale.0, (p.1 - a.1) / scale.1);
+        let d2 = ((b.0 - p.0) / scale.0, (b.1 - p.1) / scale.1);
+        if d1.0 * d2.0 + d1.1 * d2.1 < 0.0 {
+            pieces.push(vec![p]);
+        }
+    }
+    pieces
 }
 
 /// A figure: a caption over panels laid out in `rows` x `columns`.
@@ -560,6 +588,18 @@ pub fn save(fig: &Figure, dir: &Path, formats: Formats) -> Result<Vec<PathBuf>, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_line_that_doubles_back_is_drawn_in_pieces() {
+        // Up to a spike and back down (a turn of more than a right angle on the page): cut
+        // there; a step (a right angle) and a straight run are not.
+        let spike = [(0.0, 0.0), (1.0, 10.0), (2.0, 0.0)];
+        assert_eq!(split_at_sharp_turns(&spike, (1.0, 1.0)), vec![vec![spike[0], spike[1]], vec![spike[1], spike[2]]]);
+        let step = [(0.0, 0.0), (0.0, 1.0), (1.0, 1.0)];
+        assert_eq!(split_at_sharp_turns(&step, (1.0, 1.0)).len(), 1);
+        // The page's scale decides: with y squeezed a thousandfold the same spike is flat.
+        assert_eq!(split_at_sharp_turns(&spike, (1.0, 1000.0)).len(), 1);
+    }
 
     #[test]
     fn value_labels_and_length_units_read() {

@@ -113,7 +113,9 @@ pub fn plot_dir(dir: &Path, formats: Formats) -> Result<Vec<PathBuf>, FigureErro
     if !dir.is_dir() {
         return Err(err(format!("{}: not a directory", dir.display())));
     }
-    let figures = if dir.join("sweep.csv").is_file() {
+    let figures = if dir.join("compare.csv").is_file() {
+        compare_figures(dir)?
+    } else if dir.join("sweep.csv").is_file() {
         sweep_figures(dir)?
     } else if dir.join("trials.csv").is_file() {
         trials_figures(dir)?
@@ -121,7 +123,7 @@ pub fn plot_dir(dir: &Path, formats: Formats) -> Result<Vec<PathBuf>, FigureErro
         run_figures(dir)?
     } else {
         return Err(err(format!(
-            "{}: no run files (load.csv, trials.csv or sweep.csv): nothing to plot",
+            "{}: no run files (load.csv, trials.csv, sweep.csv or compare.csv): nothing to plot",
             dir.display()
         )));
     };
@@ -133,6 +135,73 @@ pub fn plot_dir(dir: &Path, formats: Formats) -> Result<Vec<PathBuf>, FigureErro
         written.extend(save(fig, &out, formats).map_err(output_err)?);
     }
     Ok(written)
+}
+
+/// A comparison (`compare.csv`): every controller's load speed, lateral offset from the
+/// desired path and internal force on shared axes (the first trial's run of each).
+fn compare_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
+    let table = read_text_csv(&dir.join("compare.csv"))?;
+    let names: Vec<String> = table.text("controller").iter().map(|s| s.to_string()).collect();
+    let status = table.text("status");
+    let mut panels = vec![
+        Panel { title: "load speed".into(), x_label: "t (s)".into(), y_label: "|v| (m/s)".into(), ..Panel::default() },
+        Panel {
+            title: "lateral offset from the desired path".into(),
+            x_label: "t (s)".into(),
+            y_label: "offset (m)".into(),
+            ..Panel::default()
+        },
+        Panel {
+            title: "internal force sum|u_i| - |sum u_i|".into(),
+            x_label: "t (s)".into(),
+            y_label: "force (N)".into(),
+            ..Panel::default()
+        },
+    ];
+    let mut events = Vec::new();
+    for (i, name) in names.iter().enumerate() {
+        if status.get(i).is_some_and(|s| *s != "ok") {
+            continue;
+        }
+        let run = [dir.join(name), dir.join(name).join("trial_000")]
+            .into_iter()
+            .find(|d| d.join("load.csv").is_file())
+            .ok_or_else(|| err(format!("{}: no load.csv for controller {name}", dir.display())))?;
+        let load = read_csv(&run.join("load.csv"))?;
+        let (t, x, y) = (load.column("t")?, load.column("x")?, load.column("y")?);
+        let (vx, vy) = (load.column("vx")?, load.column("vy")?);
+        let (v_des, phi, internal) = (load.column("v_des")?, load.column("phi")?, load.column("internal_force")?);
+        if events.is_empty() {
+            events = read_events(&run)?;
+        }
+        let mut offset = Vec::with_capacity(t.len());
+        let mut start = (x.first().copied().unwrap_or(0.0), y.first().copied().unwrap_or(0.0));
+        for k in 0..t.len() {
+            if k > 0 && (v_des[k] != v_des[k - 1] || phi[k] != phi[k - 1]) {
+                start = (x[k], y[k]);
+            }
+            let (dx, dy) = (x[k] - start.0, y[k] - start.1);
+            offset.push((t[k], phi[k].cos() * dy - phi[k].sin() * dx));
+        }
+        let colour = robot_colour(i);
+        let label = Some(name.clone());
+        let speed: Vec<(f64, f64)> = (0..t.len()).map(|k| (t[k], vx[k].hypot(vy[k]))).collect();
+        let force: Vec<(f64, f64)> = t.iter().copied().zip(internal.iter().copied()).collect();
+        panels[0].lines.push(Line::solid(thin(speed, MAX_POINTS), colour, 2, label.clone()));
+        panels[1].lines.push(Line::solid(thin(offset, MAX_POINTS), colour, 2, label.clone()));
+        panels[2].lines.push(Line::solid(thin(force, MAX_POINTS), colour, 2, label));
+    }
+    for p in &mut panels {
+        p.vlines = events.clone();
+    }
+    Ok(vec![Figure {
+        name: "compare".into(),
+        caption: format!("{} controllers on one scene ({})", names.len(), names.join(", ")),
+        size: (1000, 1200),
+        grid: (3, 1),
+        panels,
+        heatmap: None,
+    }])
 }
 
 /// The event times of a run (`events.csv`, if there is one): `(t, label)`.
@@ -482,7 +551,38 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         return Err(err(format!("{}: no parameter columns", path.display())));
     }
     let numeric = |name: &str| -> Vec<Option<f64>> { table.text(name).iter().map(|s| s.parse::<f64>().ok()).collect() };
-    let columns: Vec<Vec<Option<f64>>> = params.iter().map(|p| numeric(p)).collect();
+    // A parameter whose values are names (`controller`) is numbered in the order its names
+    // first appear, and its axis says which number is which.
+    let mut categories: Vec<Vec<String>> = vec![Vec::new(); params.len()];
+    let columns: Vec<Vec<Option<f64>>> = params
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let text = table.text(p);
+            if text.iter().all(|t| t.is_empty() || t.parse::<f64>().is_ok()) {
+                return numeric(p);
+            }
+            let names = &mut categories[k];
+            text.iter()
+                .map(|t| {
+                    let i = names.iter().position(|n| n == t).unwrap_or_else(|| {
+                        names.push(t.to_string());
+                        names.len() - 1
+                    });
+                    Some(i as f64)
+                })
+                .collect()
+        })
+        .collect();
+    let axis_label = |k: usize| {
+        let names = &categories[k];
+        if names.is_empty() {
+            param_label(&params[k])
+        } else {
+            let list: Vec<String> = names.iter().enumerate().map(|(i, n)| format!("{i} = {n}")).collect();
+            format!("{} ({})", params[k], list.join(", "))
+        }
+    };
     let texts: Vec<Vec<&str>> = params.iter().map(|p| table.text(p)).collect();
     let mut figures = Vec::new();
     for (k, param) in params.iter().enumerate() {
@@ -512,7 +612,7 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
                 } else {
                     format!("{label} against {param}")
                 },
-                x_label: param_label(param),
+                x_label: axis_label(k),
                 y_label: label.into(),
                 ..Panel::default()
             };
@@ -559,8 +659,8 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
                 }
                 Heatmap {
                     title: format!("{label} (grey: none)"),
-                    x: (param_label(&params[0]), xs.clone()),
-                    y: (param_label(&params[1]), ys.clone()),
+                    x: (axis_label(0), xs.clone()),
+                    y: (axis_label(1), ys.clone()),
                     values: grid,
                 }
             })

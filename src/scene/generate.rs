@@ -19,6 +19,7 @@ pub fn grid_team(n: usize) -> Scene {
             max_force: Some(0.1),
             heading_deg: None,
             drive: None,
+            role: Default::default(),
         })
         .collect();
     Scene {
@@ -38,6 +39,7 @@ pub fn grid_team(n: usize) -> Scene {
         sensors: None,
         events: Vec::new(),
         supervisor: None,
+        compare: None,
     }
 }
 

@@ -13,10 +13,12 @@ mod shape;
 mod spawn;
 mod validate;
 
+pub use crate::control::leader_follower::Role;
+pub use crate::control::registry::{CompareSpec, ControllerSpec};
 pub use mass::TeamMass;
 pub use shape::{Polygon, ShapeProperties};
 pub use spawn::{ActiveScene, SceneEntity, ScenePlugin, spawn_scene};
-pub use validate::FieldError;
+pub use validate::{FieldError, ranges};
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -44,8 +46,13 @@ pub struct Scene {
     pub load: LoadSpec,
     /// The team, in the order of their indices (`robots[i]` is robot `i`).
     pub robots: Vec<RobotSpec>,
-    /// The controller every robot runs (the same for all: the team is homogeneous).
+    /// The controller every robot runs (the same for all; a leader–follower team's
+    /// followers run the followers' push). See [`crate::control::registry`].
     pub controller: ControllerSpec,
+    /// `cotransport compare`'s gains for the laws the scene does not run, by key
+    /// (`compare: (pi: (kp: 3.0, ki: 4.0))`). Omitted: each law's default for the scene.
+    #[serde(default)]
+    pub compare: Option<CompareSpec>,
     /// `DiffDrive` teams only: noisy sensors and the complementary filter whose estimate the
     /// controller reads (Sec. VII). Omitted: ideal heading and wheel-speed readings.
     #[serde(default)]
@@ -169,6 +176,9 @@ pub struct RobotSpec {
     /// `DiffDrive` only: its wheels, body and arm (default: a Pheeno, see [`DiffDriveSpec`]).
     #[serde(default)]
     pub drive: Option<DiffDriveSpec>,
+    /// Its role in a `LeaderFollower` team (default `Leader`; other laws ignore it).
+    #[serde(default)]
+    pub role: Role,
 }
 
 impl RobotSpec {
@@ -246,53 +256,6 @@ impl Default for DiffDriveSpec {
             friction: 0.8,
             arm_length: 0.1,
             arm_yaw: true,
-        }
-    }
-}
-
-/// The controller every robot runs.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub enum ControllerSpec {
-    /// The sliding-mode controller of Sec. IV, eq. (17)–(20), with `sgn` replaced by
-    /// `sat(s / eps)` (Sec. VI).
-    SlidingMode {
-        /// Gain along the target direction `k1`, N.
-        k1: f64,
-        /// Gain across the target direction `k2`, N.
-        k2: f64,
-        /// Boundary layer of `s1`, m/s.
-        eps1: f64,
-        /// Boundary layer of `s2`, m/s.
-        eps2: f64,
-    },
-    /// The differential-drive controller of Sec. VI-B, eq. (55): heading and speed sliding
-    /// variables `s_H = wrap(heading - phi)`, `s_V = v - v_des`, wheel torques
-    /// `tau_H = -k_h sat(s_H / eps_h)`, `tau_V = -k_v sat(s_V / eps_v)`.
-    HeadingSpeed {
-        /// Heading gain `k_H`, N m.
-        k_h: f64,
-        /// Speed gain `k_V`, N m.
-        k_v: f64,
-        /// Heading boundary layer `eps_bH`, rad.
-        eps_h: f64,
-        /// Speed boundary layer `eps_bV`, m/s.
-        eps_v: f64,
-        /// As on the hardware (Sec. VII): when given, the law commands wheel accelerations
-        /// instead of torques (`k_h`, `k_v` are then rim accelerations, m/s²), each wheel's
-        /// within this limit (m/s²), and the motor driver turns them into torques with the
-        /// robot's own model (54).
-        #[serde(default)]
-        accel_limit: Option<f64>,
-    },
-}
-
-impl ControllerSpec {
-    /// The boundary layers of the controller's two sliding variables.
-    pub fn boundary_layers(&self) -> [f64; 2] {
-        match *self {
-            ControllerSpec::SlidingMode { eps1, eps2, .. } => [eps1, eps2],
-            ControllerSpec::HeadingSpeed { eps_h, eps_v, .. } => [eps_h, eps_v],
         }
     }
 }

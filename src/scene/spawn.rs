@@ -1,11 +1,9 @@
 //! Turning a scene into entities: the load as one compound rapier body, and one entity per
 //! robot with its sensors, its target, its controller and its command.
 
-use super::{ControllerSpec, Scene, ShapeSpec, TeamMass};
+use super::{RobotKind, Scene, ShapeSpec, TeamMass};
 use crate::control::heading_speed::MotorServo;
-use crate::control::{
-    BroadcastCommand, ForceCommand, ForceLimit, HeadingSpeedGains, SlidingModeGains, SlidingVariables, TransportTarget,
-};
+use crate::control::{BroadcastCommand, ControlLaw, ForceCommand, ForceLimit, SlidingVariables, TransportTarget};
 use crate::events::{CarriedMass, Timeline};
 use crate::physics::energy::{BodyMass, EnergyProbe};
 use crate::physics::{ExternalDisturbance, Load, LoadFrame, LoadState, LoadWrench, WorldOrigin};
@@ -96,33 +94,29 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
     if let Some(spec) = &scene.supervisor {
         commands.spawn((SceneEntity, Supervisor::new(spec, scene.sim.dt)));
     }
-    let layers = BoundaryLayers(scene.controller.boundary_layers());
-    let ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } = scene.controller else {
-        spawn_diff_drive_team(commands, scene, load_entity, origin, target, layers);
+    // The kind makes the robot (body, sensors, actuator, receiver); the law equips it with
+    // what its own system reads.
+    let law = scene.controller.law();
+    let layers = BoundaryLayers(law.band());
+    if scene.robot_kind() == RobotKind::DiffDrive {
+        spawn_diff_drive_team(commands, scene, load_entity, origin, target, layers, law.as_ref());
         return;
-    };
-    let gains = SlidingModeGains { k1, k2, eps1, eps2 };
-    let robots: Vec<_> = scene
-        .robots
-        .iter()
-        .zip(&mass.arms)
-        .enumerate()
-        .map(|(index, (spec, arm))| {
-            let a = DVec2::new(spec.attach.0, spec.attach.1);
-            let position = p0 + DVec2::from_angle(theta0).rotate(a);
+    }
+    for (index, (spec, arm)) in scene.robots.iter().zip(&mass.arms).enumerate() {
+        let a = DVec2::new(spec.attach.0, spec.attach.1);
+        let position = p0 + DVec2::from_angle(theta0).rotate(a);
+        let mut robot = commands.spawn((
+            (SceneEntity, Robot { index, kind: spec.kind }, PointMass { mass_kg: spec.mass }),
             (
-                (SceneEntity, Robot { index, kind: spec.kind }, PointMass { mass_kg: spec.mass }),
-                (
-                    Attachment { in_load: a, in_body: *arm },
-                    RobotKinematics { position, velocity: DVec2::ZERO, heading: theta0 },
-                ),
-                (VelocitySensor::default(), HeadingSensor(theta0)),
-                (target, gains, ForceLimit(spec.max_force_n()), layers),
-                (ForceCommand::default(), SlidingVariables::default(), Actuator::default()),
-            )
-        })
-        .collect();
-    commands.spawn_batch(robots);
+                Attachment { in_load: a, in_body: *arm },
+                RobotKinematics { position, velocity: DVec2::ZERO, heading: theta0 },
+            ),
+            (VelocitySensor::default(), HeadingSensor(theta0)),
+            (target, ForceLimit(spec.max_force_n()), layers),
+            (ForceCommand::default(), SlidingVariables::default(), Actuator::default()),
+        ));
+        law.equip(&mut robot, spec);
+    }
 }
 
 /// Differential-drive robots: each its own body, its centre `arm_length` behind its
@@ -135,11 +129,8 @@ fn spawn_diff_drive_team(
     origin: &WorldOrigin,
     target: TransportTarget,
     layers: BoundaryLayers,
+    law: &dyn ControlLaw,
 ) {
-    let ControllerSpec::HeadingSpeed { k_h, k_v, eps_h, eps_v, accel_limit } = scene.controller else {
-        unreachable!("validation pairs DiffDrive teams with HeadingSpeed")
-    };
-    let gains = HeadingSpeedGains { k_h, k_v, eps_h, eps_v, accel_limit };
     let theta0 = scene.load.pose.theta_deg.to_radians();
     let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
     let share = scene.load.mass / scene.robots.len() as f64;
@@ -202,12 +193,13 @@ fn spawn_diff_drive_team(
             (WheelEncoders::default(), HeadingSensor(heading), VelocitySensor::default(), CompassBias::default()),
             StateEstimate { heading, speed: 0.0 },
             RobotKinematics { position: centre_world, velocity: DVec2::ZERO, heading },
-            (target, gains, layers),
+            (target, layers),
             (WheelTorques::default(), SlidingVariables::default(), Actuator::default(), TyreState::default()),
         ));
         if let Some(sensors) = sensors {
             robot.insert(sensors);
         }
+        law.equip(&mut robot, spec);
     }
 }
 

@@ -260,21 +260,10 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
         }
     }
 
-    match scene.controller {
-        ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } => {
-            c.positive_within("controller.k1", k1, FORCE);
-            c.positive_within("controller.k2", k2, FORCE);
-            c.positive_within("controller.eps1", eps1, LAYER_SPEED);
-            c.positive_within("controller.eps2", eps2, LAYER_SPEED);
-        }
-        ControllerSpec::HeadingSpeed { k_h, k_v, eps_h, eps_v, accel_limit } => {
-            c.positive_within("controller.k_h", k_h, DRIVE_GAIN);
-            c.positive_within("controller.k_v", k_v, DRIVE_GAIN);
-            c.positive_within("controller.eps_h", eps_h, LAYER_ANGLE);
-            c.positive_within("controller.eps_v", eps_v, LAYER_SPEED);
-            if let Some(a) = accel_limit {
-                c.positive_within("controller.accel_limit", a, DRIVE_GAIN);
-            }
+    validate_controller(&mut c, scene, "controller", &scene.controller, kind);
+    if let Some(compare) = &scene.compare {
+        for (key, spec) in compare.entries() {
+            validate_controller(&mut c, scene, &format!("compare.{key}"), &spec, spec.law().kind());
         }
     }
     if let Some(sensors) = &scene.sensors {
@@ -321,18 +310,27 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
         c.positive_within("sensors.tau_speed_s", sensors.tau_speed_s, TIME);
     }
     validate_timeline(&mut c, scene, outline.as_ref());
-    let needed = match kind {
-        RobotKind::PointMass => "SlidingMode",
-        RobotKind::DiffDrive => "HeadingSpeed",
-    };
-    let given = match scene.controller {
-        ControllerSpec::SlidingMode { .. } => "SlidingMode",
-        ControllerSpec::HeadingSpeed { .. } => "HeadingSpeed",
-    };
-    if needed != given && !scene.robots.is_empty() {
-        c.fail("controller", format!("a {} team runs {needed}, got {given}", kind.name()));
-    }
     c.0
+}
+
+/// A controller's numbers within their ranges, its own rules, and its kind the team's.
+fn validate_controller(c: &mut Check, scene: &Scene, path: &str, spec: &ControllerSpec, kind: RobotKind) {
+    use crate::control::Bound;
+    let law = spec.law();
+    for p in law.params() {
+        let at = format!("{path}.{}", p.path);
+        match p.bound {
+            Bound::Positive(lo, hi) => c.positive_within(at, p.value, (lo, hi, p.unit)),
+            Bound::NonNegative(lo, hi) => c.non_negative_within(at, p.value, (lo, hi, p.unit)),
+            Bound::Within(lo, hi) => c.within(at, p.value, (lo, hi, p.unit)),
+        }
+    }
+    for (p, message) in law.check(scene) {
+        c.fail(format!("{path}.{p}"), message);
+    }
+    if law.kind() != kind && !scene.robots.is_empty() {
+        c.fail(path, format!("{} drives {} robots; this team is {}", law.name(), law.kind().name(), kind.name()));
+    }
 }
 
 /// A point of the load frame inside the load's outline (within the attachment tolerance).

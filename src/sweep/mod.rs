@@ -8,8 +8,10 @@
 //!
 //! **Parameters.** Short names: `robots` (team size: a new team of that many robots evenly
 //! spaced along the load's outline, each a copy of robot 0), `k` (both gains `k1 = k2` of the
-//! point-mass law), `eps` (both boundary layers), `k1`, `k2`, `eps1`, `eps2`, `k_h`, `k_v`,
-//! `eps_h`, `eps_v`, `accel_limit` (the controller's fields), `speed` and `direction_deg`
+//! point-mass law), `eps` (both boundary layers), `controller` (the law, by key:
+//! `controller=pi,sliding_mode`; see [`crate::control::registry`]), any parameter of the
+//! scene's law by its name (`k1`, `kp`, `ki`, `force`, `v_min`, `k_h`, `accel_limit`, ...: a
+//! leader–follower team's leader law's too), `speed` and `direction_deg`
 //! (the target), `load_mass`, `load_inertia`, `robot_mass` and `max_force` (every robot),
 //! `noise` (a factor on every sensor error of a scene with `sensors`: the compass's noise,
 //! bias, walk and disturbance, the accelerometer's noise and bias, and the encoders'
@@ -171,8 +173,42 @@ pub fn parse_set(text: &str) -> Result<Param, String> {
     if name.is_empty() {
         return Err(format!("'{text}': empty parameter name"));
     }
+    if name == "controller" {
+        // Names, numbered by their place in [`controller_keys`].
+        let keys = controller_keys();
+        let values = items(values)
+            .iter()
+            .map(|k| {
+                let k = k.trim();
+                keys.iter()
+                    .position(|known| known == k)
+                    .map(|i| i as f64)
+                    .ok_or_else(|| format!("controller: unknown controller '{k}' (known: {})", keys.join(", ")))
+            })
+            .collect::<Result<Vec<f64>, String>>()?;
+        return Ok(Param { name: name.to_string(), values });
+    }
     let values = parse_values(values).map_err(|e| format!("{name}: {e}"))?;
     Ok(Param { name: name.to_string(), values })
+}
+
+/// Whether `name` is a parameter of some built-in law (so that naming it on a scene that runs
+/// another law is an error that says so).
+fn is_law_param(name: &str, scene: &Scene) -> bool {
+    crate::control::registry::KEYS.iter().any(|k| {
+        crate::control::registry::defaults(k, scene).is_some_and(|c| c.law().params().iter().any(|p| p.name == name))
+    })
+}
+
+/// The laws a sweep's `controller` parameter can name, in the order its values number them:
+/// the built-in keys, then the custom laws registered in this process.
+pub fn controller_keys() -> Vec<String> {
+    crate::control::registry::known_keys()
+}
+
+/// A swept value as `sweep.csv` writes it: the law's key for `controller`, else the number.
+pub fn value_label(name: &str, value: f64) -> Option<String> {
+    (name == "controller").then(|| controller_keys().get(value as usize).cloned().unwrap_or_else(|| value.to_string()))
 }
 
 /// The grid of a sweep.
@@ -212,8 +248,12 @@ impl Grid {
             scene = apply(&scene, &param.name, v)
                 .map_err(|e| SweepError(format!("point {p} ({}={v}): {e}", param.name)))?;
         }
-        let assignments: Vec<String> =
-            self.params.iter().zip(&values).map(|(q, v)| format!("{}={v}", q.name)).collect();
+        let assignments: Vec<String> = self
+            .params
+            .iter()
+            .zip(&values)
+            .map(|(q, &v)| format!("{}={}", q.name, value_label(&q.name, v).unwrap_or_else(|| v.to_string())))
+            .collect();
         let text = scene.to_ron();
         let shown = format!("point {p} ({})", assignments.join(", "));
         Scene::from_ron_str(&text, &shown).map_err(|e| SweepError(e.to_string()))
@@ -227,21 +267,47 @@ pub fn apply(scene: &Scene, name: &str, value: f64) -> Result<Scene, String> {
         "noise" => return scale_noise(scene, value),
         _ => {}
     }
-    let controller = match scene.controller {
-        ControllerSpec::SlidingMode { .. } => "SlidingMode",
-        ControllerSpec::HeadingSpeed { .. } => "HeadingSpeed",
-    };
-    let sliding = controller == "SlidingMode";
+    let law = scene.controller.law();
+    let params = law.params();
+    let sliding = matches!(scene.controller, ControllerSpec::SlidingMode { .. });
     let paths: Vec<String> = match name {
+        "controller" => {
+            let key = usize::try_from(value as i64)
+                .ok()
+                .filter(|&k| value.fract() == 0.0 && k < controller_keys().len())
+                .map(|k| controller_keys()[k].clone())
+                .ok_or_else(|| format!("controller: no law numbered {value}"))?;
+            let mut out = scene.clone();
+            out.controller = ControllerSpec::for_key(&key, scene)?;
+            return Ok(out);
+        }
         "k" | "eps" if !sliding => {
             return Err(format!(
-                "'{name}' sets both gains of the SlidingMode law; this scene runs HeadingSpeed: use {name}_h and {name}_v"
+                "'{name}' sets both gains of the SlidingMode law; this scene runs {}: its parameters are {}",
+                law.name(),
+                params.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", ")
             ));
         }
-        "k" => vec!["controller.SlidingMode.k1".into(), "controller.SlidingMode.k2".into()],
-        "eps" => vec!["controller.SlidingMode.eps1".into(), "controller.SlidingMode.eps2".into()],
-        "k1" | "k2" | "eps1" | "eps2" | "k_h" | "k_v" | "eps_h" | "eps_v" | "accel_limit" => {
-            vec![format!("controller.{controller}.{name}")]
+        "k" => vec!["controller.k1".into(), "controller.k2".into()],
+        "eps" => vec!["controller.eps1".into(), "controller.eps2".into()],
+        // Optional on the differential-drive laws: sweeping it turns acceleration commands on.
+        "accel_limit"
+            if matches!(
+                scene.controller,
+                ControllerSpec::HeadingSpeed { .. } | ControllerSpec::HeadingSpeedPI { .. }
+            ) =>
+        {
+            vec!["controller.accel_limit".into()]
+        }
+        short if params.iter().any(|p| p.name == short) => {
+            params.iter().filter(|p| p.name == short).map(|p| format!("controller.{}", p.path)).collect()
+        }
+        other if is_law_param(other, scene) => {
+            return Err(format!(
+                "{other}: not a parameter of this scene's {} law (its parameters: {})",
+                law.name(),
+                params.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", ")
+            ));
         }
         "speed" | "direction_deg" => vec![format!("target.{name}")],
         "load_mass" => vec!["load.mass".into()],
@@ -311,6 +377,11 @@ fn set_path(node: &mut Value, segments: &[&str], value: f64, path: &str) -> Resu
 /// A team of `n` copies of robot 0, evenly spaced along the load's outline (by arc length,
 /// the first half a spacing from the first vertex).
 fn resize_team(scene: &Scene, n: f64) -> Result<Scene, String> {
+    if matches!(scene.controller, ControllerSpec::LeaderFollower { .. }) {
+        return Err(
+            "robots: a LeaderFollower team's roles cannot be made up by a resize; write the team (each robot's role) in the scene".into(),
+        );
+    }
     if n.fract() != 0.0 || !(1.0..=1e6).contains(&n) {
         return Err(format!("robots: a whole number from 1 is needed, got {n}"));
     }
@@ -430,7 +501,7 @@ mod tests {
         );
         assert_eq!(
             apply(&scene, "k_h", 1.0).unwrap_err(),
-            "controller.SlidingMode.k_h: no field 'k_h' (fields here: eps1, eps2, k1, k2)"
+            "k_h: not a parameter of this scene's SlidingMode law (its parameters: k1, k2, eps1, eps2)"
         );
         assert!(apply(&scene, "noise", 2.0).unwrap_err().starts_with("noise: the scene has no sensors"));
         // noise scales every sensor error, the encoders' quantization step included; 0 is ideal.

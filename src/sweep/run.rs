@@ -158,12 +158,20 @@ fn cell(v: f64) -> String {
     if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e7) { format!("{v:e}") } else { format!("{v}") }
 }
 
+/// The swept values of point `p` as cells (a law's key for `controller`).
+fn value_cells(grid: &Grid, p: usize) -> Vec<String> {
+    grid.params
+        .iter()
+        .zip(grid.point(p))
+        .map(|(param, v)| super::value_label(&param.name, v).unwrap_or_else(|| cell(v)))
+        .collect()
+}
+
 /// One run's row (`None`: an interrupt stopped it; it is left for `--resume`). A panic in
 /// the run (a bug) is a `failed` row saying so, and the sweep goes on.
 fn run_point(grid: &Grid, scene: &Scene, p: usize, options: &SweepOptions) -> Option<(String, bool)> {
-    let values = grid.point(p);
     let mut cells: Vec<String> = vec![p.to_string()];
-    cells.extend(values.iter().map(|&v| cell(v)));
+    cells.extend(value_cells(grid, p));
     cells.push(scene.robots.len().to_string());
     let steps = options.steps.unwrap_or_else(|| scene.duration_steps());
     let team = scene.robots.len().to_string();
@@ -197,7 +205,7 @@ fn run_point(grid: &Grid, scene: &Scene, p: usize, options: &SweepOptions) -> Op
 /// The row of a run that failed: its parameters, `failed`, no metrics, the error.
 fn failed_row(grid: &Grid, p: usize, team_size: &str, error: &str) -> String {
     let mut cells: Vec<String> = vec![p.to_string()];
-    cells.extend(grid.point(p).iter().map(|&v| cell(v)));
+    cells.extend(value_cells(grid, p));
     cells.push(team_size.to_string());
     cells.push("failed".into());
     cells.extend(std::iter::repeat_n(String::new(), METRIC_COLUMNS.len() - 3));

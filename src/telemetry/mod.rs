@@ -31,9 +31,11 @@ pub use output::{OutputDir, OutputError};
 pub use summary::Summary;
 pub use timeline::{EVENTS_HEADER, EventMetrics, SupervisorMetrics, TimelineMetrics, record_events, record_supervisor};
 
-use crate::control::{BroadcastCommand, ForceCommand, SlidingVariables, TransportTarget, true_sliding_variables};
+use crate::control::{
+    BroadcastCommand, ForceCommand, LawState, SlidingVariables, TransportTarget, true_sliding_variables,
+};
 use crate::physics::{Load, LoadState, wrap_angle};
-use crate::robot::{BoundaryLayers, Robot, RobotKinematics, TyreState, WheelTorques, Wheels};
+use crate::robot::{Actuator, ActuatorState, BoundaryLayers, Robot, RobotKinematics, TyreState, WheelTorques, Wheels};
 use crate::schedule::{SimClock, SimStep, SimSystems};
 use bevy::math::DVec2;
 use bevy::prelude::*;
@@ -49,9 +51,10 @@ pub const SETTLED_SPEED_FLOOR_M_S: f64 = 1e-3;
 /// `v_des = 0`).
 pub const SETTLED_HEADING_DEG: f64 = 1.0;
 
-/// Header of `load.csv`: the load's own CG, orientation and their rates, and the command in
-/// force (`v_des` m/s, `phi` rad) (SI units).
-pub const LOAD_HEADER: &str = "t,x,y,theta,vx,vy,omega,v_des,phi";
+/// Header of `load.csv`: the load's own CG, orientation and their rates, the command in
+/// force (`v_des` m/s, `phi` rad), and the team's internal force `sum_i |u_i| - |sum_i u_i|`
+/// and effort `sum_i |u_i|` (N; see [`internal_force`]) (SI units).
+pub const LOAD_HEADER: &str = "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort";
 /// Header of `robots.csv` for a point-mass team, long form: one row per robot per recorded
 /// time, at its attachment point: position, velocity, heading, sliding variables (17–18),
 /// commanded force.
@@ -64,12 +67,32 @@ pub const ROBOTS_HEADER: &str = "t,robot,x,y,vx,vy,heading,s1,s2,ux,uy";
 pub const DIFF_DRIVE_ROBOTS_HEADER: &str =
     "t,robot,x,y,vx,vy,heading,s_h,s_v,omega_r,omega_l,tau_r,tau_l,slip_r,slip_l,est_heading,est_speed";
 
-/// The `robots.csv` header of a team of this kind.
-pub fn robots_header(kind: crate::scene::RobotKind) -> &'static str {
-    match kind {
+/// The `robots.csv` header of a scene: its kind's columns, then the columns its law declares
+/// ([`crate::control::ControlLaw::state_columns`], e.g. a PI law's integrals `z1,z2`).
+pub fn robots_header(scene: &crate::scene::Scene) -> String {
+    let mut header = match scene.robot_kind() {
         crate::scene::RobotKind::PointMass => ROBOTS_HEADER,
         crate::scene::RobotKind::DiffDrive => DIFF_DRIVE_ROBOTS_HEADER,
     }
+    .to_string();
+    for column in scene.controller.law().state_columns() {
+        header.push(',');
+        header.push_str(column);
+    }
+    header
+}
+
+/// The team's internal force and effort from the robots' applied forces (world frame, N):
+/// `(sum_i |u_i| - |sum_i u_i|, sum_i |u_i|)`. The internal force is what the robots spend
+/// pushing against each other through the load: 0 when all push the same way, the whole
+/// effort when their forces cancel.
+pub fn internal_force(forces: impl IntoIterator<Item = DVec2>) -> (f64, f64) {
+    let (mut sum, mut effort) = (DVec2::ZERO, 0.0);
+    for u in forces {
+        sum += u;
+        effort += u.length();
+    }
+    ((effort - sum.length()).max(0.0), effort)
 }
 
 /// Metrics of a run, updated at every observed step.
@@ -97,6 +120,14 @@ pub struct RunMetrics {
     pub last_state: LoadState,
     /// The team's boundary layers in force at the last observed step (m/s or rad).
     pub layers: [f64; 2],
+    /// Sum over the observed steps of the internal force, N.
+    pub internal_sum_n: f64,
+    /// Largest internal force, N.
+    pub internal_max_n: f64,
+    /// Sum over the observed steps of the effort, N.
+    pub effort_sum_n: f64,
+    /// Observed steps counted in the sums.
+    pub force_samples: u64,
     /// Step length, s.
     pub dt: f64,
 }
@@ -114,8 +145,22 @@ impl RunMetrics {
             max_rotation_rad: 0.0,
             last_state: LoadState::default(),
             layers: [0.0; 2],
+            internal_sum_n: 0.0,
+            internal_max_n: 0.0,
+            effort_sum_n: 0.0,
+            force_samples: 0,
             dt,
         }
+    }
+
+    /// Mean internal force over the run, N.
+    pub fn mean_internal_force_n(&self) -> f64 {
+        if self.force_samples == 0 { 0.0 } else { self.internal_sum_n / self.force_samples as f64 }
+    }
+
+    /// Mean effort over the run, N.
+    pub fn mean_effort_n(&self) -> f64 {
+        if self.force_samples == 0 { 0.0 } else { self.effort_sum_n / self.force_samples as f64 }
     }
 
     /// The first time after which a condition held to the end, if it held for at least
@@ -260,6 +305,8 @@ pub struct Recorder {
     pub samples: Option<Samples>,
     /// After each event, and the supervisor's (see `timeline`).
     pub timeline: TimelineMetrics,
+    /// How many of [`LawState`]'s values `robots.csv` carries (the law's state columns).
+    pub state_columns: usize,
     time_decimals: usize,
 }
 
@@ -274,6 +321,7 @@ impl Recorder {
             output,
             samples: None,
             timeline: TimelineMetrics::default(),
+            state_columns: 0,
             time_decimals,
         }
     }
@@ -289,13 +337,27 @@ impl Plugin for TelemetryPlugin {
 }
 
 type RobotRow<'a> = (
-    &'a Robot,
-    &'a RobotKinematics,
-    &'a BoundaryLayers,
-    &'a SlidingVariables,
+    (&'a Robot, &'a RobotKinematics, &'a BoundaryLayers, &'a SlidingVariables, &'a Actuator),
     Option<&'a ForceCommand>,
     Option<(&'a Wheels, &'a WheelTorques, &'a TyreState, &'a crate::sensors::StateEstimate)>,
+    Option<&'a LawState>,
 );
+
+/// The force a robot applies this step: a point mass's command as its actuator passes it
+/// (held when stuck, none when failed), or the ground's force on a differential-drive
+/// robot's tyres (of the step before: the wheels act in the actuation phase), N.
+fn applied_force(row: &RobotRow) -> DVec2 {
+    let (_, actuator) = (row.0.0, row.0.4);
+    match (row.1, row.2) {
+        (Some(u), _) => match actuator.state {
+            ActuatorState::Working => u.0,
+            ActuatorState::Stuck => DVec2::new(actuator.held[0], actuator.held[1]),
+            ActuatorState::Failed => DVec2::ZERO,
+        },
+        (None, Some((_, _, tyres, _))) => tyres.force,
+        (None, None) => DVec2::ZERO,
+    }
+}
 
 /// Updates the metrics with the state at `t_k` and, every `record_every` steps, writes it.
 pub fn record(
@@ -320,16 +382,21 @@ pub fn record(
     let direction = DVec2::from_angle(command.direction);
     m.max_lateral_drift_m = m.max_lateral_drift_m.max(direction.perp_dot(state.position - m.segment_start).abs());
     m.max_rotation_rad = m.max_rotation_rad.max((state.theta - theta0).abs());
-    let outside = robots.iter().any(|(robot, truth, layers, ..)| {
+    let outside = robots.iter().any(|((robot, truth, layers, ..), ..)| {
         let s = true_sliding_variables(robot.kind, truth, &command);
         s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1]
     });
     if outside {
         m.last_outside_layer = Some(step);
     }
-    if let Some((_, _, layers, ..)) = robots.iter().next() {
+    if let Some(((_, _, layers, ..), ..)) = robots.iter().next() {
         m.layers = layers.0;
     }
+    let (internal, effort) = internal_force(robots.iter().map(|row| applied_force(&row)));
+    m.internal_sum_n += internal;
+    m.effort_sum_n += effort;
+    m.internal_max_n = m.internal_max_n.max(internal);
+    m.force_samples += 1;
     if !load_settled(state.velocity, &command) {
         m.last_unsettled = Some(step);
     }
@@ -340,7 +407,7 @@ pub fn record(
     if let Some(samples) = recorder.samples.as_mut() {
         let mut sampled: Vec<(usize, DVec2, [f64; 2])> = robots
             .iter()
-            .map(|(robot, truth, ..)| {
+            .map(|((robot, truth, ..), ..)| {
                 let s = true_sliding_variables(robot.kind, truth, &command);
                 (robot.index, truth.position, [s.s1, s.s2])
             })
@@ -357,14 +424,24 @@ pub fn record(
     out.write_load(|w| {
         writeln!(
             w,
-            "{t:.d$},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9}",
-            s.position.x, s.position.y, s.theta, s.velocity.x, s.velocity.y, s.omega, command.speed, command.direction
+            "{t:.d$},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9}",
+            s.position.x,
+            s.position.y,
+            s.theta,
+            s.velocity.x,
+            s.velocity.y,
+            s.omega,
+            command.speed,
+            command.direction,
+            internal,
+            effort
         )
     });
+    let state_columns = recorder.state_columns;
     out.write_robots(|w| {
-        for (robot, k, _, sv, force, drive) in &robots {
+        for ((robot, k, _, sv, _), force, drive, law) in &robots {
             match (force, drive) {
-                (Some(u), _) => writeln!(
+                (Some(u), _) => write!(
                     w,
                     "{t:.d$},{},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9}",
                     robot.index,
@@ -378,7 +455,7 @@ pub fn record(
                     u.0.x,
                     u.0.y
                 )?,
-                (None, Some((wheels, tau, tyres, est))) => writeln!(
+                (None, Some((wheels, tau, tyres, est))) => write!(
                     w,
                     "{t:.d$},{},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9}",
                     robot.index,
@@ -398,8 +475,13 @@ pub fn record(
                     est.heading,
                     est.speed
                 )?,
-                (None, None) => {}
+                (None, None) => continue,
             }
+            let z = law.map(|l| l.0).unwrap_or_default();
+            for v in &z[..state_columns] {
+                write!(w, ",{v:.9}")?;
+            }
+            writeln!(w)?;
         }
         Ok(())
     });
@@ -450,6 +532,7 @@ mod tests {
                 RobotKinematics { position: DVec2::ZERO, velocity: DVec2::from_angle(heading) * 0.1, heading },
                 BoundaryLayers([0.01, 0.1]),
                 SlidingVariables { s1: 0.0, s2: 0.0 },
+                Actuator::default(),
             ));
             for _ in 0..1500 {
                 world.run_system_once(record).unwrap();

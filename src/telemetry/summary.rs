@@ -25,10 +25,13 @@ pub struct Summary {
     pub target_speed_m_s: f64,
     /// The target direction `phi` in force at the end of the run, degrees.
     pub target_direction_deg: f64,
+    /// The law the team ran, by its key (`sliding_mode`, `pi`, ..., or a custom law's name).
+    pub controller: String,
     /// The team's two sliding variables: `["s1", "s2"]` (point masses, eq. 17–18) or
     /// `["s_h", "s_v"]` (differential drive, eq. 55).
     pub sliding_variables: [&'static str; 2],
-    /// Their boundary layers (m/s, or rad for `s_h`).
+    /// Their boundary layers (m/s, or rad for `s_h`); for a law without any, the band
+    /// convergence is judged in (`crate::control::registry::CONVERGENCE_BAND`).
     pub boundary_layers: [f64; 2],
     /// How long a convergence or settling must have held before the end to count, s.
     pub dwell_s: f64,
@@ -62,6 +65,13 @@ pub struct Summary {
     pub final_speed_along_m_s: f64,
     /// Final load CG speed across `phi` (positive to the left), m/s.
     pub final_speed_across_m_s: f64,
+    /// Mean over the run's steps of the internal force `sum_i |u_i| - |sum_i u_i|`, N: what the
+    /// robots spend pushing against each other through the load.
+    pub mean_internal_force_n: f64,
+    /// Its largest value, N.
+    pub max_internal_force_n: f64,
+    /// Mean of the effort `sum_i |u_i|`, N.
+    pub mean_effort_n: f64,
     /// After each event of the timeline: its time, the team's recovery, the largest speed
     /// error and lateral offset until the next (see `crate::telemetry::timeline`).
     pub events: Vec<super::EventMetrics>,
@@ -96,6 +106,14 @@ impl fmt::Display for Summary {
             ("max rotation", format!("{:.3e} rad", self.max_rotation_rad)),
             ("final speed along", format!("{:.6} m/s", self.final_speed_along_m_s)),
             ("final speed across", format!("{:.3e} m/s", self.final_speed_across_m_s)),
+            ("controller", self.controller.clone()),
+            (
+                "internal force",
+                format!(
+                    "mean {:.4} N, max {:.4} N (effort {:.4} N)",
+                    self.mean_internal_force_n, self.max_internal_force_n, self.mean_effort_n
+                ),
+            ),
             ("wall time", format!("{:.3} s ({:.0} steps/s)", self.wall_s, self.steps_per_s)),
             ("real-time factor", format!("{:.1}x", self.real_time_factor)),
         ];

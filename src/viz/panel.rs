@@ -98,7 +98,9 @@ fn contents(ui: &mut egui::Ui, host: &mut super::host::SimHost, state: &mut VizS
 
     ui.separator();
     ui.label("Broadcast command (every robot):");
-    broadcast_editor(ui, &mut state.broadcast);
+    if let Some(spec) = broadcast_editor(ui, &mut state.broadcast, &scene) {
+        state.controller_request = Some(spec);
+    }
     analysis(ui, host, state);
     if scene.sensors.is_some() {
         let world = host.sim.app.world_mut();
@@ -158,41 +160,59 @@ fn contents(ui: &mut egui::Ui, host: &mut super::host::SimHost, state: &mut VizS
     }
 }
 
-/// The broadcast command and the gains, editable. The scene's values are shown as they are
-/// (no range clamps what is not edited); a drag or an entry stays in the values validation
-/// accepts (`v_des >= 0`, gains `>= 0`, layers `> 0`).
-pub(super) fn broadcast_editor(ui: &mut egui::Ui, b: &mut super::window::Broadcast) {
-    fn value(v: &mut f64, step: f64, lo: f64) -> egui::DragValue<'_> {
-        egui::DragValue::new(v).speed(step).range(lo..=f64::INFINITY).clamp_existing_to_range(false)
+/// The broadcast command and the gains, editable, and a controller picker. The scene's values
+/// are shown as they are (no range clamps what is not edited); a drag or an entry stays in the
+/// values validation accepts (`v_des >= 0`, each gain within its law's declared bound).
+/// Returns the law picked, if another was (the window restarts the run with it).
+pub(super) fn broadcast_editor(
+    ui: &mut egui::Ui,
+    b: &mut super::window::Broadcast,
+    scene: &crate::scene::Scene,
+) -> Option<ControllerSpec> {
+    use crate::control::Bound;
+    fn value(v: &mut f64, step: f64, lo: f64, hi: f64) -> egui::DragValue<'_> {
+        egui::DragValue::new(v).speed(step).range(lo..=hi).clamp_existing_to_range(false)
     }
+    let mut picked = None;
+    let current = b.controller.key();
+    let kind = scene.robot_kind();
+    egui::ComboBox::from_label("controller").selected_text(current.clone()).show_ui(ui, |ui| {
+        for key in crate::control::registry::known_keys() {
+            let Ok(spec) = ControllerSpec::for_key(&key, scene) else { continue };
+            if spec.law().kind() != kind {
+                continue;
+            }
+            if ui.selectable_label(key == current, &key).clicked() && key != current {
+                picked = Some(spec);
+            }
+        }
+    });
     egui::Grid::new("broadcast").num_columns(4).show(ui, |ui| {
         ui.label("v_des m/s");
-        ui.add(value(&mut b.speed, 0.005, 0.0));
+        ui.add(value(&mut b.speed, 0.005, 0.0, f64::INFINITY));
         ui.label("phi °");
         ui.add(egui::DragValue::new(&mut b.direction_deg).speed(1.0));
         ui.end_row();
-        let gain = |ui: &mut egui::Ui, label: &str, v: &mut f64, step: f64, lo: f64| {
-            ui.label(label);
-            ui.add(value(v, step, lo));
-        };
-        match &mut b.controller {
-            ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } => {
-                gain(ui, "k1 N", k1, 0.01, 0.0);
-                gain(ui, "k2 N", k2, 0.01, 0.0);
-                ui.end_row();
-                gain(ui, "eps1 m/s", eps1, 0.001, 1e-9);
-                gain(ui, "eps2 m/s", eps2, 0.001, 1e-9);
+        // The law's own numbers, as it declares them, two a row.
+        for (i, p) in b.controller.law().params().into_iter().enumerate() {
+            let (lo, hi) = match p.bound {
+                Bound::Positive(lo, hi) | Bound::NonNegative(lo, hi) | Bound::Within(lo, hi) => (lo, hi),
+            };
+            let mut v = p.value;
+            let step = if v != 0.0 { v.abs() * 0.01 } else { 1e-3 };
+            ui.label(format!("{} {}", p.path, p.unit));
+            if ui.add(value(&mut v, step, lo, hi)).changed()
+                && let Ok(spec) = b.controller.with_param(&p.path, v)
+            {
+                b.controller = spec;
             }
-            ControllerSpec::HeadingSpeed { k_h, k_v, eps_h, eps_v, .. } => {
-                gain(ui, "k_H", k_h, 0.001, 0.0);
-                gain(ui, "k_V", k_v, 0.001, 0.0);
+            if i % 2 == 1 {
                 ui.end_row();
-                gain(ui, "eps_H rad", eps_h, 0.001, 1e-9);
-                gain(ui, "eps_V m/s", eps_v, 0.001, 1e-9);
             }
         }
         ui.end_row();
     });
+    picked
 }
 
 /// The stability analysis of Sec. V for the scene with the broadcast's target and gains, on
@@ -295,12 +315,9 @@ fn plots(ui: &mut egui::Ui, host: &super::host::SimHost, state: &VizState, palet
     let eps = state.broadcast.controller.boundary_layers();
     // At most ~1000 points a line, and at most 20 robots' lines, to keep frames short.
     let stride = (s.t.len() / 1000).max(1);
-    let names = match state.broadcast.controller {
-        ControllerSpec::SlidingMode { .. } => ["s1 (m/s)", "s2 (m/s)"],
-        ControllerSpec::HeadingSpeed { .. } => ["s_H (rad)", "s_V (m/s)"],
-    };
+    let names = state.broadcast.controller.law().variables().map(|(n, unit)| format!("{n} ({unit})"));
     for (k, name) in names.iter().enumerate() {
-        ui.label(*name);
+        ui.label(name);
         Plot::new(format!("s{k}")).height(110.0).include_y(eps[k] * 1.5).include_y(-eps[k] * 1.5).show(ui, |p| {
             for (i, series) in s.s.iter().enumerate().take(20) {
                 let pts: PlotPoints = s.t.iter().zip(series).step_by(stride).map(|(t, v)| [*t, v[k]]).collect();
@@ -346,12 +363,20 @@ mod tests {
             ControllerSpec::SlidingMode { k1: 500.0, k2: 250.0, eps1: 1e-7, eps2: 2e-7 },
             ControllerSpec::HeadingSpeed { k_h: 500.0, k_v: 300.0, eps_h: 1e-7, eps_v: 3e-7, accel_limit: None },
         ] {
+            let scene = if matches!(controller, ControllerSpec::SlidingMode { .. }) {
+                crate::scene::Scene::embedded_default()
+            } else {
+                crate::scene::Scene::from_ron_str(include_str!("../../scenes/paper_pheeno.ron"), "paper_pheeno")
+                    .unwrap()
+            };
             let before = Broadcast { speed: 5.0, direction_deg: 720.0, controller };
             let mut shown = before.clone();
             let ctx = egui::Context::default();
             ctx.set_fonts(egui::FontDefinitions::empty());
             for _ in 0..2 {
-                let output = ctx.run_ui(Default::default(), |ui| broadcast_editor(ui, &mut shown));
+                let output = ctx.run_ui(Default::default(), |ui| {
+                    assert!(broadcast_editor(ui, &mut shown, &scene).is_none());
+                });
                 output.drop_without_applying_deltas();
             }
             assert_eq!(shown, before);

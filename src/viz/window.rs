@@ -4,7 +4,7 @@
 use super::draw::{self, Palette};
 use super::host::{SimHost, StepBudget};
 use super::panel;
-use crate::control::{BroadcastCommand, HeadingSpeedGains, SlidingModeGains, TransportTarget};
+use crate::control::{BroadcastCommand, TransportTarget};
 use crate::physics::{ExternalDisturbance, Load, LoadFrame};
 use crate::robot::{Actuator, ActuatorState, Attachment, BoundaryLayers, DiffDrive, Robot, RobotKinematics};
 use crate::scene::{ControllerSpec, DEFAULT_SCENE_NAME, Scene};
@@ -102,6 +102,10 @@ pub struct VizState {
     pub selected: usize,
     /// A scene to load on the next frame (picked, or a reset).
     pub load_request: Option<usize>,
+    /// Restart the run with this controller (the panel's picker).
+    pub controller_request: Option<ControllerSpec>,
+    /// The controller and gains the robots run now.
+    pub applied_controller: ControllerSpec,
     /// The current drag.
     pub drag: Option<Drag>,
     /// Last frame's duration, s (smoothed).
@@ -207,6 +211,8 @@ pub fn run_window(options: WindowOptions) -> Result<(), String> {
         scenes,
         selected,
         load_request: None,
+        controller_request: None,
+        applied_controller: options.scene.controller.clone(),
         drag: None,
         frame_s: 1.0 / 60.0,
         real_time_factor: 0.0,
@@ -367,12 +373,25 @@ fn load_requested_scene(
     materials: ResMut<Assets<ColorMaterial>>,
     mut windows: Query<&mut Window, With<PrimaryWindow>>,
 ) {
-    let Some(index) = state.load_request.take() else {
+    let switch = state.controller_request.take();
+    let Some(index) = state.load_request.take().or(switch.as_ref().map(|_| state.selected)) else {
         return;
     };
-    let (label, path) = state.scenes[index].clone();
+    let (mut label, path) = state.scenes[index].clone();
     // A file that cannot be run: its one-line reason in the panel, and the current run goes on.
-    match SimHost::open(path) {
+    let opened = match switch {
+        // Another law on the same scene: a fresh run of it (validated as a file would be).
+        Some(spec) => {
+            let mut scene = host.0.sim.scene().clone();
+            label = format!("{label} with {}", spec.key());
+            scene.controller = spec;
+            Scene::from_ron_str(&scene.to_ron(), &label)
+                .map_err(|e| e.to_string())
+                .and_then(|s| SimHost::new(&s, host.0.scene_path.clone()).map_err(|e| e.to_string()))
+        }
+        None => SimHost::open(path),
+    };
+    match opened {
         Ok(h) => host.0 = h,
         Err(e) => {
             state.status = e;
@@ -386,6 +405,7 @@ fn load_requested_scene(
     spawn_scene_visuals(commands, &scene, &palette, meshes, materials);
     state.selected = index;
     state.broadcast = Broadcast::of(&scene);
+    state.applied_controller = scene.controller.clone();
     state.last_command = None;
     state.analysis = None;
     state.budget.carry_s = 0.0;
@@ -498,36 +518,25 @@ fn mouse(
 
 /// Broadcasts the panel's command (the simulation delivers it to every robot and measures
 /// the run against it) and writes the gains into every robot when the panel changed them.
-fn broadcast_to_robots(host: &mut SimHost, b: &Broadcast) {
+fn broadcast_to_robots(host: &mut SimHost, b: &Broadcast, applied: &mut ControllerSpec) {
     let world = host.sim.app.world_mut();
     let command = BroadcastCommand(TransportTarget { speed: b.speed, direction: b.direction_deg.to_radians() });
     if *world.resource::<BroadcastCommand>() != command {
         world.insert_resource(command);
     }
-    let layers = BoundaryLayers(b.controller.boundary_layers());
+    if *applied == b.controller || b.controller.variant() != applied.variant() {
+        return;
+    }
+    // The same law with new gains: the law puts them into every robot that runs it.
+    let law = b.controller.law();
+    let layers = BoundaryLayers(law.band());
     for mut l in world.query::<&mut BoundaryLayers>().iter_mut(world) {
         if *l != layers {
             *l = layers;
         }
     }
-    match b.controller {
-        ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } => {
-            let gains = SlidingModeGains { k1, k2, eps1, eps2 };
-            for mut g in world.query::<&mut SlidingModeGains>().iter_mut(world) {
-                if *g != gains {
-                    *g = gains;
-                }
-            }
-        }
-        ControllerSpec::HeadingSpeed { k_h, k_v, eps_h, eps_v, accel_limit } => {
-            let gains = HeadingSpeedGains { k_h, k_v, eps_h, eps_v, accel_limit };
-            for mut g in world.query::<&mut HeadingSpeedGains>().iter_mut(world) {
-                if *g != gains {
-                    *g = gains;
-                }
-            }
-        }
-    }
+    law.retune(world);
+    *applied = b.controller.clone();
 }
 
 /// Steps the simulation by this frame's share of simulated time.
@@ -545,7 +554,9 @@ fn drive(mut host: NonSendMut<Host>, mut state: ResMut<VizState>, time: Res<Time
         state.broadcast.direction_deg = crate::telemetry::degrees(current.direction);
     }
     let broadcast = state.broadcast.clone();
-    broadcast_to_robots(&mut host.0, &broadcast);
+    let mut applied = state.applied_controller.clone();
+    broadcast_to_robots(&mut host.0, &broadcast, &mut applied);
+    state.applied_controller = applied;
     state.last_command = Some(host.0.sim.world().resource::<BroadcastCommand>().0);
     let dt = host.0.sim.scene().sim.dt;
     let steps = if state.step_once {

@@ -89,6 +89,7 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
                 max_force: Some(max_force),
                 heading_deg: None,
                 drive: None,
+                role: Default::default(),
             }
         })
         .collect();
@@ -109,6 +110,7 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
         sensors: None,
         events: Vec::new(),
         supervisor: None,
+        compare: None,
     }
 }
 
@@ -127,4 +129,22 @@ pub fn run(args: &[&str]) -> (i32, String, String) {
         String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
+}
+
+/// Steps the app and the reference side by side; returns the largest position and orientation
+/// differences of the load, with rapier's half-step offset taken out.
+pub fn reference_errors(scene: &Scene, steps: u64) -> (f64, f64) {
+    let mut sim = cotransport::app::Simulation::new(scene);
+    let mut reference = cotransport::reference::Reference::new(scene, 4);
+    let h = scene.sim.dt / 2.0;
+    let (mut dp, mut dth) = (0.0f64, 0.0f64);
+    for _ in 0..steps {
+        sim.step().unwrap();
+        reference.step();
+        let s = sim.load_state();
+        let (p, v) = (reference.load_position(), reference.load_velocity());
+        dp = dp.max((s.position.x - p.x - v.x * h).hypot(s.position.y - p.y - v.y * h));
+        dth = dth.max((s.theta - reference.theta() - reference.omega() * h).abs());
+    }
+    (dp, dth)
 }
