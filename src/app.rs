@@ -244,6 +244,10 @@ impl Simulation {
         let m = &world.resource::<Recorder>().metrics;
         let dt = self.scene.sim.dt;
         let (along, across) = m.final_speed_along_across();
+        let counts = world
+            .try_query::<&crate::radio::Radio>()
+            .and_then(|mut q| q.iter(world).next().map(|r| r.counts))
+            .unwrap_or_default();
         let simulated_s = steps as f64 * dt;
         let wall_s = self.wall_s;
         Summary {
@@ -272,6 +276,14 @@ impl Simulation {
             mean_internal_force_n: m.mean_internal_force_n(),
             max_internal_force_n: m.internal_max_n,
             mean_effort_n: m.mean_effort_n(),
+            final_disagreement_deg: m.disagreement_deg,
+            // Only robots with bearings of their own can disagree.
+            agreed_at_s: m.agreed_at_s().filter(|_| self.scene.bearing.is_some()),
+            heading_error_final_deg: m.heading_error_deg,
+            messages_sent: counts.sent,
+            messages_delivered: counts.delivered,
+            messages_lost: counts.lost,
+            radio: self.scene.radio.clone().filter(|_| self.scene.consensus.is_some()),
             events: world.resource::<Recorder>().timeline.finished(dt),
             supervisor: world.resource::<Recorder>().timeline.supervisor.clone(),
             wall_s,

@@ -4,7 +4,7 @@
 //! row the mean over the trials).
 //!
 //! A controller is named by its key (`sliding_mode`, `pi`, `proportional`, `constant_push`,
-//! `leader_follower`, `heading_speed`, `heading_speed_pi`, or a registered custom law's
+//! `leader_follower`, `intent_follower`, `heading_speed`, `heading_speed_pi`, or a registered custom law's
 //! name). Its gains: the scene's own controller when it is that law, else the scene's
 //! `compare: (...)` entry, else the law's default for the scene
 //! ([`crate::control::registry::defaults`]).

@@ -21,6 +21,7 @@ pub mod events;
 pub mod figures;
 pub mod lifecycle;
 pub mod physics;
+pub mod radio;
 pub mod reference;
 pub mod robot;
 pub mod scene;
@@ -88,6 +89,7 @@ impl PluginGroup for CotransportPlugins {
             .add(supervisor::SupervisorPlugin)
             .add(robot::RobotPlugin { kind: self.kind })
             .add(sensors::SensorPlugin { kind: self.kind })
+            .add(radio::RadioPlugin)
             .add(control::ControlPlugin { controller: self.controller })
             .add(telemetry::TelemetryPlugin)
     }

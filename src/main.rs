@@ -48,7 +48,8 @@ struct CompareArgs {
     #[arg(long, value_name = "FILE")]
     scene: Option<PathBuf>,
     /// The controllers, comma-separated: sliding_mode, pi, proportional, constant_push,
-    /// leader_follower (point masses), heading_speed, heading_speed_pi (differential drive).
+    /// leader_follower, intent_follower (point masses), heading_speed, heading_speed_pi
+    /// (differential drive).
     /// Gains: the scene's own law, its `compare: (...)` entry, or the law's default.
     #[arg(long, value_name = "KEYS", value_delimiter = ',', required = true)]
     controllers: Vec<String>,

@@ -44,6 +44,10 @@ enum RefLaw {
     Push { force: f64 },
     /// `min(force, limit)` along the robot's own velocity when `|v| > v_min`.
     Follower { force: f64, v_min: f64 },
+    /// An intent-inferring follower: `w += gamma dt (v + tau a - w)`, then (17)–(20) with
+    /// `k`, `eps` toward `(|w|, atan2 w)` within `min(force, limit)`, if `|w| > v_min`; its
+    /// state `z` holds `w`, and `a` comes from the velocity of the step before.
+    Intent { k: f64, eps: f64, gamma: f64, tau: f64, force: f64, v_min: f64 },
 }
 
 impl RefLaw {
@@ -57,9 +61,21 @@ impl RefLaw {
         })
     }
 
+    fn follower_of(spec: &ControllerSpec) -> Option<RefLaw> {
+        Some(match *spec {
+            ControllerSpec::LeaderFollower { force, v_min, .. } => RefLaw::Follower { force, v_min },
+            ControllerSpec::IntentFollower { k, eps, gamma, tau, force, v_min, .. } => {
+                RefLaw::Intent { k, eps, gamma, tau, force, v_min }
+            }
+            _ => return None,
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn force(
         &self,
         v: Vector2<f64>,
+        v_prev: Option<Vector2<f64>>,
         speed: f64,
         phi: f64,
         limit: f64,
@@ -87,6 +103,16 @@ impl RefLaw {
             RefLaw::Follower { force, v_min } => {
                 let n = (v.x * v.x + v.y * v.y).sqrt();
                 (if n > v_min { v * (force.min(limit) / n) } else { Vector2::zeros() }, z)
+            }
+            RefLaw::Intent { k, eps, gamma, tau, force, v_min } => {
+                let a = v_prev.map_or(Vector2::zeros(), |p| (v - p) / dt);
+                let w = z + (v + a * tau - z) * (gamma * dt);
+                let n = (w.x * w.x + w.y * w.y).sqrt();
+                if n <= v_min {
+                    return (Vector2::zeros(), w);
+                }
+                let own = RefLaw::Sliding { k: [k, k], eps: [eps, eps] };
+                (own.force(v, None, n, w.y.atan2(w.x), force.min(limit), Vector2::zeros(), dt).0, w)
             }
         }
     }
@@ -159,8 +185,18 @@ pub struct Reference {
     speed: f64,
     /// `phi`, rad.
     phi: f64,
-    /// Each robot's law and its integral `z` (target frame, m).
+    /// Each robot's law and its state `z` (a PI's integral, m; a follower's estimate, m/s).
     laws: Vec<(RefLaw, Vector2<f64>)>,
+    /// Each robot's velocity at the step before (the intent followers' acceleration).
+    v_prev: Vec<Option<Vector2<f64>>>,
+    /// Each robot's own command `(v_des, phi)` as its receiver holds it.
+    targets: Vec<(f64, f64)>,
+    /// Which robots have a receiver (a leader–follower team's followers have none).
+    receivers: Vec<bool>,
+    /// Each robot's bearing bias, rad, when robots measure their own bearings.
+    bearings: Option<Vec<f64>>,
+    /// The consensus over the radio, if any.
+    consensus: Option<RefConsensus>,
     dt: f64,
     substeps: u32,
     /// Viscous drag `(linear N s/m, angular N m s)`, if any.
@@ -172,6 +208,21 @@ pub struct Reference {
     actuators: Vec<(u8, Vector2<f64>)>,
     /// Pushes: `[from, until)` steps, world force (N), load-frame point (m).
     pushes: Vec<(u64, u64, Vector2<f64>, Vector2<f64>)>,
+}
+
+/// Average consensus over a lossless radio, implemented again: on every `period`-th step each
+/// robot's `x` goes to each neighbour, arriving `delay` steps later; on the same ticks each
+/// robot moves `x += eps sum (x_j - x) + beta (m - x)` with what arrived since its last tick.
+#[derive(Debug, Clone)]
+struct RefConsensus {
+    eps: f64,
+    beta: f64,
+    period: u64,
+    delay: u64,
+    links: Vec<Vec<usize>>,
+    x: Vec<Vector2<f64>>,
+    in_flight: Vec<(u64, usize, Vector2<f64>)>,
+    inbox: Vec<Vec<Vector2<f64>>>,
 }
 
 /// The first step of an event at `at` (s): the first `k` with `k dt >= at - dt / 2`.
@@ -207,9 +258,9 @@ impl Reference {
         let theta = scene.load.pose.theta_deg.to_radians();
         let p_load = Vector2::new(scene.load.pose.x, scene.load.pose.y);
         let laws = match &scene.controller {
-            ControllerSpec::LeaderFollower { leader, force, v_min } => {
+            spec @ (ControllerSpec::LeaderFollower { leader, .. } | ControllerSpec::IntentFollower { leader, .. }) => {
                 let lead = RefLaw::of(leader)?;
-                let follow = RefLaw::Follower { force: *force, v_min: *v_min };
+                let follow = RefLaw::follower_of(spec).expect("a follower law");
                 scene
                     .robots
                     .iter()
@@ -218,9 +269,65 @@ impl Reference {
             }
             spec => vec![(RefLaw::of(spec)?, Vector2::zeros()); scene.robots.len()],
         };
+        let receivers: Vec<bool> = match &scene.controller {
+            ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. } => {
+                scene.robots.iter().map(|r| r.role == Role::Leader).collect()
+            }
+            _ => vec![true; scene.robots.len()],
+        };
+        // Each robot's own bearing: the bias drawn as the simulation draws it (the same
+        // seeded stream: an input, like the scene's numbers), no noise, no loss.
+        let bearings: Option<Vec<f64>> = match &scene.bearing {
+            None => None,
+            Some(b) if b.noise_deg > 0.0 => return Err("the exact reference models noiseless bearings".into()),
+            Some(b) if b.hz.is_some_and(|hz| (hz * scene.sim.dt - 1.0).abs() > 1e-9) => {
+                return Err("the exact reference models bearings sampled every step".into());
+            }
+            Some(b) => Some(
+                (0..scene.robots.len())
+                    .map(|i| crate::radio::BearingSensor::new(b, scene.sim.seed, i, scene.sim.dt).bias)
+                    .collect(),
+            ),
+        };
+        if scene.radio.as_ref().is_some_and(|r| r.loss > 0.0) {
+            return Err("the exact reference models a radio without loss".into());
+        }
         if scene.robots.iter().any(|r| r.max_force.is_none()) {
             return Err("the exact reference models point-mass teams only".into());
         }
+        let phi0 = scene.target.direction_deg.to_radians();
+        let consensus = match (&scene.radio, scene.consensus, &bearings) {
+            (Some(radio), Some(gains), Some(b)) => {
+                let positions: Vec<Vector2<f64>> = r.iter().map(|ri| p_load + Rotation2::new(theta) * ri).collect();
+                let period = ((1.0f64 / (radio.rate_hz * scene.sim.dt)).round() as u64).max(1);
+                Some(RefConsensus {
+                    eps: gains.eps,
+                    beta: gains.beta,
+                    period,
+                    delay: radio.delay_steps,
+                    links: (0..r.len())
+                        .map(|a| {
+                            (0..r.len())
+                                .filter(|&b| {
+                                    a != b
+                                        && match (&radio.graph, radio.range_m) {
+                                            (Some(g), _) => {
+                                                g.iter().any(|&(i, j)| (i == a && j == b) || (i == b && j == a))
+                                            }
+                                            (None, Some(range)) => (positions[a] - positions[b]).norm() <= range,
+                                            _ => false,
+                                        }
+                                })
+                                .collect()
+                        })
+                        .collect(),
+                    x: b.iter().map(|bi| Vector2::new((phi0 + bi).cos(), (phi0 + bi).sin())).collect(),
+                    in_flight: Vec::new(),
+                    inbox: vec![Vec::new(); r.len()],
+                })
+            }
+            _ => None,
+        };
         Ok(Reference {
             state: RigidState { p: p_load + Rotation2::new(theta) * c, theta, v: Vector2::zeros(), omega: 0.0 },
             steps: 0,
@@ -232,6 +339,11 @@ impl Reference {
             speed: scene.target.speed,
             phi: scene.target.direction_deg.to_radians(),
             laws,
+            v_prev: vec![None; scene.robots.len()],
+            targets: vec![(scene.target.speed, phi0); scene.robots.len()],
+            receivers,
+            bearings,
+            consensus,
             dt: scene.sim.dt,
             substeps,
             drag: scene.load.drag.map(|d| (d.linear, d.angular)),
@@ -262,9 +374,14 @@ impl Reference {
                 EventSpec::FailRobot { robot } => self.actuators[robot].0 = 1,
                 EventSpec::StuckRobot { robot } => self.actuators[robot].0 = 2,
                 EventSpec::RecoverRobot { robot } => self.actuators[robot].0 = 0,
-                EventSpec::SetTarget { speed, direction_deg } => {
+                EventSpec::SetTarget { speed, direction_deg, ref robots } => {
                     self.speed = speed;
                     self.phi = direction_deg.to_radians();
+                    for (i, t) in self.targets.iter_mut().enumerate() {
+                        if self.receivers[i] && robots.as_ref().is_none_or(|list| list.contains(&i)) {
+                            *t = (speed, direction_deg.to_radians());
+                        }
+                    }
                 }
                 EventSpec::Push { force, point, duration } => {
                     let until = first_step(e.at + duration, self.dt);
@@ -318,11 +435,51 @@ impl Reference {
         let velocities = self.robot_velocities();
         // Every force on the body: (arm from the composite CG in the body frame, world force).
         let mut applied: Vec<(Vector2<f64>, Vector2<f64>)> = Vec::with_capacity(self.arms.len() + 2);
+        // Robots that measure their own bearing steer along it, or along what their consensus
+        // makes of it.
+        if let Some(biases) = &self.bearings {
+            let m: Vec<f64> = biases.iter().map(|b| self.phi + b).collect();
+            match &mut self.consensus {
+                None => {
+                    for (t, mi) in self.targets.iter_mut().zip(&m) {
+                        t.1 = *mi;
+                    }
+                }
+                Some(c) => {
+                    let k = self.steps;
+                    if k.is_multiple_of(c.period) {
+                        for a in 0..c.x.len() {
+                            for &b in &c.links[a] {
+                                c.in_flight.push((k + c.delay, b, c.x[a]));
+                            }
+                        }
+                    }
+                    let (due, later): (Vec<_>, Vec<_>) = c.in_flight.drain(..).partition(|m| m.0 <= k);
+                    c.in_flight = later;
+                    for (_, to, x) in due {
+                        c.inbox[to].push(x);
+                    }
+                    if k.is_multiple_of(c.period) {
+                        for ((x, inbox), mi) in c.x.iter_mut().zip(&mut c.inbox).zip(&m) {
+                            let pull: Vector2<f64> = inbox.iter().map(|xj| xj - *x).sum();
+                            let own = Vector2::new(mi.cos(), mi.sin());
+                            *x += pull * c.eps + (own - *x) * c.beta;
+                            inbox.clear();
+                        }
+                    }
+                    for (t, x) in self.targets.iter_mut().zip(&c.x) {
+                        t.1 = x.y.atan2(x.x);
+                    }
+                }
+            }
+        }
         for (i, v) in velocities.iter().enumerate() {
             // Every robot's controller runs, whatever its actuator does (a PI integrates on).
             let (rule, z) = self.laws[i];
-            let (law, z_next) = rule.force(*v, self.speed, self.phi, self.max_force[i], z, self.dt);
+            let (speed, phi) = self.targets[i];
+            let (law, z_next) = rule.force(*v, self.v_prev[i], speed, phi, self.max_force[i], z, self.dt);
             self.laws[i].1 = z_next;
+            self.v_prev[i] = Some(*v);
             let u = match self.actuators[i].0 {
                 0 => {
                     self.actuators[i].1 = law;

@@ -70,7 +70,8 @@ pub struct StepMode {
     pub advance: bool,
 }
 
-fn advancing(mode: Res<StepMode>) -> bool {
+/// Whether this run of the schedule advances the state (a run condition).
+pub fn advancing(mode: Res<StepMode>) -> bool {
     mode.advance
 }
 

@@ -129,6 +129,7 @@ pub fn supervise(
     load: Single<&LoadState, With<Load>>,
     mut supervisors: Query<&mut Supervisor>,
     mut command: ResMut<BroadcastCommand>,
+    mut to: ResMut<crate::control::Addressees>,
 ) {
     for mut s in &mut supervisors {
         s.seen.push_back(load.position);
@@ -143,6 +144,8 @@ pub fn supervise(
         let next = s.decide(seen, command.0);
         if next != command.0 {
             command.0 = next;
+            // A broadcast: it reaches every robot.
+            to.0 = None;
         }
         s.last = Some((clock.time(), next));
     }
@@ -183,6 +186,7 @@ mod tests {
         let mut world = World::new();
         world.insert_resource(SimClock { step: 0, dt: 0.01 });
         world.insert_resource(BroadcastCommand(TransportTarget { speed: 0.0, direction: 0.0 }));
+        world.init_resource::<crate::control::Addressees>();
         world.spawn((Load, LoadState::default()));
         world.spawn(Supervisor::new(&spec, 0.01));
         let mut looks = Vec::new();

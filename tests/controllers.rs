@@ -175,8 +175,8 @@ fn conditional_integration_holds_the_integral_while_the_actuators_saturate() {
     let mut scene = dragged();
     scene.controller = ControllerSpec::PI { kp: 3.0, ki: 4.0 };
     scene.events = vec![
-        TimedEvent { at: 5.0, event: EventSpec::SetTarget { speed: 0.5, direction_deg: 30.0 } },
-        TimedEvent { at: 15.0, event: EventSpec::SetTarget { speed: 0.1, direction_deg: 30.0 } },
+        TimedEvent { at: 5.0, event: EventSpec::SetTarget { speed: 0.5, direction_deg: 30.0, robots: None } },
+        TimedEvent { at: 15.0, event: EventSpec::SetTarget { speed: 0.1, direction_deg: 30.0, robots: None } },
     ];
     let scene = Scene::from_ron_str(&scene.to_ron(), "t.ron").unwrap();
     let integrals = |sim: &mut Simulation| -> Vec<[f64; 2]> {
@@ -226,7 +226,7 @@ fn the_internal_force_is_what_the_robots_spend_against_each_other() {
     let mut scene = with(&common::scene("paper_point_mass.ron"), ControllerSpec::ConstantPush { force: 0.1 });
     scene.events = vec![
         TimedEvent { at: 1.0, event: EventSpec::StuckRobot { robot: 0 } },
-        TimedEvent { at: 2.0, event: EventSpec::SetTarget { speed: 0.1, direction_deg: 210.0 } },
+        TimedEvent { at: 2.0, event: EventSpec::SetTarget { speed: 0.1, direction_deg: 210.0, robots: None } },
     ];
     scene.sim.duration = 3.0;
     let dir = common::temp_dir("internal");
@@ -274,6 +274,10 @@ fn every_controller_system_reads_only_its_robots_own_components() {
     });
     check(&common::scene("leader_follower.ron"), "follower", &|w| {
         check_decentralized(w, leader_follower::follower_control, &[])
+    });
+    check(&common::scene("intent_followers.ron"), "intent follower", &|w| {
+        let shared = clock(w);
+        check_decentralized(w, cotransport::control::intent_follower::intent_follower_control, &shared)
     });
     check(&pheeno, "heading_speed", &|w| {
         let shared = clock(w);

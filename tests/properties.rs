@@ -163,6 +163,9 @@ fn scene() -> impl Strategy<Value = Scene> {
                 events: Vec::new(),
                 supervisor: None,
                 compare: None,
+                bearing: None,
+                radio: None,
+                consensus: None,
             }
         })
 }

@@ -198,7 +198,7 @@ fn cli_runs_and_writes_the_files() {
     assert!(stdout.contains("square_4") && stdout.contains("100 x 0.001 s"), "{stdout}");
     let load = std::fs::read_to_string(dir.join("load.csv")).unwrap();
     let lines: Vec<&str> = load.lines().collect();
-    assert_eq!(lines[0], "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort");
+    assert_eq!(lines[0], "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort,disagreement_deg,heading_error_deg");
     assert_eq!(lines.len(), 1 + 11, "rows at t = 0, 0.01, ..., 0.1");
     assert!(lines[1].starts_with("0.000,"), "{}", lines[1]);
     assert!(lines[11].starts_with("0.100,"), "{}", lines[11]);

@@ -179,7 +179,7 @@ fn set_target_is_followed_within_the_converge_time() {
     // command on each axis) in less than (|dv| - sqrt 2 eps) M / (N f) = 0.308 s. Measured: inside
     // its layers 0.341 s after, settled 0.368 s after; the bound is 10 % over the minimum.
     let scene = Scene {
-        events: vec![ev(10.0, EventSpec::SetTarget { speed: 0.06, direction_deg: 120.0 })],
+        events: vec![ev(10.0, EventSpec::SetTarget { speed: 0.06, direction_deg: 120.0, robots: None })],
         sim: cotransport::scene::SimSettings { duration: 15.0, ..paper().sim },
         ..paper()
     };
@@ -234,7 +234,7 @@ fn every_event_and_the_drag_match_the_exact_reference() {
         ev(3.0, EventSpec::FailRobot { robot: 1 }),
         ev(5.0, EventSpec::StuckRobot { robot: 3 }),
         ev(9.0, EventSpec::RecoverRobot { robot: 3 }),
-        ev(11.0, EventSpec::SetTarget { speed: 0.07, direction_deg: -45.0 }),
+        ev(11.0, EventSpec::SetTarget { speed: 0.07, direction_deg: -45.0, robots: None }),
         ev(13.0, EventSpec::Push { force: (0.2, -0.1), point: (0.5, 0.3), duration: 0.7 }),
         ev(16.0, EventSpec::AddMass { mass: 0.5, point: (-0.4, 0.3) }),
         ev(18.0, EventSpec::RecoverRobot { robot: 1 }),

@@ -104,7 +104,12 @@ impl ControlLaw for LeaderFollowerGains {
     }
     fn check(&self, scene: &Scene) -> Vec<(String, String)> {
         let mut errors = Vec::new();
-        if matches!(self.leader, ControllerSpec::LeaderFollower { .. } | ControllerSpec::Custom { .. }) {
+        if matches!(
+            self.leader,
+            ControllerSpec::LeaderFollower { .. }
+                | ControllerSpec::IntentFollower { .. }
+                | ControllerSpec::Custom { .. }
+        ) {
             errors.push(("leader".into(), format!("must be a built-in point-mass law, got {}", self.leader.variant())));
         } else if self.leader.law().kind() != RobotKind::PointMass {
             errors.push((

@@ -8,6 +8,7 @@ pub mod constant_push;
 pub mod custom;
 pub mod heading_speed;
 pub mod heading_speed_pi;
+pub mod intent_follower;
 pub mod leader_follower;
 pub mod pi;
 pub mod proportional;
@@ -40,9 +41,21 @@ pub struct TransportTarget {
 #[derive(Resource, Debug, Clone, Copy, PartialEq)]
 pub struct BroadcastCommand(pub TransportTarget);
 
-/// Copies the command in force into every robot's receiver (runs only when it changed).
-pub fn deliver_broadcast(command: Res<BroadcastCommand>, mut robots: Query<&mut TransportTarget>) {
-    for mut target in &mut robots {
+/// Who the last command was addressed to: every robot with a receiver (`None`), or these
+/// robots' only (a `SetTarget` event's `robots`).
+#[derive(Resource, Debug, Clone, PartialEq, Default)]
+pub struct Addressees(pub Option<Vec<usize>>);
+
+/// Copies the command in force into its addressees' receivers (runs only when it changed).
+pub fn deliver_broadcast(
+    command: Res<BroadcastCommand>,
+    to: Res<Addressees>,
+    mut robots: Query<(&crate::robot::Robot, &mut TransportTarget)>,
+) {
+    for (robot, mut target) in &mut robots {
+        if to.0.as_ref().is_some_and(|list| !list.contains(&robot.index)) {
+            continue;
+        }
         if *target != command.0 {
             *target = command.0;
         }
@@ -96,7 +109,7 @@ pub struct ControlPlugin {
 
 impl Plugin for ControlPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(
+        app.init_resource::<Addressees>().add_systems(
             SimStep,
             deliver_broadcast.in_set(SimSystems::Broadcast).run_if(resource_changed::<BroadcastCommand>),
         );

@@ -14,6 +14,7 @@
 //!
 //! A researcher's own law needs no change here: see [`super::custom`].
 
+use super::intent_follower::{IntentFollowerGains, IntentGains};
 use super::{
     constant_push::ConstantPushGains, custom::CustomLaw, heading_speed::HeadingSpeedGains,
     heading_speed_pi::HeadingSpeedPiGains, leader_follower::LeaderFollowerGains, pi::PiGains,
@@ -67,6 +68,25 @@ pub enum ControllerSpec {
         /// A follower's push, N.
         force: f64,
         /// Below this measured speed a follower does not push, m/s.
+        v_min: f64,
+    },
+    /// Followers that infer the leaders' intent from their own velocity and run the
+    /// sliding-mode law toward it (see [`super::intent_follower`]); leaders run `leader`.
+    IntentFollower {
+        /// The leaders' law (a point-mass law other than the leader–follower ones).
+        leader: Box<ControllerSpec>,
+        /// Followers' sliding-mode gain, N.
+        k: f64,
+        /// Followers' boundary layer, m/s.
+        eps: f64,
+        /// Adaptation rate of the estimate, 1/s.
+        gamma: f64,
+        /// Anticipation, s (default 0).
+        #[serde(default)]
+        tau: f64,
+        /// A follower's largest push, N.
+        force: f64,
+        /// Below this estimated speed a follower does not push, m/s.
         v_min: f64,
     },
     /// The differential-drive controller of Sec. VI-B, eq. (55): heading and speed sliding
@@ -208,6 +228,12 @@ impl ControllerSpec {
             ControllerSpec::LeaderFollower { leader, force, v_min } => {
                 Box::new(LeaderFollowerGains { leader: (**leader).clone(), force: *force, v_min: *v_min })
             }
+            ControllerSpec::IntentFollower { leader, k, eps, gamma, tau, force, v_min } => {
+                Box::new(IntentFollowerGains {
+                    leader: (**leader).clone(),
+                    follower: IntentGains { k: *k, eps: *eps, gamma: *gamma, tau: *tau, force: *force, v_min: *v_min },
+                })
+            }
             &ControllerSpec::HeadingSpeed { k_h, k_v, eps_h, eps_v, accel_limit } => {
                 Box::new(HeadingSpeedGains { k_h, k_v, eps_h, eps_v, accel_limit })
             }
@@ -228,6 +254,7 @@ impl ControllerSpec {
             ControllerSpec::Proportional { .. } => "Proportional",
             ControllerSpec::ConstantPush { .. } => "ConstantPush",
             ControllerSpec::LeaderFollower { .. } => "LeaderFollower",
+            ControllerSpec::IntentFollower { .. } => "IntentFollower",
             ControllerSpec::HeadingSpeed { .. } => "HeadingSpeed",
             ControllerSpec::HeadingSpeedPI { .. } => "HeadingSpeedPI",
             ControllerSpec::Custom { .. } => "Custom",
@@ -311,8 +338,16 @@ pub fn known_keys() -> Vec<String> {
 }
 
 /// The built-in laws' keys, in the order sweeps number them.
-pub const KEYS: [&str; 7] =
-    ["sliding_mode", "pi", "proportional", "constant_push", "leader_follower", "heading_speed", "heading_speed_pi"];
+pub const KEYS: [&str; 8] = [
+    "sliding_mode",
+    "pi",
+    "proportional",
+    "constant_push",
+    "leader_follower",
+    "heading_speed",
+    "heading_speed_pi",
+    "intent_follower",
+];
 
 /// The gains `cotransport compare` gives each law that the scene does not run, by key:
 /// `compare: (pi: (kp: 3.0, ki: 4.0), proportional: (kp: 4.0))`. A law left out gets its
@@ -334,6 +369,8 @@ pub struct CompareSpec {
     pub heading_speed: Option<HeadingSpeedFields>,
     /// `HeadingSpeedPI`'s gains.
     pub heading_speed_pi: Option<HeadingSpeedPiFields>,
+    /// `IntentFollower`'s leader law and followers' gains.
+    pub intent_follower: Option<IntentFollowerFields>,
 }
 
 macro_rules! fields {
@@ -428,6 +465,26 @@ fields!(
     }
 );
 
+fields!(
+    /// `compare.intent_follower`.
+    IntentFollowerFields => IntentFollower {
+        /// The leaders' law.
+        leader: Box<ControllerSpec>,
+        /// N
+        k: f64,
+        /// m/s
+        eps: f64,
+        /// 1/s
+        gamma: f64,
+        /// s
+        tau: f64,
+        /// N
+        force: f64,
+        /// m/s
+        v_min: f64
+    }
+);
+
 impl CompareSpec {
     /// The entry of `key`, as a controller.
     pub fn get(&self, key: &str) -> Option<ControllerSpec> {
@@ -439,6 +496,7 @@ impl CompareSpec {
             "leader_follower" => self.leader_follower.clone().map(Into::into),
             "heading_speed" => self.heading_speed.clone().map(Into::into),
             "heading_speed_pi" => self.heading_speed_pi.clone().map(Into::into),
+            "intent_follower" => self.intent_follower.clone().map(Into::into),
             _ => None,
         }
     }
@@ -485,8 +543,17 @@ pub fn defaults(key: &str, scene: &Scene) -> Option<ControllerSpec> {
             force: scene.load.drag.map(|d| d.linear * scene.target.speed / n).filter(|&x| x > 0.0).unwrap_or(f / 2.0),
         },
         "leader_follower" => {
-            ControllerSpec::LeaderFollower { leader: Box::new(sliding), force: f / 2.0, v_min: v_des / 5.0 }
+            ControllerSpec::LeaderFollower { leader: Box::new(sliding.clone()), force: f / 2.0, v_min: v_des / 5.0 }
         }
+        "intent_follower" => ControllerSpec::IntentFollower {
+            leader: Box::new(sliding.clone()),
+            k: 4.0 * f,
+            eps,
+            gamma: 1.0,
+            tau: 0.0,
+            force: f,
+            v_min: v_des / 5.0,
+        },
         "heading_speed" => heading,
         "heading_speed_pi" => {
             let ControllerSpec::HeadingSpeed { k_h, k_v, eps_h, eps_v, accel_limit } = heading else {
@@ -540,6 +607,15 @@ mod tests {
                     kp_v: 1.0,
                     ki_v: 1.0,
                     accel_limit: None,
+                }),
+                intent_follower: Some(IntentFollowerFields {
+                    leader: Box::new(ControllerSpec::Proportional { kp: 1.0 }),
+                    k: 1.0,
+                    eps: 1.0,
+                    gamma: 1.0,
+                    tau: 0.0,
+                    force: 1.0,
+                    v_min: 1.0,
                 }),
             };
             assert_eq!(all.get(key).map(|c| c.key()).as_deref(), Some(key));

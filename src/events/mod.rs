@@ -9,7 +9,8 @@
 //! - `FailRobot`: the robot's actuator gives no force (or torque) from then on; its sensors
 //!   and its mass stay. `StuckRobot`: its actuator repeats the command it computed at its last
 //!   healthy step, forever. `RecoverRobot`: it works again (from failed or stuck).
-//! - `SetTarget`: a new broadcast command (the command in force, [`BroadcastCommand`]).
+//! - `SetTarget`: a new command in force ([`BroadcastCommand`]), delivered to every robot's
+//!   receiver or, with `robots: [..]`, to those robots' only ([`crate::control::Addressees`]).
 //! - `Push`: a world-frame force (N) at a load-frame point (m), on the steps whose `t_k` lie in
 //!   `[at, at + duration)` with the same rounding (a push may act on no step when its window
 //!   holds no step time).
@@ -59,12 +60,17 @@ pub enum EventSpec {
         /// Index in `robots`.
         robot: usize,
     },
-    /// A new broadcast command.
+    /// A new command: broadcast to every robot, or (with `robots`) delivered to those only.
     SetTarget {
         /// `v_des`, m/s.
         speed: f64,
         /// `phi`, degrees counter-clockwise from the world x axis.
         direction_deg: f64,
+        /// Only these robots receive it (e.g. a leader–follower team's leaders); omitted:
+        /// every robot with a receiver. Either way it becomes the command in force that the
+        /// run is measured against.
+        #[serde(default)]
+        robots: Option<Vec<usize>>,
     },
     /// A push on the load.
     Push {
@@ -122,9 +128,10 @@ impl EventSpec {
             EventSpec::FailRobot { .. } => "actuator off".into(),
             EventSpec::StuckRobot { .. } => "actuator holds its last command".into(),
             EventSpec::RecoverRobot { .. } => "actuator works".into(),
-            EventSpec::SetTarget { speed, direction_deg } => {
-                format!("speed {speed} m/s, direction {direction_deg} deg")
-            }
+            EventSpec::SetTarget { speed, direction_deg, ref robots } => match robots {
+                None => format!("speed {speed} m/s, direction {direction_deg} deg"),
+                Some(r) => format!("speed {speed} m/s, direction {direction_deg} deg, to robots {r:?}"),
+            },
             EventSpec::Push { force, point, duration } => {
                 format!("force ({}, {}) N at ({}, {}) m for {duration} s", force.0, force.1, point.0, point.1)
             }
@@ -244,6 +251,7 @@ pub fn apply_events(
     clock: Res<SimClock>,
     mut timeline: ResMut<Timeline>,
     mut command: ResMut<BroadcastCommand>,
+    mut addressees: ResMut<crate::control::Addressees>,
     mut budget: ResMut<EnergyBudget>,
     mut robots: Query<(&Robot, &mut Actuator, Option<&mut CompassBias>)>,
     mut load: Query<LoadBody, With<Load>>,
@@ -274,8 +282,9 @@ pub fn apply_events(
                     }
                 }
             }
-            EventSpec::SetTarget { speed, direction_deg } => {
+            EventSpec::SetTarget { speed, direction_deg, robots: ref to } => {
                 command.0 = TransportTarget { speed, direction: direction_deg.to_radians() };
+                addressees.0 = to.clone();
             }
             EventSpec::Push { force, point, duration } => {
                 // The steps with t_k in [at, at + duration), rounded as the start is.

@@ -392,8 +392,9 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
     Ok(())
 }
 
-/// A polyline cut into pieces at the points where it turns by more than a right angle, with
-/// `scale` the data units per pixel on each axis (consecutive pieces share the point).
+/// A polyline cut into pieces at the points where it turns by more than a right angle between
+/// segments longer than two pixels, with `scale` the data units per pixel on each axis
+/// (consecutive pieces share the point).
 fn split_at_sharp_turns(points: &[(f64, f64)], scale: (f64, f64)) -> Vec<Vec<(f64, f64)>> {
     let mut pieces = vec![Vec::new()];
     for (k, &p) in points.iter().enumerate() {
@@ -405,7 +406,9 @@ fn split_at_sharp_turns(points: &[(f64, f64)], scale: (f64, f64)) -> Vec<Vec<(f6
         let (a, b) = (points[k - 1], points[k + 1]);
         let d1 = ((p.0 - a.0) / scale.0, (p.1 - a.1) / scale.1);
         let d2 = ((b.0 - p.0) / scale.0, (b.1 - p.1) / scale.1);
-        if d1.0 * d2.0 + d1.1 * d2.1 < 0.0 {
+        let (l1, l2) = (d1.0.hypot(d1.1), d2.0.hypot(d2.1));
+        // A jitter of a pixel or two draws no visible mitre; a long doubling back does.
+        if l1.min(l2) > 2.0 && d1.0 * d2.0 + d1.1 * d2.1 < 0.0 {
             pieces.push(vec![p]);
         }
     }
@@ -593,12 +596,14 @@ mod tests {
     fn a_line_that_doubles_back_is_drawn_in_pieces() {
         // Up to a spike and back down (a turn of more than a right angle on the page): cut
         // there; a step (a right angle) and a straight run are not.
-        let spike = [(0.0, 0.0), (1.0, 10.0), (2.0, 0.0)];
+        let spike = [(0.0, 0.0), (10.0, 100.0), (20.0, 0.0)];
         assert_eq!(split_at_sharp_turns(&spike, (1.0, 1.0)), vec![vec![spike[0], spike[1]], vec![spike[1], spike[2]]]);
-        let step = [(0.0, 0.0), (0.0, 1.0), (1.0, 1.0)];
+        let step = [(0.0, 0.0), (0.0, 10.0), (10.0, 10.0)];
         assert_eq!(split_at_sharp_turns(&step, (1.0, 1.0)).len(), 1);
-        // The page's scale decides: with y squeezed a thousandfold the same spike is flat.
+        // The page's scale decides: with y squeezed a thousandfold the same spike is flat, and
+        // at a tenth of a pixel a step it is jitter.
         assert_eq!(split_at_sharp_turns(&spike, (1.0, 1000.0)).len(), 1);
+        assert_eq!(split_at_sharp_turns(&spike, (100.0, 100.0)).len(), 1);
     }
 
     #[test]

@@ -20,6 +20,7 @@ mod data;
 pub use chart::{Formats, robot_colour};
 pub use data::{CsvTable, read_csv, read_text_csv, split_csv_line};
 
+use bevy::math::DVec2;
 use chart::{Band, Figure, Heatmap, Line, Panel, save, thin, value_label};
 use plotters::style::RGBColor;
 use std::collections::BTreeMap;
@@ -223,6 +224,13 @@ fn read_events(dir: &Path) -> Result<Vec<(f64, String)>, FigureError> {
         .collect())
 }
 
+/// The radio of a run's `summary.json`, if it had one.
+fn read_radio(path: &Path) -> Option<crate::radio::RadioSpec> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    serde_json::from_value(v.get("radio")?.clone()).ok()
+}
+
 /// The supervisor's waypoints in a run's `summary.json`, m.
 fn read_waypoints(path: &Path) -> Vec<(f64, f64)> {
     let Ok(text) = std::fs::read_to_string(path) else { return Vec::new() };
@@ -294,6 +302,40 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         route.extend(&waypoints);
         paths.lines.push(Line::dashed(route, RGBColor(120, 120, 120), Some("waypoints".into())));
         paths.markers.extend(waypoints.iter().map(|&(x, y)| (x, y, RGBColor(120, 120, 120))));
+    }
+    // The radio's links between the robots at the start, halfway and at the end.
+    if let Some(radio) = read_radio(&dir.join("summary.json")) {
+        let times: Vec<f64> = {
+            let mut v: Vec<f64> = rt.to_vec();
+            v.dedup();
+            let n = v.len();
+            if n == 0 { Vec::new() } else { vec![v[0], v[n / 2], v[n - 1]] }
+        };
+        let mut labelled = false;
+        for &tk in &times {
+            let at: Vec<DVec2> = per_robot
+                .values()
+                .filter_map(|rows| rows.iter().find(|&&r| (rt[r] - tk).abs() < 1e-9).map(|&r| DVec2::new(rx[r], ry[r])))
+                .collect();
+            if at.len() != per_robot.len() {
+                continue;
+            }
+            for (a, list) in crate::radio::neighbours(&radio, &at).iter().enumerate() {
+                for &b in list.iter().filter(|&&b| b > a) {
+                    let label = (!labelled).then(|| {
+                        let when: Vec<String> = times.iter().map(|t| format!("{t:.1}")).collect();
+                        format!("radio links at t = {} s", when.join(", "))
+                    });
+                    labelled = true;
+                    paths.lines.push(Line::solid(
+                        vec![(at[a].x, at[a].y), (at[b].x, at[b].y)],
+                        RGBColor(60, 160, 80),
+                        1,
+                        label,
+                    ));
+                }
+            }
+        }
     }
     let trajectories = Figure {
         name: "trajectories".into(),
@@ -403,7 +445,40 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         ],
         heatmap: None,
     };
-    Ok(vec![trajectories, sliding, rotation_drift])
+    let mut figures = vec![trajectories, sliding, rotation_drift];
+    // Robots that steer by their own bearings: how far their directions disagree, and how far
+    // the load heads off the goal, over time.
+    if let (Ok(dis), Ok(err)) = (load.column("disagreement_deg"), load.column("heading_error_deg"))
+        && dis.iter().any(|d| *d > 0.0)
+    {
+        let series = |c: &[f64]| thin(t.iter().copied().zip(c.iter().copied()).collect(), MAX_POINTS);
+        let mut a = Panel {
+            title: "disagreement of the robots' directions, max_ij |phi_i - phi_j|".into(),
+            x_label: "t (s)".into(),
+            y_label: "disagreement (deg)".into(),
+            vlines: events.clone(),
+            ..Panel::default()
+        };
+        a.lines.push(Line::solid(series(dis), BLACK, 2, None));
+        a.lines.push(Line::dashed(vec![(t[0], 1.0), (t_end, 1.0)], RED, Some("1 deg".into())));
+        let mut b = Panel {
+            title: "heading error of the load's velocity against phi".into(),
+            x_label: "t (s)".into(),
+            y_label: "error (deg)".into(),
+            vlines: events.clone(),
+            ..Panel::default()
+        };
+        b.lines.push(Line::solid(series(err), BLACK, 2, None));
+        figures.push(Figure {
+            name: "disagreement".into(),
+            caption: format!("{}: agreement on the direction", info.scene),
+            size: (1000, 800),
+            grid: (2, 1),
+            panels: vec![a, b],
+            heatmap: None,
+        });
+    }
+    Ok(figures)
 }
 
 /// The path the recorded commands ask for from `start`: `v_des` along `phi` over each row's
@@ -584,10 +659,21 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         }
     };
     let texts: Vec<Vec<&str>> = params.iter().map(|p| table.text(p)).collect();
+    // Teams that agree on their direction (bearings and consensus) also get agreement times.
+    let mut metrics: Vec<(&str, &str)> = SWEEP_METRICS.to_vec();
+    if table.header.iter().any(|h| h == "agreed_at_s")
+        && numeric("final_disagreement_deg")
+            .iter()
+            .flatten()
+            .chain(numeric("agreed_at_s").iter().flatten())
+            .any(|v| *v > 0.0)
+    {
+        metrics.push(("agreed_at_s", "agreed within 1 deg at (s)"));
+    }
     let mut figures = Vec::new();
     for (k, param) in params.iter().enumerate() {
         let mut panels = Vec::new();
-        for (metric, label) in SWEEP_METRICS {
+        for &(metric, label) in &metrics {
             let values = numeric(metric);
             // One line per combination of the other parameters.
             let mut groups: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
@@ -631,8 +717,8 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
                 "sweep over {}: converged and settled times and drift against {param}",
                 params.join(" x ")
             ),
-            size: (1000, 1100),
-            grid: (3, 1),
+            size: (1000, 370 * metrics.len() as u32),
+            grid: (metrics.len(), 1),
             panels,
             heatmap: None,
         });
@@ -645,7 +731,7 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
             v
         };
         let (xs, ys) = (axis(&columns[0]), axis(&columns[1]));
-        let maps = SWEEP_METRICS
+        let maps = metrics
             .iter()
             .map(|&(metric, label)| {
                 let values = numeric(metric);
@@ -668,8 +754,8 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         figures.push(Figure {
             name: "sweep_heatmap".into(),
             caption: format!("sweep over {} x {}", params[0], params[1]),
-            size: (1000, 1400),
-            grid: (3, 1),
+            size: (1000, 470 * metrics.len() as u32),
+            grid: (metrics.len(), 1),
             panels: Vec::new(),
             heatmap: Some(maps),
         });

@@ -40,6 +40,9 @@ pub fn grid_team(n: usize) -> Scene {
         events: Vec::new(),
         supervisor: None,
         compare: None,
+        bearing: None,
+        radio: None,
+        consensus: None,
     }
 }
 

@@ -65,6 +65,17 @@ pub struct Scene {
     /// [`crate::supervisor`]). Omitted: none.
     #[serde(default)]
     pub supervisor: Option<crate::supervisor::SupervisorSpec>,
+    /// Each robot's own bearing to the goal, in place of the broadcast direction (see
+    /// [`crate::radio`]). Omitted: every robot is told `phi`.
+    #[serde(default)]
+    pub bearing: Option<crate::radio::BearingSpec>,
+    /// The radio the robots talk over (needs `bearing` and `consensus`). Omitted: none.
+    #[serde(default)]
+    pub radio: Option<crate::radio::RadioSpec>,
+    /// Average consensus on the bearings over the radio. Omitted: each robot steers along its
+    /// own bearing.
+    #[serde(default)]
+    pub consensus: Option<crate::radio::ConsensusGains>,
 }
 
 /// Integration and recording settings.

@@ -94,6 +94,9 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
     if let Some(spec) = &scene.supervisor {
         commands.spawn((SceneEntity, Supervisor::new(spec, scene.sim.dt)));
     }
+    if let (Some(spec), Some(_)) = (&scene.radio, &scene.consensus) {
+        commands.spawn((SceneEntity, crate::radio::Radio::new(spec, scene.sim.seed, scene.sim.dt)));
+    }
     // The kind makes the robot (body, sensors, actuator, receiver); the law equips it with
     // what its own system reads.
     let law = scene.controller.law();
@@ -115,6 +118,7 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
             (target, ForceLimit(spec.max_force_n()), layers),
             (ForceCommand::default(), SlidingVariables::default(), Actuator::default()),
         ));
+        crate::radio::equip(&mut robot, scene, index);
         law.equip(&mut robot, spec);
     }
 }
@@ -199,6 +203,7 @@ fn spawn_diff_drive_team(
         if let Some(sensors) = sensors {
             robot.insert(sensors);
         }
+        crate::radio::equip(&mut robot, scene, index);
         law.equip(&mut robot, spec);
     }
 }

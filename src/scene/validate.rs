@@ -310,7 +310,113 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
         c.positive_within("sensors.tau_speed_s", sensors.tau_speed_s, TIME);
     }
     validate_timeline(&mut c, scene, outline.as_ref());
+    validate_radio(&mut c, scene);
     c.0
+}
+
+/// A period in whole steps: `hz` must give `1 / (hz dt)` within 1e-6 of a whole number >= 1.
+fn whole_steps(c: &mut Check, path: &str, hz: f64, dt: f64) {
+    c.positive_within(path, hz, (1e-6, 1e6, "Hz"));
+    if hz.is_finite() && hz > 0.0 && dt.is_finite() && dt > 0.0 {
+        let steps = 1.0 / (hz * dt);
+        if steps < 1.0 - 1e-9 || (steps - steps.round()).abs() > 1e-6 * steps {
+            c.fail(path, format!("must make its period a whole number (at least 1) of sim.dt = {dt} s steps, got {hz} Hz ({steps:.3} steps)"));
+        }
+    }
+}
+
+/// The bearing sensors, the radio and the consensus.
+fn validate_radio(c: &mut Check, scene: &Scene) {
+    use ranges::*;
+    let n = scene.robots.len();
+    let dt = scene.sim.dt;
+    if let Some(b) = &scene.bearing {
+        c.non_negative_within("bearing.bias_deg", b.bias_deg, COMPASS_DEG);
+        c.non_negative_within("bearing.noise_deg", b.noise_deg, COMPASS_DEG);
+        if let Some(hz) = b.hz {
+            whole_steps(c, "bearing.hz", hz, dt);
+        }
+        if matches!(scene.controller, ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. }) {
+            c.fail(
+                "bearing",
+                format!(
+                    "a {} team's followers have no command to steer by: give bearings to teams whose every robot runs the law",
+                    scene.controller.variant()
+                ),
+            );
+        }
+    }
+    match (&scene.radio, &scene.consensus, &scene.bearing) {
+        (Some(_), None, _) => c.fail("radio", "nothing to send without consensus"),
+        (None, Some(_), _) => c.fail("consensus", "needs a radio"),
+        (_, Some(_), None) => c.fail("consensus", "needs bearing (each robot's own measurement to agree on)"),
+        _ => {}
+    }
+    if let Some(r) = &scene.radio {
+        whole_steps(c, "radio.rate_hz", r.rate_hz, dt);
+        c.within("radio.loss", r.loss, (0.0, 0.99, ""));
+        if r.delay_steps > 1_000_000 {
+            c.fail("radio.delay_steps", format!("at most 1000000, got {}", r.delay_steps));
+        }
+        match (&r.graph, r.range_m) {
+            (Some(_), Some(_)) => c.fail("radio", "give range_m or graph, not both"),
+            (None, None) => c.fail("radio", "give range_m (m) or graph (links by robot index)"),
+            (None, Some(range)) => c.positive_within("radio.range_m", range, POSITION),
+            (Some(edges), None) => {
+                for (k, &(a, b)) in edges.iter().enumerate() {
+                    if a >= n || b >= n {
+                        c.fail(
+                            format!("radio.graph[{k}]"),
+                            format!("({a}, {b}): a robot index is out of range ({n} robots)"),
+                        );
+                    } else if a == b {
+                        c.fail(format!("radio.graph[{k}]"), format!("({a}, {b}) links a robot to itself"));
+                    }
+                }
+            }
+        }
+    }
+    if let (Some(g), Some(r)) = (&scene.consensus, &scene.radio) {
+        c.positive_within("consensus.eps", g.eps, (1e-9, 1.0, ""));
+        c.within("consensus.beta", g.beta, (0.0, 0.999, ""));
+        // Stability (see crate::radio): eps d_i + beta < 1 for every robot's degree d_i, on the
+        // graph of the starting positions.
+        let theta = scene.load.pose.theta_deg.to_radians();
+        let p0 = bevy::math::DVec2::new(scene.load.pose.x, scene.load.pose.y);
+        // Where the medium measures the robots: a point mass at its grip, a differential-drive
+        // robot at its centre, `arm_length` behind its grip along its heading.
+        let positions: Vec<bevy::math::DVec2> = scene
+            .robots
+            .iter()
+            .map(|s| {
+                let grip =
+                    p0 + bevy::math::DVec2::from_angle(theta).rotate(bevy::math::DVec2::new(s.attach.0, s.attach.1));
+                match s.kind {
+                    RobotKind::PointMass => grip,
+                    RobotKind::DiffDrive => {
+                        let heading = s.heading_deg.map(f64::to_radians).unwrap_or(theta);
+                        grip - bevy::math::DVec2::from_angle(heading) * s.drive.unwrap_or_default().arm_length
+                    }
+                }
+            })
+            .collect();
+        let valid_graph = r.graph.iter().flatten().all(|&(a, b)| a < n && b < n);
+        if valid_graph && g.eps.is_finite() && g.beta.is_finite() {
+            let degree = crate::radio::neighbours(r, &positions).iter().map(Vec::len).max().unwrap_or(0);
+            if g.eps * degree as f64 + g.beta >= 1.0 {
+                c.fail(
+                    "consensus.eps",
+                    format!(
+                        "eps max_degree + beta must be < 1 for the update to stay a convex combination (stable): {} x {degree} + {} = {}; take eps < {}",
+                        g.eps,
+                        g.beta,
+                        g.eps * degree as f64 + g.beta,
+                        (1.0 - g.beta) / degree.max(1) as f64
+                    ),
+                );
+            }
+        }
+    }
 }
 
 /// A controller's numbers within their ranges, its own rules, and its kind the team's.
@@ -389,9 +495,14 @@ fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
             }
         };
         match e.event {
-            EventSpec::SetTarget { speed, direction_deg } => {
+            EventSpec::SetTarget { speed, direction_deg, ref robots } => {
                 c.non_negative_within(p("event.speed"), speed, SPEED);
                 c.within(p("event.direction_deg"), direction_deg, ANGLE_DEG);
+                for (k, &r) in robots.iter().flatten().enumerate() {
+                    if r >= n {
+                        c.fail(p(&format!("event.robots[{k}]")), format!("{r} is out of range ({n} robots)"));
+                    }
+                }
             }
             EventSpec::Push { force, point: at, duration } => {
                 c.within(p("event.force.0"), force.0, (-FORCE.1, FORCE.1, "N"));

@@ -156,7 +156,7 @@ fn round_to_step(v: f64, step: f64) -> f64 {
     if r == 0.0 { 0.0 } else { round12(r) }
 }
 
-fn round12(v: f64) -> f64 {
+pub(crate) fn round12(v: f64) -> f64 {
     if v == 0.0 {
         return 0.0;
     }
@@ -281,6 +281,10 @@ pub fn apply(scene: &Scene, name: &str, value: f64) -> Result<Scene, String> {
             out.controller = ControllerSpec::for_key(&key, scene)?;
             return Ok(out);
         }
+        // A law with its own `k` or `eps` (IntentFollower's followers) takes them by name.
+        short @ ("k" | "eps") if !sliding && params.iter().any(|p| p.name == short) => {
+            params.iter().filter(|p| p.name == short).map(|p| format!("controller.{}", p.path)).collect()
+        }
         "k" | "eps" if !sliding => {
             return Err(format!(
                 "'{name}' sets both gains of the SlidingMode law; this scene runs {}: its parameters are {}",
@@ -377,9 +381,16 @@ fn set_path(node: &mut Value, segments: &[&str], value: f64, path: &str) -> Resu
 /// A team of `n` copies of robot 0, evenly spaced along the load's outline (by arc length,
 /// the first half a spacing from the first vertex).
 fn resize_team(scene: &Scene, n: f64) -> Result<Scene, String> {
-    if matches!(scene.controller, ControllerSpec::LeaderFollower { .. }) {
+    if matches!(scene.controller, ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. }) {
+        return Err(format!(
+            "robots: a {} team's roles cannot be made up by a resize; write the team (each robot's role) in the scene",
+            scene.controller.variant()
+        ));
+    }
+    if scene.radio.as_ref().is_some_and(|r| r.graph.is_some()) {
         return Err(
-            "robots: a LeaderFollower team's roles cannot be made up by a resize; write the team (each robot's role) in the scene".into(),
+            "robots: the radio's graph names robots by index; a resized team needs its own graph (or use range_m)"
+                .into(),
         );
     }
     if n.fract() != 0.0 || !(1.0..=1e6).contains(&n) {

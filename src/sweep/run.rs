@@ -14,7 +14,7 @@ use std::sync::mpsc;
 
 /// The columns after the parameters: the team size, whether the run finished, its metrics
 /// (SI units, as in `summary.json`) and the error of a failed run.
-pub const METRIC_COLUMNS: [&str; 9] = [
+pub const METRIC_COLUMNS: [&str; 12] = [
     "team_size",
     "status",
     "converged_at_s",
@@ -23,6 +23,9 @@ pub const METRIC_COLUMNS: [&str; 9] = [
     "final_speed_across_m_s",
     "max_lateral_drift_m",
     "max_rotation_rad",
+    "mean_internal_force_n",
+    "agreed_at_s",
+    "final_disagreement_deg",
     "error",
 ];
 
@@ -155,6 +158,8 @@ fn finished_rows(path: &Path, expected_header: &str) -> Result<BTreeMap<usize, S
 
 /// A number for a CSV cell: shortest round-trip form, scientific when tiny or huge.
 fn cell(v: f64) -> String {
+    // Twelve significant digits: 2.3 s, not the 2.3000000000000003 that 2300 steps of 1 ms give.
+    let v = super::round12(v);
     if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e7) { format!("{v:e}") } else { format!("{v}") }
 }
 
@@ -192,9 +197,17 @@ fn run_point(grid: &Grid, scene: &Scene, p: usize, options: &SweepOptions) -> Op
             cells.push("ok".into());
             cells.push(s.converged_at_s.map(cell).unwrap_or_default());
             cells.push(s.settled_at_s.map(cell).unwrap_or_default());
-            for v in [s.final_speed_along_m_s, s.final_speed_across_m_s, s.max_lateral_drift_m, s.max_rotation_rad] {
+            for v in [
+                s.final_speed_along_m_s,
+                s.final_speed_across_m_s,
+                s.max_lateral_drift_m,
+                s.max_rotation_rad,
+                s.mean_internal_force_n,
+            ] {
                 cells.push(cell(v));
             }
+            cells.push(s.agreed_at_s.map(cell).unwrap_or_default());
+            cells.push(cell(s.final_disagreement_deg));
             cells.push(String::new());
             Some((cells.join(","), true))
         }

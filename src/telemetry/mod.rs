@@ -52,9 +52,15 @@ pub const SETTLED_SPEED_FLOOR_M_S: f64 = 1e-3;
 pub const SETTLED_HEADING_DEG: f64 = 1.0;
 
 /// Header of `load.csv`: the load's own CG, orientation and their rates, the command in
-/// force (`v_des` m/s, `phi` rad), and the team's internal force `sum_i |u_i| - |sum_i u_i|`
-/// and effort `sum_i |u_i|` (N; see [`internal_force`]) (SI units).
-pub const LOAD_HEADER: &str = "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort";
+/// force (`v_des` m/s, `phi` rad), the team's internal force `sum_i |u_i| - |sum_i u_i|`
+/// and effort `sum_i |u_i|` (N; see [`internal_force`]), the disagreement of the robots'
+/// directions `max_ij |phi_i - phi_j|` (deg; 0 when every robot is told `phi`) and the
+/// heading error of the load's velocity against `phi` (deg) (SI units otherwise).
+pub const LOAD_HEADER: &str =
+    "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort,disagreement_deg,heading_error_deg";
+
+/// The team agrees when its directions' disagreement is below this, deg.
+pub const AGREED_DEG: f64 = 1.0;
 /// Header of `robots.csv` for a point-mass team, long form: one row per robot per recorded
 /// time, at its attachment point: position, velocity, heading, sliding variables (17–18),
 /// commanded force.
@@ -128,6 +134,13 @@ pub struct RunMetrics {
     pub effort_sum_n: f64,
     /// Observed steps counted in the sums.
     pub force_samples: u64,
+    /// The robots' directions' disagreement at the last observed step, deg.
+    pub disagreement_deg: f64,
+    /// The last observed step at which it was at least [`AGREED_DEG`].
+    pub last_disagreed: Option<u64>,
+    /// The load velocity's heading error against `phi` at the last observed step, deg (0 at
+    /// rest).
+    pub heading_error_deg: f64,
     /// Step length, s.
     pub dt: f64,
 }
@@ -149,8 +162,17 @@ impl RunMetrics {
             internal_max_n: 0.0,
             effort_sum_n: 0.0,
             force_samples: 0,
+            disagreement_deg: 0.0,
+            last_disagreed: None,
+            heading_error_deg: 0.0,
             dt,
         }
+    }
+
+    /// The time from which the robots' directions agree within [`AGREED_DEG`] to the end of
+    /// the run, s (`None`: they disagree at the end).
+    pub fn agreed_at_s(&self) -> Option<f64> {
+        since_to_end(self.last_disagreed, self.last_step, self.dt)
     }
 
     /// Mean internal force over the run, N.
@@ -337,7 +359,14 @@ impl Plugin for TelemetryPlugin {
 }
 
 type RobotRow<'a> = (
-    (&'a Robot, &'a RobotKinematics, &'a BoundaryLayers, &'a SlidingVariables, &'a Actuator),
+    (
+        &'a Robot,
+        &'a RobotKinematics,
+        &'a BoundaryLayers,
+        &'a SlidingVariables,
+        &'a Actuator,
+        Option<&'a TransportTarget>,
+    ),
     Option<&'a ForceCommand>,
     Option<(&'a Wheels, &'a WheelTorques, &'a TyreState, &'a crate::sensors::StateEstimate)>,
     Option<&'a LawState>,
@@ -397,6 +426,17 @@ pub fn record(
     m.effort_sum_n += effort;
     m.internal_max_n = m.internal_max_n.max(internal);
     m.force_samples += 1;
+    let directions = robots.iter().filter_map(|row| row.0.5.map(|t| t.direction));
+    m.disagreement_deg = crate::radio::disagreement(directions, command.direction).to_degrees();
+    if m.disagreement_deg >= AGREED_DEG {
+        m.last_disagreed = Some(step);
+    }
+    m.heading_error_deg = if state.velocity.length() > 1e-6 {
+        wrap_angle(state.velocity.y.atan2(state.velocity.x) - command.direction).to_degrees()
+    } else {
+        0.0
+    };
+    let (disagreement, heading_error) = (m.disagreement_deg, m.heading_error_deg);
     if !load_settled(state.velocity, &command) {
         m.last_unsettled = Some(step);
     }
@@ -424,7 +464,7 @@ pub fn record(
     out.write_load(|w| {
         writeln!(
             w,
-            "{t:.d$},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9}",
+            "{t:.d$},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9}",
             s.position.x,
             s.position.y,
             s.theta,
@@ -434,12 +474,14 @@ pub fn record(
             command.speed,
             command.direction,
             internal,
-            effort
+            effort,
+            disagreement,
+            heading_error
         )
     });
     let state_columns = recorder.state_columns;
     out.write_robots(|w| {
-        for ((robot, k, _, sv, _), force, drive, law) in &robots {
+        for ((robot, k, _, sv, ..), force, drive, law) in &robots {
             match (force, drive) {
                 (Some(u), _) => write!(
                     w,

@@ -72,6 +72,23 @@ pub struct Summary {
     pub max_internal_force_n: f64,
     /// Mean of the effort `sum_i |u_i|`, N.
     pub mean_effort_n: f64,
+    /// The robots' directions' disagreement `max_ij |phi_i - phi_j|` at the end, deg (0 when
+    /// every robot is told `phi`; see `crate::radio`).
+    pub final_disagreement_deg: f64,
+    /// The time from which the disagreement stays below 1 deg to the end, s (`null`: above
+    /// at the end).
+    pub agreed_at_s: Option<f64>,
+    /// The load velocity's heading error against the true `phi` at the end, deg.
+    pub heading_error_final_deg: f64,
+    /// Radio messages (copies on links) sent, delivered and lost over the run (0 without a
+    /// radio).
+    pub messages_sent: u64,
+    /// Of them, delivered.
+    pub messages_delivered: u64,
+    /// Of them, lost.
+    pub messages_lost: u64,
+    /// The radio the robots talked over (`null` without one; figures draw its links).
+    pub radio: Option<crate::radio::RadioSpec>,
     /// After each event of the timeline: its time, the team's recovery, the largest speed
     /// error and lateral offset until the next (see `crate::telemetry::timeline`).
     pub events: Vec<super::EventMetrics>,
@@ -117,6 +134,23 @@ impl fmt::Display for Summary {
             ("wall time", format!("{:.3} s ({:.0} steps/s)", self.wall_s, self.steps_per_s)),
             ("real-time factor", format!("{:.1}x", self.real_time_factor)),
         ];
+        if self.messages_sent > 0 || self.final_disagreement_deg > 0.0 {
+            let agreed = self.agreed_at_s.map(|t| format!("{t:.3} s")).unwrap_or_else(|| "never".into());
+            rows.push((
+                "directions",
+                format!(
+                    "disagree by {:.4} deg at the end (agreed within 1 deg from {agreed}); load heading off by {:.4} deg",
+                    self.final_disagreement_deg, self.heading_error_final_deg
+                ),
+            ));
+            rows.push((
+                "radio",
+                format!(
+                    "{} messages sent, {} delivered, {} lost",
+                    self.messages_sent, self.messages_delivered, self.messages_lost
+                ),
+            ));
+        }
         if !self.events.is_empty() {
             let recovered = self.events.iter().filter(|e| e.recovered_at_s.is_some()).count();
             rows.push(("events", format!("{} (the team recovered after {recovered})", self.events.len())));

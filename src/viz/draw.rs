@@ -53,6 +53,11 @@ impl Palette {
     }
 }
 
+/// A radio link whose last message got through.
+const RADIO_OK: Color = Color::srgba(0.1, 0.6, 0.2, 0.6);
+/// A radio link whose last message was lost.
+const RADIO_LOST: Color = Color::srgba(0.85, 0.1, 0.1, 0.6);
+
 /// Draws the frame's gizmos.
 pub fn draw_world(
     mut gizmos: Gizmos,
@@ -177,6 +182,26 @@ pub fn draw_world(
         let tip = p + command.0 / limit.0.max(1e-12) * 0.3;
         if actuator.working() && (tip - p).length() > 1e-4 {
             gizmos.arrow_2d(p.as_vec2(), tip.as_vec2(), palette.robot(robot.index));
+        }
+    }
+    // The radio: each link of the last broadcast, from the sender to halfway, green when its
+    // message got through, red when lost (a link lost one way shows both colours); each
+    // robot's own direction phi_i as a short line from its position.
+    let mut positions: Vec<(usize, DVec2)> =
+        world.query::<(&Robot, &RobotKinematics)>().iter(world).map(|(r, k)| (r.index, k.position)).collect();
+    positions.sort_by_key(|p| p.0);
+    let at = |i: usize| positions.get(i).map(|p| p.1);
+    if let Some(radio) = world.query::<&crate::radio::Radio>().iter(world).next() {
+        for &(a, b, delivered) in &radio.last_links {
+            if let (Some(pa), Some(pb)) = (at(a), at(b)) {
+                let colour = if delivered { RADIO_OK } else { RADIO_LOST };
+                gizmos.line_2d(pa.as_vec2(), (0.5 * (pa + pb)).as_vec2(), colour);
+            }
+        }
+    }
+    for (robot, own) in world.query::<(&Robot, &crate::radio::OwnDirection)>().iter(world) {
+        if let Some(p) = at(robot.index) {
+            gizmos.line_2d(p.as_vec2(), (p + DVec2::from_angle(own.phi) * 0.2).as_vec2(), palette.robot(robot.index));
         }
     }
     if let Some(Drag::Push(at_body)) = state.drag {

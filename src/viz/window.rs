@@ -523,6 +523,8 @@ fn broadcast_to_robots(host: &mut SimHost, b: &Broadcast, applied: &mut Controll
     let command = BroadcastCommand(TransportTarget { speed: b.speed, direction: b.direction_deg.to_radians() });
     if *world.resource::<BroadcastCommand>() != command {
         world.insert_resource(command);
+        // The panel broadcasts: to every robot.
+        world.insert_resource(crate::control::Addressees(None));
     }
     if *applied == b.controller || b.controller.variant() != applied.variant() {
         return;

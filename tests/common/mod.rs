@@ -111,6 +111,9 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
         events: Vec::new(),
         supervisor: None,
         compare: None,
+        bearing: None,
+        radio: None,
+        consensus: None,
     }
 }
 
