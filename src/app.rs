@@ -244,6 +244,7 @@ impl Simulation {
         let m = &world.resource::<Recorder>().metrics;
         let dt = self.scene.sim.dt;
         let (along, across) = m.final_speed_along_across();
+        let contacts = world.get_resource::<crate::arena::ContactMetrics>().cloned().unwrap_or_default();
         let counts = world
             .try_query::<&crate::radio::Radio>()
             .and_then(|mut q| q.iter(world).next().map(|r| r.counts))
@@ -283,6 +284,9 @@ impl Simulation {
             messages_sent: counts.sent,
             messages_delivered: counts.delivered,
             messages_lost: counts.lost,
+            contacts: contacts.contacts,
+            max_contact_impulse_n_s: contacts.max_impulse_n_s,
+            max_penetration_m: contacts.max_penetration_m,
             radio: self.scene.radio.clone().filter(|_| self.scene.consensus.is_some()),
             events: world.resource::<Recorder>().timeline.finished(dt),
             supervisor: world.resource::<Recorder>().timeline.supervisor.clone(),

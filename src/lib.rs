@@ -14,6 +14,7 @@
 
 pub mod analysis;
 pub mod app;
+pub mod arena;
 pub mod baseline;
 pub mod compare;
 pub mod control;
@@ -54,9 +55,10 @@ pub struct CotransportPlugins {
 impl CotransportPlugins {
     /// The plugins configured for a scene.
     pub fn for_scene(scene: &scene::Scene) -> Self {
+        // Contacts and joints need the solver's iterations; a lone body in open space does not.
         let solver_iterations = match scene.robot_kind() {
-            scene::RobotKind::PointMass => 1,
-            scene::RobotKind::DiffDrive => 4,
+            scene::RobotKind::PointMass if scene.arena.is_none() => 1,
+            _ => 4,
         };
         // Point masses are one body with the load: no joint to converge.
         let pgs_iterations = match scene.robot_kind() {
@@ -85,6 +87,7 @@ impl PluginGroup for CotransportPlugins {
                 solver_iterations: self.solver_iterations,
                 pgs_iterations: self.pgs_iterations,
             })
+            .add(arena::ArenaPlugin)
             .add(events::EventsPlugin)
             .add(supervisor::SupervisorPlugin)
             .add(robot::RobotPlugin { kind: self.kind })

@@ -166,6 +166,7 @@ fn scene() -> impl Strategy<Value = Scene> {
                 bearing: None,
                 radio: None,
                 consensus: None,
+                arena: None,
             }
         })
 }

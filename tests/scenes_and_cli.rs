@@ -225,8 +225,9 @@ fn cli_runs_and_writes_the_files() {
     }
     assert!(summary["converged_at_s"].is_null(), "not yet converged after 0.1 s");
     let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
-    assert_eq!(leftovers.len(), 4, "only the four result files: {leftovers:?}");
+    assert_eq!(leftovers.len(), 5, "only the five result files: {leftovers:?}");
     assert_eq!(std::fs::read_to_string(dir.join("events.csv")).unwrap(), "t,event,robot,details\n", "no events");
+    assert_eq!(std::fs::read_to_string(dir.join("contacts.csv")).unwrap(), "t,a,b,impulse_n_s,x,y\n", "no contacts");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

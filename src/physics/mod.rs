@@ -243,6 +243,11 @@ impl Plugin for PhysicsPlugin {
             SimStep,
             (
                 recenter_world.after(PhysicsSet::StepSimulation).before(PhysicsSet::Writeback),
+                crate::arena::record_contacts
+                    .after(PhysicsSet::StepSimulation)
+                    .before(recenter_world)
+                    .in_set(SimSystems::Physics)
+                    .run_if(any_with_component::<crate::arena::WorldAnchor>),
                 energy::probe_bodies.before(PhysicsSet::SyncBackend).in_set(SimSystems::Physics),
                 (read_back_load_state, check_health, energy::check_energy)
                     .chain()
@@ -284,8 +289,14 @@ pub fn apply_load_wrench(load: Single<(&LoadState, &LoadFrame, &LoadWrench, &mut
 pub fn recenter_world(
     mut sets: Query<&mut RapierRigidBodySet>,
     load: Single<&RapierRigidBodyHandle, With<Load>>,
+    anchors: Query<(&RapierRigidBodyHandle, &crate::arena::WorldAnchor)>,
     mut origin: ResMut<WorldOrigin>,
 ) {
+    // With an arena the world's fixed bodies stay put (moving them each step leaves rapier's
+    // broad phase behind: contacts were found centimetres late): no floating origin then.
+    if !anchors.is_empty() {
+        return;
+    }
     let Ok(mut set) = sets.single_mut() else {
         return;
     };

@@ -43,6 +43,7 @@ pub fn grid_team(n: usize) -> Scene {
         bearing: None,
         radio: None,
         consensus: None,
+        arena: None,
     }
 }
 

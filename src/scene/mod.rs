@@ -76,6 +76,9 @@ pub struct Scene {
     /// own bearing.
     #[serde(default)]
     pub consensus: Option<crate::radio::ConsensusGains>,
+    /// Walls and obstacles the load can hit (see [`crate::arena`]). Omitted: open space.
+    #[serde(default)]
+    pub arena: Option<crate::arena::ArenaSpec>,
 }
 
 /// Integration and recording settings.

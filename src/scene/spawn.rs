@@ -87,6 +87,16 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
     if let Some(drag) = load.drag {
         commands.entity(load_entity).insert(drag);
     }
+    if let Some(arena) = &scene.arena {
+        // The load meets the world's walls and obstacles (and nothing else).
+        commands.entity(load_entity).insert((
+            crate::arena::SceneName("load".into()),
+            CollisionGroups::new(crate::arena::LOAD_GROUP, crate::arena::WORLD_GROUP),
+            Friction { coefficient: arena.friction as f32, combine_rule: CoefficientCombineRule::Min },
+            Restitution { coefficient: arena.restitution as f32, combine_rule: CoefficientCombineRule::Min },
+        ));
+        crate::arena::spawn_arena(commands, origin, arena);
+    }
 
     let target = TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() };
     commands.insert_resource(BroadcastCommand(target));

@@ -311,7 +311,97 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
     }
     validate_timeline(&mut c, scene, outline.as_ref());
     validate_radio(&mut c, scene);
+    validate_arena(&mut c, scene, outline.as_ref());
     c.0
+}
+
+/// The walls and obstacles, and the load at its start clear of them.
+fn validate_arena(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
+    use crate::arena::{ObstacleSpec, WallsSpec, inside_polygon};
+    use bevy::math::DVec2;
+    use ranges::*;
+    let Some(arena) = &scene.arena else { return };
+    c.non_negative_within("arena.friction", arena.friction, (0.0, 10.0, ""));
+    c.within("arena.restitution", arena.restitution, (0.0, 1.0, ""));
+    let polygon_ok = |c: &mut Check, path: &str, v: &[(f64, f64)]| {
+        if v.len() < 3 {
+            c.fail(path, format!("needs at least 3 vertices, got {}", v.len()));
+            return false;
+        }
+        let mut ok = true;
+        for (k, &(x, y)) in v.iter().enumerate() {
+            if !(x.is_finite() && y.is_finite() && x.abs() <= POSITION.1 && y.abs() <= POSITION.1) {
+                c.fail(format!("{path}[{k}]"), format!("must be finite and within {} m, got ({x}, {y})", POSITION.1));
+                ok = false;
+            }
+        }
+        ok
+    };
+    let walls = match &arena.walls {
+        Some(WallsSpec::Box(w, h)) => {
+            c.positive_within("arena.walls.0", *w, POSITION);
+            c.positive_within("arena.walls.1", *h, POSITION);
+            (w.is_finite() && h.is_finite() && *w > 0.0 && *h > 0.0)
+                .then(|| arena.walls.as_ref().expect("some").vertices())
+        }
+        Some(WallsSpec::Polygon(v)) => {
+            polygon_ok(c, "arena.walls", v).then(|| arena.walls.as_ref().expect("some").vertices())
+        }
+        None => None,
+    };
+    let mut obstacles = Vec::new();
+    for (i, o) in arena.obstacles.iter().enumerate() {
+        let p = format!("arena.obstacles[{i}]");
+        let ok = match o {
+            ObstacleSpec::Circle { center, radius } => {
+                c.within(format!("{p}.center.0"), center.0, POSITION);
+                c.within(format!("{p}.center.1"), center.1, POSITION);
+                c.positive_within(format!("{p}.radius"), *radius, SHAPE);
+                center.0.is_finite() && center.1.is_finite() && radius.is_finite() && *radius > 0.0
+            }
+            ObstacleSpec::Box { center, size, angle_deg } => {
+                c.within(format!("{p}.center.0"), center.0, POSITION);
+                c.within(format!("{p}.center.1"), center.1, POSITION);
+                c.positive_within(format!("{p}.size.0"), size.0, SHAPE);
+                c.positive_within(format!("{p}.size.1"), size.1, SHAPE);
+                c.within(format!("{p}.angle_deg"), *angle_deg, ANGLE_DEG);
+                [center.0, center.1, size.0, size.1, *angle_deg].iter().all(|v| v.is_finite())
+                    && size.0 > 0.0
+                    && size.1 > 0.0
+            }
+            ObstacleSpec::Polygon(v) => polygon_ok(c, &p, v),
+        };
+        if ok {
+            obstacles.push((i, o));
+        }
+    }
+    // The load's outline at its starting pose: inside the walls, clear of every obstacle.
+    let Some(outline) = outline else { return };
+    let theta = scene.load.pose.theta_deg.to_radians();
+    let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
+    let load: Vec<DVec2> =
+        outline.vertices.iter().map(|&[x, y]| p0 + DVec2::from_angle(theta).rotate(DVec2::new(x, y))).collect();
+    if let Some(w) = &walls
+        && let Some(v) = load.iter().find(|v| !inside_polygon(w, **v))
+    {
+        c.fail(
+            "arena.walls",
+            format!("the load's outline at its start reaches outside them, at ({:.4}, {:.4}) m", v.x, v.y),
+        );
+    }
+    for (i, o) in obstacles {
+        let hit = load
+            .iter()
+            .find(|v| o.contains(**v))
+            .copied()
+            .or_else(|| o.vertices().into_iter().find(|v| inside_polygon(&load, *v)));
+        if let Some(v) = hit {
+            c.fail(
+                format!("arena.obstacles[{i}]"),
+                format!("overlaps the load at its start, at ({:.4}, {:.4}) m", v.x, v.y),
+            );
+        }
+    }
 }
 
 /// A period in whole steps: `hz` must give `1 / (hz dt)` within 1e-6 of a whole number >= 1.

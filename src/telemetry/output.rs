@@ -53,6 +53,7 @@ pub struct OutputDir {
     load: Stream,
     robots: Stream,
     events: Stream,
+    contacts: Stream,
     error: Option<OutputError>,
 }
 
@@ -67,7 +68,11 @@ impl OutputDir {
         })?;
         let load = Stream::create(dir, "load.csv", LOAD_HEADER)?;
         let mut made = vec![load];
-        for (name, header) in [("robots.csv", robots_header), ("events.csv", EVENTS_HEADER)] {
+        for (name, header) in [
+            ("robots.csv", robots_header),
+            ("events.csv", EVENTS_HEADER),
+            ("contacts.csv", crate::arena::CONTACTS_HEADER),
+        ] {
             match Stream::create(dir, name, header) {
                 Ok(s) => made.push(s),
                 Err(e) => {
@@ -79,10 +84,11 @@ impl OutputDir {
                 }
             }
         }
-        let events = made.pop().expect("three streams");
-        let robots = made.pop().expect("three streams");
-        let load = made.pop().expect("three streams");
-        Ok(OutputDir { dir: dir.to_path_buf(), load, robots, events, error: None })
+        let contacts = made.pop().expect("four streams");
+        let events = made.pop().expect("four streams");
+        let robots = made.pop().expect("four streams");
+        let load = made.pop().expect("four streams");
+        Ok(OutputDir { dir: dir.to_path_buf(), load, robots, events, contacts, error: None })
     }
 
     fn write_with(
@@ -108,6 +114,11 @@ impl OutputDir {
         Self::write_with(&mut self.robots, &mut self.error, f);
     }
 
+    /// Appends to `contacts.csv`; the first error is kept and reported by [`Self::commit`].
+    pub fn write_contacts(&mut self, f: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) {
+        Self::write_with(&mut self.contacts, &mut self.error, f);
+    }
+
     /// Appends to `events.csv`; the first error is kept and reported by [`Self::commit`].
     pub fn write_events(&mut self, f: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) {
         Self::write_with(&mut self.events, &mut self.error, f);
@@ -126,7 +137,7 @@ impl OutputDir {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
-        for s in [&mut self.load, &mut self.robots, &mut self.events] {
+        for s in [&mut self.load, &mut self.robots, &mut self.events, &mut self.contacts] {
             s.writer.flush().map_err(|source| OutputError { path: s.temp.clone(), action: "write", source })?;
         }
         let summary_temp = self.dir.join(".summary.json.partial");
@@ -141,6 +152,7 @@ impl OutputDir {
             (&self.load.temp, &self.load.target),
             (&self.robots.temp, &self.robots.target),
             (&self.events.temp, &self.events.target),
+            (&self.contacts.temp, &self.contacts.target),
             (&summary.0, &summary.1),
         ] {
             fs::rename(from, to).map_err(|source| OutputError {
@@ -168,7 +180,7 @@ impl OutputDir {
             action: "create directory",
             source,
         })?;
-        for s in [&mut self.load, &mut self.robots, &mut self.events] {
+        for s in [&mut self.load, &mut self.robots, &mut self.events, &mut self.contacts] {
             s.writer.flush().map_err(|source| OutputError { path: s.temp.clone(), action: "write", source })?;
         }
         let copy = |from: Option<&Path>, name: &str| -> Result<(), OutputError> {
@@ -190,6 +202,7 @@ impl OutputDir {
         copy(Some(&self.load.temp), "load.csv")?;
         copy(Some(&self.robots.temp), "robots.csv")?;
         copy(Some(&self.events.temp), "events.csv")?;
+        copy(Some(&self.contacts.temp), "contacts.csv")?;
         copy(None, "summary.json")
     }
 
@@ -199,7 +212,13 @@ impl OutputDir {
     }
 
     fn remove_temps(&self) {
-        for p in [&self.load.temp, &self.robots.temp, &self.events.temp, &self.dir.join(".summary.json.partial")] {
+        for p in [
+            &self.load.temp,
+            &self.robots.temp,
+            &self.events.temp,
+            &self.contacts.temp,
+            &self.dir.join(".summary.json.partial"),
+        ] {
             let _ = fs::remove_file(p);
             crate::lifecycle::unregister_partial(p);
         }

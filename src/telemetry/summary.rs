@@ -87,6 +87,13 @@ pub struct Summary {
     pub messages_delivered: u64,
     /// Of them, lost.
     pub messages_lost: u64,
+    /// Contacts begun between the load and the arena's walls and obstacles (0 without an
+    /// arena).
+    pub contacts: u64,
+    /// The largest impulse of one contact pair in one step, N s.
+    pub max_contact_impulse_n_s: f64,
+    /// The deepest penetration of any contact, m.
+    pub max_penetration_m: f64,
     /// The radio the robots talked over (`null` without one; figures draw its links).
     pub radio: Option<crate::radio::RadioSpec>,
     /// After each event of the timeline: its time, the team's recovery, the largest speed

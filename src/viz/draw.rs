@@ -53,6 +53,8 @@ impl Palette {
     }
 }
 
+/// Walls and obstacles.
+const ARENA: Color = Color::srgb(0.35, 0.35, 0.35);
 /// A radio link whose last message got through.
 const RADIO_OK: Color = Color::srgba(0.1, 0.6, 0.2, 0.6);
 /// A radio link whose last message was lost.
@@ -140,6 +142,15 @@ pub fn draw_world(
     gizmos.linestrip_2d(outline, LOAD_EDGE);
     gizmos.line_2d(load.position.as_vec2(), (load.position + rot * 0.25).as_vec2(), CG_COLOR);
 
+    // The arena: walls and obstacles, grey outlines.
+    if let Some(arena) = &host.0.sim.scene().arena {
+        let mut outlines: Vec<Vec<DVec2>> = arena.obstacles.iter().map(|o| o.vertices()).collect();
+        outlines.extend(arena.walls.iter().map(|w| w.vertices()));
+        for mut v in outlines {
+            v.push(v[0]);
+            gizmos.linestrip_2d(v.iter().map(|p| p.as_vec2()), ARENA);
+        }
+    }
     // Differential-drive robots: heading, wheels, and the arm to the gripper; the arrow is
     // the mean wheel torque along the heading (a robot at its limit gets 0.3 m).
     let world = host.0.sim.app.world_mut();

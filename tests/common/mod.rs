@@ -114,6 +114,7 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
         bearing: None,
         radio: None,
         consensus: None,
+        arena: None,
     }
 }
 

@@ -1,0 +1,284 @@
+//! The arena around the team: walls and obstacles the load can hit, as fixed rapier bodies,
+//! and the contacts as data (`contacts.csv`, and the summary's `contacts`,
+//! `max_contact_impulse_n_s`, `max_penetration_m`).
+//!
+//! ```ron
+//!     arena: Some((
+//!         walls: Some(Box(8.0, 6.0)),   // a closed boundary, centred on the origin: Box(width, height) (m) or Polygon([(x, y), ...])
+//!         obstacles: [
+//!             Circle(center: (3.0, 0.5), radius: 0.2),                       // m
+//!             Box(center: (5.0, -1.0), size: (0.4, 2.0), angle_deg: 15.0),   // m, m, deg
+//!             Polygon([(6.0, 1.0), (7.0, 1.0), (6.5, 2.0)]),                 // m, convex
+//!         ],
+//!         friction: 0.5,      // contact friction coefficient
+//!         restitution: 0.0,   // coefficient of restitution
+//!     )),
+//! ```
+//!
+//! **Who collides with what** (rapier collision groups): the load with the walls and the
+//! obstacles; the world never with itself. The controllers know nothing of the arena: a
+//! robot only feels what its own velocity shows (that is the experiment). Robot colliders
+//! (robots among themselves and against the world) are not built yet: robots pass through
+//! walls and each other, as before.
+//!
+//! **Frames.** With an arena the floating origin is off: the world's fixed bodies must stay
+//! where rapier's broad phase has them (moved every step, their contacts were found
+//! centimetres late). rapier's f32 coordinates are then world coordinates, less the load
+//! body's start: at 10 m from there, adding `v dt` rounds by up to a fifth of a step
+//! (`crate::physics`), about a centimetre over 120 s; arena runs are not matched to the exact
+//! reference.
+
+use crate::physics::WorldOrigin;
+use crate::schedule::SimClock;
+use crate::telemetry::Recorder;
+use bevy::math::DVec2;
+use bevy::prelude::*;
+use bevy_rapier2d::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+
+/// `arena: (...)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArenaSpec {
+    /// A closed boundary around everything (default none).
+    #[serde(default)]
+    pub walls: Option<WallsSpec>,
+    /// Fixed obstacles.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleSpec>,
+    /// Contact friction coefficient (default 0.5).
+    #[serde(default = "default_friction")]
+    pub friction: f64,
+    /// Coefficient of restitution (default 0).
+    #[serde(default)]
+    pub restitution: f64,
+}
+
+fn default_friction() -> f64 {
+    0.5
+}
+
+/// The walls: a closed outline centred on the world's origin.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum WallsSpec {
+    /// A rectangle: full width along x and height along y, m.
+    Box(f64, f64),
+    /// A simple polygon, vertices in order, world frame, m.
+    Polygon(Vec<(f64, f64)>),
+}
+
+/// An obstacle, world frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ObstacleSpec {
+    /// A post.
+    Circle {
+        /// Centre, m.
+        center: (f64, f64),
+        /// Radius, m.
+        radius: f64,
+    },
+    /// A rectangle.
+    Box {
+        /// Centre, m.
+        center: (f64, f64),
+        /// Full width and height before turning, m.
+        size: (f64, f64),
+        /// Turn counter-clockwise, deg (default 0).
+        #[serde(default)]
+        angle_deg: f64,
+    },
+    /// A convex polygon, vertices in order, m.
+    Polygon(Vec<(f64, f64)>),
+}
+
+impl WallsSpec {
+    /// The outline's vertices, counter-clockwise for a box, m.
+    pub fn vertices(&self) -> Vec<DVec2> {
+        match self {
+            WallsSpec::Box(w, h) => {
+                let (a, b) = (w / 2.0, h / 2.0);
+                vec![DVec2::new(-a, -b), DVec2::new(a, -b), DVec2::new(a, b), DVec2::new(-a, b)]
+            }
+            WallsSpec::Polygon(v) => v.iter().map(|&(x, y)| DVec2::new(x, y)).collect(),
+        }
+    }
+}
+
+impl ObstacleSpec {
+    /// The obstacle's outline (a circle as 32 sides), world frame, m.
+    pub fn vertices(&self) -> Vec<DVec2> {
+        match self {
+            ObstacleSpec::Circle { center, radius } => (0..32)
+                .map(|k| {
+                    DVec2::new(center.0, center.1)
+                        + DVec2::from_angle(k as f64 * std::f64::consts::TAU / 32.0) * *radius
+                })
+                .collect(),
+            ObstacleSpec::Box { center, size, angle_deg } => {
+                let (a, b) = (size.0 / 2.0, size.1 / 2.0);
+                let r = DVec2::from_angle(angle_deg.to_radians());
+                [(-a, -b), (a, -b), (a, b), (-a, b)]
+                    .iter()
+                    .map(|&(x, y)| DVec2::new(center.0, center.1) + r.rotate(DVec2::new(x, y)))
+                    .collect()
+            }
+            ObstacleSpec::Polygon(v) => v.iter().map(|&(x, y)| DVec2::new(x, y)).collect(),
+        }
+    }
+
+    /// Whether a world point lies inside the obstacle (m).
+    pub fn contains(&self, p: DVec2) -> bool {
+        match self {
+            ObstacleSpec::Circle { center, radius } => (p - DVec2::new(center.0, center.1)).length() < *radius,
+            _ => inside_polygon(&self.vertices(), p),
+        }
+    }
+}
+
+/// Whether `p` lies inside the simple polygon `v` (even–odd rule).
+pub fn inside_polygon(v: &[DVec2], p: DVec2) -> bool {
+    let mut inside = false;
+    for k in 0..v.len() {
+        let (a, b) = (v[k], v[(k + 1) % v.len()]);
+        if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y) {
+            inside = !inside;
+        }
+    }
+    inside
+}
+
+/// The load's collision group.
+pub const LOAD_GROUP: Group = Group::GROUP_1;
+/// The world's (walls and obstacles).
+pub const WORLD_GROUP: Group = Group::GROUP_3;
+
+/// Marks the arena's fixed bodies (their position in the world, m).
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct WorldAnchor(pub DVec2);
+
+/// What an entity is called in `contacts.csv`: `load`, `walls`, `obstacles[2]`.
+#[derive(Component, Debug, Clone, PartialEq)]
+pub struct SceneName(pub String);
+
+/// The run's contacts so far.
+#[derive(Resource, Debug, Clone, Default, PartialEq)]
+pub struct ContactMetrics {
+    /// Contacts begun (a pair touching at a step where it did not at the step before).
+    pub contacts: u64,
+    /// The largest impulse of one pair in one step, N s.
+    pub max_impulse_n_s: f64,
+    /// The deepest penetration seen, m.
+    pub max_penetration_m: f64,
+    /// The pairs touching at the last recorded step.
+    touching: Vec<(Entity, Entity)>,
+}
+
+/// Header of `contacts.csv`: time (s), the two entities by their scene names, the pair's
+/// total normal impulse in that step (N s) and a contact point (m, world frame).
+pub const CONTACTS_HEADER: &str = "t,a,b,impulse_n_s,x,y";
+
+/// Spawns the arena's walls and obstacles (world-fixed bodies in the world group).
+pub fn spawn_arena(commands: &mut Commands, origin: &WorldOrigin, arena: &ArenaSpec) {
+    let groups = CollisionGroups::new(WORLD_GROUP, LOAD_GROUP);
+    let material = (
+        Friction { coefficient: arena.friction as f32, combine_rule: CoefficientCombineRule::Min },
+        Restitution { coefficient: arena.restitution as f32, combine_rule: CoefficientCombineRule::Min },
+    );
+    let at = |p: DVec2| Transform::from_translation((p - origin.offset).as_vec2().extend(0.0));
+    if let Some(walls) = &arena.walls {
+        let v: Vec<Vec2> = walls.vertices().iter().map(|p| p.as_vec2()).collect();
+        let n = v.len() as u32;
+        let edges: Vec<[u32; 2]> = (0..n).map(|i| [i, (i + 1) % n]).collect();
+        commands.spawn((
+            (crate::scene::SceneEntity, SceneName("walls".into()), WorldAnchor(DVec2::ZERO)),
+            (RigidBody::Fixed, at(DVec2::ZERO), Collider::polyline(v, Some(edges)), groups, material),
+        ));
+    }
+    for (i, o) in arena.obstacles.iter().enumerate() {
+        let (centre, collider) = match *o {
+            ObstacleSpec::Circle { center, radius } => (DVec2::new(center.0, center.1), Collider::ball(radius as f32)),
+            ObstacleSpec::Box { center, size, angle_deg } => {
+                let c = DVec2::new(center.0, center.1);
+                let local: Vec<Vec2> = o.vertices().iter().map(|p| (*p - c).as_vec2()).collect();
+                let _ = (size, angle_deg);
+                (c, Collider::convex_hull(&local).unwrap_or_else(|| Collider::ball(0.0)))
+            }
+            ObstacleSpec::Polygon(_) => {
+                let v = o.vertices();
+                let c = v.iter().sum::<DVec2>() / v.len() as f64;
+                let local: Vec<Vec2> = v.iter().map(|p| (*p - c).as_vec2()).collect();
+                (c, Collider::convex_hull(&local).unwrap_or_else(|| Collider::ball(0.0)))
+            }
+        };
+        commands.spawn((
+            (crate::scene::SceneEntity, SceneName(format!("obstacles[{i}]")), WorldAnchor(centre)),
+            (RigidBody::Fixed, at(centre), collider, groups, material),
+        ));
+    }
+}
+
+/// Records the step's contacts, right after rapier's step: the metrics every step,
+/// `contacts.csv` rows at the record interval (one per touching pair).
+pub fn record_contacts(
+    clock: Res<SimClock>,
+    origin: Res<WorldOrigin>,
+    context: ReadRapierContext,
+    names: Query<&SceneName>,
+    mut metrics: ResMut<ContactMetrics>,
+    mut recorder: ResMut<Recorder>,
+) {
+    let Ok(context) = context.single() else { return };
+    let mut touching = Vec::new();
+    let mut rows = Vec::new();
+    for pair in context.simulation.contact_pairs(context.colliders, context.rigidbody_set) {
+        if !pair.has_any_active_contact() {
+            continue;
+        }
+        let (Some(a), Some(b)) = (pair.collider1(), pair.collider2()) else { continue };
+        let (mut impulse, mut point, mut depth) = (0.0f64, None, 0.0f64);
+        for m in pair.manifolds() {
+            for c in m.points() {
+                impulse += c.impulse() as f64;
+                depth = depth.max(-(c.dist() as f64));
+            }
+            if point.is_none() {
+                point = m.solver_contact(0).map(|s| s.point().as_dvec2() + origin.offset);
+            }
+        }
+        metrics.max_impulse_n_s = metrics.max_impulse_n_s.max(impulse);
+        metrics.max_penetration_m = metrics.max_penetration_m.max(depth);
+        let key = (a.min(b), a.max(b));
+        if !metrics.touching.contains(&key) {
+            metrics.contacts += 1;
+        }
+        touching.push(key);
+        rows.push((a, b, impulse, point.unwrap_or_default()));
+    }
+    metrics.touching = touching;
+    // The state after this step is that of t_{k+1}.
+    let step = clock.step + 1;
+    if !step.is_multiple_of(recorder.record_every) || rows.is_empty() {
+        return;
+    }
+    let name = |e: Entity| names.get(e).map(|n| n.0.clone()).unwrap_or_else(|_| "?".into());
+    let t = step as f64 * clock.dt;
+    if let Some(out) = recorder.output.as_mut() {
+        out.write_contacts(|w| {
+            for (a, b, impulse, p) in &rows {
+                writeln!(w, "{t:.6},{},{},{impulse:.9e},{:.6},{:.6}", name(*a), name(*b), p.x, p.y)?;
+            }
+            Ok(())
+        });
+    }
+}
+
+/// The arena's state: its contacts (its systems run in the physics plugin, around rapier's
+/// step).
+pub struct ArenaPlugin;
+
+impl Plugin for ArenaPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<ContactMetrics>();
+    }
+}
