@@ -121,7 +121,7 @@ fn scene() -> impl Strategy<Value = Scene> {
                 _ => inertia,
             };
             let kind = if diff_drive { RobotKind::DiffDrive } else { RobotKind::PointMass };
-            let robots = draws
+            let robots: Vec<RobotSpec> = draws
                 .iter()
                 .map(|&(u, a, m, max_force, heading, d)| {
                     let r = inscribed * u.sqrt();
@@ -133,9 +133,37 @@ fn scene() -> impl Strategy<Value = Scene> {
                         heading_deg: diff_drive.then_some(heading),
                         drive: diff_drive.then_some(d),
                         role: Default::default(),
+                        radius: None,
                     }
                 })
                 .collect();
+            // Differential-drive robots are discs that must not overlap at the start (a
+            // validation rule): keep those clear of the ones kept before them.
+            let robots: Vec<RobotSpec> = {
+                let centre = |r: &RobotSpec| {
+                    let t = theta.to_radians();
+                    let (gx, gy) = (
+                        x + t.cos() * r.attach.0 - t.sin() * r.attach.1,
+                        y + t.sin() * r.attach.0 + t.cos() * r.attach.1,
+                    );
+                    let d = r.drive.unwrap_or_default();
+                    let h = r.heading_deg.unwrap_or(theta).to_radians();
+                    (gx - d.arm_length * h.cos(), gy - d.arm_length * h.sin(), d.body_radius)
+                };
+                let mut kept: Vec<RobotSpec> = Vec::new();
+                for r in robots {
+                    let (cx, cy, cr) = centre(&r);
+                    let clear = !diff_drive
+                        || kept.iter().all(|k| {
+                            let (kx, ky, kr) = centre(k);
+                            (cx - kx).hypot(cy - ky) > cr + kr + 1e-9
+                        });
+                    if clear {
+                        kept.push(r);
+                    }
+                }
+                kept
+            };
             let controller = if diff_drive {
                 ControllerSpec::HeadingSpeed { k_h, k_v, eps_h: eh, eps_v: e2, accel_limit: accel }
             } else {

@@ -59,12 +59,25 @@ fn the_energy_budget_never_fires_on_the_shipped_scenes() {
     assert!(worst < 0.5, "worst {worst}");
 }
 
+/// The paper's Pheenos with 5 mm bodies that keep their 12.7 cm bodies' yaw inertia: heavy
+/// teams of them fit along the load's outline without their bodies touching (these tests are
+/// about the arms' joints, not about contacts), with the same dynamics.
+fn small_bodied_pheenos() -> Scene {
+    let mut base = common::scene("paper_pheeno.ron");
+    for r in &mut base.robots {
+        let d = r.drive.unwrap_or_default();
+        let inertia = d.inertia.unwrap_or(0.5 * r.mass * d.body_radius * d.body_radius);
+        r.drive = Some(cotransport::scene::DiffDriveSpec { body_radius: 0.005, inertia: Some(inertia), ..d });
+    }
+    base
+}
+
 #[test]
 fn exploding_joints_fail_the_energy_budget_and_iterations_from_the_mass_ratio_hold_them() {
     // 60 Pheenos (6 kg) on the paper's 1 kg load: with rapier's single Gauss–Seidel iteration
     // the arm joints explode within 0.01 s (the load then reaches hundreds of m/s, all finite,
     // far inside the world radius); the energy budget stops the run at once and names it.
-    let base = common::scene("paper_pheeno.ron");
+    let base = small_bodied_pheenos();
     let scene = cotransport::sweep::apply(&base, "robots", 60.0).unwrap();
     let plugins = CotransportPlugins { pgs_iterations: 1, ..CotransportPlugins::for_scene(&scene) };
     let mut sim = Simulation::with_plugins(&scene, plugins);
@@ -101,7 +114,7 @@ fn a_moment_ratio_of_39_holds_and_59_does_not() {
     // speed, the budget kept); 240 (59, at the cap) do not: the energy budget stops the run
     // within 0.01 s. Measured: 1.3e-7 m, 0.09665 m/s, excess 0.048 of the tolerance at 160;
     // stopped at step 7 at 240.
-    let base = common::scene("paper_pheeno.ron");
+    let base = small_bodied_pheenos();
     let scene = cotransport::sweep::apply(&base, "robots", 160.0).unwrap();
     let ratio = cotransport::physics::joint_mass_ratio(&scene);
     assert!((ratio - 39.3).abs() < 0.1 && cotransport::physics::joint_pgs_iterations(ratio) == 64, "{ratio}");
@@ -126,8 +139,11 @@ fn no_point_of_the_issues_grid_is_ok_with_a_load_faster_than_its_robots() {
     // 0.3 m/s), or fails with a named error.
     let dir = common::temp_dir("grid");
     let d = dir.display().to_string();
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene_file = dir.join("small_pheenos.ron");
+    std::fs::write(&scene_file, small_bodied_pheenos().to_ron()).unwrap();
     let out = common::bin()
-        .args(["sweep", "--scene", &format!("{}/scenes/paper_pheeno.ron", env!("CARGO_MANIFEST_DIR"))])
+        .args(["sweep", "--scene", scene_file.to_str().unwrap()])
         .args(["--set", "robots=55,80", "--set", "load_mass=1,3,10", "--set", "dt=0.001,0.0005", "--steps", "2000"])
         .args(["--out", &d, "--quiet"])
         .output()

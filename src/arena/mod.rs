@@ -16,10 +16,12 @@
 //! ```
 //!
 //! **Who collides with what** (rapier collision groups): the load with the walls and the
-//! obstacles; the world never with itself. The controllers know nothing of the arena: a
-//! robot only feels what its own velocity shows (that is the experiment). Robot colliders
-//! (robots among themselves and against the world) are not built yet: robots pass through
-//! walls and each other, as before.
+//! obstacles; every robot's body (a differential-drive robot's disc of `body_radius`, a
+//! point mass's optional disc of `radius`) with the walls, the obstacles and the other
+//! robots; a robot never with the load it holds (its gripper holds it from below or beside);
+//! the world never with itself. Point-mass robots are part of the load's compound body, so
+//! their discs move with it. The controllers know nothing of the arena: a robot only feels
+//! what its own velocity shows (that is the experiment).
 //!
 //! **Frames.** With an arena the floating origin is off: the world's fixed bodies must stay
 //! where rapier's broad phase has them (moved every step, their contacts were found
@@ -150,12 +152,19 @@ pub fn inside_polygon(v: &[DVec2], p: DVec2) -> bool {
 
 /// The load's collision group.
 pub const LOAD_GROUP: Group = Group::GROUP_1;
+/// The robots' bodies.
+pub const ROBOT_GROUP: Group = Group::GROUP_2;
 /// The world's (walls and obstacles).
 pub const WORLD_GROUP: Group = Group::GROUP_3;
 
 /// Marks the arena's fixed bodies (their position in the world, m).
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct WorldAnchor(pub DVec2);
+
+/// Present when something can touch something (an arena, or robots with bodies): the
+/// contacts are then recorded.
+#[derive(Resource, Debug, Clone, Copy, Default)]
+pub struct Contacting;
 
 /// What an entity is called in `contacts.csv`: `load`, `walls`, `obstacles[2]`.
 #[derive(Component, Debug, Clone, PartialEq)]
@@ -174,13 +183,33 @@ pub struct ContactMetrics {
     touching: Vec<(Entity, Entity)>,
 }
 
-/// Header of `contacts.csv`: time (s), the two entities by their scene names, the pair's
+/// Header of `contacts.csv` (a pair is in contact when one of its points touches or pushes,
+/// not merely within rapier's prediction distance): time (s), the two entities by their scene names (in name order), the pair's
 /// total normal impulse in that step (N s) and a contact point (m, world frame).
 pub const CONTACTS_HEADER: &str = "t,a,b,impulse_n_s,x,y";
 
+/// The collision groups of a robot's body.
+pub fn robot_groups() -> CollisionGroups {
+    CollisionGroups::new(ROBOT_GROUP, WORLD_GROUP.union(ROBOT_GROUP))
+}
+
+/// The collision groups of the load.
+pub fn load_groups() -> CollisionGroups {
+    CollisionGroups::new(LOAD_GROUP, WORLD_GROUP)
+}
+
+/// The contact material of an arena (or rapier's default friction 0.5 and restitution 0).
+pub fn material(arena: Option<&ArenaSpec>) -> (Friction, Restitution) {
+    let (f, r) = arena.map_or((0.5, 0.0), |a| (a.friction, a.restitution));
+    (
+        Friction { coefficient: f as f32, combine_rule: CoefficientCombineRule::Min },
+        Restitution { coefficient: r as f32, combine_rule: CoefficientCombineRule::Min },
+    )
+}
+
 /// Spawns the arena's walls and obstacles (world-fixed bodies in the world group).
 pub fn spawn_arena(commands: &mut Commands, origin: &WorldOrigin, arena: &ArenaSpec) {
-    let groups = CollisionGroups::new(WORLD_GROUP, LOAD_GROUP);
+    let groups = CollisionGroups::new(WORLD_GROUP, LOAD_GROUP.union(ROBOT_GROUP));
     let material = (
         Friction { coefficient: arena.friction as f32, combine_rule: CoefficientCombineRule::Min },
         Restitution { coefficient: arena.restitution as f32, combine_rule: CoefficientCombineRule::Min },
@@ -236,15 +265,21 @@ pub fn record_contacts(
             continue;
         }
         let (Some(a), Some(b)) = (pair.collider1(), pair.collider2()) else { continue };
-        let (mut impulse, mut point, mut depth) = (0.0f64, None, 0.0f64);
+        let (mut impulse, mut point, mut depth, mut touches) = (0.0f64, None, 0.0f64, false);
         for m in pair.manifolds() {
             for c in m.points() {
                 impulse += c.impulse() as f64;
                 depth = depth.max(-(c.dist() as f64));
+                // rapier keeps predicted contacts for pairs up to its prediction distance
+                // apart (2 cm): only a point that touches (or pushes) makes a contact.
+                touches |= c.dist() <= 0.0 || c.impulse() > 0.0;
             }
             if point.is_none() {
                 point = m.solver_contact(0).map(|s| s.point().as_dvec2() + origin.offset);
             }
+        }
+        if !touches {
+            continue;
         }
         metrics.max_impulse_n_s = metrics.max_impulse_n_s.max(impulse);
         metrics.max_penetration_m = metrics.max_penetration_m.max(depth);
@@ -266,7 +301,12 @@ pub fn record_contacts(
     if let Some(out) = recorder.output.as_mut() {
         out.write_contacts(|w| {
             for (a, b, impulse, p) in &rows {
-                writeln!(w, "{t:.6},{},{},{impulse:.9e},{:.6},{:.6}", name(*a), name(*b), p.x, p.y)?;
+                // The pair in the order of its names (rapier's order follows its handles).
+                let (mut na, mut nb) = (name(*a), name(*b));
+                if nb < na {
+                    std::mem::swap(&mut na, &mut nb);
+                }
+                writeln!(w, "{t:.6},{na},{nb},{impulse:.9e},{:.6},{:.6}", p.x, p.y)?;
             }
             Ok(())
         });

@@ -247,7 +247,7 @@ impl Plugin for PhysicsPlugin {
                     .after(PhysicsSet::StepSimulation)
                     .before(recenter_world)
                     .in_set(SimSystems::Physics)
-                    .run_if(any_with_component::<crate::arena::WorldAnchor>),
+                    .run_if(resource_exists::<crate::arena::Contacting>),
                 energy::probe_bodies.before(PhysicsSet::SyncBackend).in_set(SimSystems::Physics),
                 (read_back_load_state, check_health, energy::check_energy)
                     .chain()

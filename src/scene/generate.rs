@@ -20,6 +20,7 @@ pub fn grid_team(n: usize) -> Scene {
             heading_deg: None,
             drive: None,
             role: Default::default(),
+            radius: None,
         })
         .collect();
     Scene {

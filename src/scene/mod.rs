@@ -193,6 +193,11 @@ pub struct RobotSpec {
     /// Its role in a `LeaderFollower` team (default `Leader`; other laws ignore it).
     #[serde(default)]
     pub role: Role,
+    /// `PointMass` only: the radius of its body, a disc at its attachment point that collides
+    /// with the arena and the other robots, m (default none: a point, as in the paper). A
+    /// `DiffDrive` robot is always a disc of its `drive.body_radius`.
+    #[serde(default)]
+    pub radius: Option<f64>,
 }
 
 impl RobotSpec {

@@ -87,15 +87,17 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
     if let Some(drag) = load.drag {
         commands.entity(load_entity).insert(drag);
     }
+    // The load meets the world's walls and obstacles, never the robots that hold it.
+    commands.entity(load_entity).insert((
+        crate::arena::SceneName("load".into()),
+        crate::arena::load_groups(),
+        crate::arena::material(scene.arena.as_ref()),
+    ));
     if let Some(arena) = &scene.arena {
-        // The load meets the world's walls and obstacles (and nothing else).
-        commands.entity(load_entity).insert((
-            crate::arena::SceneName("load".into()),
-            CollisionGroups::new(crate::arena::LOAD_GROUP, crate::arena::WORLD_GROUP),
-            Friction { coefficient: arena.friction as f32, combine_rule: CoefficientCombineRule::Min },
-            Restitution { coefficient: arena.restitution as f32, combine_rule: CoefficientCombineRule::Min },
-        ));
         crate::arena::spawn_arena(commands, origin, arena);
+    }
+    if scene.arena.is_some() || scene.robots.iter().any(|r| r.kind == RobotKind::DiffDrive || r.radius.is_some()) {
+        commands.insert_resource(crate::arena::Contacting);
     }
 
     let target = TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() };
@@ -127,9 +129,21 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
             (VelocitySensor::default(), HeadingSensor(theta0)),
             (target, ForceLimit(spec.max_force_n()), layers),
             (ForceCommand::default(), SlidingVariables::default(), Actuator::default()),
+            crate::arena::SceneName(format!("robots[{index}]")),
         ));
         crate::radio::equip(&mut robot, scene, index);
         law.equip(&mut robot, spec);
+        if let Some(radius) = spec.radius {
+            // Its disc: a collider of the load's compound body (a child of the load entity)
+            // at its attachment point, carrying no mass (its mass is the body's already).
+            commands.spawn((
+                (SceneEntity, crate::arena::SceneName(format!("robots[{index}]"))),
+                Transform::from_translation(arm.as_vec2().extend(0.0)),
+                (Collider::ball(radius as f32), ColliderMassProperties::Density(0.0)),
+                (crate::arena::robot_groups(), crate::arena::material(scene.arena.as_ref())),
+                ChildOf(load_entity),
+            ));
+        }
     }
 }
 
@@ -207,6 +221,15 @@ fn spawn_diff_drive_team(
             (WheelEncoders::default(), HeadingSensor(heading), VelocitySensor::default(), CompassBias::default()),
             StateEstimate { heading, speed: 0.0 },
             RobotKinematics { position: centre_world, velocity: DVec2::ZERO, heading },
+            // Its body: a disc that meets the arena and the other robots (carrying no mass:
+            // its mass is given above), never the load it holds.
+            (
+                Collider::ball(d.body_radius as f32),
+                ColliderMassProperties::Density(0.0),
+                crate::arena::robot_groups(),
+                crate::arena::material(scene.arena.as_ref()),
+                crate::arena::SceneName(format!("robots[{index}]")),
+            ),
             (target, layers),
             (WheelTorques::default(), SlidingVariables::default(), Actuator::default(), TyreState::default()),
         ));

@@ -205,6 +205,13 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
                 format!("every robot of a team is of one kind (robots[0] is {}), got {}", kind.name(), r.kind.name()),
             );
         }
+        if let Some(radius) = r.radius {
+            if r.kind == RobotKind::PointMass {
+                c.positive_within(format!("robots[{i}].radius"), radius, ROBOT_SIZE);
+            } else {
+                c.fail(format!("robots[{i}].radius"), "a DiffDrive robot's body is its drive.body_radius");
+            }
+        }
         match r.kind {
             RobotKind::PointMass => {
                 match r.max_force {
@@ -312,7 +319,61 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
     validate_timeline(&mut c, scene, outline.as_ref());
     validate_radio(&mut c, scene);
     validate_arena(&mut c, scene, outline.as_ref());
+    validate_robot_overlaps(&mut c, scene);
     c.0
+}
+
+/// Every robot's body at the start: its centre in the world (m) and its radius (m; `None`:
+/// a point).
+fn robot_discs(scene: &Scene) -> Vec<(bevy::math::DVec2, Option<f64>)> {
+    use bevy::math::DVec2;
+    let theta = scene.load.pose.theta_deg.to_radians();
+    let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
+    scene
+        .robots
+        .iter()
+        .map(|s| {
+            let grip = p0 + DVec2::from_angle(theta).rotate(DVec2::new(s.attach.0, s.attach.1));
+            match s.kind {
+                RobotKind::PointMass => (grip, s.radius),
+                RobotKind::DiffDrive => {
+                    let d = s.drive.unwrap_or_default();
+                    let heading = s.heading_deg.map(f64::to_radians).unwrap_or(theta);
+                    (grip - DVec2::from_angle(heading) * d.arm_length, Some(d.body_radius))
+                }
+            }
+        })
+        .collect()
+}
+
+/// No two robots' bodies overlap at the start (pairs found by a sweep along x).
+fn validate_robot_overlaps(c: &mut Check, scene: &Scene) {
+    let discs = robot_discs(scene);
+    if discs.iter().any(|(p, r)| !(p.is_finite() && r.is_none_or(|r| r.is_finite() && r > 0.0))) {
+        return;
+    }
+    let widest = discs.iter().filter_map(|d| d.1).fold(0.0, f64::max);
+    let mut order: Vec<usize> = (0..discs.len()).filter(|&i| discs[i].1.is_some()).collect();
+    order.sort_by(|&a, &b| discs[a].0.x.total_cmp(&discs[b].0.x));
+    let mut reported = 0;
+    for (k, &a) in order.iter().enumerate() {
+        let (pa, ra) = (discs[a].0, discs[a].1.unwrap_or(0.0));
+        for &b in &order[k + 1..] {
+            let (pb, rb) = (discs[b].0, discs[b].1.unwrap_or(0.0));
+            if pb.x - pa.x > ra + widest {
+                break;
+            }
+            let overlap = ra + rb - (pa - pb).length();
+            if overlap > 0.0 && reported < 10 {
+                let (i, j) = (a.min(b), a.max(b));
+                c.fail(
+                    format!("robots[{j}]"),
+                    format!("its body overlaps robots[{i}]'s by {overlap:.4} m at the start"),
+                );
+                reported += 1;
+            }
+        }
+    }
 }
 
 /// The walls and obstacles, and the load at its start clear of them.
@@ -369,10 +430,64 @@ fn validate_arena(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
                     && size.0 > 0.0
                     && size.1 > 0.0
             }
-            ObstacleSpec::Polygon(v) => polygon_ok(c, &p, v),
+            ObstacleSpec::Polygon(v) => {
+                let ok = polygon_ok(c, &p, v);
+                // rapier's collider is the convex hull: the outline must be it.
+                let n = v.len();
+                let turns: Vec<f64> = (0..n)
+                    .map(|k| {
+                        let (a, b, q) = (v[k], v[(k + 1) % n], v[(k + 2) % n]);
+                        (b.0 - a.0) * (q.1 - b.1) - (b.1 - a.1) * (q.0 - b.0)
+                    })
+                    .collect();
+                let convex = turns.iter().all(|t| *t > 1e-12) || turns.iter().all(|t| *t < -1e-12);
+                if ok && !convex {
+                    c.fail(
+                        p.clone(),
+                        "must be convex, with no three vertices in a line (its collider is the convex hull)",
+                    );
+                }
+                ok && convex
+            }
         };
         if ok {
             obstacles.push((i, o));
+        }
+    }
+    // Every robot's body at its start inside the walls and clear of every obstacle: its
+    // centre's distance to the outline against its radius (inside an obstacle the depth adds).
+    let edge_distance = |v: &[DVec2], p: DVec2| {
+        (0..v.len())
+            .map(|k| {
+                let (a, b) = (v[k], v[(k + 1) % v.len()]);
+                let t = ((p - a).dot(b - a) / (b - a).length_squared().max(1e-300)).clamp(0.0, 1.0);
+                (p - (a + (b - a) * t)).length()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    for (i, (centre, radius)) in robot_discs(scene).into_iter().enumerate() {
+        let r = radius.unwrap_or(0.0);
+        if let Some(w) = &walls {
+            let d = edge_distance(w, centre);
+            let beyond = if inside_polygon(w, centre) { r - d } else { r + d };
+            if beyond > 0.0 {
+                c.fail(format!("robots[{i}]"), format!("its body starts beyond the walls, by {beyond:.4} m"));
+            }
+        }
+        let Some(radius) = radius else { continue };
+        for &(k, o) in &obstacles {
+            let depth = match o {
+                ObstacleSpec::Circle { center, radius: r } => {
+                    r + radius - (centre - DVec2::new(center.0, center.1)).length()
+                }
+                _ => {
+                    let d = edge_distance(&o.vertices(), centre);
+                    if o.contains(centre) { radius + d } else { radius - d }
+                }
+            };
+            if depth > 0.0 {
+                c.fail(format!("robots[{i}]"), format!("its body starts on arena.obstacles[{k}], by {depth:.4} m"));
+            }
         }
     }
     // The load's outline at its starting pose: inside the walls, clear of every obstacle.

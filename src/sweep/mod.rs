@@ -418,6 +418,26 @@ fn resize_team(scene: &Scene, n: f64) -> Result<Scene, String> {
             RobotSpec { attach: (at[0], at[1]), ..template.clone() }
         })
         .collect();
+    // Bodies that would overlap: say so rather than make a team that cannot exist (copies of
+    // robot 0 share its heading, so their bodies are as far apart as their grips).
+    let body = match template.kind {
+        crate::scene::RobotKind::DiffDrive => Some(template.drive.unwrap_or_default().body_radius),
+        crate::scene::RobotKind::PointMass => template.radius,
+    };
+    if let Some(r) = body {
+        let grips: Vec<(f64, f64)> = out.robots.iter().map(|r| r.attach).collect();
+        let closest = (0..n)
+            .flat_map(|a| ((a + 1)..n).map(move |b| (a, b)))
+            .take(2_000_000)
+            .map(|(a, b)| (grips[a].0 - grips[b].0).hypot(grips[a].1 - grips[b].1))
+            .fold(f64::INFINITY, f64::min);
+        if closest < 2.0 * r {
+            return Err(format!(
+                "robots: {n} robots with bodies of {} m cannot fit along the load's {perimeter:.3} m outline (two would be {closest:.4} m apart)",
+                2.0 * r
+            ));
+        }
+    }
     Ok(out)
 }
 

@@ -87,8 +87,8 @@ pub struct Summary {
     pub messages_delivered: u64,
     /// Of them, lost.
     pub messages_lost: u64,
-    /// Contacts begun between the load and the arena's walls and obstacles (0 without an
-    /// arena).
+    /// Contacts begun: pairs (the load, the robots' bodies, the arena's walls and obstacles)
+    /// that touch at a step where they did not at the step before.
     pub contacts: u64,
     /// The largest impulse of one contact pair in one step, N s.
     pub max_contact_impulse_n_s: f64,

@@ -90,6 +90,7 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
                 heading_deg: None,
                 drive: None,
                 role: Default::default(),
+                radius: None,
             }
         })
         .collect();
