@@ -179,8 +179,10 @@ pub struct ContactMetrics {
     pub max_impulse_n_s: f64,
     /// The deepest penetration seen, m.
     pub max_penetration_m: f64,
-    /// The pairs touching at the last recorded step.
+    /// The pairs touching at the last step.
     touching: Vec<(Entity, Entity)>,
+    /// Where they touched at the last step, world frame, m (the window flashes them).
+    pub last_points: Vec<DVec2>,
 }
 
 /// Header of `contacts.csv` (a pair is in contact when one of its points touches or pushes,
@@ -291,6 +293,7 @@ pub fn record_contacts(
         rows.push((a, b, impulse, point.unwrap_or_default()));
     }
     metrics.touching = touching;
+    metrics.last_points = rows.iter().map(|r| r.3).collect();
     // The state after this step is that of t_{k+1}.
     let step = clock.step + 1;
     if !step.is_multiple_of(recorder.record_every) || rows.is_empty() {

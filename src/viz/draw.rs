@@ -53,6 +53,8 @@ impl Palette {
     }
 }
 
+/// A contact.
+const CONTACT: Color = Color::srgb(0.9, 0.1, 0.1);
 /// Walls and obstacles.
 const ARENA: Color = Color::srgb(0.35, 0.35, 0.35);
 /// A radio link whose last message got through.
@@ -193,6 +195,12 @@ pub fn draw_world(
         let tip = p + command.0 / limit.0.max(1e-12) * 0.3;
         if actuator.working() && (tip - p).length() > 1e-4 {
             gizmos.arrow_2d(p.as_vec2(), tip.as_vec2(), palette.robot(robot.index));
+        }
+    }
+    // Where something touched at the last step: a red ring.
+    if let Some(contacts) = world.get_resource::<crate::arena::ContactMetrics>() {
+        for p in &contacts.last_points {
+            gizmos.circle_2d(p.as_vec2(), 0.04, CONTACT);
         }
     }
     // The radio: each link of the last broadcast, from the sender to halfway, green when its
