@@ -45,6 +45,23 @@ fn bench_steps(c: &mut Criterion) {
         });
     }
     group.finish();
+
+    // Robot bodies (issue 16): the same point-mass teams with 4 cm discs at their grips
+    // (colliders of the load's body, with the contact recorder running), against none.
+    let mut group = c.benchmark_group("colliders");
+    for scene in &scenes[..3] {
+        let n = scene.robots.len();
+        let mut with = scene.clone();
+        for r in &mut with.robots {
+            r.radius = Some(0.04);
+        }
+        for (label, s) in [("points", scene), ("discs", &with)] {
+            let mut sim = Simulation::new(s);
+            sim.run(500).unwrap();
+            group.bench_function(BenchmarkId::new(label, n), |b| b.iter(|| black_box(sim.step()).unwrap()));
+        }
+    }
+    group.finish();
 }
 
 criterion_group! {

@@ -23,6 +23,7 @@ pub fn build_app_with(scene: &Scene, output: Option<OutputDir>, plugins: Cotrans
     let mut app = App::new();
     let mut recorder = Recorder::new(scene.record_every_steps(), scene.sim.dt, output);
     recorder.state_columns = scene.controller.law().state_columns().len();
+    recorder.bearings = scene.bearing.is_some();
     app.add_plugins(MinimalPlugins)
         .insert_resource(ActiveScene(scene.clone()))
         .insert_resource(recorder)

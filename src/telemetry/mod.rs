@@ -329,6 +329,9 @@ pub struct Recorder {
     pub timeline: TimelineMetrics,
     /// How many of [`LawState`]'s values `robots.csv` carries (the law's state columns).
     pub state_columns: usize,
+    /// Whether the robots steer by bearings of their own (else their directions cannot
+    /// disagree and are not compared every step).
+    pub bearings: bool,
     time_decimals: usize,
 }
 
@@ -344,6 +347,7 @@ impl Recorder {
             samples: None,
             timeline: TimelineMetrics::default(),
             state_columns: 0,
+            bearings: false,
             time_decimals,
         }
     }
@@ -411,23 +415,34 @@ pub fn record(
     let direction = DVec2::from_angle(command.direction);
     m.max_lateral_drift_m = m.max_lateral_drift_m.max(direction.perp_dot(state.position - m.segment_start).abs());
     m.max_rotation_rad = m.max_rotation_rad.max((state.theta - theta0).abs());
-    let outside = robots.iter().any(|((robot, truth, layers, ..), ..)| {
-        let s = true_sliding_variables(robot.kind, truth, &command);
-        s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1]
-    });
+    // One pass over the team: whether any robot is outside its layers, and the forces.
+    let mut outside = false;
+    let (mut sum, mut effort) = (DVec2::ZERO, 0.0);
+    for row in &robots {
+        let ((robot, truth, layers, ..), ..) = row;
+        if !outside {
+            let s = true_sliding_variables(robot.kind, truth, &command);
+            outside = s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1];
+        }
+        let u = applied_force(&row);
+        sum += u;
+        effort += u.length();
+        m.layers = layers.0;
+    }
     if outside {
         m.last_outside_layer = Some(step);
     }
-    if let Some(((_, _, layers, ..), ..)) = robots.iter().next() {
-        m.layers = layers.0;
-    }
-    let (internal, effort) = internal_force(robots.iter().map(|row| applied_force(&row)));
+    // (As `internal_force` defines it.)
+    let internal = (effort - sum.length()).max(0.0);
     m.internal_sum_n += internal;
     m.effort_sum_n += effort;
     m.internal_max_n = m.internal_max_n.max(internal);
     m.force_samples += 1;
-    let directions = robots.iter().filter_map(|row| row.0.5.map(|t| t.direction));
-    m.disagreement_deg = crate::radio::disagreement(directions, command.direction).to_degrees();
+    // Only robots with bearings of their own can disagree (the others are all told phi).
+    if recorder.bearings {
+        let directions = robots.iter().filter_map(|row| row.0.5.map(|t| t.direction));
+        m.disagreement_deg = crate::radio::disagreement(directions, command.direction).to_degrees();
+    }
     if m.disagreement_deg >= AGREED_DEG {
         m.last_disagreed = Some(step);
     }
