@@ -132,11 +132,10 @@ fn a_load_outside_the_walls_or_on_an_obstacle_is_a_one_line_error() {
 
 #[test]
 fn on_pheeno_50_no_two_robot_bodies_overlap_by_more_than_a_millimetre() {
-    // 50 Pheenos (12.7 cm discs) under one load. Each robot's centre is held by its arm's
-    // joint at a fixed point of the load, so the layout decides: at every recorded step no
-    // two centres are closer than 2 r - 1 mm (measured: 5.6 mm clear, as laid out), and no
-    // two bodies touch (rapier's predicted contacts of neighbours 6 to 17 mm apart do not
-    // count).
+    // 50 Pheenos (12.7 cm discs) under one load, each swinging on its arm about its grip
+    // as it turns from its mixed starting heading to phi: at every recorded step no two
+    // centres are closer than 2 r - 1 mm (measured: 5.6 mm clear at the closest), and no two
+    // bodies touch (rapier's predicted contacts of neighbours 6 to 17 mm apart do not count).
     let scene = common::scene("pheeno_50.ron");
     let dir = common::temp_dir("pheeno50");
     let mut sim = Simulation::with_output(&scene, &dir).unwrap();
