@@ -179,31 +179,11 @@ impl ControlLaw for IntentFollowerGains {
             LawParam::new("force", f.force, "N", Bound::NonNegative(0.0, FORCE.1)),
             LawParam::new("v_min", f.v_min, "m/s", Bound::NonNegative(0.0, SPEED.1)),
         ];
-        for mut p in self.leader.law().params() {
-            p.path = format!("leader.{}", p.path);
-            params.push(p);
-        }
+        params.extend(super::leader_follower::leader_params(&self.leader));
         params
     }
     fn check(&self, scene: &Scene) -> Vec<(String, String)> {
-        let mut errors = Vec::new();
-        if matches!(
-            self.leader,
-            ControllerSpec::LeaderFollower { .. }
-                | ControllerSpec::IntentFollower { .. }
-                | ControllerSpec::Custom { .. }
-        ) {
-            errors.push(("leader".into(), format!("must be a built-in point-mass law, got {}", self.leader.variant())));
-        } else if self.leader.law().kind() != RobotKind::PointMass {
-            errors.push((
-                "leader".into(),
-                format!("{} drives DiffDrive robots, not point masses", self.leader.variant()),
-            ));
-        }
-        if !scene.robots.iter().any(|r| r.role == Role::Leader) {
-            errors.push(("leader".into(), "no robot has role: Leader (the team would never move)".into()));
-        }
-        errors.extend(self.leader.law().check(scene).into_iter().map(|(p, m)| (format!("leader.{p}"), m)));
+        let mut errors = super::leader_follower::check_leader(&self.leader, scene);
         // The guard against runaway (module docs): n_f (k / eps)(tau - 1/gamma) < M.
         let f = &self.follower;
         let followers = scene.robots.iter().filter(|r| r.role == Role::Follower).count() as f64;

@@ -80,6 +80,36 @@ pub fn follower_control(mut robots: Query<(&VelocitySensor, &FollowerGains, &For
     }
 }
 
+/// The leaders' law's parameters, their paths under `leader.` (for a law whose leaders run
+/// another law: `LeaderFollower`, `IntentFollower`).
+pub fn leader_params(leader: &ControllerSpec) -> Vec<LawParam> {
+    let mut params = leader.law().params();
+    for p in &mut params {
+        p.path = format!("leader.{}", p.path);
+    }
+    params
+}
+
+/// The rules of a leaders' law: a built-in point-mass law (its own rules too), and at least
+/// one robot with `role: Leader`.
+pub fn check_leader(leader: &ControllerSpec, scene: &Scene) -> Vec<(String, String)> {
+    let mut errors = Vec::new();
+    if matches!(
+        leader,
+        ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. } | ControllerSpec::Custom { .. }
+    ) {
+        errors.push(("leader".into(), format!("must be a built-in point-mass law, got {}", leader.variant())));
+    } else if leader.law().kind() != RobotKind::PointMass {
+        errors.push(("leader".into(), format!("{} drives DiffDrive robots, not point masses", leader.variant())));
+    } else {
+        errors.extend(leader.law().check(scene).into_iter().map(|(p, m)| (format!("leader.{p}"), m)));
+    }
+    if !scene.robots.iter().any(|r| r.role == Role::Leader) {
+        errors.push(("leader".into(), "no robot has role: Leader (the team would never move)".into()));
+    }
+    errors
+}
+
 impl ControlLaw for LeaderFollowerGains {
     fn name(&self) -> String {
         "LeaderFollower".into()
@@ -96,33 +126,11 @@ impl ControlLaw for LeaderFollowerGains {
             LawParam::new("force", self.force, "N", Bound::NonNegative(0.0, FORCE.1)),
             LawParam::new("v_min", self.v_min, "m/s", Bound::NonNegative(0.0, SPEED.1)),
         ];
-        for mut p in self.leader.law().params() {
-            p.path = format!("leader.{}", p.path);
-            params.push(p);
-        }
+        params.extend(leader_params(&self.leader));
         params
     }
     fn check(&self, scene: &Scene) -> Vec<(String, String)> {
-        let mut errors = Vec::new();
-        if matches!(
-            self.leader,
-            ControllerSpec::LeaderFollower { .. }
-                | ControllerSpec::IntentFollower { .. }
-                | ControllerSpec::Custom { .. }
-        ) {
-            errors.push(("leader".into(), format!("must be a built-in point-mass law, got {}", self.leader.variant())));
-        } else if self.leader.law().kind() != RobotKind::PointMass {
-            errors.push((
-                "leader".into(),
-                format!("{} drives DiffDrive robots, not point masses", self.leader.variant()),
-            ));
-        } else {
-            errors.extend(self.leader.law().check(scene).into_iter().map(|(p, m)| (format!("leader.{p}"), m)));
-        }
-        if !scene.robots.iter().any(|r| r.role == Role::Leader) {
-            errors.push(("leader".into(), "no robot has role: Leader (the team would never move)".into()));
-        }
-        errors
+        check_leader(&self.leader, scene)
     }
     fn state_columns(&self) -> &'static [&'static str] {
         self.leader.law().state_columns()

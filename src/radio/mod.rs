@@ -195,8 +195,16 @@ impl Radio {
 
     /// Whether `a` and `b` (robot indices at positions `pa`, `pb`, m) are linked.
     pub fn linked(&self, a: usize, b: usize, pa: DVec2, pb: DVec2) -> bool {
+        self.spec.linked(a, b, pa, pb)
+    }
+}
+
+impl RadioSpec {
+    /// Whether robots `a` and `b` (at `pa`, `pb`, m) are linked: an edge of the graph, or
+    /// within `range_m` of each other.
+    pub fn linked(&self, a: usize, b: usize, pa: DVec2, pb: DVec2) -> bool {
         a != b
-            && match (&self.spec.graph, self.spec.range_m) {
+            && match (&self.graph, self.range_m) {
                 (Some(edges), _) => edges.iter().any(|&(i, j)| (i, j) == (a, b) || (j, i) == (a, b)),
                 (None, Some(range)) => (pa - pb).length() <= range,
                 (None, None) => false,
@@ -208,18 +216,8 @@ impl Radio {
 pub fn neighbours(spec: &RadioSpec, positions: &[DVec2]) -> Vec<Vec<usize>> {
     let n = positions.len();
     let mut out = vec![Vec::new(); n];
-    for a in 0..n {
-        for b in 0..n {
-            let linked = a != b
-                && match (&spec.graph, spec.range_m) {
-                    (Some(edges), _) => edges.iter().any(|&(i, j)| (i, j) == (a, b) || (j, i) == (a, b)),
-                    (None, Some(range)) => (positions[a] - positions[b]).length() <= range,
-                    (None, None) => false,
-                };
-            if linked {
-                out[a].push(b);
-            }
-        }
+    for (a, links) in out.iter_mut().enumerate() {
+        links.extend((0..n).filter(|&b| spec.linked(a, b, positions[a], positions[b])));
     }
     out
 }

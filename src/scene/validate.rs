@@ -586,25 +586,9 @@ fn validate_radio(c: &mut Check, scene: &Scene) {
         c.within("consensus.beta", g.beta, (0.0, 0.999, ""));
         // Stability (see crate::radio): eps d_i + beta < 1 for every robot's degree d_i, on the
         // graph of the starting positions.
-        let theta = scene.load.pose.theta_deg.to_radians();
-        let p0 = bevy::math::DVec2::new(scene.load.pose.x, scene.load.pose.y);
         // Where the medium measures the robots: a point mass at its grip, a differential-drive
         // robot at its centre, `arm_length` behind its grip along its heading.
-        let positions: Vec<bevy::math::DVec2> = scene
-            .robots
-            .iter()
-            .map(|s| {
-                let grip =
-                    p0 + bevy::math::DVec2::from_angle(theta).rotate(bevy::math::DVec2::new(s.attach.0, s.attach.1));
-                match s.kind {
-                    RobotKind::PointMass => grip,
-                    RobotKind::DiffDrive => {
-                        let heading = s.heading_deg.map(f64::to_radians).unwrap_or(theta);
-                        grip - bevy::math::DVec2::from_angle(heading) * s.drive.unwrap_or_default().arm_length
-                    }
-                }
-            })
-            .collect();
+        let positions: Vec<bevy::math::DVec2> = robot_discs(scene).into_iter().map(|d| d.0).collect();
         let valid_graph = r.graph.iter().flatten().all(|&(a, b)| a < n && b < n);
         if valid_graph && g.eps.is_finite() && g.beta.is_finite() {
             let degree = crate::radio::neighbours(r, &positions).iter().map(Vec::len).max().unwrap_or(0);
