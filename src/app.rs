@@ -32,6 +32,7 @@ pub fn build_app_with(scene: &Scene, output: Option<OutputDir>, plugins: Cotrans
     app.cleanup();
     // Runs the start-up schedules: the rapier context, then the scene's entities.
     app.update();
+    app.world_mut().run_schedule(crate::physics::BuildBodies);
     app
 }
 
@@ -106,6 +107,10 @@ impl std::error::Error for RunError {}
 pub struct Simulation {
     /// The Bevy app; its world holds every entity of the scene.
     pub app: App,
+    /// [`SimStep`], held here rather than in the world's `Schedules`: `World::run_schedule`
+    /// takes a schedule out of its map and puts it back on every call (about 1,900
+    /// instructions, a third of the paper team's whole fixed cost at the time).
+    step_schedule: Schedule,
     scene: Scene,
     wall_s: f64,
     interrupted: Option<i32>,
@@ -126,18 +131,24 @@ impl Simulation {
 
     /// A simulation that records nothing to disk.
     pub fn new(scene: &Scene) -> Simulation {
-        Simulation { app: build_app(scene, None), scene: scene.clone(), wall_s: 0.0, interrupted: None }
+        Simulation::from_app(build_app(scene, None), scene)
+    }
+
+    fn from_app(mut app: App, scene: &Scene) -> Simulation {
+        let step_schedule =
+            app.world_mut().resource_mut::<Schedules>().remove(SimStep).expect("the schedule plugin adds SimStep");
+        Simulation { app, step_schedule, scene: scene.clone(), wall_s: 0.0, interrupted: None }
     }
 
     /// A simulation with its plugins configured by hand (solver studies), recording nothing.
     pub fn with_plugins(scene: &Scene, plugins: CotransportPlugins) -> Simulation {
-        Simulation { app: build_app_with(scene, None, plugins), scene: scene.clone(), wall_s: 0.0, interrupted: None }
+        Simulation::from_app(build_app_with(scene, None, plugins), scene)
     }
 
     /// A simulation that streams its rows under `dir` (created if needed).
     pub fn with_output(scene: &Scene, dir: &Path) -> Result<Simulation, OutputError> {
         let output = OutputDir::create(dir, &crate::telemetry::robots_header(scene))?;
-        Ok(Simulation { app: build_app(scene, Some(output)), scene: scene.clone(), wall_s: 0.0, interrupted: None })
+        Ok(Simulation::from_app(build_app(scene, Some(output)), scene))
     }
 
     /// The scene being run.
@@ -167,7 +178,8 @@ impl Simulation {
         let world = self.app.world_mut();
         let step = world.resource::<SimClock>().step;
         crate::lifecycle::set_step(step);
-        if let Err(payload) = std::panic::catch_unwind(AssertUnwindSafe(|| world.run_schedule(SimStep))) {
+        let schedule = &mut self.step_schedule;
+        if let Err(payload) = std::panic::catch_unwind(AssertUnwindSafe(|| schedule.run(world))) {
             // The step as the panic hook names it: the one being run, counted from 0.
             return Err(SimError {
                 step,
@@ -211,8 +223,7 @@ impl Simulation {
     /// Makes the run panic at step `k`, as a bug would (for the tests of what a panic does:
     /// the command line's hidden `--inject-panic K`).
     pub fn inject_panic_at(&mut self, k: u64) {
-        self.app.add_systems(
-            SimStep,
+        self.step_schedule.add_systems(
             (move |clock: Res<SimClock>| {
                 if clock.step == k {
                     panic!("injected panic at step {k}");
@@ -301,7 +312,7 @@ impl Simulation {
     fn observe(&mut self) {
         let world = self.app.world_mut();
         world.resource_mut::<StepMode>().advance = false;
-        world.run_schedule(SimStep);
+        self.step_schedule.run(world);
         world.resource_mut::<StepMode>().advance = true;
     }
 

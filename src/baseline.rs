@@ -6,7 +6,8 @@
 //! same pure control law, the forces applied, one rapier step, the same floating origin.
 //! The robots can be attached to the load in four ways ([`AttachmentMethod`]).
 
-use crate::control::{SlidingModeGains, TransportTarget, sliding_mode_force};
+use crate::control::sliding_mode::sliding_mode_force_in;
+use crate::control::{SlidingModeGains, TargetFrame, TransportTarget, sliding_mode_force};
 use crate::scene::{ControllerSpec, Scene, TeamMass};
 use bevy::math::DVec2;
 use bevy_rapier2d::rapier::prelude::*;
@@ -193,9 +194,10 @@ impl BareLoop {
             let v = rb.linvel().as_dvec2();
             let w = rb.angvel() as f64;
             let (mut force, mut torque) = (DVec2::ZERO, 0.0);
+            let frame = TargetFrame::of(target.direction);
             for (arm, &limit) in self.arms.iter().zip(&self.limits) {
                 let ra = rotation.rotate(*arm);
-                let u = sliding_mode_force(v + w * ra.perp(), &target, &gains, limit).force;
+                let u = sliding_mode_force_in(v + w * ra.perp(), &target, &frame, &gains, limit).force;
                 force += u;
                 torque += ra.perp_dot(u);
             }
@@ -256,5 +258,219 @@ impl BareLoop {
         let rotation = DVec2::from_angle(rb.rotation().angle() as f64);
         let r = rotation.rotate(self.load_cg);
         (rb.linvel().as_dvec2() + rb.angvel() as f64 * r.perp()).length()
+    }
+}
+
+/// One differential-drive robot of [`BareDiffDrive`]: its body, wheels and tyre state.
+struct BareRobot {
+    body: RigidBodyHandle,
+    base: crate::robot::wheels::WheelBase,
+    max_torque: f64,
+    wheels: crate::robot::wheels::WheelSpeeds,
+    lateral_drift: f64,
+    /// Unwrapped heading, rad.
+    heading: f64,
+}
+
+/// A bare rapier2d loop of a differential-drive team, without Bevy: the yardstick of the
+/// differential-drive benchmarks. The same bodies as the app's (the load's body, one body per
+/// robot with its disc collider, its arm's impulse joint), the same solver iterations, each
+/// robot's ideal sensors (its encoders and heading), the same pure law (the `HeadingSpeed`
+/// torques of eq. 55) and the same wheel model ([`crate::robot::wheels::WheelBase::contact`]),
+/// one rapier step and the same floating origin. No ECS, no telemetry, no energy budget.
+pub struct BareDiffDrive {
+    pipeline: PhysicsPipeline,
+    params: IntegrationParameters,
+    islands: IslandManager,
+    broad_phase: DefaultBroadPhase,
+    narrow_phase: NarrowPhase,
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    impulse_joints: ImpulseJointSet,
+    multibody_joints: MultibodyJointSet,
+    ccd: CCDSolver,
+    load: RigidBodyHandle,
+    robots: Vec<BareRobot>,
+    target: TransportTarget,
+    gains: crate::control::heading_speed::HeadingSpeedGains,
+    dt: f64,
+    /// World position of the physics origin, m.
+    pub origin: DVec2,
+}
+
+impl BareDiffDrive {
+    /// Whether the bare loop can run `scene`: a differential-drive team with the
+    /// `HeadingSpeed` law commanding torques, ideal sensors and no arena.
+    pub fn supports(scene: &Scene) -> Result<(), String> {
+        let ok = scene.robot_kind() == crate::scene::RobotKind::DiffDrive
+            && matches!(scene.controller, ControllerSpec::HeadingSpeed { accel_limit: None, .. })
+            && scene.sensors.is_none_or(|s| !s.noise)
+            && scene.arena.is_none();
+        if ok {
+            Ok(())
+        } else {
+            Err("the bare differential-drive loop runs teams with the HeadingSpeed law (torques), ideal sensors and no arena".into())
+        }
+    }
+
+    /// Builds the rapier world of a differential-drive scene.
+    ///
+    /// # Panics
+    /// If [`BareDiffDrive::supports`] says no.
+    pub fn new(scene: &Scene) -> BareDiffDrive {
+        use crate::robot::wheels::{GRAVITY, WheelBase};
+        if let Err(e) = Self::supports(scene) {
+            panic!("{e}");
+        }
+        let ControllerSpec::HeadingSpeed { k_h, k_v, eps_h, eps_v, accel_limit } = scene.controller else {
+            unreachable!("checked by supports")
+        };
+        let team = TeamMass::of(scene);
+        let theta0 = scene.load.pose.theta_deg.to_radians();
+        let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
+        let mut bodies = RigidBodySet::new();
+        let mut colliders = ColliderSet::new();
+        let load = bodies.insert(RigidBodyBuilder::dynamic().can_sleep(false).rotation(theta0 as f32).build());
+        let vertices: Vec<Vector> =
+            scene.load_polygon().vertices.iter().map(|&[x, y]| Vector::new(x as f32, y as f32)).collect();
+        let load_collider = ColliderBuilder::convex_hull(&vertices)
+            .unwrap_or_else(|| ColliderBuilder::ball(0.1))
+            .mass_properties(MassProperties::new(Vector::ZERO, team.load_mass as f32, team.load_inertia as f32))
+            .collision_groups(crate::arena::load_groups().into())
+            .build();
+        colliders.insert_with_parent(load_collider, load, &mut bodies);
+        let mut impulse_joints = ImpulseJointSet::new();
+        let share = scene.load.mass / scene.robots.len() as f64;
+        let mut robots = Vec::new();
+        for spec in &scene.robots {
+            let d = spec.drive.unwrap_or_default();
+            let heading = spec.heading_deg.map(f64::to_radians).unwrap_or(theta0);
+            let grip = DVec2::new(spec.attach.0, spec.attach.1);
+            let centre = grip - DVec2::from_angle(heading - theta0) * d.arm_length;
+            let at = DVec2::from_angle(theta0).rotate(centre);
+            let inertia = d.inertia.unwrap_or(0.5 * spec.mass * d.body_radius * d.body_radius);
+            let body = bodies.insert(
+                RigidBodyBuilder::dynamic()
+                    .can_sleep(false)
+                    .translation(at.as_vec2())
+                    .rotation(heading as f32)
+                    .additional_mass_properties(MassProperties::new(Vector::ZERO, spec.mass as f32, inertia as f32))
+                    .build(),
+            );
+            let disc = ColliderBuilder::ball(d.body_radius as f32)
+                .density(0.0)
+                .collision_groups(crate::arena::robot_groups().into())
+                .friction(0.5)
+                .friction_combine_rule(CoefficientCombineRule::Min)
+                .restitution(0.0)
+                .restitution_combine_rule(CoefficientCombineRule::Min)
+                .build();
+            colliders.insert_with_parent(disc, body, &mut bodies);
+            // The app's joints, built as the app builds them (bevy_rapier's builders).
+            let joint: bevy_rapier2d::prelude::TypedJoint = if d.arm_yaw {
+                bevy_rapier2d::prelude::RevoluteJointBuilder::new()
+                    .local_anchor1(centre.as_vec2())
+                    .local_anchor2(Vector::ZERO)
+                    .into()
+            } else {
+                bevy_rapier2d::prelude::FixedJointBuilder::new()
+                    .local_anchor1(centre.as_vec2())
+                    .local_basis1((heading - theta0) as f32)
+                    .local_anchor2(Vector::ZERO)
+                    .into()
+            };
+            let joint: &bevy_rapier2d::prelude::GenericJoint = joint.as_ref();
+            impulse_joints.insert(load, body, joint.into_rapier(), true);
+            robots.push(BareRobot {
+                body,
+                base: WheelBase {
+                    mass: spec.mass,
+                    inertia,
+                    wheel_radius: d.wheel_radius,
+                    track_width: d.track_width,
+                    wheel_inertia: d.wheel_inertia,
+                    damping: d.damping,
+                    friction: d.friction,
+                    wheel_load: (spec.mass + share) * GRAVITY / 2.0,
+                },
+                max_torque: d.max_torque,
+                wheels: Default::default(),
+                lateral_drift: 0.0,
+                heading,
+            });
+        }
+        BareDiffDrive {
+            pipeline: PhysicsPipeline::new(),
+            params: IntegrationParameters {
+                dt: scene.sim.dt as f32,
+                num_solver_iterations: 4,
+                num_internal_pgs_iterations: crate::physics::joint_pgs_iterations(crate::physics::joint_mass_ratio(
+                    scene,
+                )),
+                ..Default::default()
+            },
+            islands: IslandManager::new(),
+            broad_phase: DefaultBroadPhase::new(),
+            narrow_phase: NarrowPhase::new(),
+            bodies,
+            colliders,
+            impulse_joints,
+            multibody_joints: MultibodyJointSet::new(),
+            ccd: CCDSolver::new(),
+            load,
+            robots,
+            target: TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() },
+            gains: crate::control::heading_speed::HeadingSpeedGains { k_h, k_v, eps_h, eps_v, accel_limit },
+            dt: scene.sim.dt,
+            origin: p0,
+        }
+    }
+
+    /// One step: each robot senses its wheels and heading, runs the law, and its wheels put
+    /// the ground's force on its body; rapier; the floating origin.
+    pub fn step(&mut self) {
+        use crate::control::heading_speed::heading_speed_torques;
+        use crate::robot::wheels::BodyVelocity;
+        for robot in &mut self.robots {
+            let rb = &mut self.bodies[robot.body];
+            let yaw = rb.rotation().angle() as f64;
+            robot.heading += crate::physics::wrap_angle(yaw - robot.heading);
+            let body = BodyVelocity { linear: rb.linvel().as_dvec2(), angular: rb.angvel() as f64 };
+            let estimate =
+                crate::sensors::StateEstimate { heading: robot.heading, speed: robot.base.speed(robot.wheels) };
+            let tau = heading_speed_torques(estimate, &self.target, &self.gains, robot.max_torque).torques;
+            let c = robot.base.contact(yaw, body, robot.wheels, tau, robot.lateral_drift, self.dt);
+            robot.wheels = c.wheels;
+            robot.lateral_drift = c.lateral_drift;
+            rb.reset_forces(false);
+            rb.reset_torques(false);
+            rb.add_force(c.force.as_vec2(), false);
+            rb.add_torque(c.torque as f32, false);
+        }
+        self.pipeline.step(
+            Vector::ZERO,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+        let shift = self.bodies[self.load].translation();
+        for (_, body) in self.bodies.iter_mut() {
+            let t = body.translation();
+            body.set_translation(t - shift, false);
+        }
+        self.origin += shift.as_dvec2();
+    }
+
+    /// The load's position (its CG) in the world, m.
+    pub fn load_position(&self) -> DVec2 {
+        self.origin + self.bodies[self.load].translation().as_dvec2()
     }
 }

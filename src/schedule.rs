@@ -46,6 +46,12 @@ pub enum SimSystems {
     Advance,
 }
 
+/// The sets that only a step that advances runs (events, supervisor, forces, physics, tick):
+/// one run condition ([`advancing`]) on this parent set is evaluated once a step, where one
+/// on each of the five was evaluated five times.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Advancing;
+
 /// Simulated time, counted in whole steps.
 #[derive(Resource, Debug, Clone, Copy, PartialEq)]
 pub struct SimClock {
@@ -116,8 +122,9 @@ impl Plugin for SchedulePlugin {
                     SimSystems::Physics,
                     SimSystems::Advance,
                 )
-                    .run_if(advancing),
+                    .in_set(Advancing),
             )
+            .configure_sets(SimStep, Advancing.run_if(advancing))
             .add_systems(SimStep, tick.in_set(SimSystems::Advance));
     }
 }

@@ -118,6 +118,9 @@ pub struct SupervisorPlugin;
 
 impl Plugin for SupervisorPlugin {
     fn build(&self, app: &mut App) {
+        if crate::scene::active_scene(app).is_some_and(|s| s.supervisor.is_none()) {
+            return;
+        }
         app.add_systems(SimStep, supervise.in_set(SimSystems::Supervise));
     }
 }

@@ -252,6 +252,7 @@ pub fn spawn_arena(commands: &mut Commands, origin: &WorldOrigin, arena: &ArenaS
 /// Records the step's contacts, right after rapier's step: the metrics every step,
 /// `contacts.csv` rows at the record interval (one per touching pair).
 pub fn record_contacts(
+    contacting: Option<Res<Contacting>>,
     clock: Res<SimClock>,
     origin: Res<WorldOrigin>,
     context: ReadRapierContext,
@@ -259,7 +260,7 @@ pub fn record_contacts(
     mut metrics: ResMut<ContactMetrics>,
     mut recorder: ResMut<Recorder>,
 ) {
-    let Ok(context) = context.single() else { return };
+    let (Some(_), Ok(context)) = (contacting, context.single()) else { return };
     let mut touching = Vec::new();
     let mut rows = Vec::new();
     for pair in context.simulation.contact_pairs(context.colliders, context.rigidbody_set) {

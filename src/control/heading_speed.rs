@@ -82,6 +82,7 @@ pub fn heading_speed_torques(
 
 /// `(s_H, s_V)` of (55) for a heading (rad) and forward speed (m/s), as `(s1, s2)`:
 /// `s_H = wrap(heading - phi)` (rad), `s_V = speed - v_des` (m/s).
+#[inline]
 pub fn sliding_variables(heading: f64, speed: f64, target: &TransportTarget) -> SlidingVariables {
     SlidingVariables { s1: wrap_angle(heading - target.direction), s2: speed - target.speed }
 }

@@ -46,12 +46,17 @@ pub struct BroadcastCommand(pub TransportTarget);
 #[derive(Resource, Debug, Clone, PartialEq, Default)]
 pub struct Addressees(pub Option<Vec<usize>>);
 
-/// Copies the command in force into its addressees' receivers (runs only when it changed).
+/// Copies the command in force into its addressees' receivers when it changed (a test of
+/// the resource's change tick here, not a run condition: a condition is a system of its own,
+/// evaluated every step).
 pub fn deliver_broadcast(
     command: Res<BroadcastCommand>,
     to: Res<Addressees>,
     mut robots: Query<(&crate::robot::Robot, &mut TransportTarget)>,
 ) {
+    if !command.is_changed() {
+        return;
+    }
     for (robot, mut target) in &mut robots {
         if to.0.as_ref().is_some_and(|list| !list.contains(&robot.index)) {
             continue;
@@ -66,9 +71,21 @@ pub fn deliver_broadcast(
 /// `(s1, s2)` of (17)–(18) at a point mass's attachment point, `(s_H, s_V)` of (55) from a
 /// differential-drive robot's true heading and forward speed. Telemetry judges convergence
 /// on these (a controller computes its own from what its sensors tell it).
+#[inline]
 pub fn true_sliding_variables(kind: RobotKind, truth: &RobotKinematics, target: &TransportTarget) -> SlidingVariables {
+    true_sliding_variables_in(kind, truth, target, &TargetFrame::of(target.direction))
+}
+
+/// [`true_sliding_variables`] with the target's frame already turned ([`TargetFrame`]).
+#[inline]
+pub fn true_sliding_variables_in(
+    kind: RobotKind,
+    truth: &RobotKinematics,
+    target: &TransportTarget,
+    frame: &TargetFrame,
+) -> SlidingVariables {
     match kind {
-        RobotKind::PointMass => sliding_mode::sliding_variables(truth.velocity, target),
+        RobotKind::PointMass => sliding_mode::sliding_variables_in(truth.velocity, target, frame),
         RobotKind::DiffDrive => {
             let forward = DVec2::from_angle(truth.heading).dot(truth.velocity);
             heading_speed::sliding_variables(truth.heading, forward, target)
@@ -91,12 +108,49 @@ pub struct LawState(pub [f64; 2]);
 
 /// Scales `force` down to norm `limit` when it is longer, keeping its direction (every
 /// point-mass law's force limit).
+#[inline]
 pub fn clamp_norm(force: DVec2, limit: f64) -> DVec2 {
     let norm = force.length();
     if norm > limit { force * (limit / norm) } else { force }
 }
 
+/// The two rotations of a target's frame `I_phi`: `R(-phi)` into it, `R(phi)` back out, bit
+/// for bit `DVec2::from_angle(-phi)` and `DVec2::from_angle(phi)`.
+///
+/// A law is a pure function of one robot's measurement and its own target, so each robot
+/// turns into and out of its target's frame: two `sin_cos` a robot a step. Robots hold their
+/// targets each, so a loop over them cannot hoist the two out as a loop over one shared
+/// target would; yet they almost always hold the same one, and the `sin_cos` were a fifth of
+/// a 10,000-robot team's step. A control system keeps one frame and renews it only when the
+/// next robot's direction differs ([`TargetFrame::for_direction`]): still each robot's own
+/// target, the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetFrame {
+    direction: f64,
+    /// `R(-phi)`, as `(cos, sin)` of `-phi`.
+    pub to_target: DVec2,
+    /// `R(phi)`, as `(cos, sin)` of `phi`.
+    pub to_world: DVec2,
+}
+
+impl TargetFrame {
+    /// The frame of direction `phi` (rad).
+    pub fn of(phi: f64) -> TargetFrame {
+        TargetFrame { direction: phi, to_target: DVec2::from_angle(-phi), to_world: DVec2::from_angle(phi) }
+    }
+
+    /// This frame if it is that of `phi` (bit for bit), else it becomes `phi`'s.
+    #[inline]
+    pub fn for_direction(&mut self, phi: f64) -> TargetFrame {
+        if self.direction.to_bits() != phi.to_bits() {
+            *self = TargetFrame::of(phi);
+        }
+        *self
+    }
+}
+
 /// Turns a command from the target frame `I_phi` back to the world frame, `R(phi) u*`.
+#[inline]
 pub fn to_world(u_star: DVec2, direction: f64) -> DVec2 {
     DVec2::from_angle(direction).rotate(u_star)
 }
@@ -109,10 +163,7 @@ pub struct ControlPlugin {
 
 impl Plugin for ControlPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<Addressees>().add_systems(
-            SimStep,
-            deliver_broadcast.in_set(SimSystems::Broadcast).run_if(resource_changed::<BroadcastCommand>),
-        );
+        app.init_resource::<Addressees>().add_systems(SimStep, deliver_broadcast.in_set(SimSystems::Broadcast));
         self.controller.law().install(app);
     }
 }

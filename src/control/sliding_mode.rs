@@ -15,7 +15,7 @@
 //! `|s| < eps / 4`.
 
 use super::registry::{Bound, ControlLaw, LawParam};
-use super::{ForceCommand, ForceLimit, TransportTarget, clamp_norm, to_world};
+use super::{ForceCommand, ForceLimit, TargetFrame, TransportTarget, clamp_norm};
 use crate::scene::{RobotKind, RobotSpec};
 use crate::schedule::{SimStep, SimSystems};
 use crate::sensors::VelocitySensor;
@@ -54,14 +54,23 @@ pub struct SlidingModeOutput {
 }
 
 /// `sat(x) = clamp(x, -1, 1)`, the boundary-layer replacement of `sgn` (Sec. VI).
+#[inline]
 pub fn sat(x: f64) -> f64 {
     x.clamp(-1.0, 1.0)
 }
 
 /// The sliding variables (17)–(18) of a velocity (world frame, m/s): `s1 = xd* - v_des`,
 /// `s2 = yd*` in the frame turned by `phi`.
+#[inline]
 pub fn sliding_variables(velocity: DVec2, target: &TransportTarget) -> SlidingVariables {
     let v = DVec2::from_angle(-target.direction).rotate(velocity);
+    SlidingVariables { s1: v.x - target.speed, s2: v.y }
+}
+
+/// [`sliding_variables`] with the target's frame already turned (`frame` is `target`'s).
+#[inline]
+pub fn sliding_variables_in(velocity: DVec2, target: &TransportTarget, frame: &TargetFrame) -> SlidingVariables {
+    let v = frame.to_target.rotate(velocity);
     SlidingVariables { s1: v.x - target.speed, s2: v.y }
 }
 
@@ -78,15 +87,29 @@ pub fn sliding_variables(velocity: DVec2, target: &TransportTarget) -> SlidingVa
 /// assert!((out.s.s1 + 0.1).abs() < 1e-15 && out.s.s2 == 0.0);
 /// assert!((out.force - DVec2::new(0.1, 0.0)).length() < 1e-15);
 /// ```
+#[inline]
 pub fn sliding_mode_force(
     velocity: DVec2,
     target: &TransportTarget,
     gains: &SlidingModeGains,
     max_force: f64,
 ) -> SlidingModeOutput {
-    let s = sliding_variables(velocity, target);
+    sliding_mode_force_in(velocity, target, &TargetFrame::of(target.direction), gains, max_force)
+}
+
+/// [`sliding_mode_force`] with the target's frame already turned (`frame` is `target`'s; see
+/// [`TargetFrame`]): the same function of the same inputs, bit for bit.
+#[inline]
+pub fn sliding_mode_force_in(
+    velocity: DVec2,
+    target: &TransportTarget,
+    frame: &TargetFrame,
+    gains: &SlidingModeGains,
+    max_force: f64,
+) -> SlidingModeOutput {
+    let s = sliding_variables_in(velocity, target, frame);
     let u_star = DVec2::new(-gains.k1 * sat(s.s1 / gains.eps1), -gains.k2 * sat(s.s2 / gains.eps2));
-    SlidingModeOutput { s, force: clamp_norm(to_world(u_star, target.direction), max_force) }
+    SlidingModeOutput { s, force: clamp_norm(frame.to_world.rotate(u_star), max_force) }
 }
 
 /// Runs the law for every robot that has sliding-mode gains.
@@ -111,8 +134,9 @@ pub fn sliding_mode_control(
         &mut SlidingVariables,
     )>,
 ) {
+    let mut frame = TargetFrame::of(f64::NAN);
     for (velocity, target, gains, limit, mut command, mut s) in &mut robots {
-        let out = sliding_mode_force(velocity.0, target, gains, limit.0);
+        let out = sliding_mode_force_in(velocity.0, target, &frame.for_direction(target.direction), gains, limit.0);
         command.0 = out.force;
         *s = out.s;
     }

@@ -230,7 +230,11 @@ pub struct EventsPlugin;
 
 impl Plugin for EventsPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<Timeline>().add_systems(SimStep, apply_events.in_set(SimSystems::Events)).add_systems(
+        app.init_resource::<Timeline>();
+        if crate::scene::active_scene(app).is_some_and(|s| s.events.is_empty()) {
+            return;
+        }
+        app.add_systems(SimStep, apply_events.in_set(SimSystems::Events)).add_systems(
             SimStep,
             apply_pushes.after(start_load_wrench).before(apply_load_wrench).in_set(SimSystems::Actuate),
         );

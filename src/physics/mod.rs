@@ -38,7 +38,9 @@ pub mod energy;
 use crate::schedule::{SimClock, SimStep, SimSystems};
 use bevy::math::DVec2;
 use bevy::prelude::*;
-use bevy_rapier2d::plugin::context::RapierRigidBodySet;
+use bevy_rapier2d::plugin::context::{
+    RapierContextColliders, RapierContextJoints, RapierContextSimulation, RapierRigidBodySet,
+};
 use bevy_rapier2d::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -186,6 +188,13 @@ pub fn joint_mass_ratio(scene: &crate::scene::Scene) -> f64 {
     (mass / scene.load.mass).max(moment / scene.load_inertia())
 }
 
+/// Creates the rapier bodies, colliders and joints of the entities spawned: bevy_rapier's
+/// synchronisation set (transform propagation, then bodies, colliders, joints), run once by
+/// [`crate::app::build_app`] after the scene is spawned. Nothing spawns or removes a body
+/// after that, so [`SimStep`] does not carry these systems.
+#[derive(bevy::ecs::schedule::ScheduleLabel, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct BuildBodies;
+
 /// rapier in [`SimStep`], with no gravity (the plane is horizontal; the load is held above
 /// the ground, so nothing rubs on it) and a fixed step.
 pub struct PhysicsPlugin {
@@ -215,62 +224,48 @@ impl Plugin for PhysicsPlugin {
         };
         let mut rapier_configuration = RapierConfiguration::new(1.0);
         rapier_configuration.gravity = Vec2::ZERO;
-        app.add_plugins(RapierPhysicsPlugin::<NoUserData>::default().in_schedule(SimStep).with_custom_initialization(
-            RapierContextInitialization::InitializeDefaultRapierContext {
-                integration_parameters,
-                rapier_configuration,
-            },
-        ))
-        .insert_resource(TimestepMode::Fixed { dt: self.dt as f32, substeps: 1 })
+        // Without bevy_rapier's default system set: of its ~20 systems a step, a scene whose
+        // colliders, joints and body types never change needs three (forces and velocities in,
+        // the step, poses and velocities out). The rest (transform propagation, creation of
+        // bodies, colliders and joints) runs once, in [`BuildBodies`], before the first step.
+        app.add_plugins(
+            RapierPhysicsPlugin::<NoUserData>::default()
+                .in_schedule(SimStep)
+                .with_default_system_setup(false)
+                .with_custom_initialization(RapierContextInitialization::InitializeDefaultRapierContext {
+                    integration_parameters,
+                    rapier_configuration,
+                }),
+        )
+        .init_schedule(BuildBodies)
+        .add_systems(BuildBodies, RapierPhysicsPlugin::<NoUserData>::get_systems(PhysicsSet::SyncBackend))
         .init_resource::<WorldOrigin>()
         .init_resource::<SimFailure>()
         .init_resource::<energy::EnergyBudget>()
         .insert_resource(WorldBounds { radius: self.world_radius })
-        .configure_sets(
-            SimStep,
-            (PhysicsSet::SyncBackend, PhysicsSet::StepSimulation, PhysicsSet::Writeback).in_set(SimSystems::Physics),
-        )
+        .add_systems(SimStep, start_load_wrench.before(apply_load_wrench).in_set(SimSystems::Actuate))
+        .add_systems(SimStep, apply_load_wrench.in_set(SimSystems::Actuate))
         .add_systems(
             SimStep,
-            (
-                start_load_wrench,
-                apply_drag.after(start_load_wrench).before(apply_load_wrench),
-                apply_load_wrench.after(start_load_wrench),
-            )
-                .in_set(SimSystems::Actuate),
-        )
-        .add_systems(
-            SimStep,
-            (
-                recenter_world.after(PhysicsSet::StepSimulation).before(PhysicsSet::Writeback),
-                crate::arena::record_contacts
-                    .after(PhysicsSet::StepSimulation)
-                    .before(recenter_world)
-                    .in_set(SimSystems::Physics)
-                    .run_if(resource_exists::<crate::arena::Contacting>),
-                energy::probe_bodies.before(PhysicsSet::SyncBackend).in_set(SimSystems::Physics),
-                (read_back_load_state, check_health, energy::check_energy)
-                    .chain()
-                    .after(PhysicsSet::Writeback)
-                    .in_set(SimSystems::Physics),
-            ),
+            (energy::probe_bodies, step_bodies, crate::arena::record_contacts, write_back_bodies, energy::check_energy)
+                .chain()
+                .in_set(SimSystems::Physics),
         );
     }
 }
 
-/// Starts the step's load wrench with the outside disturbance (a push), for every kind of
-/// team.
-pub fn start_load_wrench(load: Single<(&LoadState, &ExternalDisturbance, &mut LoadWrench), With<Load>>) {
-    let (state, disturbance, mut wrench) = load.into_inner();
-    *wrench = LoadWrench::default();
-    wrench.add_at(disturbance.force, DVec2::from_angle(state.theta).rotate(disturbance.at_body));
-}
+type LoadWrenchStart<'a> =
+    (&'a LoadState, &'a LoadFrame, &'a ExternalDisturbance, Option<&'a LoadDrag>, &'a mut LoadWrench);
 
-/// Adds the load's viscous drag (if it has one) to the step's wrench, from its state now.
-pub fn apply_drag(mut load: Query<(&LoadState, &LoadFrame, &LoadDrag, &mut LoadWrench), With<Load>>) {
-    for (state, frame, drag, mut wrench) in &mut load {
-        let arm = DVec2::from_angle(state.theta).rotate(frame.cg_in_body);
-        wrench.add_at(-drag.linear * state.velocity, arm);
+/// Starts the step's load wrench with the outside disturbance (a push), for every kind of
+/// team, and the load's viscous drag (if it has one) from its state now.
+pub fn start_load_wrench(load: Single<LoadWrenchStart, With<Load>>) {
+    let (state, frame, disturbance, drag, mut wrench) = load.into_inner();
+    *wrench = LoadWrench::default();
+    let rotation = DVec2::from_angle(state.theta);
+    wrench.add_at(disturbance.force, rotation.rotate(disturbance.at_body));
+    if let Some(drag) = drag {
+        wrench.add_at(-drag.linear * state.velocity, rotation.rotate(frame.cg_in_body));
         wrench.torque -= drag.angular * state.omega;
     }
 }
@@ -283,88 +278,165 @@ pub fn apply_load_wrench(load: Single<(&LoadState, &LoadFrame, &LoadWrench, &mut
     *external = ExternalForce { force: wrench.force.as_vec2(), torque: torque as f32 };
 }
 
-/// Floating origin: translates every body so that the load body is back at the origin,
-/// and adds the shift to [`WorldOrigin`] (in `f64`). Runs right after rapier's step, before
-/// the results are written back to the ECS.
-pub fn recenter_world(
-    mut sets: Query<&mut RapierRigidBodySet>,
-    load: Single<&RapierRigidBodyHandle, With<Load>>,
-    anchors: Query<(&RapierRigidBodyHandle, &crate::arena::WorldAnchor)>,
-    mut origin: ResMut<WorldOrigin>,
+/// The bodies of the rapier world, as bevy_rapier keeps them on its context entity.
+type RapierWorld<'a> = (
+    &'a mut RapierContextSimulation,
+    &'a mut RapierContextColliders,
+    &'a mut RapierContextJoints,
+    &'a mut RapierRigidBodySet,
+);
+
+/// Hands rapier what the step changed on the bodies, and steps it by `dt`.
+///
+/// The changes: the forces (every step), and the velocities and added masses an event set
+/// (a payload change), as bevy_rapier's `apply_rigid_body_user_changes` applies them (in its
+/// order, with the same calls) without its fourteen queries for what this simulation never
+/// changes (body types, poses, locked axes, damping, sleeping, ...). Velocities equal to the
+/// body's own (the ones [`write_back_bodies`] wrote) are not set again.
+///
+/// The step: rapier's pipeline with the context's integration parameters (`dt` fixed at
+/// start-up, one substep) and no gravity, as bevy_rapier's `step_simulation` calls it in
+/// `TimestepMode::Fixed`, without collision events (nothing reads them: contacts are read
+/// from the narrow phase by [`crate::arena::record_contacts`]) or physics hooks.
+pub fn step_bodies(
+    mut world: Query<RapierWorld>,
+    velocities: Query<(&RapierRigidBodyHandle, &Velocity), Changed<Velocity>>,
+    masses: Query<(&RapierRigidBodyHandle, &AdditionalMassProperties), Changed<AdditionalMassProperties>>,
+    forces: Query<(&RapierRigidBodyHandle, &ExternalForce), Changed<ExternalForce>>,
 ) {
-    // With an arena the world's fixed bodies stay put (moving them each step leaves rapier's
-    // broad phase behind: contacts were found centimetres late): no floating origin then.
-    if !anchors.is_empty() {
-        return;
+    let Ok((mut simulation, mut colliders, mut joints, mut set)) = world.single_mut() else { return };
+    let bodies = &mut set.bodies;
+    for (handle, v) in &velocities {
+        if let Some(rb) = bodies.get_mut(handle.0)
+            && (rb.linvel() != v.linear || rb.angvel() != v.angular)
+        {
+            rb.set_linvel(v.linear, true);
+            rb.set_angvel(v.angular, true);
+        }
     }
-    let Ok(mut set) = sets.single_mut() else {
-        return;
-    };
-    let Some(body) = set.bodies.get(load.0) else {
-        return;
-    };
-    let shift = body.translation();
-    if shift == Vec2::ZERO {
-        return;
+    for (handle, m) in &masses {
+        if let Some(rb) = bodies.get_mut(handle.0) {
+            match m {
+                AdditionalMassProperties::MassProperties(m) => rb.set_additional_mass_properties(m.into_rapier(), true),
+                AdditionalMassProperties::Mass(m) => rb.set_additional_mass(*m, true),
+            }
+        }
     }
-    for (_, body) in set.bodies.iter_mut() {
-        let t = body.translation();
-        body.set_translation(t - shift, false);
+    for (handle, f) in &forces {
+        if let Some(rb) = bodies.get_mut(handle.0) {
+            rb.reset_forces(true);
+            rb.reset_torques(true);
+            rb.add_force(f.force, true);
+            rb.add_torque(f.torque, true);
+        }
     }
-    origin.offset += shift.as_dvec2();
+    let simulation = &mut *simulation;
+    let joints = &mut *joints;
+    simulation.pipeline.step(
+        Vec2::ZERO,
+        &simulation.integration_parameters,
+        &mut simulation.islands,
+        &mut simulation.broad_phase,
+        &mut simulation.narrow_phase,
+        bodies,
+        &mut colliders.colliders,
+        &mut joints.impulse_joints,
+        &mut joints.multibody_joints,
+        &mut simulation.ccd_solver,
+        &(),
+        &(),
+    );
 }
 
-/// Reads the load body's pose and velocity (rapier, through bevy_rapier's writeback) into
-/// [`LoadState`], in `f64` and world coordinates.
-pub fn read_back_load_state(
-    origin: Res<WorldOrigin>,
-    load: Single<(&Transform, &Velocity, &LoadFrame, &mut LoadState), With<Load>>,
+/// After rapier's step: the floating origin, the bodies' poses and velocities back into their
+/// `Transform` and `Velocity` (as bevy_rapier's writeback computes them, for bodies without a
+/// parent, which all of a scene's are), the load's state, and the health check.
+///
+/// Floating origin: every body is translated so that the load body is back at the origin, and
+/// the shift is added to [`WorldOrigin`] (in `f64`). With an arena the world's fixed bodies
+/// stay put (moving them each step leaves rapier's broad phase behind: contacts were found
+/// centimetres late), so there is no floating origin then.
+pub fn write_back_bodies(
+    mut sets: Query<&mut RapierRigidBodySet>,
+    mut bodies: Query<(&RapierRigidBodyHandle, &mut Transform, &mut Velocity), With<RigidBody>>,
+    load: Single<(Entity, &RapierRigidBodyHandle, &LoadFrame, &mut LoadState), With<Load>>,
+    anchors: Query<(), With<crate::arena::WorldAnchor>>,
+    mut origin: ResMut<WorldOrigin>,
+    (clock, bounds, mut failure): (Res<SimClock>, Res<WorldBounds>, ResMut<SimFailure>),
 ) {
-    let (transform, velocity, frame, mut state) = load.into_inner();
+    let Ok(mut set) = sets.single_mut() else { return };
+    let (load_entity, load_handle, frame, mut state) = load.into_inner();
+    if anchors.is_empty()
+        && let Some(body) = set.bodies.get(load_handle.0)
+    {
+        let shift = body.translation();
+        if shift != Vec2::ZERO {
+            for (_, body) in set.bodies.iter_mut() {
+                let t = body.translation();
+                body.set_translation(t - shift, false);
+            }
+            origin.offset += shift.as_dvec2();
+        }
+    }
+    for (handle, mut transform, mut velocity) in &mut bodies {
+        let Some(rb) = set.bodies.get(handle.0) else { continue };
+        let translation = rb.translation().extend(transform.translation.z);
+        let rotation = Quat::from_rotation_z(rb.rotation().angle());
+        if transform.translation != translation || transform.rotation != rotation {
+            transform.translation = translation;
+            transform.rotation = rotation;
+        }
+        let v = Velocity { linear: rb.linvel(), angular: rb.angvel() };
+        if *velocity != v {
+            *velocity = v;
+        }
+    }
+    let Ok((_, transform, velocity)) = bodies.get(load_entity) else { return };
+    *state = load_state_from(&state, transform, velocity, frame, origin.offset);
+    if failure.first.is_none()
+        && let Some(reason) = unhealthy(&state, bounds.radius)
+    {
+        failure.first = Some((clock.step + 1, "load".into(), reason));
+    }
+}
+
+/// The load's state from its body's pose and velocity (rapier's, as written back), in `f64`
+/// and world coordinates; `previous` unwraps the angle.
+pub fn load_state_from(
+    previous: &LoadState,
+    transform: &Transform,
+    velocity: &Velocity,
+    frame: &LoadFrame,
+    origin: DVec2,
+) -> LoadState {
     let wrapped = yaw_of(transform);
     // Unwrap: the new angle is the one nearest the previous.
-    let theta = state.theta + wrap_angle(wrapped - state.theta);
-    let body_position = origin.offset + transform.translation.truncate().as_dvec2();
+    let theta = previous.theta + wrap_angle(wrapped - previous.theta);
+    let body_position = origin + transform.translation.truncate().as_dvec2();
     let omega = velocity.angular as f64;
     let rotation = DVec2::from_angle(theta);
     // rapier's velocity is that of the centre of mass: the origin's follows from it.
     let body_velocity = velocity.linear.as_dvec2() - omega * rotation.rotate(frame.com_in_body).perp();
     let r = rotation.rotate(frame.cg_in_body);
-    *state = LoadState {
+    LoadState {
         position: body_position + r,
         theta,
         velocity: body_velocity + omega * r.perp(),
         omega,
         body_position,
         body_velocity,
-    };
+    }
 }
 
-/// Stops the run at the first non-finite or out-of-bounds load state.
-pub fn check_health(
-    clock: Res<SimClock>,
-    bounds: Res<WorldBounds>,
-    load: Single<&LoadState, With<Load>>,
-    mut failure: ResMut<SimFailure>,
-) {
-    if failure.first.is_some() {
-        return;
-    }
-    let s = *load;
+/// Why a load state stops the run, if it does: non-finite, or beyond the world's radius (m).
+pub fn unhealthy(s: &LoadState, radius: f64) -> Option<String> {
     let finite = s.position.is_finite() && s.theta.is_finite() && s.velocity.is_finite() && s.omega.is_finite();
-    let step = clock.step + 1;
     if !finite {
-        failure.first = Some((step, "load".into(), format!("non-finite state {s:?}")));
-    } else if s.position.length() > bounds.radius {
-        failure.first = Some((
-            step,
-            "load".into(),
-            format!(
-                "left the world: {:.3} m from the origin (sim.world_radius = {} m)",
-                s.position.length(),
-                bounds.radius
-            ),
-        ));
+        Some(format!("non-finite state {s:?}"))
+    } else if s.position.length() > radius {
+        Some(format!("left the world: {:.3} m from the origin (sim.world_radius = {} m)", s.position.length(), radius))
+    } else {
+        None
     }
 }
 

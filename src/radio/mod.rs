@@ -318,11 +318,20 @@ pub fn steer_by_own_direction(mut robots: Query<(&OwnDirection, &mut TransportTa
     }
 }
 
-/// Schedules the bearing, the medium and the consensus in [`SimSystems::Sense`].
+/// The bearing, the medium and the consensus, in [`SimSystems::Sense`], when the step
+/// advances (one condition for the set).
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct RadioSystems;
+
+/// Schedules the bearing, the medium and the consensus in [`SimSystems::Sense`] (for a scene
+/// whose robots have bearings).
 pub struct RadioPlugin;
 
 impl Plugin for RadioPlugin {
     fn build(&self, app: &mut App) {
+        if crate::scene::active_scene(app).is_some_and(|s| s.bearing.is_none()) {
+            return;
+        }
         // Not in the final observation of a run (which repeats the last state): the radio's
         // ticks and the sensors' samples belong to the steps that advance.
         app.add_systems(
@@ -334,10 +343,9 @@ impl Plugin for RadioPlugin {
                 steer_by_own_direction,
             )
                 .chain()
-                .in_set(SimSystems::Sense)
-                .run_if(any_with_component::<BearingSensor>)
-                .run_if(crate::schedule::advancing),
-        );
+                .in_set(RadioSystems),
+        )
+        .configure_sets(SimStep, RadioSystems.in_set(SimSystems::Sense).run_if(crate::schedule::advancing));
     }
 }
 

@@ -17,7 +17,7 @@ pub use crate::control::leader_follower::Role;
 pub use crate::control::registry::{CompareSpec, ControllerSpec};
 pub use mass::TeamMass;
 pub use shape::{Polygon, ShapeProperties};
-pub use spawn::{ActiveScene, SceneEntity, ScenePlugin, spawn_scene};
+pub use spawn::{ActiveScene, SceneEntity, ScenePlugin, active_scene, spawn_scene};
 pub use validate::{FieldError, ranges};
 
 use serde::{Deserialize, Serialize};

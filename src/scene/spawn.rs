@@ -23,6 +23,15 @@ use bevy_rapier2d::prelude::*;
 #[derive(Resource, Debug, Clone)]
 pub struct ActiveScene(pub Scene);
 
+/// The scene an app is being built for, when [`crate::app::build_app`] builds it: plugins
+/// leave out the systems a scene has nothing for (no timeline, no supervisor, no bearings, no
+/// contact to record), since every system costs a step a few hundred instructions even when
+/// its queries are empty. Without an [`ActiveScene`] (an app put together by hand) a plugin
+/// schedules all its systems.
+pub fn active_scene(app: &App) -> Option<&Scene> {
+    app.world().get_resource::<ActiveScene>().map(|s| &s.0)
+}
+
 /// Marks every entity a scene spawned (to despawn them on reset).
 #[derive(Component, Debug, Clone, Copy, Default)]
 pub struct SceneEntity;

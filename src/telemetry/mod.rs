@@ -32,7 +32,8 @@ pub use summary::Summary;
 pub use timeline::{EVENTS_HEADER, EventMetrics, SupervisorMetrics, TimelineMetrics, record_events, record_supervisor};
 
 use crate::control::{
-    BroadcastCommand, ForceCommand, LawState, SlidingVariables, TransportTarget, true_sliding_variables,
+    BroadcastCommand, ForceCommand, LawState, SlidingVariables, TargetFrame, TransportTarget, true_sliding_variables,
+    true_sliding_variables_in,
 };
 use crate::physics::{Load, LoadState, wrap_angle};
 use crate::robot::{Actuator, ActuatorState, BoundaryLayers, Robot, RobotKinematics, TyreState, WheelTorques, Wheels};
@@ -333,6 +334,10 @@ pub struct Recorder {
     /// disagree and are not compared every step).
     pub bearings: bool,
     time_decimals: usize,
+    /// The robots in index order: `robots.csv` lists each recorded instant's rows by robot
+    /// index, whatever order the ECS stores the robots in (which follows the kinds of
+    /// robots and laws, and the order of their components' creation).
+    row_order: Vec<Entity>,
 }
 
 impl Recorder {
@@ -349,6 +354,7 @@ impl Recorder {
             state_columns: 0,
             bearings: false,
             time_decimals,
+            row_order: Vec::new(),
         }
     }
 }
@@ -358,7 +364,16 @@ pub struct TelemetryPlugin;
 
 impl Plugin for TelemetryPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, (record, record_events, record_supervisor).chain().in_set(SimSystems::Record));
+        let scene = crate::scene::active_scene(app);
+        let events = scene.is_none_or(|s| !s.events.is_empty());
+        let supervisor = scene.is_none_or(|s| s.supervisor.is_some());
+        app.add_systems(SimStep, record.in_set(SimSystems::Record));
+        if events {
+            app.add_systems(SimStep, record_events.after(record).in_set(SimSystems::Record));
+        }
+        if supervisor {
+            app.add_systems(SimStep, record_supervisor.after(record).after(record_events).in_set(SimSystems::Record));
+        }
     }
 }
 
@@ -379,6 +394,7 @@ type RobotRow<'a> = (
 /// The force a robot applies this step: a point mass's command as its actuator passes it
 /// (held when stuck, none when failed), or the ground's force on a differential-drive
 /// robot's tyres (of the step before: the wheels act in the actuation phase), N.
+#[inline]
 fn applied_force(row: &RobotRow) -> DVec2 {
     let (_, actuator) = (row.0.0, row.0.4);
     match (row.1, row.2) {
@@ -399,6 +415,7 @@ pub fn record(
     mut recorder: ResMut<Recorder>,
     load: Single<&LoadState, With<Load>>,
     robots: Query<RobotRow>,
+    indices: Query<(Entity, &Robot)>,
 ) {
     let state: LoadState = **load;
     let command = command.0;
@@ -417,11 +434,12 @@ pub fn record(
     m.max_rotation_rad = m.max_rotation_rad.max((state.theta - theta0).abs());
     // One pass over the team: whether any robot is outside its layers, and the forces.
     let mut outside = false;
+    let frame = TargetFrame::of(command.direction);
     let (mut sum, mut effort) = (DVec2::ZERO, 0.0);
     for row in &robots {
         let ((robot, truth, layers, ..), ..) = row;
         if !outside {
-            let s = true_sliding_variables(robot.kind, truth, &command);
+            let s = true_sliding_variables_in(robot.kind, truth, &command, &frame);
             outside = s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1];
         }
         let u = applied_force(&row);
@@ -495,8 +513,14 @@ pub fn record(
         )
     });
     let state_columns = recorder.state_columns;
+    if recorder.row_order.len() != indices.iter().len() {
+        let mut order: Vec<(usize, Entity)> = indices.iter().map(|(e, r)| (r.index, e)).collect();
+        order.sort_unstable();
+        recorder.row_order = order.into_iter().map(|(_, e)| e).collect();
+    }
+    let order = &recorder.row_order;
     out.write_robots(|w| {
-        for ((robot, k, _, sv, ..), force, drive, law) in &robots {
+        for ((robot, k, _, sv, ..), force, drive, law) in order.iter().filter_map(|&e| robots.get(e).ok()) {
             match (force, drive) {
                 (Some(u), _) => write!(
                     w,
