@@ -102,8 +102,8 @@ fn paired(mut a: impl FnMut(), mut b: impl FnMut()) -> (f64, f64) {
         f();
         start.elapsed().as_nanos().max(1) as f64
     };
-    // Steps per round: about 2 ms of the slower of the two.
-    let one = per_step(&mut a).max(per_step(&mut b));
+    // Steps per round: about 2 ms of the slower of the two (from the slower of 20 steps).
+    let one = per_step(&mut || (0..20).for_each(|_| a())).max(per_step(&mut || (0..20).for_each(|_| b()))) / 20.0;
     let k = ((2e6 / one) as usize).clamp(1, 100_000);
     let (mut best_a, mut best_b) = (f64::INFINITY, f64::INFINITY);
     for _ in 0..60 {
@@ -123,7 +123,10 @@ fn report() {
         let n = scene.robots.len();
         let mut sim = app(&scene);
         let mut bare = BareLoop::new(&scene, AttachmentMethod::Compound);
-        let (a, b) = paired(|| black_box(sim.step()).unwrap(), || bare.step());
+        for _ in 0..500 {
+            bare.step();
+        }
+        let (a, b) = paired(|| black_box(sim.step()).unwrap(), || black_box(&mut bare).step());
         println!("| {n} point masses | {:.2} | {:.2} | {:.2}x |", a / 1e3, b / 1e3, a / b);
         if n >= 100 {
             fit.push(((n as f64).ln(), a.ln(), b.ln()));
@@ -133,7 +136,10 @@ fn report() {
         let scene = scene_file(name);
         let mut sim = app(&scene);
         let mut bare = BareDiffDrive::new(&scene);
-        let (a, b) = paired(|| black_box(sim.step()).unwrap(), || bare.step());
+        for _ in 0..500 {
+            bare.step();
+        }
+        let (a, b) = paired(|| black_box(sim.step()).unwrap(), || black_box(&mut bare).step());
         println!("| {} Pheenos | {:.2} | {:.2} | {:.2}x |", scene.robots.len(), a / 1e3, b / 1e3, a / b);
     }
     for scene in point_mass_teams().iter().filter(|s| [5, 200, 1000].contains(&s.robots.len())) {

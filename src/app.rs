@@ -179,6 +179,11 @@ impl Simulation {
         let step = world.resource::<SimClock>().step;
         crate::lifecycle::set_step(step);
         let schedule = &mut self.step_schedule;
+        // A schedule outside `Schedules` is not reached by the world's periodic clamp of old
+        // change ticks: hand it over here, or change detection breaks after ~2^32 ticks.
+        if let Some(check) = world.check_change_ticks() {
+            schedule.check_change_ticks(check);
+        }
         if let Err(payload) = std::panic::catch_unwind(AssertUnwindSafe(|| schedule.run(world))) {
             // The step as the panic hook names it: the one being run, counted from 0.
             return Err(SimError {
@@ -312,6 +317,9 @@ impl Simulation {
     fn observe(&mut self) {
         let world = self.app.world_mut();
         world.resource_mut::<StepMode>().advance = false;
+        if let Some(check) = world.check_change_ticks() {
+            self.step_schedule.check_change_ticks(check);
+        }
         self.step_schedule.run(world);
         world.resource_mut::<StepMode>().advance = true;
     }

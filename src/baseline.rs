@@ -300,16 +300,21 @@ pub struct BareDiffDrive {
 
 impl BareDiffDrive {
     /// Whether the bare loop can run `scene`: a differential-drive team with the
-    /// `HeadingSpeed` law commanding torques, ideal sensors and no arena.
+    /// `HeadingSpeed` law commanding torques, ideal sensors, and nothing else acting on it
+    /// (no arena, events, drag, supervisor or bearings).
     pub fn supports(scene: &Scene) -> Result<(), String> {
         let ok = scene.robot_kind() == crate::scene::RobotKind::DiffDrive
             && matches!(scene.controller, ControllerSpec::HeadingSpeed { accel_limit: None, .. })
-            && scene.sensors.is_none_or(|s| !s.noise)
-            && scene.arena.is_none();
+            && scene.sensors.is_none()
+            && scene.arena.is_none()
+            && scene.events.is_empty()
+            && scene.load.drag.is_none()
+            && scene.supervisor.is_none()
+            && scene.bearing.is_none();
         if ok {
             Ok(())
         } else {
-            Err("the bare differential-drive loop runs teams with the HeadingSpeed law (torques), ideal sensors and no arena".into())
+            Err("the bare differential-drive loop runs teams with the HeadingSpeed law (torques), ideal sensors (no `sensors`), and no arena, events, drag, supervisor or bearings".into())
         }
     }
 

@@ -54,7 +54,9 @@ fn the_bare_differential_drive_loop_moves_the_load_as_the_app_does() {
 fn the_bare_loops_name_what_they_cannot_run() {
     assert_eq!(
         BareDiffDrive::supports(&scene("paper_point_mass.ron")).unwrap_err(),
-        "the bare differential-drive loop runs teams with the HeadingSpeed law (torques), ideal sensors and no arena"
+        "the bare differential-drive loop runs teams with the HeadingSpeed law (torques), ideal sensors (no `sensors`), and no arena, events, drag, supervisor or bearings"
     );
     assert!(BareLoop::supports(&scene("paper_pheeno.ron")).is_err());
+    // Its compass bias events would be ignored by the bare loop.
+    assert!(BareDiffDrive::supports(&scene("pheeno_compass_fault.ron")).is_err());
 }

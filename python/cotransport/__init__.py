@@ -1,0 +1,163 @@
+"""cotransport from Python: scenes, simulations, Python controllers and a multi-agent
+environment, over the Rust simulator (the bindings add no physics).
+
+    import cotransport
+    scene = cotransport.Scene.load("scenes/paper_point_mass.ron")
+    scene.set("load.mass", 2.0)                # a ValueError names the field if invalid
+    sim = cotransport.Simulation(scene)
+    sim.run()                                  # the scene's duration
+    print(sim.load_state(), sim.summary()["converged_at_s"])
+
+A Python controller gets, each step, an ``(N, 5)`` float64 array whose row ``i`` is robot
+``i``'s own measurements and target: ``vx, vy`` (its velocity, m/s), ``heading`` (rad),
+``v_des`` (m/s), ``phi`` (rad). It returns an ``(N, 2)`` array: forces (world frame, N) for
+point-mass teams, clamped to each robot's ``max_force`` as the Rust laws clamp them; wheel
+torques (right, left, N m) for differential-drive teams, each within ``max_torque``. A
+decentralized law computes row ``i`` from row ``i`` alone (see ``sliding_mode``).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Callable, Optional
+
+import numpy as np
+
+from ._core import Scene as _Scene
+from ._core import Simulation as _Simulation
+from ._core import SimulationError
+
+__all__ = ["Scene", "Simulation", "SimulationError", "sliding_mode", "OBSERVATION_COLUMNS"]
+
+#: The columns of a Python controller's input, one row per robot.
+OBSERVATION_COLUMNS = ("vx", "vy", "heading", "v_des", "phi")
+
+
+class Scene:
+    """A validated scene (RON). Invalid values raise ValueError with the command line's
+    one-line message and field path."""
+
+    def __init__(self, inner: _Scene):
+        self._inner = inner
+
+    @staticmethod
+    def load(path) -> "Scene":
+        return Scene(_Scene.load(str(path)))
+
+    @staticmethod
+    def from_str(text: str, name: str = "<string>") -> "Scene":
+        return Scene(_Scene.from_str(text, name))
+
+    @staticmethod
+    def default() -> "Scene":
+        """The embedded default scene (the paper's Sec. VI-A)."""
+        return Scene(_Scene.default())
+
+    def to_ron(self) -> str:
+        return self._inner.to_ron()
+
+    def to_dict(self) -> dict:
+        return json.loads(self._inner.to_json())
+
+    def get(self, path: str):
+        """The value at a dotted field path (``load.mass``, ``robots.0.attach``)."""
+        value = self.to_dict()
+        for part in path.split("."):
+            value = value[int(part)] if isinstance(value, list) else value[part]
+        return value
+
+    def set(self, path: str, value) -> None:
+        """Sets the field at a dotted path (``robots.*.mass`` for every robot) and validates."""
+        self._inner.set_json(path, json.dumps(value))
+
+    @property
+    def controller(self):
+        return self.get("controller")
+
+    @controller.setter
+    def controller(self, value) -> None:
+        if value == "external":
+            self._inner.use_python_controller()
+        else:
+            self.set("controller", value)
+
+    name = property(lambda self: self._inner.name)
+    robots = property(lambda self: self._inner.robots)
+    dt = property(lambda self: self._inner.dt)
+    duration_steps = property(lambda self: self._inner.duration_steps)
+    robot_kind = property(lambda self: self._inner.robot_kind)
+
+    def copy(self) -> "Scene":
+        return Scene.from_str(self.to_ron(), self.name)
+
+    def __repr__(self) -> str:
+        return repr(self._inner)
+
+
+class Simulation:
+    """A running simulation. ``out``: stream the command line's files into that folder
+    (``finish()`` commits them). ``controller``: a Python law (see the module's docs)."""
+
+    def __init__(self, scene: Scene, controller: Optional[Callable] = None, out=None):
+        if controller is None and scene.get("controller") == {"Custom": {"name": "python", "params": {}}}:
+            raise ValueError("scene.controller is 'external': give the function, Simulation(scene, controller=fn)")
+        self.scene = scene
+        self._inner = _Simulation(scene._inner, controller, None if out is None else str(out))
+
+    def step(self, n: int = 1) -> None:
+        self._inner.step(n)
+
+    def run(self, steps: Optional[int] = None) -> None:
+        """Runs ``steps`` steps (default: the rest of the scene's duration)."""
+        self._inner.run(steps)
+
+    time = property(lambda self: self._inner.time, doc="simulated time, s")
+    steps = property(lambda self: self._inner.steps, doc="steps completed")
+    robot_columns = property(lambda self: self._inner.robot_columns)
+
+    def load_state(self) -> dict:
+        return self._inner.load_state()
+
+    def robot_states(self) -> np.ndarray:
+        """``(N, 9)`` float64, row ``i`` robot ``i``; columns in ``robot_columns``."""
+        return self._inner.robot_states()
+
+    def measurements(self) -> np.ndarray:
+        """``(N, 5)``: each robot's own ``vx, vy, heading, v_des, phi`` now (ideal sensors)."""
+        return self._inner.measurements()
+
+    def limits(self) -> list:
+        """Each robot's ``max_force`` (N) or, for differential-drive robots, ``max_torque``."""
+        return self._inner.limits()
+
+    def summary(self) -> dict:
+        """The same dict as ``summary.json`` (so far)."""
+        return json.loads(self._inner.summary_json())
+
+    def write(self, folder) -> dict:
+        """The files recorded so far (a simulation made with ``out``) into ``folder``."""
+        return json.loads(self._inner.write(str(folder)))
+
+    def finish(self) -> dict:
+        """Ends the run as the command line does (final observation, files committed) and
+        returns the summary."""
+        return json.loads(self._inner.finish())
+
+
+def sliding_mode(k1: float = 0.4, k2: float = 0.4, eps1: float = 0.01, eps2: float = 0.01) -> Callable:
+    """The paper's sliding-mode law (17)-(20) in numpy, one row per robot from that row
+    alone: ``s1 = v . e_phi - v_des``, ``s2 = v . e_phi^perp``, ``u* = -(k1 sat(s1/eps1),
+    k2 sat(s2/eps2))`` turned back by ``phi``. The Rust side clamps each force to the robot's
+    limit."""
+
+    def law(obs: np.ndarray) -> np.ndarray:
+        vx, vy, _, v_des, phi = obs.T
+        c, s = np.cos(-phi), np.sin(-phi)
+        s1 = (c * vx - s * vy) - v_des
+        s2 = s * vx + c * vy
+        u1 = -k1 * np.clip(s1 / eps1, -1.0, 1.0)
+        u2 = -k2 * np.clip(s2 / eps2, -1.0, 1.0)
+        cw, sw = np.cos(phi), np.sin(phi)
+        return np.stack([cw * u1 - sw * u2, sw * u1 + cw * u2], axis=1)
+
+    return law

@@ -1,0 +1,543 @@
+//! The Python module `cotransport._core` (PyO3): scenes, simulations and Python controllers
+//! over the Rust library, which stays the one source of truth (the bindings add no physics).
+//! The package `cotransport` (python/cotransport/) wraps it with the environments and the
+//! DataFrame helpers.
+//!
+//! A Python controller is a registered custom law (`controller: Custom(name: "python")` for
+//! point-mass teams, `"python_diff_drive"` for differential-drive ones) whose system, in
+//! `SimSystems::Control`, hands Python an `(N, 5)` array whose row `i` is robot `i`'s own
+//! measurements and target (`vx, vy, heading, v_des, phi`: m/s, m/s, rad, m/s, rad) and
+//! takes back an `(N, 2)` array: forces (world frame, N) clamped to each robot's
+//! `max_force` as the Rust laws clamp them, or wheel torques (right, left, N m) clamped to
+//! `max_torque`.
+
+use bevy::math::DVec2;
+use bevy::prelude::*;
+use cotransport::app::{RunStatus, SimError, Simulation as RustSimulation};
+use cotransport::control::custom::{CustomController, Params, register_controller};
+use cotransport::control::{ForceCommand, ForceLimit, TransportTarget, clamp_norm};
+use cotransport::physics::{Load, LoadState};
+use cotransport::robot::{DiffDrive, Robot, RobotKinematics, WheelTorques};
+use cotransport::scene::{ControllerSpec, RobotKind, Scene as RustScene};
+use cotransport::schedule::{SimClock, SimStep, SimSystems};
+use cotransport::sensors::{HeadingSensor, VelocitySensor};
+use numpy::{PyArray2, PyReadonlyArray2};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use std::path::PathBuf;
+
+pyo3::create_exception!(
+    _core,
+    SimulationError,
+    pyo3::exceptions::PyRuntimeError,
+    "A simulation failed: a state became non-finite, left the world, broke its energy budget, or the code panicked."
+);
+
+/// The registered name of the Python law for a team of `kind`.
+fn law_name(kind: RobotKind) -> &'static str {
+    match kind {
+        RobotKind::PointMass => "python",
+        RobotKind::DiffDrive => "python_diff_drive",
+    }
+}
+
+/// A scene: parsed, validated, editable by field path.
+#[pyclass(name = "Scene", module = "cotransport._core", from_py_object)]
+#[derive(Clone)]
+struct Scene {
+    inner: RustScene,
+}
+
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// Walks `segments` of a JSON tree (object keys, list indexes; `*` for every list item).
+fn set_json(
+    tree: &mut serde_json::Value,
+    segments: &[&str],
+    value: &serde_json::Value,
+    path: &str,
+) -> Result<(), String> {
+    let Some((head, rest)) = segments.split_first() else {
+        *tree = value.clone();
+        return Ok(());
+    };
+    match tree {
+        serde_json::Value::Object(map) => match map.get_mut(*head) {
+            Some(child) => set_json(child, rest, value, path),
+            None => Err(format!(
+                "{path}: no field '{head}' (fields: {})",
+                map.keys().cloned().collect::<Vec<_>>().join(", ")
+            )),
+        },
+        serde_json::Value::Array(items) if *head == "*" => {
+            items.iter_mut().try_for_each(|item| set_json(item, rest, value, path))
+        }
+        serde_json::Value::Array(items) => {
+            let n = items.len();
+            let child = head.parse::<usize>().ok().and_then(|i| items.get_mut(i));
+            match child {
+                Some(child) => set_json(child, rest, value, path),
+                None => Err(format!("{path}: '{head}' is not an index of a list of {n}")),
+            }
+        }
+        _ => Err(format!("{path}: '{head}' goes below a value")),
+    }
+}
+
+#[pymethods]
+impl Scene {
+    /// Reads, parses and validates a scene file (RON).
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Scene> {
+        RustScene::load(&path).map(|inner| Scene { inner }).map_err(value_error)
+    }
+
+    /// Parses and validates a scene from RON text.
+    #[staticmethod]
+    #[pyo3(signature = (text, name = "<string>"))]
+    fn from_str(text: &str, name: &str) -> PyResult<Scene> {
+        RustScene::from_ron_str(text, name).map(|inner| Scene { inner }).map_err(value_error)
+    }
+
+    /// The embedded default scene (the paper's Sec. VI-A).
+    #[staticmethod]
+    fn default() -> Scene {
+        Scene { inner: RustScene::embedded_default() }
+    }
+
+    /// The scene as RON text.
+    fn to_ron(&self) -> String {
+        self.inner.to_ron()
+    }
+
+    /// The scene as JSON text (the same fields as the RON).
+    fn to_json(&self) -> PyResult<String> {
+        serde_json::to_string(&self.inner).map_err(value_error)
+    }
+
+    /// Sets the field at a dotted path (`load.mass`, `robots.2.attach`, `robots.*.mass`) to a
+    /// value given as JSON text, then validates: an invalid value is a ValueError with the
+    /// command line's message and field path, and the scene is left as it was.
+    fn set_json(&mut self, path: &str, value: &str) -> PyResult<()> {
+        let value: serde_json::Value = serde_json::from_str(value).map_err(value_error)?;
+        let mut tree = serde_json::to_value(&self.inner).map_err(value_error)?;
+        let segments: Vec<&str> = path.split('.').collect();
+        set_json(&mut tree, &segments, &value, path).map_err(PyValueError::new_err)?;
+        let scene: RustScene = serde_json::from_value(tree).map_err(|e| value_error(format!("{path}: {e}")))?;
+        // Through the RON text, as a file would be: the same validation and messages.
+        let checked = RustScene::from_ron_str(&scene.to_ron(), &self.inner.name).map_err(value_error)?;
+        self.inner = checked;
+        Ok(())
+    }
+
+    /// The scene's name.
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name.clone()
+    }
+
+    /// The number of robots.
+    #[getter]
+    fn robots(&self) -> usize {
+        self.inner.robots.len()
+    }
+
+    /// Steps in the scene's duration.
+    #[getter]
+    fn duration_steps(&self) -> u64 {
+        self.inner.duration_steps()
+    }
+
+    /// Step length, s.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.sim.dt
+    }
+
+    /// `"PointMass"` or `"DiffDrive"`.
+    #[getter]
+    fn robot_kind(&self) -> &'static str {
+        self.inner.robot_kind().name()
+    }
+
+    /// Makes the team run a Python controller (`Simulation(scene, controller=fn)`).
+    fn use_python_controller(&mut self) {
+        let name = law_name(self.inner.robot_kind()).to_string();
+        self.inner.controller = ControllerSpec::Custom { name, params: Params::new() };
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Scene({:?}, {} robots)", self.inner.name, self.inner.robots.len())
+    }
+}
+
+/// The Python callable of a simulation's Python controller, and the first error it raised.
+#[derive(Resource)]
+struct PythonLaw {
+    callback: Py<PyAny>,
+    error: Option<PyErr>,
+    /// Robots in index order (filled at the first call).
+    order: Vec<Entity>,
+}
+
+/// A point-mass team's Python law.
+struct PointMassLaw;
+/// A differential-drive team's Python law.
+struct DiffDriveLaw;
+
+impl CustomController for PointMassLaw {
+    fn kind(&self) -> RobotKind {
+        RobotKind::PointMass
+    }
+    fn build(&self, app: &mut App, _params: &Params) {
+        app.add_systems(SimStep, point_mass_python.in_set(SimSystems::Control));
+    }
+}
+
+impl CustomController for DiffDriveLaw {
+    fn kind(&self) -> RobotKind {
+        RobotKind::DiffDrive
+    }
+    fn build(&self, app: &mut App, _params: &Params) {
+        app.add_systems(SimStep, diff_drive_python.in_set(SimSystems::Control));
+    }
+}
+
+/// Each robot's own measurements and target, one row per robot in index order.
+type Measured<'a> = (&'a Robot, &'a VelocitySensor, &'a HeadingSensor, &'a TransportTarget);
+
+/// Calls the Python law on the rows; `None` when it raised (the error is kept).
+fn call_law(law: &mut PythonLaw, rows: Vec<[f64; 5]>) -> Option<Vec<[f64; 2]>> {
+    if law.error.is_some() {
+        return None;
+    }
+    Python::attach(|py| {
+        let result = (|| -> PyResult<Vec<[f64; 2]>> {
+            let obs = PyArray2::from_vec2(py, &rows.iter().map(|r| r.to_vec()).collect::<Vec<_>>())
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let out = law.callback.bind(py).call1((obs,))?;
+            let array: PyReadonlyArray2<f64> = out.extract().map_err(|_| {
+                PyValueError::new_err(format!(
+                    "the controller must return a float64 array of shape ({}, 2), got {}",
+                    rows.len(),
+                    out.repr().map(|r| r.to_string()).unwrap_or_default()
+                ))
+            })?;
+            let view = array.as_array();
+            if view.shape() != [rows.len(), 2] {
+                return Err(PyValueError::new_err(format!(
+                    "the controller must return an array of shape ({}, 2), got {:?}",
+                    rows.len(),
+                    view.shape()
+                )));
+            }
+            Ok(view.rows().into_iter().map(|r| [r[0], r[1]]).collect())
+        })();
+        match result {
+            Ok(v) => Some(v),
+            Err(e) => {
+                law.error = Some(e);
+                None
+            }
+        }
+    })
+}
+
+fn ordered(law: &mut PythonLaw, robots: impl Iterator<Item = (Entity, usize)>) {
+    if law.order.is_empty() {
+        let mut order: Vec<(usize, Entity)> = robots.map(|(e, i)| (i, e)).collect();
+        order.sort_unstable();
+        law.order = order.into_iter().map(|(_, e)| e).collect();
+    }
+}
+
+/// The Python law of a point-mass team: forces, clamped to each robot's limit.
+fn point_mass_python(
+    mut law: ResMut<PythonLaw>,
+    robots: Query<(Entity, Measured, &ForceLimit)>,
+    mut commands: Query<&mut ForceCommand>,
+) {
+    let law = &mut *law;
+    ordered(law, robots.iter().map(|(e, (r, ..), _)| (e, r.index)));
+    let rows: Vec<[f64; 5]> = law
+        .order
+        .iter()
+        .filter_map(|&e| robots.get(e).ok())
+        .map(|(_, (_, v, h, t), _)| [v.0.x, v.0.y, h.0, t.speed, t.direction])
+        .collect();
+    let forces = call_law(law, rows);
+    for (k, &e) in law.order.iter().enumerate() {
+        let (Ok((_, _, limit)), Ok(mut command)) = (robots.get(e), commands.get_mut(e)) else { continue };
+        let u = forces.as_ref().map_or([0.0; 2], |f| f[k]);
+        let u = DVec2::new(u[0], u[1]);
+        command.0 = if u.is_finite() { clamp_norm(u, limit.0) } else { DVec2::ZERO };
+    }
+}
+
+/// The Python law of a differential-drive team: wheel torques, each within `max_torque`.
+fn diff_drive_python(
+    mut law: ResMut<PythonLaw>,
+    robots: Query<(Entity, Measured, &DiffDrive)>,
+    mut torques: Query<&mut WheelTorques>,
+) {
+    let law = &mut *law;
+    ordered(law, robots.iter().map(|(e, (r, ..), _)| (e, r.index)));
+    let rows: Vec<[f64; 5]> = law
+        .order
+        .iter()
+        .filter_map(|&e| robots.get(e).ok())
+        .map(|(_, (_, v, h, t), _)| [v.0.x, v.0.y, h.0, t.speed, t.direction])
+        .collect();
+    let out = call_law(law, rows);
+    for (k, &e) in law.order.iter().enumerate() {
+        let (Ok((_, _, drive)), Ok(mut tau)) = (robots.get(e), torques.get_mut(e)) else { continue };
+        let [r, l] = out.as_ref().map_or([0.0; 2], |o| o[k]);
+        let clamp = |x: f64| if x.is_finite() { x.clamp(-drive.max_torque, drive.max_torque) } else { 0.0 };
+        *tau = WheelTorques { right: clamp(r), left: clamp(l) };
+    }
+}
+
+fn sim_error(e: SimError) -> PyErr {
+    SimulationError::new_err(e.to_string())
+}
+
+/// A running simulation of a scene.
+#[pyclass(name = "Simulation", module = "cotransport._core", unsendable)]
+struct Simulation {
+    inner: Option<RustSimulation>,
+    kind: RobotKind,
+    python_law: bool,
+}
+
+impl Simulation {
+    fn sim(&mut self) -> PyResult<&mut RustSimulation> {
+        self.inner.as_mut().ok_or_else(|| PyRuntimeError::new_err("this simulation is finished (finish() was called)"))
+    }
+
+    fn check_law(&mut self) -> PyResult<()> {
+        if !self.python_law {
+            return Ok(());
+        }
+        let sim = self.sim()?;
+        match sim.app.world_mut().resource_mut::<PythonLaw>().error.take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+#[pymethods]
+impl Simulation {
+    /// A simulation of `scene`; with `out`, it streams the command line's files into that
+    /// folder (committed by `finish()`); with `controller`, the team runs that Python function
+    /// (see the module's docs).
+    #[new]
+    #[pyo3(signature = (scene, controller = None, out = None))]
+    fn new(scene: &Scene, controller: Option<Py<PyAny>>, out: Option<PathBuf>) -> PyResult<Simulation> {
+        let mut scene = scene.inner.clone();
+        let python_law = controller.is_some();
+        if python_law {
+            scene.controller =
+                ControllerSpec::Custom { name: law_name(scene.robot_kind()).into(), params: Params::new() };
+        } else if let ControllerSpec::Custom { name, .. } = &scene.controller
+            && (name == "python" || name == "python_diff_drive")
+        {
+            return Err(PyValueError::new_err(format!(
+                "the scene's controller is Custom(name: \"{name}\"): give the function, Simulation(scene, controller=fn)"
+            )));
+        }
+        let kind = scene.robot_kind();
+        let mut sim = match out {
+            Some(dir) => RustSimulation::with_output(&scene, &dir).map_err(|e| PyValueError::new_err(e.to_string()))?,
+            None => RustSimulation::try_new(&scene).map_err(sim_error)?,
+        };
+        if let Some(callback) = controller {
+            sim.app.world_mut().insert_resource(PythonLaw { callback, error: None, order: Vec::new() });
+        }
+        Ok(Simulation { inner: Some(sim), kind, python_law })
+    }
+
+    /// Advances `n` fixed steps (stops at the first failure, raising SimulationError).
+    #[pyo3(signature = (n = 1))]
+    fn step(&mut self, n: u64) -> PyResult<()> {
+        for _ in 0..n {
+            let r = self.sim()?.step();
+            self.check_law()?;
+            r.map_err(sim_error)?;
+        }
+        Ok(())
+    }
+
+    /// Runs `steps` steps (default: the rest of the scene's duration).
+    #[pyo3(signature = (steps = None))]
+    fn run(&mut self, py: Python<'_>, steps: Option<u64>) -> PyResult<()> {
+        let sim = self.sim()?;
+        let n = steps.unwrap_or_else(|| sim.scene().duration_steps().saturating_sub(sim.steps()));
+        if self.python_law {
+            return self.step(n);
+        }
+        let _ = py;
+        let sim = self.inner.as_mut().expect("checked above");
+        match sim.run(n).map_err(sim_error)? {
+            RunStatus::Complete => Ok(()),
+            RunStatus::Interrupted(signal) => Err(PyRuntimeError::new_err(format!("interrupted by signal {signal}"))),
+        }
+    }
+
+    /// Simulated time, s.
+    #[getter]
+    fn time(&mut self) -> PyResult<f64> {
+        Ok(self.sim()?.app.world().resource::<SimClock>().time())
+    }
+
+    /// Steps completed.
+    #[getter]
+    fn steps(&mut self) -> PyResult<u64> {
+        Ok(self.sim()?.steps())
+    }
+
+    /// The load's state: `t` (s), `x`, `y` (its CG, m), `theta` (rad), `vx`, `vy` (m/s),
+    /// `omega` (rad/s).
+    fn load_state(&mut self) -> PyResult<std::collections::BTreeMap<&'static str, f64>> {
+        let sim = self.sim()?;
+        let t = sim.app.world().resource::<SimClock>().time();
+        let world = sim.app.world_mut();
+        let s = *world.query_filtered::<&LoadState, With<Load>>().single(world).expect("one load");
+        Ok([
+            ("t", t),
+            ("x", s.position.x),
+            ("y", s.position.y),
+            ("theta", s.theta),
+            ("vx", s.velocity.x),
+            ("vy", s.velocity.y),
+            ("omega", s.omega),
+        ]
+        .into_iter()
+        .collect())
+    }
+
+    /// The columns of `robot_states()`.
+    #[getter]
+    fn robot_columns(&self) -> Vec<&'static str> {
+        let mut c = vec!["x", "y", "vx", "vy", "heading", "s1", "s2"];
+        c.extend(match self.kind {
+            RobotKind::PointMass => ["fx", "fy"],
+            RobotKind::DiffDrive => ["tau_r", "tau_l"],
+        });
+        c
+    }
+
+    /// The robots' true states, an `(N, 9)` float64 array, row `i` robot `i`: position (m),
+    /// velocity (m/s), heading (rad), the sliding variables their laws computed, and their
+    /// commands (forces, N, or wheel torques, N m). See `robot_columns`.
+    fn robot_states<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let kind = self.kind;
+        let sim = self.sim()?;
+        let world = sim.app.world_mut();
+        let mut rows: Vec<(usize, Vec<f64>)> = world
+            .query::<(
+                &Robot,
+                &RobotKinematics,
+                &cotransport::control::SlidingVariables,
+                Option<&ForceCommand>,
+                Option<&WheelTorques>,
+            )>()
+            .iter(world)
+            .map(|(r, k, s, f, tau)| {
+                let command = match (kind, f, tau) {
+                    (RobotKind::PointMass, Some(f), _) => [f.0.x, f.0.y],
+                    (RobotKind::DiffDrive, _, Some(t)) => [t.right, t.left],
+                    _ => [0.0, 0.0],
+                };
+                let v = vec![
+                    k.position.x,
+                    k.position.y,
+                    k.velocity.x,
+                    k.velocity.y,
+                    k.heading,
+                    s.s1,
+                    s.s2,
+                    command[0],
+                    command[1],
+                ];
+                (r.index, v)
+            })
+            .collect();
+        rows.sort_by_key(|r| r.0);
+        let rows: Vec<Vec<f64>> = rows.into_iter().map(|r| r.1).collect();
+        if rows.is_empty() {
+            return Ok(PyArray2::zeros(py, [0, 9], false));
+        }
+        PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Each robot's own measurements and target at the current state, as ideal sensors read
+    /// them: an `(N, 5)` float64 array `vx, vy, heading, v_des, phi` (row `i` robot `i`; the
+    /// true velocity and heading, m/s and rad; the target in its receiver, m/s and rad).
+    fn measurements<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let world = self.sim()?.app.world_mut();
+        let mut rows: Vec<(usize, Vec<f64>)> = world
+            .query::<(&Robot, &RobotKinematics, &TransportTarget)>()
+            .iter(world)
+            .map(|(r, k, t)| (r.index, vec![k.velocity.x, k.velocity.y, k.heading, t.speed, t.direction]))
+            .collect();
+        rows.sort_by_key(|r| r.0);
+        let rows: Vec<Vec<f64>> = rows.into_iter().map(|r| r.1).collect();
+        if rows.is_empty() {
+            return Ok(PyArray2::zeros(py, [0, 5], false));
+        }
+        PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Each robot's limit: its `max_force` (N) for point masses, `max_torque` (N m) for
+    /// differential-drive robots, in robot order.
+    fn limits(&mut self) -> PyResult<Vec<f64>> {
+        let world = self.sim()?.app.world_mut();
+        let mut rows: Vec<(usize, f64)> = world
+            .query::<(&Robot, Option<&ForceLimit>, Option<&DiffDrive>)>()
+            .iter(world)
+            .map(|(r, f, d)| (r.index, d.map(|d| d.max_torque).or(f.map(|f| f.0)).unwrap_or(0.0)))
+            .collect();
+        rows.sort_by_key(|r| r.0);
+        Ok(rows.into_iter().map(|r| r.1).collect())
+    }
+
+    /// The summary so far, as JSON text (the fields of `summary.json`).
+    fn summary_json(&mut self) -> PyResult<String> {
+        Ok(self.sim()?.summary().to_json())
+    }
+
+    /// Writes the files recorded so far and the summary up to now into `dir` (a simulation
+    /// made with `out`); the run goes on.
+    fn write(&mut self, dir: PathBuf) -> PyResult<String> {
+        let sim = self.sim()?;
+        sim.snapshot(&dir).map(|s| s.to_json()).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Ends the run as the command line does: observes the final state, commits the files
+    /// (with `out`) and returns the summary as JSON text. The simulation is closed after it.
+    fn finish(&mut self) -> PyResult<String> {
+        self.check_law()?;
+        let sim = self.inner.take().ok_or_else(|| PyRuntimeError::new_err("this simulation is already finished"))?;
+        sim.finish().map(|s| s.to_json()).map_err(|e| SimulationError::new_err(e.to_string()))
+    }
+
+    /// The number of robots.
+    #[getter]
+    fn robots(&mut self) -> PyResult<usize> {
+        Ok(self.sim()?.scene().robots.len())
+    }
+}
+
+/// `cotransport._core`.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    register_controller("python", PointMassLaw);
+    register_controller("python_diff_drive", DiffDriveLaw);
+    m.add_class::<Scene>()?;
+    m.add_class::<Simulation>()?;
+    m.add("SimulationError", m.py().get_type::<SimulationError>())?;
+    Ok(())
+}

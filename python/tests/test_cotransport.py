@@ -1,0 +1,137 @@
+"""The Python package against the Rust binary and the Rust laws (run by .ci/run)."""
+
+import filecmp
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cotransport
+from cotransport.env import CotransportParallelEnv, CotransportTeamEnv
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENES = ROOT / "scenes"
+BINARY = Path(os.environ.get("COTRANSPORT_BIN", ROOT / "target" / "release" / "cotransport"))
+
+
+def test_a_python_run_of_the_paper_scene_writes_the_cli_files_bit_for_bit(tmp_path):
+    steps = 2000
+    cli, py = tmp_path / "cli", tmp_path / "py"
+    subprocess.run(
+        [str(BINARY), "--scene", str(SCENES / "paper_point_mass.ron"), "--steps", str(steps), "--out", str(cli)],
+        check=True,
+        capture_output=True,
+    )
+    sim = cotransport.Simulation(cotransport.Scene.load(SCENES / "paper_point_mass.ron"), out=py)
+    sim.run(steps)
+    summary = sim.finish()
+    for name in ["load.csv", "robots.csv", "events.csv"]:
+        assert filecmp.cmp(cli / name, py / name, shallow=False), name
+    cli_summary = json.loads((cli / "summary.json").read_text())
+    for key in ["wall_s", "steps_per_s", "real_time_factor"]:  # wall-clock figures
+        cli_summary.pop(key, None)
+        summary.pop(key, None)
+    assert summary == cli_summary
+
+
+def test_the_numpy_sliding_mode_law_reproduces_the_rust_law():
+    scene = cotransport.Scene.load(SCENES / "paper_point_mass.ron")
+    rust = cotransport.Simulation(scene)
+    python = cotransport.Simulation(scene, controller=cotransport.sliding_mode(k1=0.4, k2=0.4, eps1=0.01, eps2=0.01))
+    assert scene.controller == {"SlidingMode": {"k1": 0.4, "k2": 0.4, "eps1": 0.01, "eps2": 0.01}}
+    worst = 0.0
+    for _ in range(3000):
+        rust.step()
+        python.step()
+        a, b = rust.load_state(), python.load_state()
+        worst = max(worst, abs(a["x"] - b["x"]), abs(a["y"] - b["y"]), abs(a["theta"] - b["theta"]))
+    # numpy's cos/sin and libm's sin_cos may differ in the last bit: measured 0 here.
+    assert worst < 1e-9, worst
+    moved = np.hypot(rust.load_state()["x"] - scene.get("load.pose.x"), rust.load_state()["y"] - scene.get("load.pose.y"))
+    assert moved > 0.2
+
+
+def test_a_python_controller_is_clamped_to_each_robots_limit_and_sees_only_rows():
+    scene = cotransport.Scene.default()
+    seen = []
+
+    def push_hard(obs):
+        seen.append(obs.copy())
+        return np.tile([100.0, 0.0], (len(obs), 1))
+
+    sim = cotransport.Simulation(scene, controller=push_hard)
+    sim.step(3)
+    forces = sim.robot_states()[:, 7:9]
+    limits = np.array(sim.limits())
+    assert np.allclose(np.linalg.norm(forces, axis=1), limits, rtol=1e-12)
+    assert seen[0].shape == (scene.robots, 5)
+    # Row i: robot i's own target (the broadcast command) and heading.
+    assert np.allclose(seen[0][:, 3], scene.get("target.speed"))
+
+
+def test_errors_map_to_exceptions_with_the_cli_messages(tmp_path):
+    scene = cotransport.Scene.default()
+    with pytest.raises(ValueError) as e:
+        scene.set("load.mass", -2.0)
+    text = str(e.value)
+    assert "load.mass" in text and "invalid scene" in text
+    bad = tmp_path / "bad.ron"
+    bad.write_text(scene.to_ron().replace("mass: 1.0", "mass: -2.0", 1))
+    cli = subprocess.run([str(BINARY), "--scene", str(bad), "--steps", "1"], capture_output=True, text=True)
+    assert cli.returncode != 0
+    with pytest.raises(ValueError) as e:
+        cotransport.Scene.load(bad)
+    assert str(e.value) in cli.stderr, (str(e.value), cli.stderr)
+    with pytest.raises(ValueError, match="no field 'nope'"):
+        scene.set("load.nope", 1.0)
+    scene.set("load.mass", 2.0)
+    assert scene.get("load.mass") == 2.0
+
+    def wrong(obs):
+        return np.zeros((1, 3))
+
+    with pytest.raises(ValueError, match=r"shape \(5, 2\)"):
+        cotransport.Simulation(scene, controller=wrong).step()
+
+
+def test_a_simulation_failure_is_a_simulation_error_naming_step_and_entity():
+    scene = cotransport.Scene.default()
+    scene.set("sim.world_radius", 0.05)
+    sim = cotransport.Simulation(scene, controller=lambda obs: np.tile([1e3, 0.0], (len(obs), 1)))
+    with pytest.raises(cotransport.SimulationError, match="load"):
+        sim.run(5000)
+
+
+def test_the_parallel_env_passes_pettingzoo_api_test():
+    from pettingzoo.test import parallel_api_test
+
+    env = CotransportParallelEnv(max_steps=50)
+    parallel_api_test(env, num_cycles=60)
+
+
+def test_the_team_env_passes_gymnasium_check_env():
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(CotransportTeamEnv(max_steps=50), skip_render_check=True)
+
+
+def test_reset_with_a_seed_replays_an_episode():
+    env = CotransportParallelEnv(cotransport.Scene.load(SCENES / "paper_experiment.ron"), max_steps=30)
+
+    def episode(seed):
+        env.reset(seed=seed)
+        rewards = []
+        for _ in range(30):
+            _, r, _, _, _ = env.step({a: np.array([0.05, 0.0]) for a in env.agents})
+            rewards.append(r["robot_0"])
+        return rewards
+
+    first = episode(3)
+    assert env.sim.scene.get("sim.seed") == 3
+    assert episode(3) == first
+    # The observations are ideal (noise-free) and this action ignores them, so another seed
+    # replays the same episode too: the seed reaches the scene's sensors, radio and bearings.
+    assert episode(4) == first and env.sim.scene.get("sim.seed") == 4
