@@ -8,6 +8,7 @@
 
 use crate::control::sliding_mode::sliding_mode_force_in;
 use crate::control::{SlidingModeGains, TargetFrame, TransportTarget, sliding_mode_force};
+use crate::robot::DriveLayout;
 use crate::scene::{ControllerSpec, Scene, TeamMass};
 use bevy::math::DVec2;
 use bevy_rapier2d::rapier::prelude::*;
@@ -41,8 +42,8 @@ impl AttachmentMethod {
 /// body with zero inertia).
 const ROBOT_RADIUS_M: f32 = 0.01;
 
-/// A rapier world of one scene.
-pub struct BareLoop {
+/// The rapier sets of a bare loop, and its step with the app's floating origin.
+struct RapierWorld {
     pipeline: PhysicsPipeline,
     params: IntegrationParameters,
     islands: IslandManager,
@@ -53,6 +54,59 @@ pub struct BareLoop {
     impulse_joints: ImpulseJointSet,
     multibody_joints: MultibodyJointSet,
     ccd: CCDSolver,
+}
+
+impl RapierWorld {
+    fn new(
+        params: IntegrationParameters,
+        bodies: RigidBodySet,
+        colliders: ColliderSet,
+        impulse_joints: ImpulseJointSet,
+        multibody_joints: MultibodyJointSet,
+    ) -> RapierWorld {
+        RapierWorld {
+            pipeline: PhysicsPipeline::new(),
+            params,
+            islands: IslandManager::new(),
+            broad_phase: DefaultBroadPhase::new(),
+            narrow_phase: NarrowPhase::new(),
+            bodies,
+            colliders,
+            impulse_joints,
+            multibody_joints,
+            ccd: CCDSolver::new(),
+        }
+    }
+
+    /// One rapier step with no gravity, then every body translated so that `load` is back at
+    /// the origin (the app's floating origin); returns the shift, m.
+    fn step_recentred(&mut self, load: RigidBodyHandle) -> DVec2 {
+        self.pipeline.step(
+            Vector::ZERO,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+        let shift = self.bodies[load].translation();
+        for (_, body) in self.bodies.iter_mut() {
+            let t = body.translation();
+            body.set_translation(t - shift, false);
+        }
+        shift.as_dvec2()
+    }
+}
+
+/// A rapier world of one scene.
+pub struct BareLoop {
+    world: RapierWorld,
     method: AttachmentMethod,
     load: RigidBodyHandle,
     /// One body per robot with joints; empty for the compound methods.
@@ -157,21 +211,18 @@ impl BareLoop {
             unreachable!("checked by supports")
         };
         BareLoop {
-            pipeline: PhysicsPipeline::new(),
-            params: IntegrationParameters {
-                dt: scene.sim.dt as f32,
-                // Joints need the solver's iterations; a lone body does not (see physics/mod.rs).
-                num_solver_iterations: if compound { 1 } else { 4 },
-                ..Default::default()
-            },
-            islands: IslandManager::new(),
-            broad_phase: DefaultBroadPhase::new(),
-            narrow_phase: NarrowPhase::new(),
-            bodies,
-            colliders,
-            impulse_joints,
-            multibody_joints,
-            ccd: CCDSolver::new(),
+            world: RapierWorld::new(
+                IntegrationParameters {
+                    dt: scene.sim.dt as f32,
+                    // Joints need the solver's iterations; a lone body does not (see physics/mod.rs).
+                    num_solver_iterations: if compound { 1 } else { 4 },
+                    ..Default::default()
+                },
+                bodies,
+                colliders,
+                impulse_joints,
+                multibody_joints,
+            ),
             method,
             load,
             robot_bodies,
@@ -189,7 +240,7 @@ impl BareLoop {
         let gains = self.gains;
         let target = self.target;
         if self.robot_bodies.is_empty() {
-            let rb = &mut self.bodies[self.load];
+            let rb = &mut self.world.bodies[self.load];
             let rotation = DVec2::from_angle(rb.rotation().angle() as f64);
             let v = rb.linvel().as_dvec2();
             let w = rb.angvel() as f64;
@@ -207,32 +258,13 @@ impl BareLoop {
             rb.add_torque(torque as f32, false);
         } else {
             for (handle, &limit) in self.robot_bodies.iter().zip(&self.limits) {
-                let rb = &mut self.bodies[*handle];
+                let rb = &mut self.world.bodies[*handle];
                 let u = sliding_mode_force(rb.linvel().as_dvec2(), &target, &gains, limit).force;
                 rb.reset_forces(false);
                 rb.add_force(u.as_vec2(), false);
             }
         }
-        self.pipeline.step(
-            Vector::ZERO,
-            &self.params,
-            &mut self.islands,
-            &mut self.broad_phase,
-            &mut self.narrow_phase,
-            &mut self.bodies,
-            &mut self.colliders,
-            &mut self.impulse_joints,
-            &mut self.multibody_joints,
-            &mut self.ccd,
-            &(),
-            &(),
-        );
-        let shift = self.bodies[self.load].translation();
-        for (_, body) in self.bodies.iter_mut() {
-            let t = body.translation();
-            body.set_translation(t - shift, false);
-        }
-        self.origin += shift.as_dvec2();
+        self.origin += self.world.step_recentred(self.load);
     }
 
     /// The method this world uses.
@@ -242,19 +274,19 @@ impl BareLoop {
 
     /// The load's own CG in the world, m.
     pub fn load_position(&self) -> DVec2 {
-        let rb = &self.bodies[self.load];
+        let rb = &self.world.bodies[self.load];
         let rotation = DVec2::from_angle(rb.rotation().angle() as f64);
         self.origin + rb.translation().as_dvec2() + rotation.rotate(self.load_cg)
     }
 
     /// The load's orientation (wrapped), rad.
     pub fn load_theta(&self) -> f64 {
-        self.bodies[self.load].rotation().angle() as f64
+        self.world.bodies[self.load].rotation().angle() as f64
     }
 
     /// The load CG's speed, m/s.
     pub fn load_speed(&self) -> f64 {
-        let rb = &self.bodies[self.load];
+        let rb = &self.world.bodies[self.load];
         let rotation = DVec2::from_angle(rb.rotation().angle() as f64);
         let r = rotation.rotate(self.load_cg);
         (rb.linvel().as_dvec2() + rb.angvel() as f64 * r.perp()).length()
@@ -279,16 +311,7 @@ struct BareRobot {
 /// torques of eq. 55) and the same wheel model ([`crate::robot::wheels::WheelBase::contact`]),
 /// one rapier step and the same floating origin. No ECS, no telemetry, no energy budget.
 pub struct BareDiffDrive {
-    pipeline: PhysicsPipeline,
-    params: IntegrationParameters,
-    islands: IslandManager,
-    broad_phase: DefaultBroadPhase,
-    narrow_phase: NarrowPhase,
-    bodies: RigidBodySet,
-    colliders: ColliderSet,
-    impulse_joints: ImpulseJointSet,
-    multibody_joints: MultibodyJointSet,
-    ccd: CCDSolver,
+    world: RapierWorld,
     load: RigidBodyHandle,
     robots: Vec<BareRobot>,
     target: TransportTarget,
@@ -323,7 +346,6 @@ impl BareDiffDrive {
     /// # Panics
     /// If [`BareDiffDrive::supports`] says no.
     pub fn new(scene: &Scene) -> BareDiffDrive {
-        use crate::robot::wheels::{GRAVITY, WheelBase};
         if let Err(e) = Self::supports(scene) {
             panic!("{e}");
         }
@@ -345,20 +367,16 @@ impl BareDiffDrive {
             .build();
         colliders.insert_with_parent(load_collider, load, &mut bodies);
         let mut impulse_joints = ImpulseJointSet::new();
-        let share = scene.load.mass / scene.robots.len() as f64;
         let mut robots = Vec::new();
         for spec in &scene.robots {
-            let d = spec.drive.unwrap_or_default();
-            let heading = spec.heading_deg.map(f64::to_radians).unwrap_or(theta0);
-            let grip = DVec2::new(spec.attach.0, spec.attach.1);
-            let centre = grip - DVec2::from_angle(heading - theta0) * d.arm_length;
-            let at = DVec2::from_angle(theta0).rotate(centre);
-            let inertia = d.inertia.unwrap_or(0.5 * spec.mass * d.body_radius * d.body_radius);
+            let layout = DriveLayout::of(scene, spec);
+            let (d, inertia) = (layout.drive, layout.base.inertia);
+            let at = DVec2::from_angle(theta0).rotate(layout.centre);
             let body = bodies.insert(
                 RigidBodyBuilder::dynamic()
                     .can_sleep(false)
                     .translation(at.as_vec2())
-                    .rotation(heading as f32)
+                    .rotation(layout.heading as f32)
                     .additional_mass_properties(MassProperties::new(Vector::ZERO, spec.mass as f32, inertia as f32))
                     .build(),
             );
@@ -371,57 +389,34 @@ impl BareDiffDrive {
                 .restitution_combine_rule(CoefficientCombineRule::Min)
                 .build();
             colliders.insert_with_parent(disc, body, &mut bodies);
-            // The app's joints, built as the app builds them (bevy_rapier's builders).
-            let joint: bevy_rapier2d::prelude::TypedJoint = if d.arm_yaw {
-                bevy_rapier2d::prelude::RevoluteJointBuilder::new()
-                    .local_anchor1(centre.as_vec2())
-                    .local_anchor2(Vector::ZERO)
-                    .into()
-            } else {
-                bevy_rapier2d::prelude::FixedJointBuilder::new()
-                    .local_anchor1(centre.as_vec2())
-                    .local_basis1((heading - theta0) as f32)
-                    .local_anchor2(Vector::ZERO)
-                    .into()
-            };
+            // The app's joint, built as the app builds it (bevy_rapier's builders).
+            let joint = layout.arm_joint(theta0);
             let joint: &bevy_rapier2d::prelude::GenericJoint = joint.as_ref();
             impulse_joints.insert(load, body, joint.into_rapier(), true);
             robots.push(BareRobot {
                 body,
-                base: WheelBase {
-                    mass: spec.mass,
-                    inertia,
-                    wheel_radius: d.wheel_radius,
-                    track_width: d.track_width,
-                    wheel_inertia: d.wheel_inertia,
-                    damping: d.damping,
-                    friction: d.friction,
-                    wheel_load: (spec.mass + share) * GRAVITY / 2.0,
-                },
+                base: layout.base,
                 max_torque: d.max_torque,
                 wheels: Default::default(),
                 lateral_drift: 0.0,
-                heading,
+                heading: layout.heading,
             });
         }
         BareDiffDrive {
-            pipeline: PhysicsPipeline::new(),
-            params: IntegrationParameters {
-                dt: scene.sim.dt as f32,
-                num_solver_iterations: 4,
-                num_internal_pgs_iterations: crate::physics::joint_pgs_iterations(crate::physics::joint_mass_ratio(
-                    scene,
-                )),
-                ..Default::default()
-            },
-            islands: IslandManager::new(),
-            broad_phase: DefaultBroadPhase::new(),
-            narrow_phase: NarrowPhase::new(),
-            bodies,
-            colliders,
-            impulse_joints,
-            multibody_joints: MultibodyJointSet::new(),
-            ccd: CCDSolver::new(),
+            world: RapierWorld::new(
+                IntegrationParameters {
+                    dt: scene.sim.dt as f32,
+                    num_solver_iterations: 4,
+                    num_internal_pgs_iterations: crate::physics::joint_pgs_iterations(
+                        crate::physics::joint_mass_ratio(scene),
+                    ),
+                    ..Default::default()
+                },
+                bodies,
+                colliders,
+                impulse_joints,
+                MultibodyJointSet::new(),
+            ),
             load,
             robots,
             target: TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() },
@@ -437,7 +432,7 @@ impl BareDiffDrive {
         use crate::control::heading_speed::heading_speed_torques;
         use crate::robot::wheels::BodyVelocity;
         for robot in &mut self.robots {
-            let rb = &mut self.bodies[robot.body];
+            let rb = &mut self.world.bodies[robot.body];
             let yaw = rb.rotation().angle() as f64;
             robot.heading += crate::physics::wrap_angle(yaw - robot.heading);
             let body = BodyVelocity { linear: rb.linvel().as_dvec2(), angular: rb.angvel() as f64 };
@@ -452,30 +447,11 @@ impl BareDiffDrive {
             rb.add_force(c.force.as_vec2(), false);
             rb.add_torque(c.torque as f32, false);
         }
-        self.pipeline.step(
-            Vector::ZERO,
-            &self.params,
-            &mut self.islands,
-            &mut self.broad_phase,
-            &mut self.narrow_phase,
-            &mut self.bodies,
-            &mut self.colliders,
-            &mut self.impulse_joints,
-            &mut self.multibody_joints,
-            &mut self.ccd,
-            &(),
-            &(),
-        );
-        let shift = self.bodies[self.load].translation();
-        for (_, body) in self.bodies.iter_mut() {
-            let t = body.translation();
-            body.set_translation(t - shift, false);
-        }
-        self.origin += shift.as_dvec2();
+        self.origin += self.world.step_recentred(self.load);
     }
 
     /// The load's position (its CG) in the world, m.
     pub fn load_position(&self) -> DVec2 {
-        self.origin + self.bodies[self.load].translation().as_dvec2()
+        self.origin + self.world.bodies[self.load].translation().as_dvec2()
     }
 }

@@ -9,6 +9,13 @@ use cotransport::control::{ForceCommand, ForceLimit};
 use cotransport::events::{EventSpec, TimedEvent};
 use cotransport::scene::{Scene, ShapeSpec};
 
+/// Whether every robot commands a force of its limit's norm (to 1e-9 N).
+fn every_robot_at_its_limit(sim: &mut Simulation) -> bool {
+    let world = sim.app.world_mut();
+    let mut q = world.query::<(&ForceCommand, &ForceLimit)>();
+    q.iter(world).all(|(u, l)| (u.0.length() - l.0).abs() < 1e-9)
+}
+
 #[test]
 fn a_load_pushed_into_a_wall_comes_to_rest_against_it_with_the_robots_at_their_limit() {
     // square_4's team carries its 1 m square at 0.1 m/s along x into the right wall of a
@@ -23,9 +30,7 @@ fn a_load_pushed_into_a_wall_comes_to_rest_against_it_with_the_robots_at_their_l
     let mut sim = Simulation::with_output(&scene, &dir).unwrap();
     sim.run(scene.duration_steps()).unwrap();
     let v = sim.load_state().velocity.length();
-    let world = sim.app.world_mut();
-    let mut q = world.query::<(&ForceCommand, &ForceLimit)>();
-    let at_limit = q.iter(world).all(|(u, l)| (u.0.length() - l.0).abs() < 1e-9);
+    let at_limit = every_robot_at_its_limit(&mut sim);
     let s = sim.finish().unwrap();
     println!("{s}; speed at the end {v} m/s");
     // Measured 5e-12 m/s; the bound 1e-3, ours 1e-9.
@@ -54,9 +59,7 @@ fn a_post_stops_the_load_where_it_hits() {
     let mut sim = Simulation::with_output(&scene, &dir).unwrap();
     sim.run(scene.duration_steps()).unwrap();
     let v = sim.load_state().velocity.length();
-    let world = sim.app.world_mut();
-    let mut q = world.query::<(&ForceCommand, &ForceLimit)>();
-    let at_limit = q.iter(world).all(|(u, l)| (u.0.length() - l.0).abs() < 1e-9);
+    let at_limit = every_robot_at_its_limit(&mut sim);
     let s = sim.finish().unwrap();
     println!("{s}; speed at the end {v} m/s");
     assert_eq!(s.contacts, 1);

@@ -245,32 +245,37 @@ fn call_law(law: &mut PythonLaw, rows: Vec<[f64; 5]>) -> Option<Vec<[f64; 2]>> {
     })
 }
 
-fn ordered(law: &mut PythonLaw, robots: impl Iterator<Item = (Entity, usize)>) {
+/// Rows keyed by robot index, in index order.
+fn by_index<T>(mut rows: Vec<(usize, T)>) -> Vec<T> {
+    rows.sort_by_key(|r| r.0);
+    rows.into_iter().map(|r| r.1).collect()
+}
+
+/// Asks the Python law for the team's commands: row `k` of the result is for the `k`-th
+/// robot of `law.order` (robot index order); zeros when the law raised.
+fn ask_law(law: &mut PythonLaw, robots: &Query<(Entity, Measured)>) -> Vec<[f64; 2]> {
     if law.order.is_empty() {
-        let mut order: Vec<(usize, Entity)> = robots.map(|(e, i)| (i, e)).collect();
-        order.sort_unstable();
-        law.order = order.into_iter().map(|(_, e)| e).collect();
+        law.order = by_index(robots.iter().map(|(e, (r, ..))| (r.index, e)).collect());
     }
+    let rows: Vec<[f64; 5]> = law
+        .order
+        .iter()
+        .filter_map(|&e| robots.get(e).ok())
+        .map(|(_, (_, v, h, t))| [v.0.x, v.0.y, h.0, t.speed, t.direction])
+        .collect();
+    let n = rows.len();
+    call_law(law, rows).unwrap_or_else(|| vec![[0.0; 2]; n])
 }
 
 /// The Python law of a point-mass team: forces, clamped to each robot's limit.
 fn point_mass_python(
     mut law: ResMut<PythonLaw>,
-    robots: Query<(Entity, Measured, &ForceLimit)>,
-    mut commands: Query<&mut ForceCommand>,
+    robots: Query<(Entity, Measured)>,
+    mut commands: Query<(&ForceLimit, &mut ForceCommand)>,
 ) {
-    let law = &mut *law;
-    ordered(law, robots.iter().map(|(e, (r, ..), _)| (e, r.index)));
-    let rows: Vec<[f64; 5]> = law
-        .order
-        .iter()
-        .filter_map(|&e| robots.get(e).ok())
-        .map(|(_, (_, v, h, t), _)| [v.0.x, v.0.y, h.0, t.speed, t.direction])
-        .collect();
-    let forces = call_law(law, rows);
-    for (k, &e) in law.order.iter().enumerate() {
-        let (Ok((_, _, limit)), Ok(mut command)) = (robots.get(e), commands.get_mut(e)) else { continue };
-        let u = forces.as_ref().map_or([0.0; 2], |f| f[k]);
+    let forces = ask_law(&mut law, &robots);
+    for (&e, u) in law.order.iter().zip(forces) {
+        let Ok((limit, mut command)) = commands.get_mut(e) else { continue };
         let u = DVec2::new(u[0], u[1]);
         command.0 = if u.is_finite() { clamp_norm(u, limit.0) } else { DVec2::ZERO };
     }
@@ -279,21 +284,12 @@ fn point_mass_python(
 /// The Python law of a differential-drive team: wheel torques, each within `max_torque`.
 fn diff_drive_python(
     mut law: ResMut<PythonLaw>,
-    robots: Query<(Entity, Measured, &DiffDrive)>,
-    mut torques: Query<&mut WheelTorques>,
+    robots: Query<(Entity, Measured)>,
+    mut torques: Query<(&DiffDrive, &mut WheelTorques)>,
 ) {
-    let law = &mut *law;
-    ordered(law, robots.iter().map(|(e, (r, ..), _)| (e, r.index)));
-    let rows: Vec<[f64; 5]> = law
-        .order
-        .iter()
-        .filter_map(|&e| robots.get(e).ok())
-        .map(|(_, (_, v, h, t), _)| [v.0.x, v.0.y, h.0, t.speed, t.direction])
-        .collect();
-    let out = call_law(law, rows);
-    for (k, &e) in law.order.iter().enumerate() {
-        let (Ok((_, _, drive)), Ok(mut tau)) = (robots.get(e), torques.get_mut(e)) else { continue };
-        let [r, l] = out.as_ref().map_or([0.0; 2], |o| o[k]);
+    let out = ask_law(&mut law, &robots);
+    for (&e, [r, l]) in law.order.iter().zip(out) {
+        let Ok((drive, mut tau)) = torques.get_mut(e) else { continue };
         let clamp = |x: f64| if x.is_finite() { x.clamp(-drive.max_torque, drive.max_torque) } else { 0.0 };
         *tau = WheelTorques { right: clamp(r), left: clamp(l) };
     }
@@ -436,7 +432,7 @@ impl Simulation {
         let kind = self.kind;
         let sim = self.sim()?;
         let world = sim.app.world_mut();
-        let mut rows: Vec<(usize, Vec<f64>)> = world
+        let rows: Vec<(usize, Vec<f64>)> = world
             .query::<(
                 &Robot,
                 &RobotKinematics,
@@ -465,8 +461,7 @@ impl Simulation {
                 (r.index, v)
             })
             .collect();
-        rows.sort_by_key(|r| r.0);
-        let rows: Vec<Vec<f64>> = rows.into_iter().map(|r| r.1).collect();
+        let rows = by_index(rows);
         if rows.is_empty() {
             return Ok(PyArray2::zeros(py, [0, 9], false));
         }
@@ -478,13 +473,12 @@ impl Simulation {
     /// true velocity and heading, m/s and rad; the target in its receiver, m/s and rad).
     fn measurements<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let world = self.sim()?.app.world_mut();
-        let mut rows: Vec<(usize, Vec<f64>)> = world
+        let rows: Vec<(usize, Vec<f64>)> = world
             .query::<(&Robot, &RobotKinematics, &TransportTarget)>()
             .iter(world)
             .map(|(r, k, t)| (r.index, vec![k.velocity.x, k.velocity.y, k.heading, t.speed, t.direction]))
             .collect();
-        rows.sort_by_key(|r| r.0);
-        let rows: Vec<Vec<f64>> = rows.into_iter().map(|r| r.1).collect();
+        let rows = by_index(rows);
         if rows.is_empty() {
             return Ok(PyArray2::zeros(py, [0, 5], false));
         }
@@ -495,13 +489,12 @@ impl Simulation {
     /// differential-drive robots, in robot order.
     fn limits(&mut self) -> PyResult<Vec<f64>> {
         let world = self.sim()?.app.world_mut();
-        let mut rows: Vec<(usize, f64)> = world
+        let rows: Vec<(usize, f64)> = world
             .query::<(&Robot, Option<&ForceLimit>, Option<&DiffDrive>)>()
             .iter(world)
             .map(|(r, f, d)| (r.index, d.map(|d| d.max_torque).or(f.map(|f| f.0)).unwrap_or(0.0)))
             .collect();
-        rows.sort_by_key(|r| r.0);
-        Ok(rows.into_iter().map(|r| r.1).collect())
+        Ok(by_index(rows))
     }
 
     /// The summary so far, as JSON text (the fields of `summary.json`).

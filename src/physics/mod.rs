@@ -173,18 +173,9 @@ pub fn joint_pgs_iterations(ratio: f64) -> usize {
 /// of the robots' mass over the load's and their moment `sum m_i |r_i|^2` about the load's CG
 /// over its inertia, `r_i` the robot's centre (its arm's pivot) in the load frame.
 pub fn joint_mass_ratio(scene: &crate::scene::Scene) -> f64 {
-    let theta0 = scene.load.pose.theta_deg.to_radians();
     let mass: f64 = scene.robots.iter().map(|r| r.mass).sum();
-    let moment: f64 = scene
-        .robots
-        .iter()
-        .map(|r| {
-            let arm = r.drive.unwrap_or_default().arm_length;
-            let heading = r.heading_deg.map(f64::to_radians).unwrap_or(theta0);
-            let centre = DVec2::new(r.attach.0, r.attach.1) - DVec2::from_angle(heading - theta0) * arm;
-            r.mass * centre.length_squared()
-        })
-        .sum();
+    let moment: f64 =
+        scene.robots.iter().map(|r| r.mass * crate::robot::DriveLayout::of(scene, r).centre.length_squared()).sum();
     (mass / scene.load.mass).max(moment / scene.load_inertia())
 }
 

@@ -23,6 +23,66 @@ pub struct DiffDrive {
     pub body_radius: f64,
 }
 
+/// Where a differential-drive robot of a scene stands and what it is made of, from its spec:
+/// one computation for the spawn, the bare benchmark loop and the joints' mass ratio.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriveLayout {
+    /// Its initial heading (the spec's, or the load's orientation), rad.
+    pub heading: f64,
+    /// Its grip (the attachment point), load frame, m.
+    pub grip: DVec2,
+    /// Its centre (the arm's pivot), load frame, m: the grip less the arm along the heading.
+    pub centre: DVec2,
+    /// Its centre in the world at the start, m.
+    pub centre_world: DVec2,
+    /// Wheels, body and tyres; the wheels carry the robot's weight and an equal share of the
+    /// load's.
+    pub base: WheelBase,
+    /// The scene's drive parameters (or their defaults).
+    pub drive: crate::scene::DiffDriveSpec,
+}
+
+impl DriveLayout {
+    /// The layout of `spec`, one of `scene`'s robots.
+    pub fn of(scene: &crate::scene::Scene, spec: &crate::scene::RobotSpec) -> DriveLayout {
+        let theta0 = scene.load.pose.theta_deg.to_radians();
+        let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
+        let d = spec.drive.unwrap_or_default();
+        let heading = spec.heading_deg.map(f64::to_radians).unwrap_or(theta0);
+        let grip = DVec2::new(spec.attach.0, spec.attach.1);
+        let centre = grip - DVec2::from_angle(heading - theta0) * d.arm_length;
+        let share = scene.load.mass / scene.robots.len() as f64;
+        let base = WheelBase {
+            mass: spec.mass,
+            inertia: d.inertia.unwrap_or(0.5 * spec.mass * d.body_radius * d.body_radius),
+            wheel_radius: d.wheel_radius,
+            track_width: d.track_width,
+            wheel_inertia: d.wheel_inertia,
+            damping: d.damping,
+            friction: d.friction,
+            // The robot's weight and an equal share of the load's, on two drive wheels.
+            wheel_load: (spec.mass + share) * super::wheels::GRAVITY / 2.0,
+        };
+        let centre_world = p0 + DVec2::from_angle(theta0).rotate(centre);
+        DriveLayout { heading, grip, centre, centre_world, base, drive: d }
+    }
+
+    /// The arm's joint to the load (anchored at the centre in the load's frame): revolute
+    /// (the arm's yaw servo) or, with `arm_yaw: false`, fixed at the initial heading.
+    pub fn arm_joint(&self, theta0: f64) -> bevy_rapier2d::prelude::TypedJoint {
+        use bevy_rapier2d::prelude::{FixedJointBuilder, RevoluteJointBuilder};
+        if self.drive.arm_yaw {
+            RevoluteJointBuilder::new().local_anchor1(self.centre.as_vec2()).local_anchor2(Vec2::ZERO).into()
+        } else {
+            FixedJointBuilder::new()
+                .local_anchor1(self.centre.as_vec2())
+                .local_basis1((self.heading - theta0) as f32)
+                .local_anchor2(Vec2::ZERO)
+                .into()
+        }
+    }
+}
+
 /// Where the arm's yaw joint holds the robot: its centre, in the load frame, m.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct ArmPivot(pub DVec2);

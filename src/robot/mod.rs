@@ -9,7 +9,7 @@ use crate::scene::RobotKind;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 
-pub use diff_drive::{ArmPivot, DiffDrive, DiffDrivePlugin, TyreState, WheelTorques, Wheels};
+pub use diff_drive::{ArmPivot, DiffDrive, DiffDrivePlugin, DriveLayout, TyreState, WheelTorques, Wheels};
 pub use point_mass::{PointMass, PointMassPlugin};
 
 /// A robot of the team: its index in the scene (`robots[i]`) and its kind.

@@ -7,10 +7,9 @@ use crate::control::{BroadcastCommand, ControlLaw, ForceCommand, ForceLimit, Sli
 use crate::events::{CarriedMass, Timeline};
 use crate::physics::energy::{BodyMass, EnergyProbe};
 use crate::physics::{ExternalDisturbance, Load, LoadFrame, LoadState, LoadWrench, WorldOrigin};
-use crate::robot::wheels::{GRAVITY, WheelBase};
 use crate::robot::{
-    Actuator, ArmPivot, Attachment, BoundaryLayers, DiffDrive, PointMass, Robot, RobotKinematics, TyreState,
-    WheelTorques, Wheels,
+    Actuator, ArmPivot, Attachment, BoundaryLayers, DiffDrive, DriveLayout, PointMass, Robot, RobotKinematics,
+    TyreState, WheelTorques, Wheels,
 };
 use crate::sensors::noise::{ComplementaryFilter, SensorSuite};
 use crate::sensors::{CompassBias, HeadingSensor, NoisySensors, StateEstimate, VelocitySensor, WheelEncoders};
@@ -169,36 +168,11 @@ fn spawn_diff_drive_team(
     law: &dyn ControlLaw,
 ) {
     let theta0 = scene.load.pose.theta_deg.to_radians();
-    let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
-    let share = scene.load.mass / scene.robots.len() as f64;
     for (index, spec) in scene.robots.iter().enumerate() {
-        let d = spec.drive.unwrap_or_default();
-        let heading = spec.heading_deg.map(f64::to_radians).unwrap_or(theta0);
-        let grip = DVec2::new(spec.attach.0, spec.attach.1);
-        // The robot's centre in the load frame and in the world.
-        let centre = grip - DVec2::from_angle(heading - theta0) * d.arm_length;
-        let centre_world = p0 + DVec2::from_angle(theta0).rotate(centre);
-        let inertia = d.inertia.unwrap_or(0.5 * spec.mass * d.body_radius * d.body_radius);
-        let base = WheelBase {
-            mass: spec.mass,
-            inertia,
-            wheel_radius: d.wheel_radius,
-            track_width: d.track_width,
-            wheel_inertia: d.wheel_inertia,
-            damping: d.damping,
-            friction: d.friction,
-            // The robot's weight and an equal share of the load's, on two drive wheels.
-            wheel_load: (spec.mass + share) * GRAVITY / 2.0,
-        };
-        let joint: TypedJoint = if d.arm_yaw {
-            RevoluteJointBuilder::new().local_anchor1(centre.as_vec2()).local_anchor2(Vec2::ZERO).into()
-        } else {
-            FixedJointBuilder::new()
-                .local_anchor1(centre.as_vec2())
-                .local_basis1((heading - theta0) as f32)
-                .local_anchor2(Vec2::ZERO)
-                .into()
-        };
+        let layout = DriveLayout::of(scene, spec);
+        let DriveLayout { heading, grip, centre, centre_world, base, drive: d } = layout;
+        let inertia = base.inertia;
+        let joint = layout.arm_joint(theta0);
         let drive = DiffDrive { base, max_torque: d.max_torque, body_radius: d.body_radius };
         let sensors = scene.sensors.map(|spec| NoisySensors {
             suite: SensorSuite::new(spec, scene.sim.seed, index as u64, scene.sim.dt),
