@@ -19,6 +19,7 @@ decentralized law computes row ``i`` from row ``i`` alone (see ``sliding_mode``)
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
@@ -26,8 +27,19 @@ import numpy as np
 from ._core import Scene as _Scene
 from ._core import Simulation as _Simulation
 from ._core import SimulationError
+from . import _core
 
-__all__ = ["Scene", "Simulation", "SimulationError", "sliding_mode", "OBSERVATION_COLUMNS"]
+__all__ = [
+    "Scene",
+    "Simulation",
+    "SimulationError",
+    "sliding_mode",
+    "OBSERVATION_COLUMNS",
+    "trials",
+    "sweep",
+    "analyze",
+    "plot",
+]
 
 #: The columns of a Python controller's input, one row per robot.
 OBSERVATION_COLUMNS = ("vx", "vy", "heading", "v_des", "phi")
@@ -161,3 +173,45 @@ def sliding_mode(k1: float = 0.4, k2: float = 0.4, eps1: float = 0.01, eps2: flo
         return np.stack([cw * u1 - sw * u2, sw * u1 + cw * u2], axis=1)
 
     return law
+
+
+def _folder(out):
+    import tempfile
+
+    return Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="cotransport-"))
+
+
+def trials(scene: Scene, count: int, out=None, steps=None, seed=None, threads=None):
+    """``count`` trials of ``scene`` in parallel, as ``cotransport --trials``: the files go
+    under ``out`` (a new temporary folder by default). Returns ``(frame, summary)``: the
+    ``trials.csv`` statistics over time as a pandas DataFrame, and ``summary.json``."""
+    import pandas as pd
+
+    folder = _folder(out)
+    summary = json.loads(_core.trials(scene._inner, count, str(folder), steps, seed, threads))
+    return pd.read_csv(folder / "trials.csv"), summary
+
+
+def sweep(scene: Scene, sets, out=None, steps=None, threads=None):
+    """A sweep, as ``cotransport sweep``: ``sets`` maps names to values
+    (``{"k": "0.1:0.5:0.1", "seed": [1, 2]}``) or is a list of ``NAME=VALUES`` texts. Returns
+    ``sweep.csv`` (one row per run, in grid order) as a pandas DataFrame; the files stay under
+    ``out``."""
+    import pandas as pd
+
+    if isinstance(sets, dict):
+        sets = [f"{k}={v if isinstance(v, str) else ','.join(str(x) for x in v)}" for k, v in sets.items()]
+    csv = _core.sweep(scene._inner, list(sets), str(_folder(out)), steps, threads)
+    # sweep.csv lists rows as runs end; the frame is in grid order.
+    return pd.read_csv(csv).sort_values("point").reset_index(drop=True)
+
+
+def analyze(scene: Scene, margin=(1e-3, 1e-3)) -> dict:
+    """The stability analysis of Sec. V (``cotransport analyze --json``) as a dict."""
+    return json.loads(_core.analyze(scene._inner, tuple(margin)))
+
+
+def plot(folder) -> list:
+    """Draws the figures of a run's, trials' or sweep's folder into ``folder/figures/``
+    (``cotransport plot``); returns the files written."""
+    return [Path(p) for p in _core.plot(str(folder))]

@@ -524,6 +524,78 @@ impl Simulation {
     }
 }
 
+fn threads_or_cores(threads: Option<usize>) -> usize {
+    threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+}
+
+/// Runs `count` trials of `scene` (seeds derived from `seed`, default the scene's) for `steps`
+/// steps each (default its duration) on `threads` threads, writing `trials.csv`,
+/// `summary.json` and each trial's files under `out`, as `cotransport --trials` does.
+/// Returns the summary JSON.
+#[pyfunction]
+#[pyo3(signature = (scene, count, out, steps = None, seed = None, threads = None))]
+fn trials(
+    scene: &Scene,
+    count: usize,
+    out: PathBuf,
+    steps: Option<u64>,
+    seed: Option<u64>,
+    threads: Option<usize>,
+) -> PyResult<String> {
+    let scene = &scene.inner;
+    let steps = steps.unwrap_or_else(|| scene.duration_steps());
+    let seed = seed.unwrap_or(scene.sim.seed);
+    let result = cotransport::trials::run_trials(scene, steps, count, seed, threads_or_cores(threads), Some(&out))
+        .map_err(|e| SimulationError::new_err(e.to_string()))?;
+    result.write(&out, &scene.name, seed).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    std::fs::read_to_string(out.join("summary.json")).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+/// Runs a sweep of `scene` over `sets` (each `NAME=VALUES`, as `cotransport sweep --set`)
+/// into `out/sweep.csv` and `sweep.json`; returns the path of `sweep.csv`.
+#[pyfunction]
+#[pyo3(signature = (scene, sets, out, steps = None, threads = None))]
+fn sweep(
+    scene: &Scene,
+    sets: Vec<String>,
+    out: PathBuf,
+    steps: Option<u64>,
+    threads: Option<usize>,
+) -> PyResult<PathBuf> {
+    let params = sets
+        .iter()
+        .map(|s| cotransport::sweep::parse_set(s).map_err(|e| PyValueError::new_err(format!("--set {s}: {e}"))))
+        .collect::<PyResult<Vec<_>>>()?;
+    let options = cotransport::sweep::SweepOptions {
+        out: out.clone(),
+        steps,
+        threads: threads_or_cores(threads),
+        resume: false,
+        shard: None,
+        progress: false,
+        inject_panic: None,
+    };
+    cotransport::sweep::run_sweep(&scene.inner, params, &options).map_err(value_error)?;
+    Ok(out.join("sweep.csv"))
+}
+
+/// The stability analysis of Sec. V of a point-mass scene, as the JSON `cotransport analyze`
+/// prints.
+#[pyfunction]
+#[pyo3(signature = (scene, margin = (1e-3, 1e-3)))]
+fn analyze(scene: &Scene, margin: (f64, f64)) -> PyResult<String> {
+    let options = cotransport::analysis::AnalysisOptions { margin: [margin.0, margin.1], ..Default::default() };
+    let analysis = cotransport::analysis::analyze(&scene.inner, &options).map_err(value_error)?;
+    Ok(analysis.to_json())
+}
+
+/// Draws a run's, trials' or sweep's figures (PNG and SVG) into `dir/figures/`, as
+/// `cotransport plot` does; returns the files written.
+#[pyfunction]
+fn plot(dir: PathBuf) -> PyResult<Vec<PathBuf>> {
+    cotransport::figures::plot_dir(&dir, cotransport::figures::Formats::default()).map_err(value_error)
+}
+
 /// `cotransport._core`.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -531,6 +603,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     register_controller("python_diff_drive", DiffDriveLaw);
     m.add_class::<Scene>()?;
     m.add_class::<Simulation>()?;
+    m.add_function(wrap_pyfunction!(trials, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(analyze, m)?)?;
+    m.add_function(wrap_pyfunction!(plot, m)?)?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     Ok(())
 }

@@ -135,3 +135,47 @@ def test_reset_with_a_seed_replays_an_episode():
     # The observations are ideal (noise-free) and this action ignores them, so another seed
     # replays the same episode too: the seed reaches the scene's sensors, radio and bearings.
     assert episode(4) == first and env.sim.scene.get("sim.seed") == 4
+
+
+def test_trials_sweeps_analyze_and_plot_are_the_cli_s(tmp_path):
+    scene = cotransport.Scene.load(SCENES / "paper_experiment.ron")
+    frame, summary = cotransport.trials(scene, 3, out=tmp_path / "py", steps=500, seed=7, threads=2)
+    cli = tmp_path / "cli"
+    subprocess.run(
+        [str(BINARY), "--scene", str(SCENES / "paper_experiment.ron"), "--trials", "3", "--steps", "500",
+         "--seed", "7", "--out", str(cli)],
+        check=True,
+        capture_output=True,
+    )
+    assert (tmp_path / "py" / "trials.csv").read_bytes() == (cli / "trials.csv").read_bytes()
+    assert list(frame.columns)[:3] == ["t", "speed_mean", "speed_std"] and len(frame) > 1
+
+    rows = cotransport.sweep(cotransport.Scene.default(), {"k": [0.2, 0.4]}, out=tmp_path / "sw", steps=300)
+    assert list(rows["k"]) == [0.2, 0.4] and list(rows["status"]) == ["ok", "ok"]
+    cli_rows = tmp_path / "sw_cli"
+    subprocess.run([str(BINARY), "sweep", "--set", "k=0.2,0.4", "--steps", "300", "--out", str(cli_rows)],
+                   check=True, capture_output=True)
+    # Rows are written as runs end, in either order: the same rows.
+    lines = lambda d: sorted((d / "sweep.csv").read_text().splitlines())
+    assert lines(tmp_path / "sw") == lines(cli_rows)
+
+    report = cotransport.analyze(cotransport.Scene.default())
+    cli_report = subprocess.run([str(BINARY), "analyze", "--json"], check=True, capture_output=True, text=True).stdout
+    assert report == json.loads(cli_report)
+    with pytest.raises(ValueError):
+        cotransport.analyze(cotransport.Scene.load(SCENES / "paper_pheeno.ron"))
+
+    written = cotransport.plot(cli)
+    assert any(p.suffix == ".png" for p in written) and all(p.exists() for p in written)
+
+
+def test_a_python_law_drives_a_differential_drive_team_within_its_torque_limit():
+    scene = cotransport.Scene.load(SCENES / "paper_pheeno.ron")
+    sim = cotransport.Simulation(scene, controller=lambda obs: np.tile([1.0, 0.5], (len(obs), 1)))
+    sim.step(200)
+    torques = sim.robot_states()[:, 7:9]
+    limits = np.array(sim.limits())
+    assert sim.robot_columns[7:] == ["tau_r", "tau_l"]
+    # Asked for 1.0 and 0.5 N m: each clamped to its motor's max_torque.
+    assert np.allclose(torques[:, 0], np.minimum(1.0, limits)) and np.allclose(torques[:, 1], np.minimum(0.5, limits))
+    assert np.hypot(sim.load_state()["vx"], sim.load_state()["vy"]) > 0.0
