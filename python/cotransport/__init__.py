@@ -27,12 +27,16 @@ import numpy as np
 from ._core import Scene as _Scene
 from ._core import Simulation as _Simulation
 from ._core import SimulationError
+
+#: The issue's name for it: a failed step, with `.step`, `.entity` and `.internal`.
+SimError = SimulationError
 from . import _core
 
 __all__ = [
     "Scene",
     "Simulation",
     "SimulationError",
+    "SimError",
     "sliding_mode",
     "OBSERVATION_COLUMNS",
     "trials",
@@ -141,6 +145,14 @@ class Simulation:
     def limits(self) -> list:
         """Each robot's ``max_force`` (N) or, for differential-drive robots, ``max_torque``."""
         return self._inner.limits()
+
+    def internal_force(self) -> float:
+        """The internal force of the team's forces in the last step, N (``load.csv``'s)."""
+        return self._inner.internal_force()
+
+    def command(self) -> tuple:
+        """The broadcast command in force, ``(v_des, phi)`` (m/s, rad)."""
+        return self._inner.command()
 
     def summary(self) -> dict:
         """The same dict as ``summary.json`` (so far)."""

@@ -2,14 +2,18 @@
 and a single-agent Gymnasium ``Env`` for the whole team.
 
 Each agent observes only its own robot: ``vx, vy, heading, v_des, phi`` (its velocity, m/s,
-its heading, rad, and the broadcast target, m/s and rad), as ideal sensors read them. Its
-action is its force (world frame, N, each component within ``max_force``; the Rust side
-also clamps the norm) or, for a differential-drive robot, its wheel torques (N m).
+its heading, rad, and the target in its receiver, m/s and rad) at the state the step ended
+in, as ideal sensors read them (``Simulation.measurements``: with ideal sensors, what a
+Python law is given at the next step). Its action is its force (world frame, N, each
+component within ``max_force``; the Rust side clamps the norm, so the Box's corners act as
+its edge) or, for a differential-drive robot, its wheel torques (right, left, N m, within
+``max_torque``).
 
 Reward (the same for every agent, the team's): minus the load's speed error along and
 across the target, ``-(|v . e_phi - v_des| + |v . e_phi^perp|) / v_des`` (1/s scale), minus
-``internal_weight`` times the internal force (the sum of the robots' force norms less the
-norm of their sum, N, as ``load.csv`` defines it). Episodes last the scene's duration
+``internal_weight`` times the internal force of the step's applied forces (the sum of their
+norms less the norm of their sum, N, ``load.csv``'s ``internal_force``), against the
+broadcast command in force. Episodes last the scene's duration
 (truncation); a simulation failure terminates them with a reward of -100.
 """
 
@@ -34,16 +38,13 @@ except ImportError:  # pragma: no cover
 
 def _team_reward(sim: Simulation, internal_weight: float) -> float:
     state = sim.load_state()
-    obs = sim.measurements()
-    v_des, phi = (obs[0, 3], obs[0, 4]) if len(obs) else (0.0, 0.0)
+    v_des, phi = sim.command()
     e = np.array([np.cos(phi), np.sin(phi)])
     v = np.array([state["vx"], state["vy"]])
     along = v @ e - v_des
     across = v @ np.array([-e[1], e[0]])
     scale = max(abs(v_des), 1e-3)
-    forces = sim.robot_states()[:, 7:9]
-    internal = float(np.linalg.norm(forces, axis=1).sum() - np.linalg.norm(forces.sum(axis=0)))
-    return float(-(abs(along) + abs(across)) / scale - internal_weight * max(internal, 0.0))
+    return float(-(abs(along) + abs(across)) / scale - internal_weight * sim.internal_force())
 
 
 class CotransportParallelEnv(ParallelEnv):

@@ -206,7 +206,14 @@ impl CustomController for DiffDriveLaw {
 }
 
 /// Each robot's own measurements and target, one row per robot in index order.
-type Measured<'a> = (&'a Robot, &'a VelocitySensor, &'a HeadingSensor, &'a TransportTarget);
+type Measured<'a> = (&'a Robot, &'a VelocitySensor, &'a HeadingSensor, Option<&'a TransportTarget>);
+
+/// A robot's row: `vx, vy, heading` it measured, the `v_des, phi` its receiver holds (NaN for
+/// a robot with no receiver: an intent follower).
+fn row(velocity: DVec2, heading: f64, target: Option<&TransportTarget>) -> [f64; 5] {
+    let (v_des, phi) = target.map_or((f64::NAN, f64::NAN), |t| (t.speed, t.direction));
+    [velocity.x, velocity.y, heading, v_des, phi]
+}
 
 /// Calls the Python law on the rows; `None` when it raised (the error is kept).
 fn call_law(law: &mut PythonLaw, rows: Vec<[f64; 5]>) -> Option<Vec<[f64; 2]>> {
@@ -257,11 +264,14 @@ fn ask_law(law: &mut PythonLaw, robots: &Query<(Entity, Measured)>) -> Vec<[f64;
     if law.order.is_empty() {
         law.order = by_index(robots.iter().map(|(e, (r, ..))| (r.index, e)).collect());
     }
+    // Every robot of the team has the query's components: row k is law.order[k].
     let rows: Vec<[f64; 5]> = law
         .order
         .iter()
-        .filter_map(|&e| robots.get(e).ok())
-        .map(|(_, (_, v, h, t))| [v.0.x, v.0.y, h.0, t.speed, t.direction])
+        .map(|&e| {
+            let (_, (_, v, h, t)) = robots.get(e).expect("a robot keeps its sensors");
+            row(v.0, h.0, t)
+        })
         .collect();
     let n = rows.len();
     call_law(law, rows).unwrap_or_else(|| vec![[0.0; 2]; n])
@@ -295,8 +305,17 @@ fn diff_drive_python(
     }
 }
 
+/// A `SimulationError` with the failure's `step` and `entity` as attributes, and the CLI's
+/// message.
 fn sim_error(e: SimError) -> PyErr {
-    SimulationError::new_err(e.to_string())
+    let err = SimulationError::new_err(e.to_string());
+    Python::attach(|py| {
+        let value = err.value(py);
+        let _ = value.setattr("step", e.step);
+        let _ = value.setattr("entity", e.entity.clone());
+        let _ = value.setattr("internal", e.internal);
+    });
+    err
 }
 
 /// A running simulation of a scene.
@@ -305,6 +324,9 @@ struct Simulation {
     inner: Option<RustSimulation>,
     kind: RobotKind,
     python_law: bool,
+    /// A step failed (or the Python law raised): `finish()` removes the output, as the CLI
+    /// does, instead of committing it.
+    failed: bool,
 }
 
 impl Simulation {
@@ -352,18 +374,25 @@ impl Simulation {
         if let Some(callback) = controller {
             sim.app.world_mut().insert_resource(PythonLaw { callback, error: None, order: Vec::new() });
         }
-        Ok(Simulation { inner: Some(sim), kind, python_law })
+        Ok(Simulation { inner: Some(sim), kind, python_law, failed: false })
     }
 
     /// Advances `n` fixed steps (stops at the first failure, raising SimulationError).
     #[pyo3(signature = (n = 1))]
     fn step(&mut self, n: u64) -> PyResult<()> {
+        let start = std::time::Instant::now();
+        let mut result = Ok(());
         for _ in 0..n {
             let r = self.sim()?.step();
-            self.check_law()?;
-            r.map_err(sim_error)?;
+            if let Err(e) = self.check_law().and(r.map_err(sim_error)) {
+                self.failed = true;
+                result = Err(e);
+                break;
+            }
         }
-        Ok(())
+        // Wall time of stepping, for the summary's steps_per_s (as `run` counts its own).
+        self.sim()?.add_wall_time(start.elapsed().as_secs_f64());
+        result
     }
 
     /// Runs `steps` steps (default: the rest of the scene's duration).
@@ -376,7 +405,9 @@ impl Simulation {
         }
         let _ = py;
         let sim = self.inner.as_mut().expect("checked above");
-        match sim.run(n).map_err(sim_error)? {
+        let status = sim.run(n).map_err(sim_error);
+        self.failed |= status.is_err();
+        match status? {
             RunStatus::Complete => Ok(()),
             RunStatus::Interrupted(signal) => Err(PyRuntimeError::new_err(format!("interrupted by signal {signal}"))),
         }
@@ -468,15 +499,34 @@ impl Simulation {
         PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
     }
 
-    /// Each robot's own measurements and target at the current state, as ideal sensors read
-    /// them: an `(N, 5)` float64 array `vx, vy, heading, v_des, phi` (row `i` robot `i`; the
-    /// true velocity and heading, m/s and rad; the target in its receiver, m/s and rad).
+    /// Each robot's own measurements and target at the current state (after the last step's
+    /// physics), as ideal sensors read them: an `(N, 5)` float64 array `vx, vy, heading,
+    /// v_des, phi` (row `i` robot `i`; true velocity and heading, m/s and rad, computed as the
+    /// sensing systems compute them; the target in its receiver, NaN without one). With ideal
+    /// sensors it is what a Python law will be given at the next step.
     fn measurements<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let world = self.sim()?.app.world_mut();
+        let origin = world.resource::<cotransport::physics::WorldOrigin>().offset;
+        let load = *world.query_filtered::<&LoadState, With<Load>>().single(world).expect("one load");
+        let rotation = DVec2::from_angle(load.theta);
         let rows: Vec<(usize, Vec<f64>)> = world
-            .query::<(&Robot, &RobotKinematics, &TransportTarget)>()
+            .query::<(
+                &Robot,
+                &cotransport::robot::Attachment,
+                &RobotKinematics,
+                Option<(&Transform, &bevy_rapier2d::prelude::Velocity)>,
+                Option<&TransportTarget>,
+            )>()
             .iter(world)
-            .map(|(r, k, t)| (r.index, vec![k.velocity.x, k.velocity.y, k.heading, t.speed, t.direction]))
+            .map(|(r, a, k, body, t)| {
+                let now = match (r.kind, body) {
+                    (RobotKind::DiffDrive, Some((transform, v))) => {
+                        cotransport::sensors::body_kinematics(origin, transform, v, k.heading)
+                    }
+                    _ => cotransport::sensors::attached_kinematics(&load, rotation, a.in_body),
+                };
+                (r.index, row(now.velocity, now.heading, t).to_vec())
+            })
             .collect();
         let rows = by_index(rows);
         if rows.is_empty() {
@@ -497,6 +547,18 @@ impl Simulation {
         Ok(by_index(rows))
     }
 
+    /// The internal force of the forces the team applied in the last step, N (`load.csv`'s
+    /// `internal_force`: the robots' applied force norms summed, less the norm of their sum).
+    fn internal_force(&mut self) -> PyResult<f64> {
+        Ok(self.sim()?.app.world().resource::<cotransport::telemetry::Recorder>().metrics.last_internal_n)
+    }
+
+    /// The command in force, `(v_des, phi)` (m/s, rad): the environment's broadcast.
+    fn command(&mut self) -> PyResult<(f64, f64)> {
+        let c = self.sim()?.app.world().resource::<cotransport::control::BroadcastCommand>().0;
+        Ok((c.speed, c.direction))
+    }
+
     /// The summary so far, as JSON text (the fields of `summary.json`).
     fn summary_json(&mut self) -> PyResult<String> {
         Ok(self.sim()?.summary().to_json())
@@ -512,8 +574,13 @@ impl Simulation {
     /// Ends the run as the command line does: observes the final state, commits the files
     /// (with `out`) and returns the summary as JSON text. The simulation is closed after it.
     fn finish(&mut self) -> PyResult<String> {
-        self.check_law()?;
         let sim = self.inner.take().ok_or_else(|| PyRuntimeError::new_err("this simulation is already finished"))?;
+        if self.failed {
+            sim.abort();
+            return Err(PyRuntimeError::new_err(
+                "this simulation failed: its output was removed, as the command line does",
+            ));
+        }
         sim.finish().map(|s| s.to_json()).map_err(|e| SimulationError::new_err(e.to_string()))
     }
 

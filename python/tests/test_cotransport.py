@@ -58,15 +58,20 @@ def test_a_python_controller_is_clamped_to_each_robots_limit_and_sees_only_rows(
     scene = cotransport.Scene.default()
     seen = []
 
+    scene.set("robots.0.max_force", 0.05)
+
     def push_hard(obs):
         seen.append(obs.copy())
-        return np.tile([100.0, 0.0], (len(obs), 1))
+        return np.tile([100.0, 100.0], (len(obs), 1))
 
     sim = cotransport.Simulation(scene, controller=push_hard)
     sim.step(3)
     forces = sim.robot_states()[:, 7:9]
     limits = np.array(sim.limits())
+    assert limits[0] == 0.05 and limits[1] == 0.1
+    # The norm is clamped (not each component), to each robot's own limit, along (1, 1).
     assert np.allclose(np.linalg.norm(forces, axis=1), limits, rtol=1e-12)
+    assert np.allclose(forces[:, 0], forces[:, 1], rtol=1e-12)
     assert seen[0].shape == (scene.robots, 5)
     # Row i: robot i's own target (the broadcast command) and heading.
     assert np.allclose(seen[0][:, 3], scene.get("target.speed"))
@@ -101,8 +106,12 @@ def test_a_simulation_failure_is_a_simulation_error_naming_step_and_entity():
     scene = cotransport.Scene.default()
     scene.set("sim.world_radius", 0.05)
     sim = cotransport.Simulation(scene, controller=lambda obs: np.tile([1e3, 0.0], (len(obs), 1)))
-    with pytest.raises(cotransport.SimulationError, match="load"):
+    with pytest.raises(cotransport.SimError, match=r"step \d+.*load") as e:
         sim.run(5000)
+    assert e.value.entity == "load" and e.value.step > 0 and not e.value.internal
+    # A failed run's files are removed, as the command line removes them.
+    with pytest.raises(RuntimeError, match="failed"):
+        sim.finish()
 
 
 def test_the_parallel_env_passes_pettingzoo_api_test():
@@ -171,11 +180,43 @@ def test_trials_sweeps_analyze_and_plot_are_the_cli_s(tmp_path):
 
 def test_a_python_law_drives_a_differential_drive_team_within_its_torque_limit():
     scene = cotransport.Scene.load(SCENES / "paper_pheeno.ron")
-    sim = cotransport.Simulation(scene, controller=lambda obs: np.tile([1.0, 0.5], (len(obs), 1)))
+    limits = np.array(cotransport.Simulation(scene).limits())
+    asked = np.array([0.5, -2.0]) * limits[0]
+    sim = cotransport.Simulation(scene, controller=lambda obs: np.tile(asked, (len(obs), 1)))
     sim.step(200)
     torques = sim.robot_states()[:, 7:9]
-    limits = np.array(sim.limits())
     assert sim.robot_columns[7:] == ["tau_r", "tau_l"]
-    # Asked for 1.0 and 0.5 N m: each clamped to its motor's max_torque.
-    assert np.allclose(torques[:, 0], np.minimum(1.0, limits)) and np.allclose(torques[:, 1], np.minimum(0.5, limits))
-    assert np.hypot(sim.load_state()["vx"], sim.load_state()["vy"]) > 0.0
+    # Right wheel as asked (half the limit), left clamped to -max_torque: a turn.
+    assert np.allclose(torques[:, 0], 0.5 * limits, rtol=1e-12) and np.allclose(torques[:, 1], -limits, rtol=1e-12)
+    assert abs(sim.measurements()[0, 2] - scene.get("load.pose.theta_deg") * np.pi / 180) > 1e-3
+
+
+def test_the_observation_after_a_step_is_what_the_law_is_given_at_the_next():
+    for name in ["paper_point_mass.ron", "paper_pheeno.ron"]:
+        scene = cotransport.Scene.load(SCENES / name)
+        given = []
+
+        def law(obs):
+            given.append(obs.copy())
+            return np.full((len(obs), 2), 0.002)
+
+        sim = cotransport.Simulation(scene, controller=law)
+        after = []
+        for _ in range(50):
+            sim.step()
+            after.append(sim.measurements())
+        for k in range(49):
+            assert np.array_equal(after[k], given[k + 1]), (name, k)
+        assert not np.array_equal(given[0], given[49])
+
+
+def test_the_team_reward_uses_the_applied_internal_force():
+    env = CotransportParallelEnv(cotransport.Scene.default(), internal_weight=1.0, max_steps=5)
+    env.reset()
+    # Robots pulling apart along x: the internal force is their force norms' sum.
+    _, r_apart, *_ = env.step({a: np.array([0.1 if i % 2 else -0.1, 0.0]) for i, a in enumerate(env.agents)})
+    assert env.sim.internal_force() > 0.39
+    env.reset()
+    _, r_together, *_ = env.step({a: np.array([0.1, 0.0]) for a in env.agents})
+    assert env.sim.internal_force() < 1e-12
+    assert r_apart["robot_0"] < r_together["robot_0"] - 0.39

@@ -74,14 +74,32 @@ pub fn sense_attached_robots(
     load: Single<&LoadState, With<Load>>,
     mut robots: Query<(&Attachment, &mut VelocitySensor, &mut HeadingSensor, &mut RobotKinematics), With<PointMass>>,
 ) {
-    let state = *load;
+    let state: &LoadState = &load;
     let rotation = DVec2::from_angle(state.theta);
     for (attachment, mut velocity, mut heading, mut truth) in &mut robots {
-        let arm = rotation.rotate(attachment.in_body);
-        let v = state.body_velocity + state.omega * arm.perp();
-        *truth = RobotKinematics { position: state.body_position + arm, velocity: v, heading: state.theta };
-        velocity.0 = v;
+        *truth = attached_kinematics(state, rotation, attachment.in_body);
+        velocity.0 = truth.velocity;
         heading.0 = state.theta;
+    }
+}
+
+/// The true pose and velocity of a point rigidly attached to the load at `in_body` (body
+/// frame, m), `rotation` being `R(theta)` of `state`: what an attached robot's ideal sensors
+/// read.
+#[inline]
+pub fn attached_kinematics(state: &LoadState, rotation: DVec2, in_body: DVec2) -> RobotKinematics {
+    let arm = rotation.rotate(in_body);
+    let v = state.body_velocity + state.omega * arm.perp();
+    RobotKinematics { position: state.body_position + arm, velocity: v, heading: state.theta }
+}
+
+/// The true pose and velocity of a robot body from its written-back `Transform` and
+/// `Velocity`, the heading unwrapped to the one nearest `previous` (rad).
+pub fn body_kinematics(origin: DVec2, transform: &Transform, velocity: &Velocity, previous: f64) -> RobotKinematics {
+    RobotKinematics {
+        position: origin + transform.translation.truncate().as_dvec2(),
+        velocity: velocity.linear.as_dvec2(),
+        heading: previous + wrap_angle(yaw_of(transform) - previous),
     }
 }
 
@@ -108,15 +126,11 @@ pub fn sense_diff_drive(
     ) in &mut robots
     {
         // Unwrapped: the new heading is the one nearest the previous.
-        let yaw = truth.heading + wrap_angle(yaw_of(transform) - truth.heading);
-        v.0 = velocity.linear.as_dvec2();
+        *truth = body_kinematics(origin.offset, transform, velocity, truth.heading);
+        let yaw = truth.heading;
+        v.0 = truth.velocity;
         let body = BodyVelocity { linear: v.0, angular: velocity.angular as f64 };
         tyres.slip = drive.base.slip(yaw, body, wheels.0);
-        *truth = RobotKinematics {
-            position: origin.offset + transform.translation.truncate().as_dvec2(),
-            velocity: v.0,
-            heading: yaw,
-        };
         let r = drive.base.wheel_radius;
         match noisy {
             None => {

@@ -131,6 +131,8 @@ pub struct RunMetrics {
     pub internal_sum_n: f64,
     /// Largest internal force, N.
     pub internal_max_n: f64,
+    /// The internal force of the last observed step's applied forces, N.
+    pub last_internal_n: f64,
     /// Sum over the observed steps of the effort, N.
     pub effort_sum_n: f64,
     /// Observed steps counted in the sums.
@@ -161,6 +163,7 @@ impl RunMetrics {
             layers: [0.0; 2],
             internal_sum_n: 0.0,
             internal_max_n: 0.0,
+            last_internal_n: 0.0,
             effort_sum_n: 0.0,
             force_samples: 0,
             disagreement_deg: 0.0,
@@ -455,6 +458,7 @@ pub fn record(
     m.internal_sum_n += internal;
     m.effort_sum_n += effort;
     m.internal_max_n = m.internal_max_n.max(internal);
+    m.last_internal_n = internal;
     m.force_samples += 1;
     // Only robots with bearings of their own can disagree (the others are all told phi).
     if recorder.bearings {
