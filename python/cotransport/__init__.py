@@ -118,7 +118,13 @@ class Simulation:
         if controller is None and scene.get("controller") == {"Custom": {"name": "python", "params": {}}}:
             raise ValueError("scene.controller is 'external': give the function, Simulation(scene, controller=fn)")
         self.scene = scene
-        self._inner = _Simulation(scene._inner, controller, None if out is None else str(out))
+        law = None
+        if controller is not None:
+            # Lists, ints and float32 arrays are accepted: the Rust side reads float64.
+            def law(obs, f=controller):
+                return np.ascontiguousarray(f(obs), dtype=np.float64)
+
+        self._inner = _Simulation(scene._inner, law, None if out is None else str(out))
 
     def step(self, n: int = 1) -> None:
         self._inner.step(n)
@@ -193,12 +199,19 @@ def _folder(out):
     return Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="cotransport-"))
 
 
+def _no_python_law(scene: Scene) -> None:
+    controller = scene.get("controller")
+    if isinstance(controller, dict) and controller.get("Custom", {}).get("name") in ("python", "python_diff_drive"):
+        raise ValueError("trials and sweeps run the Rust laws: this scene's controller is 'external' (a Python law)")
+
+
 def trials(scene: Scene, count: int, out=None, steps=None, seed=None, threads=None):
     """``count`` trials of ``scene`` in parallel, as ``cotransport --trials``: the files go
     under ``out`` (a new temporary folder by default). Returns ``(frame, summary)``: the
     ``trials.csv`` statistics over time as a pandas DataFrame, and ``summary.json``."""
     import pandas as pd
 
+    _no_python_law(scene)
     folder = _folder(out)
     summary = json.loads(_core.trials(scene._inner, count, str(folder), steps, seed, threads))
     return pd.read_csv(folder / "trials.csv"), summary
@@ -211,6 +224,7 @@ def sweep(scene: Scene, sets, out=None, steps=None, threads=None):
     ``out``."""
     import pandas as pd
 
+    _no_python_law(scene)
     if isinstance(sets, dict):
         sets = [f"{k}={v if isinstance(v, str) else ','.join(str(x) for x in v)}" for k, v in sets.items()]
     csv = _core.sweep(scene._inner, list(sets), str(_folder(out)), steps, threads)

@@ -100,6 +100,16 @@ def test_errors_map_to_exceptions_with_the_cli_messages(tmp_path):
 
     with pytest.raises(ValueError, match=r"shape \(5, 2\)"):
         cotransport.Simulation(scene, controller=wrong).step()
+    # A list of ints is read as float64.
+    listed = cotransport.Simulation(scene, controller=lambda obs: [[0, 0]] * len(obs))
+    listed.step()
+    assert np.all(listed.robot_states()[:, 7:9] == 0.0)
+    external = scene.copy()
+    external.controller = "external"
+    with pytest.raises(ValueError, match="external"):
+        cotransport.trials(external, 2)
+    with pytest.raises(ValueError, match="give the function"):
+        cotransport.Simulation(external)
 
 
 def test_a_simulation_failure_is_a_simulation_error_naming_step_and_entity():
