@@ -1,6 +1,9 @@
 """Steps per second through Python against the Rust binary on the same scene (a benchmark,
-not a test): `python python/bench.py [scene.ron] [steps]`. Prints a table of rates and
-ratios; each figure is the best of 3 runs."""
+not a test): `python python/bench.py [scene.ron] [steps] [rounds]`. Prints a table of rates
+and ratios. The paths are timed in turn, round after round (default 9 rounds), and each
+figure is its path's fastest round: on a shared VM another tenant's load only ever adds time,
+and it comes and goes in seconds, so separate best-of-3 runs of each path can land in
+different weather."""
 
 import subprocess
 import sys
@@ -10,22 +13,23 @@ from pathlib import Path
 import numpy as np
 
 import cotransport
-from cotransport.env import CotransportParallelEnv
+import threading
+
+from cotransport.env import CotransportParallelEnv, CotransportVecEnv
 
 ROOT = Path(__file__).resolve().parents[1]
 scene_path = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "scenes" / "paper_point_mass.ron"
 steps = int(sys.argv[2]) if len(sys.argv) > 2 else 20000
+rounds = int(sys.argv[3]) if len(sys.argv) > 3 else 9
 binary = ROOT / "target" / "release" / "cotransport"
 scene = cotransport.Scene.load(scene_path)
 
 
-def best(f):
-    times = []
-    for _ in range(3):
-        start = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - start)
-    return steps / min(times)
+def timed(f):
+    """Seconds per step of one call of `f`, which returns the steps it ran (None: `steps`)."""
+    start = time.perf_counter()
+    ran = f()
+    return (time.perf_counter() - start) / (steps if ran is None else ran)
 
 
 def cli():
@@ -55,11 +59,47 @@ def environment():
         env.step(action)
 
 
-rates = [("Rust binary (whole process)", best(cli))]
-for name, f in [("Simulation.run (built-in law)", builtin), ("Simulation.step() per step", builtin_stepwise),
-                ("Python law (numpy sliding_mode)", python_law), ("ParallelEnv.step", environment)]:
-    rates.append((name, best(f)))
-print(f"{scene.name}, {scene.robots} robots, {steps} steps, best of 3:\n")
+def two_threads():
+    # Two simulations of steps/2 each, in two Python threads: run() releases the GIL.
+    threads = [threading.Thread(target=lambda: cotransport.Simulation(scene).run(steps // 2)) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+
+
+def vectorized(envs, threads):
+    # Built once, outside the timing (64 simulations take a quarter of a second to build);
+    # every round goes on with the same episodes.
+    vec = CotransportVecEnv(scene, num_envs=envs, max_steps=10**12, threads=threads)
+    vec.reset(seed=0)
+    actions = np.tile([0.05, 0.0], (envs, scene.robots, 1))
+
+    def f():
+        for _ in range(steps // envs):
+            vec.step(actions)
+        return steps // envs * envs
+
+    return f
+
+
+paths = [
+    ("Rust binary (whole process)", cli),
+    ("Simulation.run (built-in law)", builtin),
+    ("Simulation.step() per step", builtin_stepwise),
+    ("two Simulation.run in two Python threads (steps summed)", two_threads),
+    ("Python law (numpy sliding_mode)", python_law),
+    ("ParallelEnv.step", environment),
+    ("CotransportVecEnv, 16 envs, 1 thread (env steps)", vectorized(16, 1)),
+    ("CotransportVecEnv, 16 envs, 2 threads (env steps)", vectorized(16, 2)),
+    ("CotransportVecEnv, 64 envs, 2 threads (env steps)", vectorized(64, 2)),
+]
+fastest = [float("inf")] * len(paths)
+for _ in range(rounds):
+    for k, (_, f) in enumerate(paths):
+        fastest[k] = min(fastest[k], timed(f))
+rates = [(name, 1.0 / t) for (name, _), t in zip(paths, fastest)]
+print(f"{scene.name}, {scene.robots} robots, {steps} steps, fastest of {rounds} interleaved rounds:\n")
 print("| path | steps/s | vs the binary |")
 print("|---|---:|---:|")
 for name, r in rates:

@@ -4,7 +4,7 @@
 use crate::CotransportPlugins;
 use crate::physics::{Load, LoadState, SimFailure};
 use crate::scene::{ActiveScene, Scene};
-use crate::schedule::{SimClock, SimStep, StepMode};
+use crate::schedule::{SimClock, SimStep, StepMode, StepPart};
 use crate::telemetry::{OutputDir, OutputError, Recorder, Summary};
 use bevy::prelude::*;
 use std::fmt;
@@ -114,6 +114,10 @@ pub struct Simulation {
     scene: Scene,
     wall_s: f64,
     interrupted: Option<i32>,
+    /// [`Self::sense`] has run the first half of the step in progress.
+    mid_step: bool,
+    /// [`Self::observe_final`] has run: [`Self::finish`] does not observe again.
+    observed: bool,
 }
 
 impl Simulation {
@@ -137,7 +141,15 @@ impl Simulation {
     fn from_app(mut app: App, scene: &Scene) -> Simulation {
         let step_schedule =
             app.world_mut().resource_mut::<Schedules>().remove(SimStep).expect("the schedule plugin adds SimStep");
-        Simulation { app, step_schedule, scene: scene.clone(), wall_s: 0.0, interrupted: None }
+        Simulation {
+            app,
+            step_schedule,
+            scene: scene.clone(),
+            wall_s: 0.0,
+            interrupted: None,
+            mid_step: false,
+            observed: false,
+        }
     }
 
     /// A simulation with its plugins configured by hand (solver studies), recording nothing.
@@ -172,10 +184,61 @@ impl Simulation {
         *world.query_filtered::<&LoadState, With<Load>>().single(world).expect("a scene has one load")
     }
 
-    /// Advances one fixed step. A panic inside it (a bug) is caught and returned as an
-    /// internal [`SimError`] (the command line's panic hook reports it and exits first).
+    /// Advances one fixed step (the rest of it after [`Self::sense`]). A panic inside it (a
+    /// bug) is caught and returned as an internal [`SimError`] (the command line's panic hook
+    /// reports it and exits first).
     pub fn step(&mut self) -> Result<(), SimError> {
+        if self.mid_step {
+            return self.act();
+        }
+        self.run_part(StepPart::Whole)
+    }
+
+    /// Runs the first half of the next step: the events due, the supervisor, the broadcast
+    /// and every robot's sensing, so that each robot's sensor components hold what its
+    /// controller is about to read (at `t_k`). [`Self::act`] (or [`Self::step`]) runs the
+    /// rest. Split or whole, a step runs the same systems in the same order: the results are
+    /// the same bit for bit. A second call before `act` does nothing.
+    pub fn sense(&mut self) -> Result<(), SimError> {
+        if self.mid_step {
+            return Ok(());
+        }
+        if !self.app.world().contains_resource::<StepPart>() {
+            crate::schedule::split(&mut self.step_schedule, self.app.world_mut());
+        }
+        let sensed = self.run_part(StepPart::Sensing);
+        self.mid_step = sensed.is_ok();
+        sensed
+    }
+
+    /// Runs the rest of the step [`Self::sense`] began: control, record, forces, physics, the
+    /// tick (a whole step if none was begun).
+    pub fn act(&mut self) -> Result<(), SimError> {
+        if !self.mid_step {
+            return self.run_part(StepPart::Whole);
+        }
+        self.mid_step = false;
+        self.run_part(StepPart::Acting)
+    }
+
+    /// Whether a step has been begun by [`Self::sense`] and not finished.
+    pub fn mid_step(&self) -> bool {
+        self.mid_step
+    }
+
+    fn run_part(&mut self, part: StepPart) -> Result<(), SimError> {
+        if self.observed {
+            return Err(SimError {
+                step: self.steps(),
+                entity: self.scene.name.clone(),
+                reason: "the run is over: its final state was observed (observe_final)".into(),
+                internal: false,
+            });
+        }
         let world = self.app.world_mut();
+        if let Some(mut p) = world.get_resource_mut::<StepPart>() {
+            *p = part;
+        }
         let step = world.resource::<SimClock>().step;
         crate::lifecycle::set_step(step);
         let schedule = &mut self.step_schedule;
@@ -313,9 +376,16 @@ impl Simulation {
         }
     }
 
-    /// Runs the observation half of a step (sense, control, record) without advancing.
+    /// Runs the observation half of a step (sense, control, record) without advancing; after
+    /// [`Self::sense`], control and record only. That final observation is then of the step
+    /// sensed, whose first half ran in full: the events due at it, the supervisor's look and
+    /// the radio's round have happened, where the command line's final observation (after
+    /// whole steps) has none of them.
     fn observe(&mut self) {
         let world = self.app.world_mut();
+        if let Some(mut p) = world.get_resource_mut::<StepPart>() {
+            *p = if self.mid_step { StepPart::Acting } else { StepPart::Whole };
+        }
         world.resource_mut::<StepMode>().advance = false;
         if let Some(check) = world.check_change_ticks() {
             self.step_schedule.check_change_ticks(check);
@@ -324,10 +394,22 @@ impl Simulation {
         world.resource_mut::<StepMode>().advance = true;
     }
 
-    /// Observes the final state (sense, control, record, without advancing), and returns the
-    /// run's summary, writing the output files if there are any.
+    /// Observes the final state (sense, control, record, without advancing), as
+    /// [`Self::finish`] does first: for a caller that checks the observation (an outside
+    /// controller's error) before the files are committed. Once only: the run cannot step
+    /// after it.
+    pub fn observe_final(&mut self) {
+        if !self.observed {
+            self.observed = true;
+            self.observe();
+        }
+    }
+
+    /// Observes the final state (sense, control, record, without advancing; unless
+    /// [`Self::observe_final`] did), and returns the run's summary, writing the output files
+    /// if there are any.
     pub fn finish(mut self) -> Result<Summary, RunError> {
-        self.observe();
+        self.observe_final();
         let summary = self.summary();
         let mut recorder = self.app.world_mut().remove_resource::<Recorder>().expect("the recorder exists");
         if let Some(out) = recorder.output.take() {

@@ -12,6 +12,11 @@
 //! `t_{k+1}` (commands become forces, rapier steps, the clock ticks). Running the schedule with [`StepMode::advance`] false performs only the
 //! observation: that is how the final state of a run is recorded.
 //!
+//! An outside controller (a Python loop, a learning agent) can split a step at the sensors:
+//! [`split`] gives the schedule two halves, `Events..Sense` and `Control..Advance`, run one
+//! at a time as [`StepPart`] says, so that the robots' readings can be handed out and the
+//! commands taken back in between (`Simulation::sense` and `act`).
+//!
 //! Nothing here reads a wall clock: a run is `N` calls of the schedule, so it is
 //! deterministic and runs as fast as the machine allows. A window drives the same schedule
 //! a whole number of times per frame.
@@ -51,6 +56,45 @@ pub enum SimSystems {
 /// on each of the five was evaluated five times.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Advancing;
+
+/// Which part of a step a run of [`SimStep`] performs, once [`split`] has given the
+/// schedule its two halves: an outside controller (a Python loop, a learning agent) reads
+/// each robot's sensors between them and supplies the commands.
+#[derive(Resource, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StepPart {
+    /// The whole step.
+    #[default]
+    Whole,
+    /// Events, supervisor, broadcast and sensing: the state at `t_k` as each robot reads it.
+    Sensing,
+    /// Control, record, forces, physics and the tick: the rest of the step.
+    Acting,
+}
+
+/// The sets of a step's first half ([`StepPart::Sensing`]).
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct BeforeControl;
+
+/// The sets of a step's second half ([`StepPart::Acting`]).
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct FromControl;
+
+/// Gives `schedule` (a [`SimStep`]) its two halves, each run only when [`StepPart`] allows
+/// it. A schedule that is never split pays nothing for it; a split one runs the same
+/// systems in the same order, whether in one run or two.
+pub fn split(schedule: &mut Schedule, world: &mut World) {
+    world.init_resource::<StepPart>();
+    schedule
+        .configure_sets(
+            (SimSystems::Events, SimSystems::Supervise, SimSystems::Broadcast, SimSystems::Sense).in_set(BeforeControl),
+        )
+        .configure_sets(
+            (SimSystems::Control, SimSystems::Record, SimSystems::Actuate, SimSystems::Physics, SimSystems::Advance)
+                .in_set(FromControl),
+        )
+        .configure_sets(BeforeControl.run_if(|part: Res<StepPart>| *part != StepPart::Acting))
+        .configure_sets(FromControl.run_if(|part: Res<StepPart>| *part != StepPart::Sensing));
+}
 
 /// Simulated time, counted in whole steps.
 #[derive(Resource, Debug, Clone, Copy, PartialEq)]

@@ -226,6 +226,58 @@ fn same_scene_twice_gives_byte_identical_files() {
 }
 
 #[test]
+fn a_step_split_at_the_sensors_gives_the_same_files_as_whole_steps() {
+    // An outside controller reads the sensors between `sense` and `act`: noisy sensors (their
+    // random streams), a timeline, a supervisor and a radio must come out the same bit for
+    // bit, the split starting after 100 whole steps. With nothing due at the last step, a run
+    // ended after `sense` records the same final observation as one ended after whole steps.
+    let cases = [
+        ("paper_experiment.ron", 2_000, true),
+        ("fault_one_of_five.ron", 6_000, true),
+        ("waypoints.ron", 3_000, false),
+        ("consensus_5.ron", 2_000, false),
+    ];
+    for (name, steps, end_sensed) in cases {
+        let scene = common::scene(name);
+        let dirs = [common::temp_dir("split-whole"), common::temp_dir("split-halves")];
+        let mut whole = Simulation::with_output(&scene, &dirs[0]).unwrap();
+        whole.run(steps).unwrap();
+        let mut a = whole.finish().unwrap();
+        let mut halves = Simulation::with_output(&scene, &dirs[1]).unwrap();
+        halves.run(100).unwrap();
+        for _ in 100..steps {
+            halves.sense().unwrap();
+            assert!(halves.mid_step());
+            halves.sense().unwrap(); // a second call does nothing
+            halves.act().unwrap();
+        }
+        assert_eq!(halves.steps(), steps);
+        if end_sensed {
+            halves.sense().unwrap();
+        }
+        halves.observe_final();
+        let refused = halves.step().unwrap_err();
+        assert!(refused.reason.contains("final state was observed"), "{refused}");
+        let mut b = halves.finish().unwrap();
+        for s in [&mut a, &mut b] {
+            (s.wall_s, s.steps_per_s, s.real_time_factor) = (0.0, 0.0, 0.0);
+        }
+        assert_eq!(a.to_json(), b.to_json(), "{name}: summaries differ");
+        for file in ["load.csv", "robots.csv", "events.csv"] {
+            let a = std::fs::read(dirs[0].join(file)).unwrap();
+            let b = std::fs::read(dirs[1].join(file)).unwrap();
+            // (paper_experiment and consensus_5 have no timeline: their events.csv is the header.)
+            let least = if file == "events.csv" { 10 } else { 500 };
+            assert!(a.len() > least, "{name}: {file} has content ({} bytes)", a.len());
+            assert!(a == b, "{name}: {file} differs between whole and split steps");
+        }
+        for dir in &dirs {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+}
+
+#[test]
 fn metrics_follow_the_command_in_force() {
     // Mid-run the operator turns the command from 30 to 120 deg (as the window's panel does):
     // every robot's receiver gets it, the load turns onto the new line, and the summary and

@@ -14,6 +14,17 @@ A Python controller gets, each step, an ``(N, 5)`` float64 array whose row ``i``
 point-mass teams, clamped to each robot's ``max_force`` as the Rust laws clamp them; wheel
 torques (right, left, N m) for differential-drive teams, each within ``max_torque``. A
 decentralized law computes row ``i`` from row ``i`` alone (see ``sliding_mode``).
+
+A row is what the robot's own sensors read, as the Rust laws read them: a point mass's
+velocity and heading sensors; a differential-drive robot's state estimate (encoders and
+compass, through its complementary filter when the scene's sensors are noisy), given as its
+forward speed along its estimated heading. Under a Python law every robot has a receiver
+(a scene's ``role: Follower`` is read only by the Rust leader-follower laws).
+
+To drive the team step by step from outside (a learning agent, a notebook), make the
+simulation with ``controller="external"`` and alternate ``obs = sim.sense()`` (the first
+half of the next step: events, supervisor, broadcast, sensing) and ``sim.act(commands)``
+(the rest). Split or whole, a step is the same bit for bit.
 """
 
 from __future__ import annotations
@@ -44,6 +55,9 @@ __all__ = [
     "analyze",
     "plot",
 ]
+
+#: A scene's controller once marked ``scene.controller = "external"``.
+_PYTHON_LAWS = [{"Custom": {"name": n, "params": {}}} for n in ("python", "python_diff_drive")]
 
 #: The columns of a Python controller's input, one row per robot.
 OBSERVATION_COLUMNS = ("vx", "vy", "heading", "v_des", "phi")
@@ -112,22 +126,42 @@ class Scene:
 
 class Simulation:
     """A running simulation. ``out``: stream the command line's files into that folder
-    (``finish()`` commits them). ``controller``: a Python law (see the module's docs)."""
+    (``finish()`` commits them). ``controller``: a Python law (see the module's docs), or
+    ``"external"`` for commands given by ``act`` after each ``sense``."""
 
-    def __init__(self, scene: Scene, controller: Optional[Callable] = None, out=None):
-        if controller is None and scene.get("controller") == {"Custom": {"name": "python", "params": {}}}:
-            raise ValueError("scene.controller is 'external': give the function, Simulation(scene, controller=fn)")
+    def __init__(self, scene: Scene, controller=None, out=None):
+        if controller is None and scene.get("controller") in _PYTHON_LAWS:
+            controller = "external"  # the scene was marked: scene.controller = "external"
+        external = isinstance(controller, str) and controller == "external"
+        if isinstance(controller, str) and not external:
+            raise ValueError(f"controller={controller!r}: give a function or \"external\"")
+        if controller is not None and not external and not callable(controller):
+            raise TypeError(f"controller must be a function or \"external\", got {type(controller).__name__}")
         self.scene = scene
         law = None
-        if controller is not None:
+        if callable(controller):
             # Lists, ints and float32 arrays are accepted: the Rust side reads float64.
             def law(obs, f=controller):
                 return np.ascontiguousarray(f(obs), dtype=np.float64)
 
-        self._inner = _Simulation(scene._inner, law, None if out is None else str(out))
+        self._inner = _Simulation(scene._inner, law, None if out is None else str(out), external)
 
     def step(self, n: int = 1) -> None:
+        """Advances ``n`` steps (finishing first a step ``sense`` began). Ctrl-C stops it at
+        a step boundary with KeyboardInterrupt; the summary then says "interrupted"."""
         self._inner.step(n)
+
+    def sense(self) -> np.ndarray:
+        """Runs the first half of the next step (events due, supervisor, broadcast, sensing)
+        and returns the ``(N, 5)`` rows each robot's controller reads at it."""
+        return self._inner.sense()
+
+    def act(self, commands) -> None:
+        """Finishes the step ``sense`` began with these ``(N, 2)`` commands (forces, N, or
+        wheel torques, N m), clamped as a Python law's are."""
+        self._inner.act(np.ascontiguousarray(commands, dtype=np.float64))
+
+    mid_step = property(lambda self: self._inner.mid_step, doc="a step begun by sense() awaits act()")
 
     def run(self, steps: Optional[int] = None) -> None:
         """Runs ``steps`` steps (default: the rest of the scene's duration)."""
@@ -145,7 +179,9 @@ class Simulation:
         return self._inner.robot_states()
 
     def measurements(self) -> np.ndarray:
-        """``(N, 5)``: each robot's own ``vx, vy, heading, v_des, phi`` now (ideal sensors)."""
+        """``(N, 5)``: what each robot's sensors hold, ``vx, vy, heading, v_des, phi`` (the
+        rows a law is given): after ``sense()``, the step begun; after a whole step, the
+        readings that step began with."""
         return self._inner.measurements()
 
     def limits(self) -> list:

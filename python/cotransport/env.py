@@ -2,18 +2,19 @@
 and a single-agent Gymnasium ``Env`` for the whole team.
 
 Each agent observes only its own robot: ``vx, vy, heading, v_des, phi`` (its velocity, m/s,
-its heading, rad, and the target in its receiver, m/s and rad) at the state the step ended
-in, as ideal sensors read them (``Simulation.measurements``: with ideal sensors, what a
-Python law is given at the next step). Its action is its force (world frame, N, each
+its heading, rad, and the target in its receiver, m/s and rad), exactly what its sensors
+read at the start of the step its action is for, noise, bias and filter included
+(``Simulation.sense``: a point mass's velocity and heading sensors, a differential-drive
+robot's state estimate). Its action is its force (world frame, N, each
 component within ``max_force``; the Rust side clamps the norm, so the Box's corners act as
 its edge) or, for a differential-drive robot, its wheel torques (right, left, N m, within
 ``max_torque``).
 
 Reward (the same for every agent, the team's): minus the load's speed error along and
-across the target, ``-(|v . e_phi - v_des| + |v . e_phi^perp|) / v_des`` (1/s scale), minus
+across the target, ``-(|v . e_phi - v_des| + |v . e_phi^perp|) / max(|v_des|, 1e-3)``, minus
 ``internal_weight`` times the internal force of the step's applied forces (the sum of their
 norms less the norm of their sum, N, ``load.csv``'s ``internal_force``), against the
-broadcast command in force. Episodes last the scene's duration
+broadcast command that was in force during the step. Episodes last the scene's duration
 (truncation); a simulation failure terminates them with a reward of -100.
 """
 
@@ -23,28 +24,35 @@ import functools
 
 import numpy as np
 
-from . import Scene, Simulation, SimulationError
+from . import Scene, Simulation, SimulationError, _core
 
 try:
     import gymnasium
     from gymnasium import spaces
 except ImportError:  # pragma: no cover
-    gymnasium = None
+    gymnasium = spaces = None
 try:
     from pettingzoo import ParallelEnv
 except ImportError:  # pragma: no cover
     ParallelEnv = object
 
 
+def _rewards(vx, vy, v_des, phi, internal_n, internal_weight: float) -> np.ndarray:
+    """The team reward of each environment (arrays of the load's velocity, m/s, the command in
+    force, m/s and rad, and the internal force, N): one formula for every environment class."""
+    c, s = np.cos(phi), np.sin(phi)
+    along = vx * c + vy * s - v_des
+    across = -vx * s + vy * c
+    scale = np.maximum(np.abs(v_des), 1e-3)
+    return -(np.abs(along) + np.abs(across)) / scale - internal_weight * internal_n
+
+
 def _team_reward(sim: Simulation, internal_weight: float) -> float:
     state = sim.load_state()
     v_des, phi = sim.command()
-    e = np.array([np.cos(phi), np.sin(phi)])
-    v = np.array([state["vx"], state["vy"]])
-    along = v @ e - v_des
-    across = v @ np.array([-e[1], e[0]])
-    scale = max(abs(v_des), 1e-3)
-    return float(-(abs(along) + abs(across)) / scale - internal_weight * sim.internal_force())
+    r = _rewards(np.array([state["vx"]]), np.array([state["vy"]]), np.array([v_des]), np.array([phi]),
+                 np.array([sim.internal_force()]), internal_weight)
+    return float(r[0])
 
 
 class CotransportParallelEnv(ParallelEnv):
@@ -58,10 +66,8 @@ class CotransportParallelEnv(ParallelEnv):
         self.max_steps = max_steps if max_steps is not None else self.scene.duration_steps
         self.possible_agents = [f"robot_{i}" for i in range(self.scene.robots)]
         self.agents = []
-        self._actions = None
         self.sim = None
-        probe = Simulation(self.scene, controller=lambda obs: np.zeros((len(obs), 2)))
-        self._limits = probe.limits()
+        self._limits = Simulation(self.scene, controller="external").limits()
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent):
@@ -72,11 +78,9 @@ class CotransportParallelEnv(ParallelEnv):
         limit = self._limits[self.possible_agents.index(agent)]
         return spaces.Box(-limit, limit, shape=(2,), dtype=np.float64)
 
-    def _law(self, obs):
-        return self._actions
-
     def _observations(self):
-        obs = self.sim.measurements()
+        # The first half of the next step: what each robot's controller reads at it.
+        obs = self.sim.sense()
         return {a: obs[i].copy() for i, a in enumerate(self.agents)}
 
     def reset(self, seed=None, options=None):
@@ -85,21 +89,21 @@ class CotransportParallelEnv(ParallelEnv):
             scene = scene.copy()
             scene.set("sim.seed", int(seed))
         self.agents = list(self.possible_agents)
-        self._actions = np.zeros((len(self.agents), 2))
-        self.sim = Simulation(scene, controller=self._law)
+        self.sim = Simulation(scene, controller="external")
         return self._observations(), {a: {} for a in self.agents}
 
     def step(self, actions):
-        self._actions = np.array([np.asarray(actions.get(a, (0.0, 0.0)), dtype=np.float64) for a in self.possible_agents])
+        commands = np.array([np.asarray(actions.get(a, (0.0, 0.0)), dtype=np.float64) for a in self.possible_agents])
         terminated = False
+        agents = list(self.agents)
         try:
-            self.sim.step()
+            self.sim.act(commands)
             reward = _team_reward(self.sim, self.internal_weight)
+            obs = self._observations()
         except SimulationError:
             terminated, reward = True, -100.0
+            obs = {a: np.zeros(5) for a in agents}
         truncated = self.sim.steps >= self.max_steps
-        agents = list(self.agents)
-        obs = {a: np.zeros(5) for a in agents} if terminated else self._observations()
         rewards = {a: reward for a in agents}
         terminations = {a: terminated for a in agents}
         truncations = {a: truncated and not terminated for a in agents}
@@ -136,3 +140,75 @@ if gymnasium is not None:
             a0 = self._env.possible_agents[0]
             flat = np.concatenate([obs[a] for a in self._env.possible_agents])
             return flat, rewards[a0], term[a0], trunc[a0], {}
+
+
+class CotransportVecEnv:
+    """``num_envs`` copies of a scene (or the ``scenes`` given, all with the same number of
+    robots) stepped in one call on Rust threads (``cotransport._core.Batch``): for training
+    loops that want ``(E, N, ...)`` arrays instead of dicts.
+
+    ``reset(seed)`` starts environment ``e`` with ``sim.seed = seed + e`` and returns the
+    observations ``(E, N, 5)`` (each robot's own sensor rows, as the ``ParallelEnv`` gives
+    them). ``step(actions)`` takes ``(E, N, 2)`` (forces, N, or wheel torques, N m) and
+    returns ``obs, rewards (E,), terminated (E,), truncated (E,), infos``: the
+    ``ParallelEnv``'s reward and episode rules, per environment. An environment that ends is
+    reset in the same call with its seed plus ``E``; its last observation is in
+    ``infos["final_obs"][e]`` (with ``infos["_final_obs"]`` the mask), under the names
+    Gymnasium 1.x's vector environments use in their same-step autoreset mode; here it is one
+    float array, zeros for the environments that go on (Gymnasium's is an object array with
+    None, beside a ``final_info``). ``max_steps`` defaults to the first scene's duration, for every
+    environment.
+    """
+
+    def __init__(self, scene: Scene | None = None, num_envs: int = 8, internal_weight: float = 0.1,
+                 max_steps: int | None = None, threads: int | None = None, scenes=None):
+        self.scenes = list(scenes) if scenes is not None else [scene if scene is not None else Scene.default()] * num_envs
+        if not self.scenes:
+            raise ValueError("CotransportVecEnv needs at least one scene")
+        self.num_envs = len(self.scenes)
+        self.internal_weight = internal_weight
+        self.max_steps = max_steps if max_steps is not None else self.scenes[0].duration_steps
+        self.threads = threads
+        self.num_agents = self.scenes[0].robots
+        limits = np.asarray(Simulation(self.scenes[0], controller="external").limits(), dtype=np.float64)
+        if spaces is not None:
+            self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(self.num_agents, 5), dtype=np.float64)
+            high = np.repeat(limits[:, None], 2, axis=1)
+            self.single_action_space = spaces.Box(-high, high, dtype=np.float64)
+        self._batch = None
+        self._seeds = None
+
+    def _seeded(self, k: int, seed: int):
+        scene = self.scenes[k].copy()
+        scene.set("sim.seed", int(seed))
+        return scene._inner
+
+    def reset(self, seed: int | None = None, options=None):
+        base = int(seed) if seed is not None else int(self.scenes[0].get("sim.seed"))
+        self._seeds = np.array([base + k for k in range(self.num_envs)], dtype=np.uint64)
+        scenes = [self._seeded(k, s) for k, s in enumerate(self._seeds)]
+        self._batch = _core.Batch(scenes, self.threads)
+        return self._batch.observations(), {}
+
+    def step(self, actions):
+        if self._batch is None:
+            raise RuntimeError("call reset() first")
+        actions = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, self.num_agents, 2)
+        batch = self._batch
+        batch.act(actions)
+        loads, commands = batch.loads(), batch.commands()
+        rewards = _rewards(loads[:, 4], loads[:, 5], commands[:, 0], commands[:, 1], batch.internal_forces(),
+                           self.internal_weight)
+        terminated = np.array([e is not None for e in batch.errors()])
+        rewards[terminated] = -100.0
+        truncated = (np.array(batch.steps()) >= self.max_steps) & ~terminated
+        obs = batch.observations()
+        infos = {}
+        done = terminated | truncated
+        if done.any():
+            infos = {"final_obs": np.where(done[:, None, None], obs, 0.0), "_final_obs": done}
+            ended = np.flatnonzero(done)
+            self._seeds[ended] += np.uint64(self.num_envs)
+            batch.reset(ended.tolist(), [int(s) for s in self._seeds[ended]])
+            obs = batch.observations()
+        return obs, rewards, terminated, truncated, infos

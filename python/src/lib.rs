@@ -9,22 +9,26 @@
 //! measurements and target (`vx, vy, heading, v_des, phi`: m/s, m/s, rad, m/s, rad) and
 //! takes back an `(N, 2)` array: forces (world frame, N) clamped to each robot's
 //! `max_force` as the Rust laws clamp them, or wheel torques (right, left, N m) clamped to
-//! `max_torque`.
+//! `max_torque`. A simulation driven from outside (`external`) has no function: its step is
+//! split at the sensors (`Simulation::sense`, then `act` with the commands), the way the
+//! environments and [`batch`] step it.
 
 use bevy::math::DVec2;
 use bevy::prelude::*;
-use cotransport::app::{RunStatus, SimError, Simulation as RustSimulation};
+use cotransport::app::{SimError, Simulation as RustSimulation};
 use cotransport::control::custom::{CustomController, Params, register_controller};
-use cotransport::control::{ForceCommand, ForceLimit, TransportTarget, clamp_norm};
+use cotransport::control::{ForceCommand, ForceLimit, SlidingVariables, TransportTarget, clamp_norm};
 use cotransport::physics::{Load, LoadState};
 use cotransport::robot::{DiffDrive, Robot, RobotKinematics, WheelTorques};
 use cotransport::scene::{ControllerSpec, RobotKind, Scene as RustScene};
 use cotransport::schedule::{SimClock, SimStep, SimSystems};
-use cotransport::sensors::{HeadingSensor, VelocitySensor};
+use cotransport::sensors::{HeadingSensor, StateEstimate, VelocitySensor};
 use numpy::{PyArray2, PyReadonlyArray2};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use std::path::PathBuf;
+
+mod batch;
 
 pyo3::create_exception!(
     _core,
@@ -173,10 +177,13 @@ impl Scene {
     }
 }
 
-/// The Python callable of a simulation's Python controller, and the first error it raised.
+/// A simulation's Python controller: the callable (none for an `"external"` team, whose
+/// commands come from `act`), the commands `act` gave for the step in progress, and the
+/// first error the callable raised.
 #[derive(Resource)]
 struct PythonLaw {
-    callback: Py<PyAny>,
+    callback: Option<Py<PyAny>>,
+    pending: Option<Vec<[f64; 2]>>,
     error: Option<PyErr>,
     /// Robots in index order (filled at the first call).
     order: Vec<Entity>,
@@ -205,42 +212,47 @@ impl CustomController for DiffDriveLaw {
     }
 }
 
-/// Each robot's own measurements and target, one row per robot in index order.
-type Measured<'a> = (&'a Robot, &'a VelocitySensor, &'a HeadingSensor, Option<&'a TransportTarget>);
+/// Each robot's own sensor components and target: the velocity and heading sensors of a
+/// point mass, the state estimate (encoders and compass, filtered when noisy) of a
+/// differential-drive robot.
+type Measured<'a> =
+    (&'a Robot, &'a VelocitySensor, &'a HeadingSensor, Option<&'a StateEstimate>, Option<&'a TransportTarget>);
 
-/// A robot's row: `vx, vy, heading` it measured, the `v_des, phi` its receiver holds (NaN for
-/// a robot with no receiver: an intent follower).
-fn row(velocity: DVec2, heading: f64, target: Option<&TransportTarget>) -> [f64; 5] {
+/// A robot's row, `vx, vy, heading, v_des, phi`: what it measured (m/s, m/s, rad) and the
+/// target its receiver holds (m/s, rad; NaN for a robot with none, which under a Python
+/// law does not happen: only the Rust leader–follower laws remove followers' receivers). A point mass gives its velocity and heading sensors; a differential-drive
+/// robot its [`StateEstimate`], what the Rust laws read: its forward speed along its
+/// estimated heading.
+fn row((_, v, h, estimate, target): Measured<'_>) -> [f64; 5] {
     let (v_des, phi) = target.map_or((f64::NAN, f64::NAN), |t| (t.speed, t.direction));
-    [velocity.x, velocity.y, heading, v_des, phi]
+    match estimate {
+        Some(e) => {
+            let v = e.speed * DVec2::from_angle(e.heading);
+            [v.x, v.y, e.heading, v_des, phi]
+        }
+        None => [v.0.x, v.0.y, h.0, v_des, phi],
+    }
 }
+
+/// Why an `"external"` simulation cannot step by itself.
+const EXTERNAL: &str =
+    "this simulation's commands come from outside (controller=\"external\"): step it with sense() and act(commands)";
 
 /// Calls the Python law on the rows; `None` when it raised (the error is kept).
 fn call_law(law: &mut PythonLaw, rows: Vec<[f64; 5]>) -> Option<Vec<[f64; 2]>> {
     if law.error.is_some() {
         return None;
     }
+    let Some(callback) = &law.callback else {
+        law.error = Some(PyRuntimeError::new_err(EXTERNAL));
+        return None;
+    };
     Python::attach(|py| {
         let result = (|| -> PyResult<Vec<[f64; 2]>> {
             let obs = PyArray2::from_vec2(py, &rows.iter().map(|r| r.to_vec()).collect::<Vec<_>>())
                 .map_err(|e| PyValueError::new_err(e.to_string()))?;
-            let out = law.callback.bind(py).call1((obs,))?;
-            let array: PyReadonlyArray2<f64> = out.extract().map_err(|_| {
-                PyValueError::new_err(format!(
-                    "the controller must return a float64 array of shape ({}, 2), got {}",
-                    rows.len(),
-                    out.repr().map(|r| r.to_string()).unwrap_or_default()
-                ))
-            })?;
-            let view = array.as_array();
-            if view.shape() != [rows.len(), 2] {
-                return Err(PyValueError::new_err(format!(
-                    "the controller must return an array of shape ({}, 2), got {:?}",
-                    rows.len(),
-                    view.shape()
-                )));
-            }
-            Ok(view.rows().into_iter().map(|r| [r[0], r[1]]).collect())
+            let out = callback.bind(py).call1((obs,))?;
+            commands_of(&out, rows.len())
         })();
         match result {
             Ok(v) => Some(v),
@@ -252,56 +264,88 @@ fn call_law(law: &mut PythonLaw, rows: Vec<[f64; 5]>) -> Option<Vec<[f64; 2]>> {
     })
 }
 
+/// Reads an `(n, 2)` float64 array of commands.
+fn commands_of(out: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<[f64; 2]>> {
+    let array: PyReadonlyArray2<f64> = out.extract().map_err(|_| {
+        PyValueError::new_err(format!(
+            "the controller must return a float64 array of shape ({n}, 2), got {}",
+            out.repr().map(|r| r.to_string()).unwrap_or_default()
+        ))
+    })?;
+    let view = array.as_array();
+    if view.shape() != [n, 2] {
+        return Err(PyValueError::new_err(format!(
+            "the controller must return an array of shape ({n}, 2), got {:?}",
+            view.shape()
+        )));
+    }
+    Ok(view.rows().into_iter().map(|r| [r[0], r[1]]).collect())
+}
+
 /// Rows keyed by robot index, in index order.
 fn by_index<T>(mut rows: Vec<(usize, T)>) -> Vec<T> {
     rows.sort_by_key(|r| r.0);
     rows.into_iter().map(|r| r.1).collect()
 }
 
-/// Asks the Python law for the team's commands: row `k` of the result is for the `k`-th
-/// robot of `law.order` (robot index order); zeros when the law raised.
-fn ask_law(law: &mut PythonLaw, robots: &Query<(Entity, Measured)>) -> Vec<[f64; 2]> {
+/// The team's commands for this step: those `act` gave, or the Python law's answer to the
+/// rows (zeros when it raised); and the rows. Row `k` is for the `k`-th robot of
+/// `law.order` (robot index order).
+fn ask_law(law: &mut PythonLaw, robots: &Query<(Entity, Measured)>) -> (Vec<[f64; 5]>, Vec<[f64; 2]>) {
     if law.order.is_empty() {
         law.order = by_index(robots.iter().map(|(e, (r, ..))| (r.index, e)).collect());
     }
     // Every robot of the team has the query's components: row k is law.order[k].
-    let rows: Vec<[f64; 5]> = law
-        .order
-        .iter()
-        .map(|&e| {
-            let (_, (_, v, h, t)) = robots.get(e).expect("a robot keeps its sensors");
-            row(v.0, h.0, t)
-        })
-        .collect();
+    let rows: Vec<[f64; 5]> =
+        law.order.iter().map(|&e| row(robots.get(e).expect("a robot keeps its sensors").1)).collect();
     let n = rows.len();
-    call_law(law, rows).unwrap_or_else(|| vec![[0.0; 2]; n])
+    let commands = match law.pending.take() {
+        Some(commands) => commands,
+        None => call_law(law, rows.clone()).unwrap_or_else(|| vec![[0.0; 2]; n]),
+    };
+    (rows, commands)
 }
 
-/// The Python law of a point-mass team: forces, clamped to each robot's limit.
+/// The target a row carries, if its robot has a receiver.
+fn row_target(r: &[f64; 5]) -> Option<TransportTarget> {
+    r[3].is_finite().then(|| TransportTarget { speed: r[3], direction: r[4] })
+}
+
+/// The Python law of a point-mass team: forces, clamped to each robot's limit; and, for
+/// telemetry, the paper's sliding variables (10) of the row it was given.
 fn point_mass_python(
     mut law: ResMut<PythonLaw>,
     robots: Query<(Entity, Measured)>,
-    mut commands: Query<(&ForceLimit, &mut ForceCommand)>,
+    mut commands: Query<(&ForceLimit, &mut ForceCommand, &mut SlidingVariables)>,
 ) {
-    let forces = ask_law(&mut law, &robots);
-    for (&e, u) in law.order.iter().zip(forces) {
-        let Ok((limit, mut command)) = commands.get_mut(e) else { continue };
+    let (rows, forces) = ask_law(&mut law, &robots);
+    for ((&e, u), r) in law.order.iter().zip(forces).zip(rows) {
+        let Ok((limit, mut command, mut s)) = commands.get_mut(e) else { continue };
         let u = DVec2::new(u[0], u[1]);
         command.0 = if u.is_finite() { clamp_norm(u, limit.0) } else { DVec2::ZERO };
+        if let Some(target) = row_target(&r) {
+            *s = cotransport::control::sliding_mode::sliding_variables(DVec2::new(r[0], r[1]), &target);
+        }
     }
 }
 
-/// The Python law of a differential-drive team: wheel torques, each within `max_torque`.
+/// The Python law of a differential-drive team: wheel torques, each within `max_torque`;
+/// and, for telemetry, the heading and speed errors of the estimate it was given.
 fn diff_drive_python(
     mut law: ResMut<PythonLaw>,
     robots: Query<(Entity, Measured)>,
-    mut torques: Query<(&DiffDrive, &mut WheelTorques)>,
+    mut torques: Query<(&DiffDrive, &mut WheelTorques, &mut SlidingVariables)>,
 ) {
-    let out = ask_law(&mut law, &robots);
-    for (&e, [r, l]) in law.order.iter().zip(out) {
-        let Ok((drive, mut tau)) = torques.get_mut(e) else { continue };
+    let (rows, out) = ask_law(&mut law, &robots);
+    for ((&e, [right, left]), r) in law.order.iter().zip(out).zip(rows) {
+        let Ok((drive, mut tau, mut s)) = torques.get_mut(e) else { continue };
         let clamp = |x: f64| if x.is_finite() { x.clamp(-drive.max_torque, drive.max_torque) } else { 0.0 };
-        *tau = WheelTorques { right: clamp(r), left: clamp(l) };
+        *tau = WheelTorques { right: clamp(right), left: clamp(left) };
+        if let Some(target) = row_target(&r) {
+            // The row's velocity is the forward speed along the estimated heading.
+            let speed = DVec2::new(r[0], r[1]).dot(DVec2::from_angle(r[2]));
+            *s = cotransport::control::heading_speed::sliding_variables(r[2], speed, &target);
+        }
     }
 }
 
@@ -318,15 +362,44 @@ fn sim_error(e: SimError) -> PyErr {
     err
 }
 
+/// Whether a Python exception is a KeyboardInterrupt (Ctrl-C).
+fn is_interrupt(e: &PyErr) -> bool {
+    Python::attach(|py| e.is_instance_of::<PyKeyboardInterrupt>(py))
+}
+
 /// A running simulation of a scene.
 #[pyclass(name = "Simulation", module = "cotransport._core", unsendable)]
 struct Simulation {
     inner: Option<RustSimulation>,
     kind: RobotKind,
+    /// The team runs a Python law (a callable, or commands from `act`).
     python_law: bool,
+    /// The commands come from `act` (`controller="external"`), not from a callable.
+    external: bool,
     /// A step failed (or the Python law raised): `finish()` removes the output, as the CLI
     /// does, instead of committing it.
     failed: bool,
+}
+
+/// Steps run between two looks for Ctrl-C (Python's pending signals) in `run` and `step`.
+const SIGNAL_EVERY: u64 = 1_000;
+
+/// Runs `f(value)` with the GIL released, on this thread: `value` (a simulation, a batch's
+/// channels) need not be `Send`, because it never leaves the thread.
+///
+/// # Safety
+/// `value` must hold nothing bound to the GIL (no `Python<'_>`, `Bound`, `Borrowed`), and
+/// `f` must touch Python objects only after taking the GIL back (`Python::attach`).
+unsafe fn detached<T, R: Send>(py: Python<'_>, value: T, f: impl FnOnce(T) -> R + Send) -> R {
+    struct SameThread<T>(T);
+    // SAFETY: `detach` runs its closure on the calling thread, so the value does not cross
+    // threads; the caller vouches that it holds nothing tied to the GIL.
+    unsafe impl<T> Send for SameThread<T> {}
+    let value = SameThread(value);
+    py.detach(move || {
+        let value = value;
+        f(value.0)
+    })
 }
 
 impl Simulation {
@@ -334,28 +407,97 @@ impl Simulation {
         self.inner.as_mut().ok_or_else(|| PyRuntimeError::new_err("this simulation is finished (finish() was called)"))
     }
 
-    fn check_law(&mut self) -> PyResult<()> {
+    fn take_law_error(&mut self) -> Option<PyErr> {
         if !self.python_law {
-            return Ok(());
+            return None;
         }
-        let sim = self.sim()?;
-        match sim.app.world_mut().resource_mut::<PythonLaw>().error.take() {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
+        self.inner.as_mut()?.app.world_mut().resource_mut::<PythonLaw>().error.take()
     }
+
+    /// The outcome of a step (or part of one): the law's error first, then the simulation's;
+    /// either marks the run failed.
+    /// A Ctrl-C that lands inside the Python law (a KeyboardInterrupt it raised) is an
+    /// interruption, not a failure: that step ran with zero commands, the run stops after it.
+    fn outcome(&mut self, r: Result<(), SimError>) -> PyResult<()> {
+        let result = match self.take_law_error() {
+            Some(e) if is_interrupt(&e) => {
+                // (A failure of the same step still counts.)
+                self.failed |= r.is_err();
+                self.sim()?.mark_interrupted(2);
+                return Err(e);
+            }
+            Some(e) => Err(e),
+            None => r.map_err(sim_error),
+        };
+        self.failed |= result.is_err();
+        result
+    }
+
+    /// Looks for Ctrl-C: raises KeyboardInterrupt (or what another Python signal handler
+    /// raised), the run stopped at a step boundary. The summary says "interrupted" from then
+    /// on, even if the run is stepped again.
+    fn signals(&mut self, py: Python<'_>) -> PyResult<()> {
+        if let Err(e) = py.check_signals() {
+            self.sim()?.mark_interrupted(2);
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    /// Runs `n` steps, looking for Ctrl-C: an interrupt stops at a step boundary (the
+    /// summary says "interrupted") and raises KeyboardInterrupt. A Rust law's steps run in
+    /// chunks with the GIL released, the look between chunks; a Python law's one by one with
+    /// it held (the law needs it every step), the look before each.
+    fn advance(&mut self, py: Python<'_>, n: u64) -> PyResult<()> {
+        if self.external {
+            return Err(PyRuntimeError::new_err(EXTERNAL));
+        }
+        let start = std::time::Instant::now();
+        let mut result = Ok(());
+        if self.python_law {
+            for _ in 0..n {
+                result = self.signals(py).and_then(|_| {
+                    let r = self.sim()?.step();
+                    self.outcome(r)
+                });
+                if result.is_err() {
+                    break;
+                }
+            }
+        } else {
+            let mut done = 0;
+            while done < n && result.is_ok() {
+                let chunk = (n - done).min(SIGNAL_EVERY);
+                // SAFETY: a Rust law's simulation holds no Python object (no PythonLaw).
+                let r = unsafe { detached(py, self.sim()?, move |sim| (0..chunk).try_for_each(|_| sim.step())) };
+                done += chunk;
+                result = self.outcome(r).and_then(|_| self.signals(py));
+            }
+        }
+        // Wall time of stepping, for the summary's steps_per_s.
+        self.sim()?.add_wall_time(start.elapsed().as_secs_f64());
+        result
+    }
+}
+
+/// An `(rows, columns)` float64 array.
+fn array2(py: Python<'_>, rows: Vec<Vec<f64>>, columns: usize) -> PyResult<Bound<'_, PyArray2<f64>>> {
+    if rows.is_empty() {
+        return Ok(PyArray2::zeros(py, [0, columns], false));
+    }
+    PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
 #[pymethods]
 impl Simulation {
     /// A simulation of `scene`; with `out`, it streams the command line's files into that
     /// folder (committed by `finish()`); with `controller`, the team runs that Python function
-    /// (see the module's docs).
+    /// (see the module's docs); with `external`, it takes the team's commands from `act`.
     #[new]
-    #[pyo3(signature = (scene, controller = None, out = None))]
-    fn new(scene: &Scene, controller: Option<Py<PyAny>>, out: Option<PathBuf>) -> PyResult<Simulation> {
+    #[pyo3(signature = (scene, controller = None, out = None, external = false))]
+    fn new(scene: &Scene, controller: Option<Py<PyAny>>, out: Option<PathBuf>, external: bool) -> PyResult<Simulation> {
         let mut scene = scene.inner.clone();
-        let python_law = controller.is_some();
+        let python_law = controller.is_some() || external;
         if python_law {
             scene.controller =
                 ControllerSpec::Custom { name: law_name(scene.robot_kind()).into(), params: Params::new() };
@@ -363,7 +505,7 @@ impl Simulation {
             && (name == "python" || name == "python_diff_drive")
         {
             return Err(PyValueError::new_err(format!(
-                "the scene's controller is Custom(name: \"{name}\"): give the function, Simulation(scene, controller=fn)"
+                "the scene's controller is Custom(name: \"{name}\"): give the function, Simulation(scene, controller=fn), or step it yourself with Simulation(scene, controller=\"external\")"
             )));
         }
         let kind = scene.robot_kind();
@@ -371,28 +513,18 @@ impl Simulation {
             Some(dir) => RustSimulation::with_output(&scene, &dir).map_err(|e| PyValueError::new_err(e.to_string()))?,
             None => RustSimulation::try_new(&scene).map_err(sim_error)?,
         };
-        if let Some(callback) = controller {
-            sim.app.world_mut().insert_resource(PythonLaw { callback, error: None, order: Vec::new() });
+        if python_law {
+            let callback = if external { None } else { controller };
+            sim.app.world_mut().insert_resource(PythonLaw { callback, pending: None, error: None, order: Vec::new() });
         }
-        Ok(Simulation { inner: Some(sim), kind, python_law, failed: false })
+        Ok(Simulation { inner: Some(sim), kind, python_law, external, failed: false })
     }
 
-    /// Advances `n` fixed steps (stops at the first failure, raising SimulationError).
+    /// Advances `n` fixed steps (the first from its control on, after `sense()`); stops at
+    /// the first failure, raising SimulationError, or at Ctrl-C (KeyboardInterrupt).
     #[pyo3(signature = (n = 1))]
-    fn step(&mut self, n: u64) -> PyResult<()> {
-        let start = std::time::Instant::now();
-        let mut result = Ok(());
-        for _ in 0..n {
-            let r = self.sim()?.step();
-            if let Err(e) = self.check_law().and(r.map_err(sim_error)) {
-                self.failed = true;
-                result = Err(e);
-                break;
-            }
-        }
-        // Wall time of stepping, for the summary's steps_per_s (as `run` counts its own).
-        self.sim()?.add_wall_time(start.elapsed().as_secs_f64());
-        result
+    fn step(&mut self, py: Python<'_>, n: u64) -> PyResult<()> {
+        self.advance(py, n)
     }
 
     /// Runs `steps` steps (default: the rest of the scene's duration).
@@ -400,17 +532,48 @@ impl Simulation {
     fn run(&mut self, py: Python<'_>, steps: Option<u64>) -> PyResult<()> {
         let sim = self.sim()?;
         let n = steps.unwrap_or_else(|| sim.scene().duration_steps().saturating_sub(sim.steps()));
-        if self.python_law {
-            return self.step(n);
+        self.advance(py, n)
+    }
+
+    /// Runs the first half of the next step (the events due, the supervisor, the broadcast,
+    /// every robot's sensing) and returns what each robot's controller reads at it: the
+    /// `(N, 5)` rows of `measurements()`. `act(commands)` finishes the step (or, with a
+    /// function law or a Rust one, `step()`). A second call before `act` senses nothing new.
+    fn sense<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let sim = self.sim()?;
+        let start = std::time::Instant::now();
+        let r = sim.sense();
+        sim.add_wall_time(start.elapsed().as_secs_f64());
+        self.outcome(r)?;
+        self.measurements(py)
+    }
+
+    /// Finishes the step `sense()` began with these commands, `(N, 2)` (row `i` robot `i`:
+    /// its force, N, or wheel torques, N m), clamped as a Python law's are. Needs a Python
+    /// controller (`controller=fn`, whose answer it replaces for this step, or `"external"`).
+    fn act(&mut self, commands: &Bound<'_, PyAny>) -> PyResult<()> {
+        if !self.python_law {
+            return Err(PyRuntimeError::new_err(
+                "act() needs a Python controller: Simulation(scene, controller=\"external\") or controller=fn",
+            ));
         }
-        let _ = py;
-        let sim = self.inner.as_mut().expect("checked above");
-        let status = sim.run(n).map_err(sim_error);
-        self.failed |= status.is_err();
-        match status? {
-            RunStatus::Complete => Ok(()),
-            RunStatus::Interrupted(signal) => Err(PyRuntimeError::new_err(format!("interrupted by signal {signal}"))),
+        let n = self.sim()?.scene().robots.len();
+        let commands = commands_of(commands, n)?;
+        let sim = self.sim()?;
+        if !sim.mid_step() {
+            return Err(PyRuntimeError::new_err("act() finishes the step sense() began: call sense() first"));
         }
+        sim.app.world_mut().resource_mut::<PythonLaw>().pending = Some(commands);
+        let start = std::time::Instant::now();
+        let r = sim.act();
+        sim.add_wall_time(start.elapsed().as_secs_f64());
+        self.outcome(r)
+    }
+
+    /// Whether `sense()` has begun a step that `act()` has not finished.
+    #[getter]
+    fn mid_step(&mut self) -> PyResult<bool> {
+        Ok(self.sim()?.mid_step())
     }
 
     /// Simulated time, s.
@@ -458,7 +621,10 @@ impl Simulation {
 
     /// The robots' true states, an `(N, 9)` float64 array, row `i` robot `i`: position (m),
     /// velocity (m/s), heading (rad), the sliding variables their laws computed, and their
-    /// commands (forces, N, or wheel torques, N m). See `robot_columns`.
+    /// commands (forces, N, or wheel torques, N m). See `robot_columns`. These are the rows
+    /// `robots.csv` records: the state as the last sensing saw it (the start of the last
+    /// whole step, `time - dt`, or the step `sense()` began), with the commands computed
+    /// from it; `load_state()` is the load now.
     fn robot_states<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let kind = self.kind;
         let sim = self.sim()?;
@@ -492,47 +658,21 @@ impl Simulation {
                 (r.index, v)
             })
             .collect();
-        let rows = by_index(rows);
-        if rows.is_empty() {
-            return Ok(PyArray2::zeros(py, [0, 9], false));
-        }
-        PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+        array2(py, by_index(rows), 9)
     }
 
-    /// Each robot's own measurements and target at the current state (after the last step's
-    /// physics), as ideal sensors read them: an `(N, 5)` float64 array `vx, vy, heading,
-    /// v_des, phi` (row `i` robot `i`; true velocity and heading, m/s and rad, computed as the
-    /// sensing systems compute them; the target in its receiver, NaN without one). With ideal
-    /// sensors it is what a Python law will be given at the next step.
+    /// What each robot's sensors hold, an `(N, 5)` float64 array `vx, vy, heading, v_des,
+    /// phi` (row `i` robot `i`): the rows a Python law is given. After `sense()`, the readings
+    /// of the step begun (the state at `time`); after a whole step, those that step began
+    /// with (one step old). A point mass reads its velocity (m/s) and heading (rad) sensors; a
+    /// differential-drive robot its state estimate (encoders and compass, filtered when the
+    /// scene's sensors are noisy): its forward speed along its estimated heading. The target
+    /// is its receiver's (m/s, rad; every robot has one under a Python law).
     fn measurements<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let world = self.sim()?.app.world_mut();
-        let origin = world.resource::<cotransport::physics::WorldOrigin>().offset;
-        let load = *world.query_filtered::<&LoadState, With<Load>>().single(world).expect("one load");
-        let rotation = DVec2::from_angle(load.theta);
-        let rows: Vec<(usize, Vec<f64>)> = world
-            .query::<(
-                &Robot,
-                &cotransport::robot::Attachment,
-                &RobotKinematics,
-                Option<(&Transform, &bevy_rapier2d::prelude::Velocity)>,
-                Option<&TransportTarget>,
-            )>()
-            .iter(world)
-            .map(|(r, a, k, body, t)| {
-                let now = match (r.kind, body) {
-                    (RobotKind::DiffDrive, Some((transform, v))) => {
-                        cotransport::sensors::body_kinematics(origin, transform, v, k.heading)
-                    }
-                    _ => cotransport::sensors::attached_kinematics(&load, rotation, a.in_body),
-                };
-                (r.index, row(now.velocity, now.heading, t).to_vec())
-            })
-            .collect();
-        let rows = by_index(rows);
-        if rows.is_empty() {
-            return Ok(PyArray2::zeros(py, [0, 5], false));
-        }
-        PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+        let rows: Vec<(usize, Vec<f64>)> =
+            world.query::<Measured>().iter(world).map(|m| (m.0.index, row(m).to_vec())).collect();
+        array2(py, by_index(rows), 5)
     }
 
     /// Each robot's limit: its `max_force` (N) for point masses, `max_torque` (N m) for
@@ -571,10 +711,35 @@ impl Simulation {
         sim.snapshot(&dir).map(|s| s.to_json()).map_err(|e| PyValueError::new_err(e.to_string()))
     }
 
-    /// Ends the run as the command line does: observes the final state, commits the files
-    /// (with `out`) and returns the summary as JSON text. The simulation is closed after it.
+    /// Ends the run as the command line does: observes the final state (after `sense()`,
+    /// the state it sensed; an `"external"` team's final commands are zeros), commits the
+    /// files (with `out`) and returns the summary as JSON text. An error the Python law
+    /// raises at that observation is raised here and the output removed. The simulation is
+    /// closed after it.
     fn finish(&mut self) -> PyResult<String> {
-        let sim = self.inner.take().ok_or_else(|| PyRuntimeError::new_err("this simulation is already finished"))?;
+        let mut law_error = None;
+        if !self.failed {
+            let external = self.external;
+            let sim = self.sim().map_err(|_| PyRuntimeError::new_err("this simulation is already finished"))?;
+            if external {
+                let n = sim.scene().robots.len();
+                sim.app.world_mut().resource_mut::<PythonLaw>().pending = Some(vec![[0.0; 2]; n]);
+            }
+            sim.observe_final();
+            law_error = self.take_law_error();
+        }
+        let mut sim =
+            self.inner.take().ok_or_else(|| PyRuntimeError::new_err("this simulation is already finished"))?;
+        if let Some(e) = law_error {
+            if is_interrupt(&e) {
+                // Ctrl-C at the final observation: the run is kept, as interrupted.
+                sim.mark_interrupted(2);
+                sim.finish().map_err(|e| SimulationError::new_err(e.to_string()))?;
+            } else {
+                sim.abort();
+            }
+            return Err(e);
+        }
         if self.failed {
             sim.abort();
             return Err(PyRuntimeError::new_err(
@@ -670,6 +835,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     register_controller("python_diff_drive", DiffDriveLaw);
     m.add_class::<Scene>()?;
     m.add_class::<Simulation>()?;
+    m.add_class::<batch::Batch>()?;
     m.add_function(wrap_pyfunction!(trials, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(analyze, m)?)?;

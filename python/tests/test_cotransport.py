@@ -73,7 +73,7 @@ def test_a_python_controller_is_clamped_to_each_robots_limit_and_sees_only_rows(
     assert np.allclose(np.linalg.norm(forces, axis=1), limits, rtol=1e-12)
     assert np.allclose(forces[:, 0], forces[:, 1], rtol=1e-12)
     assert seen[0].shape == (scene.robots, 5)
-    # Row i: robot i's own target (the broadcast command) and heading.
+    # Row i: robot i's own target (the broadcast command).
     assert np.allclose(seen[0][:, 3], scene.get("target.speed"))
 
 
@@ -108,8 +108,21 @@ def test_errors_map_to_exceptions_with_the_cli_messages(tmp_path):
     external.controller = "external"
     with pytest.raises(ValueError, match="external"):
         cotransport.trials(external, 2)
-    with pytest.raises(ValueError, match="give the function"):
-        cotransport.Simulation(external)
+    # A scene marked "external" is stepped from outside: sense(), then act(commands).
+    outside = cotransport.Simulation(external)
+    with pytest.raises(RuntimeError, match=r"controller=\"external\"\): step it with sense\(\) and act\(commands\)"):
+        outside.step()
+    with pytest.raises(RuntimeError, match=r"call sense\(\) first"):
+        outside.act(np.zeros((5, 2)))
+    outside.sense()
+    with pytest.raises(ValueError, match=r"shape \(5, 2\)"):
+        outside.act(np.zeros((4, 2)))
+    with pytest.raises(RuntimeError, match=r"act\(\) needs a Python controller"):
+        rust = cotransport.Simulation(scene)
+        rust.sense()
+        rust.act(np.zeros((5, 2)))
+    with pytest.raises(ValueError, match="give a function or"):
+        cotransport.Simulation(scene, controller="sliding")
 
 
 def test_a_simulation_failure_is_a_simulation_error_naming_step_and_entity():
@@ -151,9 +164,12 @@ def test_reset_with_a_seed_replays_an_episode():
     first = episode(3)
     assert env.sim.scene.get("sim.seed") == 3
     assert episode(3) == first
-    # The observations are ideal (noise-free) and this action ignores them, so another seed
-    # replays the same episode too: the seed reaches the scene's sensors, radio and bearings.
-    assert episode(4) == first and env.sim.scene.get("sim.seed") == 4
+    first_obs, _ = env.reset(seed=3)
+    again, _ = env.reset(seed=3)
+    other, _ = env.reset(seed=4)
+    assert all(np.array_equal(first_obs[a], again[a]) for a in env.agents)
+    # The observations are the noisy sensors' readings: another seed, other readings.
+    assert not any(np.array_equal(first_obs[a][:3], other[a][:3]) for a in env.agents)
 
 
 def test_trials_sweeps_analyze_and_plot_are_the_cli_s(tmp_path):
@@ -201,23 +217,184 @@ def test_a_python_law_drives_a_differential_drive_team_within_its_torque_limit()
     assert abs(sim.measurements()[0, 2] - scene.get("load.pose.theta_deg") * np.pi / 180) > 1e-3
 
 
-def test_the_observation_after_a_step_is_what_the_law_is_given_at_the_next():
-    for name in ["paper_point_mass.ron", "paper_pheeno.ron"]:
+def test_sense_then_act_gives_each_robot_what_its_law_reads_and_the_same_run():
+    # A law called by the simulation and the same law driven from outside, through
+    # sense()/act(): the rows sensed are the rows the law is given, noise and filter included,
+    # and the two runs are the same bit for bit.
+    for name in ["paper_point_mass.ron", "paper_experiment.ron"]:
         scene = cotransport.Scene.load(SCENES / name)
         given = []
 
         def law(obs):
             given.append(obs.copy())
-            return np.full((len(obs), 2), 0.002)
+            return np.column_stack([0.002 + 0.01 * obs[:, 2], np.full(len(obs), 0.002)])
 
-        sim = cotransport.Simulation(scene, controller=law)
-        after = []
-        for _ in range(50):
-            sim.step()
-            after.append(sim.measurements())
-        for k in range(49):
-            assert np.array_equal(after[k], given[k + 1]), (name, k)
-        assert not np.array_equal(given[0], given[49])
+        inside = cotransport.Simulation(scene, controller=law)
+        inside.step(60)
+        outside = cotransport.Simulation(scene, controller="external")
+        for k in range(60):
+            obs = outside.sense()
+            assert outside.mid_step
+            assert np.array_equal(obs, given[k]), (name, k)
+            outside.act(np.column_stack([0.002 + 0.01 * obs[:, 2], np.full(len(obs), 0.002)]))
+        assert outside.load_state() == inside.load_state()
+        assert np.array_equal(outside.robot_states(), inside.robot_states())
+        assert not np.array_equal(given[0], given[59])
+    # paper_experiment's sensors are noisy: a robot's row heading is its filtered compass,
+    # not its true heading (both of the step sensed: robot_states are recorded at sensing).
+    outside.sense()
+    truth = outside.robot_states()
+    assert np.all(np.abs(outside.measurements()[:, 2] - truth[:, 4]) > 1e-6)
+    # A function law's simulation: step() finishes a step sense() began, the same as a whole one.
+    whole = cotransport.Simulation(scene, controller=law)
+    whole.step(3)
+    split = cotransport.Simulation(scene, controller=law)
+    split.step(2)
+    split.sense()
+    split.step()
+    assert split.steps == 3 and split.load_state() == whole.load_state() and not split.mid_step
+
+
+def test_a_differential_drive_row_is_the_state_estimate_and_its_sliding_variables_are_recorded(tmp_path):
+    import pandas as pd
+
+    scene = cotransport.Scene.load(SCENES / "paper_experiment.ron")
+    given = []
+
+    def law(obs):
+        given.append(obs.copy())
+        return np.full((len(obs), 2), 0.002)
+
+    sim = cotransport.Simulation(scene, controller=law, out=tmp_path / "run")
+    sim.step(400)
+    sim.finish()
+    rows = pd.read_csv(tmp_path / "run" / "robots.csv")
+    every = round(scene.get("sim.record_interval") / scene.dt)
+    checked = 0
+    for step in range(0, 400, every):
+        obs = given[step]
+        recorded = rows[np.isclose(rows["t"], step * scene.dt)].sort_values("robot")
+        speed = obs[:, 0] * np.cos(obs[:, 2]) + obs[:, 1] * np.sin(obs[:, 2])
+        # The row is what robots.csv records as the estimate (printed to 9 decimals: 5e-10).
+        assert np.allclose(recorded["est_heading"], obs[:, 2], rtol=0, atol=6e-10)
+        assert np.allclose(recorded["est_speed"], speed, rtol=0, atol=6e-10)
+        # s1, s2: the heading and speed errors of that estimate against the target.
+        assert np.allclose(recorded["s_h"], np.angle(np.exp(1j * (obs[:, 2] - obs[:, 4]))), rtol=0, atol=6e-10)
+        assert np.allclose(recorded["s_v"], speed - obs[:, 3], rtol=0, atol=6e-10)
+        checked += 1
+    assert checked >= 4 and np.abs(rows["est_speed"]).max() > 1e-3
+
+
+def test_the_sliding_variables_of_a_python_point_mass_law_are_the_papers():
+    scene = cotransport.Scene.default()
+    rust = cotransport.Simulation(scene)
+    python = cotransport.Simulation(scene, controller=cotransport.sliding_mode(k1=0.4, k2=0.4, eps1=0.01, eps2=0.01))
+    for _ in range(20):
+        rust.step(10)
+        python.step(10)
+        a, b = rust.robot_states()[:, 5:7], python.robot_states()[:, 5:7]
+        assert np.allclose(a, b, rtol=0, atol=1e-12), (a, b)
+    assert np.abs(a).max() > 1e-3
+
+
+def test_a_snapshot_the_summary_so_far_and_paths_with_a_star(tmp_path):
+    scene = cotransport.Scene.default()
+    scene.set("robots.*.mass", 0.2)
+    assert [scene.get(f"robots.{i}.mass") for i in range(scene.robots)] == [0.2] * scene.robots
+    scene.set("robots.1.max_force", 0.3)
+    assert scene.get("robots.1.max_force") == 0.3 and scene.get("robots.0.max_force") != 0.3
+    with pytest.raises(ValueError, match=r"robots.9.mass: '9' is not an index of a list of 5"):
+        scene.set("robots.9.mass", 1.0)
+    sim = cotransport.Simulation(scene, out=tmp_path / "run")
+    sim.run(500)
+    so_far = sim.summary()
+    assert so_far["completed_steps"] == 500 and so_far["status"] == "complete"
+    written = sim.write(tmp_path / "snap")
+    assert written["completed_steps"] == 500
+    lines = (tmp_path / "snap" / "load.csv").read_text().splitlines()
+    assert float(lines[-1].split(",")[0]) <= 500 * scene.dt + 1e-12 and len(lines) > 10
+    assert json.loads((tmp_path / "snap" / "summary.json").read_text())["completed_steps"] == 500
+    sim.run(500)
+    final = sim.finish()
+    assert final["completed_steps"] == 1000 and (tmp_path / "run" / "summary.json").exists()
+    with pytest.raises(RuntimeError, match="finished"):
+        sim.step()
+
+
+def test_an_exception_inside_the_law_is_raised_and_the_output_removed(tmp_path):
+    calls = []
+
+    def law(obs):
+        calls.append(1)
+        if len(calls) == 4:
+            raise ZeroDivisionError("the law's own bug")
+        return np.zeros((len(obs), 2))
+
+    sim = cotransport.Simulation(cotransport.Scene.default(), controller=law, out=tmp_path / "a")
+    with pytest.raises(ZeroDivisionError, match="the law's own bug"):
+        sim.step(10)
+    assert sim.steps == 4  # the step whose control raised still ran, with zero commands
+    with pytest.raises(RuntimeError, match="failed"):
+        sim.finish()
+    assert not (tmp_path / "a" / "summary.json").exists()
+
+    # Raised at finish()'s final observation: reported, and the files not committed.
+    calls.clear()
+
+    def late(obs):
+        calls.append(1)
+        if len(calls) == 6:
+            raise KeyError("at the final observation")
+        return np.zeros((len(obs), 2))
+
+    sim = cotransport.Simulation(cotransport.Scene.default(), controller=late, out=tmp_path / "b")
+    sim.step(5)
+    with pytest.raises(KeyError, match="at the final observation"):
+        sim.finish()
+    assert not (tmp_path / "b" / "summary.json").exists()
+
+
+def test_ctrl_c_stops_a_long_run_at_a_step_boundary_with_the_gil_released(tmp_path):
+    import signal
+    import threading
+
+    sim = cotransport.Simulation(cotransport.Scene.default())
+    # The timer's thread runs only if run() releases the GIL; the interrupt is seen only if
+    # run() looks for pending signals.
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(3_000_000)
+    timer.join()
+    assert 0 < sim.steps < 3_000_000
+    summary = sim.summary()
+    assert summary["status"] == "interrupted" and summary["completed_steps"] == sim.steps
+    # Under a Python law the interrupt mostly lands inside the law: still an interruption
+    # (not a failure), and the run's files are committed.
+    out = tmp_path / "law"
+    law = cotransport.Simulation(cotransport.Scene.default(), controller=cotransport.sliding_mode(), out=out)
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        law.run(3_000_000)
+    timer.join()
+    assert 0 < law.steps < 3_000_000
+    final = law.finish()
+    assert final["status"] == "interrupted" and (out / "summary.json").exists()
+
+
+def test_an_external_simulation_finishes_with_zero_final_commands(tmp_path):
+    sim = cotransport.Simulation(cotransport.Scene.default(), controller="external", out=tmp_path / "run")
+    for _ in range(10):
+        sim.sense()
+        sim.act(np.full((5, 2), 0.05))
+    summary = sim.finish()
+    assert summary["completed_steps"] == 10 and summary["controller"] == "python"
+    lines = (tmp_path / "run" / "robots.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    first, last = lines[1].split(","), lines[-1].split(",")
+    ux = header.index("ux")
+    assert float(first[ux]) == 0.05 and float(last[ux]) == 0.0 and float(last[0]) == pytest.approx(0.01)
 
 
 def test_the_team_reward_uses_the_applied_internal_force():
@@ -230,3 +407,80 @@ def test_the_team_reward_uses_the_applied_internal_force():
     _, r_together, *_ = env.step({a: np.array([0.1, 0.0]) for a in env.agents})
     assert env.sim.internal_force() < 1e-12
     assert r_apart["robot_0"] < r_together["robot_0"] - 0.39
+
+
+def test_the_vectorized_env_steps_like_separate_envs_and_resets_what_ends():
+    from cotransport.env import CotransportVecEnv
+
+    # A command that changes at 10 ms (the reward is taken against the command in force
+    # during the step) and a world so small that environment 0, pushed hard, leaves it.
+    scene = cotransport.Scene.default()
+    scene.set("events", [{"at": 0.01, "event": {"SetTarget": {"speed": 0.05, "direction_deg": 90.0}}}])
+    scene.set("sim.world_radius", 0.05)
+    e, steps = 3, 800
+    vec = CotransportVecEnv(scene, num_envs=e, max_steps=steps, threads=2)
+    singles = [CotransportParallelEnv(scene, max_steps=steps) for _ in range(e)]
+    obs, _ = vec.reset(seed=10)
+    single_obs = [env.reset(seed=10 + k)[0] for k, env in enumerate(singles)]
+    assert obs.shape == (e, 5, 5) and vec._batch.threads == 2
+    stacked = lambda k: np.stack([single_obs[k][a] for a in singles[k].possible_agents])
+    limit = vec.single_action_space.high
+    actions = np.zeros((e,) + limit.shape)
+    actions[0, :, 0] = limit[:, 0]
+    ended_at = None
+    for step in range(steps):
+        for k in range(e):
+            assert np.array_equal(obs[k], stacked(k)), (step, k)
+        obs, rewards, terminated, truncated, infos = vec.step(actions)
+        if step == 20:
+            assert np.allclose(vec._batch.commands()[:, 1], np.pi / 2)
+        for k, env in enumerate(singles):
+            o, r, term, trunc, _ = env.step({a: actions[k, i] for i, a in enumerate(env.possible_agents)})
+            assert (rewards[k], terminated[k], truncated[k]) == (r["robot_0"], term["robot_0"], trunc["robot_0"]), (step, k)
+            single_obs[k] = o
+        if terminated[0]:
+            # Environment 0 left the world: -100, zero observations kept, reset with seed 10 + E
+            # while the others go on.
+            assert ended_at is None and rewards[0] == -100.0 and list(infos["_final_obs"]) == [True, False, False]
+            assert np.array_equal(infos["final_obs"][0], stacked(0)) and not infos["final_obs"][1:].any()
+            ended_at = step
+            single_obs[0] = singles[0].reset(seed=10 + e)[0]
+            assert vec._batch.steps()[0] == 0 and vec._batch.steps()[1] == step + 1
+    assert ended_at is not None and 100 < ended_at < steps - 1
+    # The last step truncated environments 1 and 2 (steps) and not 0 (restarted).
+    assert list(truncated) == [False, True, True] and list(infos["_final_obs"]) == [False, True, True]
+    assert np.array_equal(infos["final_obs"][2], stacked(2))
+    fresh = CotransportParallelEnv(scene, max_steps=steps).reset(seed=10 + 2 + e)[0]
+    assert np.array_equal(obs[2], np.stack([fresh[a] for a in fresh]))
+    with pytest.raises(ValueError, match=r"shape \(3, 5, 2\)"):
+        vec._batch.act(np.zeros((3, 5, 3)))
+    with pytest.raises(ValueError, match="reset: no simulation 7 in a batch of 3"):
+        vec._batch.reset([0, 7], [1, 2])
+    with pytest.raises(ValueError, match="same number"):
+        cotransport._core.Batch([scene._inner, cotransport.Scene.load(SCENES / "paper_experiment.ron")._inner])
+
+
+def test_the_vectorized_env_seeds_environment_e_with_seed_plus_e_and_restarts_with_plus_e():
+    from cotransport.env import CotransportVecEnv
+
+    # Noisy sensors: the first readings depend on the seed.
+    scene = cotransport.Scene.load(SCENES / "paper_experiment.ron")
+    vec = CotransportVecEnv(scene, num_envs=2, max_steps=3, threads=1)
+    obs, _ = vec.reset(seed=5)
+    rows = lambda seed: np.stack(list(CotransportParallelEnv(scene, max_steps=3).reset(seed=seed)[0].values()))
+    assert np.array_equal(obs[0], rows(5)) and np.array_equal(obs[1], rows(6))
+    assert not np.array_equal(obs[0][:, :3], obs[1][:, :3])
+    for _ in range(3):
+        obs, _, _, truncated, _ = vec.step(np.zeros((2, 4, 2)))
+    assert truncated.all()
+    assert np.array_equal(obs[0], rows(7)) and np.array_equal(obs[1], rows(8))
+    with pytest.raises(TypeError, match="got int"):
+        cotransport.Simulation(scene, controller=3)
+
+
+def test_under_a_python_law_every_robot_has_the_broadcast_target_whatever_its_role():
+    # Roles are read by the Rust leader-follower laws only (they remove followers' receivers).
+    scene = cotransport.Scene.load(SCENES / "intent_followers.ron")
+    assert scene.get("robots.1.role") == "Follower"
+    rows = cotransport.Simulation(scene, controller="external").sense()
+    assert np.all(rows[:, 3] == scene.get("target.speed")) and np.all(rows[:, 4] == 0.0)
