@@ -23,7 +23,7 @@ use cotransport::robot::{DiffDrive, Robot, RobotKinematics, WheelTorques};
 use cotransport::scene::{ControllerSpec, RobotKind, Scene as RustScene};
 use cotransport::schedule::{SimClock, SimStep, SimSystems};
 use cotransport::sensors::{HeadingSensor, StateEstimate, VelocitySensor};
-use numpy::{PyArray2, PyReadonlyArray2};
+use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use std::path::PathBuf;
@@ -416,6 +416,7 @@ impl Simulation {
 
     /// The outcome of a step (or part of one): the law's error first, then the simulation's;
     /// either marks the run failed.
+    ///
     /// A Ctrl-C that lands inside the Python law (a KeyboardInterrupt it raised) is an
     /// interruption, not a failure: that step ran with zero commands, the run stops after it.
     fn outcome(&mut self, r: Result<(), SimError>) -> PyResult<()> {
@@ -480,12 +481,12 @@ impl Simulation {
     }
 }
 
-/// An `(rows, columns)` float64 array.
+/// An `(rows, columns)` float64 array over the rows' values, laid end to end in one buffer
+/// that numpy takes over (no copy into numpy's own memory).
 fn array2(py: Python<'_>, rows: Vec<Vec<f64>>, columns: usize) -> PyResult<Bound<'_, PyArray2<f64>>> {
-    if rows.is_empty() {
-        return Ok(PyArray2::zeros(py, [0, columns], false));
-    }
-    PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+    let n = rows.len();
+    let flat: Vec<f64> = rows.into_iter().flatten().collect();
+    numpy::PyArray1::from_vec(py, flat).reshape([n, columns])
 }
 
 #[pymethods]
