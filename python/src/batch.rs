@@ -8,9 +8,8 @@
 use crate::{Measured, PythonLaw, Scene, by_index, row};
 use bevy::prelude::*;
 use cotransport::app::Simulation as RustSimulation;
-use cotransport::control::custom::Params;
 use cotransport::physics::{Load, LoadState};
-use cotransport::scene::{ControllerSpec, Scene as RustScene};
+use cotransport::scene::Scene as RustScene;
 use cotransport::schedule::SimClock;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray3};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -53,10 +52,9 @@ struct Worker {
 /// A simulation made to be driven from outside.
 fn external(scene: &RustScene) -> Result<RustSimulation, String> {
     let mut scene = scene.clone();
-    scene.controller =
-        ControllerSpec::Custom { name: crate::law_name(scene.robot_kind()).into(), params: Params::new() };
+    crate::use_python_law(&mut scene);
     let mut sim = RustSimulation::try_new(&scene).map_err(|e| e.to_string())?;
-    sim.app.world_mut().insert_resource(PythonLaw { callback: None, pending: None, error: None, order: Vec::new() });
+    PythonLaw::install(&mut sim, None);
     Ok(sim)
 }
 
@@ -102,7 +100,7 @@ impl Env {
         let c = world.resource::<cotransport::control::BroadcastCommand>().0;
         let mut report = Report {
             rows: Vec::new(),
-            load: [t, s.position.x, s.position.y, s.theta, s.velocity.x, s.velocity.y, s.omega],
+            load: crate::load_row(t, &s),
             internal_n: world.resource::<cotransport::telemetry::Recorder>().metrics.last_internal_n,
             command: [c.speed, c.direction],
             steps: world.resource::<SimClock>().step,

@@ -18,7 +18,7 @@ use bevy::prelude::*;
 use cotransport::app::{SimError, Simulation as RustSimulation};
 use cotransport::control::custom::{CustomController, Params, register_controller};
 use cotransport::control::{ForceCommand, ForceLimit, SlidingVariables, TransportTarget, clamp_norm};
-use cotransport::physics::{Load, LoadState};
+use cotransport::physics::LoadState;
 use cotransport::robot::{DiffDrive, Robot, RobotKinematics, WheelTorques};
 use cotransport::scene::{ControllerSpec, RobotKind, Scene as RustScene};
 use cotransport::schedule::{SimClock, SimStep, SimSystems};
@@ -43,6 +43,20 @@ fn law_name(kind: RobotKind) -> &'static str {
         RobotKind::PointMass => "python",
         RobotKind::DiffDrive => "python_diff_drive",
     }
+}
+
+/// Makes `scene`'s team run the Python law of its kind.
+fn use_python_law(scene: &mut RustScene) {
+    scene.controller = ControllerSpec::Custom { name: law_name(scene.robot_kind()).into(), params: Params::new() };
+}
+
+/// The columns of a load's row ([`load_row`]).
+const LOAD_COLUMNS: [&str; 7] = ["t", "x", "y", "theta", "vx", "vy", "omega"];
+
+/// The load's row at `t` (s): `t`, its CG `x, y` (m), `theta` (rad), `vx, vy` (m/s),
+/// `omega` (rad/s).
+fn load_row(t: f64, s: &LoadState) -> [f64; 7] {
+    [t, s.position.x, s.position.y, s.theta, s.velocity.x, s.velocity.y, s.omega]
 }
 
 /// A scene: parsed, validated, editable by field path.
@@ -168,8 +182,7 @@ impl Scene {
 
     /// Makes the team run a Python controller (`Simulation(scene, controller=fn)`).
     fn use_python_controller(&mut self) {
-        let name = law_name(self.inner.robot_kind()).to_string();
-        self.inner.controller = ControllerSpec::Custom { name, params: Params::new() };
+        use_python_law(&mut self.inner);
     }
 
     fn __repr__(&self) -> String {
@@ -187,6 +200,14 @@ struct PythonLaw {
     error: Option<PyErr>,
     /// Robots in index order (filled at the first call).
     order: Vec<Entity>,
+}
+
+impl PythonLaw {
+    /// Gives `sim` (built with the Python law) its law: `callback`, or none for commands
+    /// from `act`.
+    fn install(sim: &mut RustSimulation, callback: Option<Py<PyAny>>) {
+        sim.app.world_mut().insert_resource(PythonLaw { callback, pending: None, error: None, order: Vec::new() });
+    }
 }
 
 /// A point-mass team's Python law.
@@ -500,8 +521,7 @@ impl Simulation {
         let mut scene = scene.inner.clone();
         let python_law = controller.is_some() || external;
         if python_law {
-            scene.controller =
-                ControllerSpec::Custom { name: law_name(scene.robot_kind()).into(), params: Params::new() };
+            use_python_law(&mut scene);
         } else if let ControllerSpec::Custom { name, .. } = &scene.controller
             && (name == "python" || name == "python_diff_drive")
         {
@@ -515,8 +535,7 @@ impl Simulation {
             None => RustSimulation::try_new(&scene).map_err(sim_error)?,
         };
         if python_law {
-            let callback = if external { None } else { controller };
-            sim.app.world_mut().insert_resource(PythonLaw { callback, pending: None, error: None, order: Vec::new() });
+            PythonLaw::install(&mut sim, if external { None } else { controller });
         }
         Ok(Simulation { inner: Some(sim), kind, python_law, external, failed: false })
     }
@@ -594,19 +613,8 @@ impl Simulation {
     fn load_state(&mut self) -> PyResult<std::collections::BTreeMap<&'static str, f64>> {
         let sim = self.sim()?;
         let t = sim.app.world().resource::<SimClock>().time();
-        let world = sim.app.world_mut();
-        let s = *world.query_filtered::<&LoadState, With<Load>>().single(world).expect("one load");
-        Ok([
-            ("t", t),
-            ("x", s.position.x),
-            ("y", s.position.y),
-            ("theta", s.theta),
-            ("vx", s.velocity.x),
-            ("vy", s.velocity.y),
-            ("omega", s.omega),
-        ]
-        .into_iter()
-        .collect())
+        let row = load_row(t, &sim.load_state());
+        Ok(LOAD_COLUMNS.into_iter().zip(row).collect())
     }
 
     /// The columns of `robot_states()`.

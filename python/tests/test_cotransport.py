@@ -321,15 +321,21 @@ def test_a_snapshot_the_summary_so_far_and_paths_with_a_star(tmp_path):
         sim.step()
 
 
-def test_an_exception_inside_the_law_is_raised_and_the_output_removed(tmp_path):
+def _raising_at(call: int, error: Exception):
+    """A law of zero forces that raises `error` at its `call`-th call."""
     calls = []
 
     def law(obs):
         calls.append(1)
-        if len(calls) == 4:
-            raise ZeroDivisionError("the law's own bug")
+        if len(calls) == call:
+            raise error
         return np.zeros((len(obs), 2))
 
+    return law
+
+
+def test_an_exception_inside_the_law_is_raised_and_the_output_removed(tmp_path):
+    law = _raising_at(4, ZeroDivisionError("the law's own bug"))
     sim = cotransport.Simulation(cotransport.Scene.default(), controller=law, out=tmp_path / "a")
     with pytest.raises(ZeroDivisionError, match="the law's own bug"):
         sim.step(10)
@@ -338,15 +344,9 @@ def test_an_exception_inside_the_law_is_raised_and_the_output_removed(tmp_path):
         sim.finish()
     assert not (tmp_path / "a" / "summary.json").exists()
 
-    # Raised at finish()'s final observation: reported, and the files not committed.
-    calls.clear()
-
-    def late(obs):
-        calls.append(1)
-        if len(calls) == 6:
-            raise KeyError("at the final observation")
-        return np.zeros((len(obs), 2))
-
+    # Raised at finish()'s final observation (the 6th call after 5 steps): reported, and the
+    # files not committed.
+    late = _raising_at(6, KeyError("at the final observation"))
     sim = cotransport.Simulation(cotransport.Scene.default(), controller=late, out=tmp_path / "b")
     sim.step(5)
     with pytest.raises(KeyError, match="at the final observation"):
