@@ -367,8 +367,14 @@ impl Simulation {
             contacts: contacts.contacts,
             max_contact_impulse_n_s: contacts.max_impulse_n_s,
             max_penetration_m: contacts.max_penetration_m,
+            arena: self.scene.arena.is_some(),
             radio: self.scene.radio.clone().filter(|_| self.scene.consensus.is_some()),
             events: world.resource::<Recorder>().timeline.finished(dt),
+            events_not_reached: world.get_resource::<crate::events::Timeline>().map_or_else(Vec::new, |t| {
+                let mut left: Vec<usize> = t.events[t.next..].iter().map(|e| e.1).collect();
+                left.sort_unstable();
+                left
+            }),
             supervisor: world.resource::<Recorder>().timeline.supervisor.clone(),
             wall_s,
             steps_per_s: if wall_s > 0.0 { steps as f64 / wall_s } else { 0.0 },

@@ -154,8 +154,9 @@ pub fn header(scene: &Scene) -> String {
     cols.join(",")
 }
 
-/// The scene each controller runs, validated as a scene file would be.
-pub fn scenes(scene: &Scene, controllers: &[String]) -> Result<Vec<(String, Scene)>, CompareError> {
+/// The scene each controller runs, validated as a scene file would be (for runs of `steps`
+/// steps when given, see [`Scene::from_ron_str_for_steps`]).
+pub fn scenes(scene: &Scene, controllers: &[String], steps: Option<u64>) -> Result<Vec<(String, Scene)>, CompareError> {
     if controllers.is_empty() {
         return Err(input("--controllers: name at least one controller".into()));
     }
@@ -167,8 +168,8 @@ pub fn scenes(scene: &Scene, controllers: &[String]) -> Result<Vec<(String, Scen
         }
         let spec = ControllerSpec::for_key(&key, scene).map_err(|e| input(format!("--controllers: {e}")))?;
         let mut s = scene.clone();
-        s.controller = spec;
-        let s = Scene::from_ron_str(&s.to_ron(), &format!("{} with {key}", scene.name))
+        s.set_controller(spec);
+        let s = Scene::from_ron_str_for_steps(&s.to_ron(), &format!("{} with {key}", scene.name), steps)
             .map_err(|e| input(format!("--controllers: {e}")))?;
         out.push((key, s));
     }
@@ -177,10 +178,11 @@ pub fn scenes(scene: &Scene, controllers: &[String]) -> Result<Vec<(String, Scen
 
 /// Runs the comparison; writes `compare.csv` (and each run's files) under `options.out`.
 pub fn run_compare(scene: &Scene, options: &CompareOptions) -> Result<Vec<CompareRow>, CompareError> {
-    let runs = scenes(scene, &options.controllers)?;
+    let runs = scenes(scene, &options.controllers, options.steps)?;
     let out = &options.out;
     let io =
         |path: &Path, e: std::io::Error| CompareError { message: format!("{}: {e}", path.display()), output: true };
+    crate::telemetry::claim(out, "a comparison").map_err(|e| input(e.to_string()))?;
     std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
     let trials = options.trials.max(1);
     // Every (controller, trial) is one job; the workers take them in turn.

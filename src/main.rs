@@ -60,7 +60,8 @@ struct CompareArgs {
     /// row is their mean).
     #[arg(long, value_name = "K", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     trials: u64,
-    /// Steps per run (default: the scene's duration).
+    /// Steps per run (default: the scene's duration). Events after the run's end do not
+    /// happen: a warning names them, and each run's summary lists them.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100_000_000_000))]
     steps: Option<u64>,
     /// Threads (default: the machine's cores). Results do not depend on it.
@@ -119,7 +120,8 @@ struct SweepArgs {
     /// Output directory for sweep.json and sweep.csv.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// Steps per run (default: each point's scene duration).
+    /// Steps per run (default: each point's scene duration). Events after the run's end do
+    /// not happen: a warning names them, and each point's summary lists them.
     #[arg(long, value_name = "N")]
     steps: Option<u64>,
     /// Threads (default: the machine's cores). Rows do not depend on it.
@@ -205,7 +207,9 @@ struct Cli {
     /// Scene file (RON); the embedded default scene when omitted.
     #[arg(long, value_name = "FILE")]
     scene: Option<PathBuf>,
-    /// Number of fixed steps to run (overrides the scene's duration; at most 1e11).
+    /// Number of fixed steps to run (overrides the scene's duration; at most 1e11). The scene's
+    /// events may then fall after the duration; those after the run's end do not happen: a
+    /// warning names them before the run and summary.json lists them (`events_not_reached`).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100_000_000_000))]
     steps: Option<u64>,
     /// Directory for load.csv, robots.csv, events.csv and summary.json (created if needed).
@@ -304,9 +308,13 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
     let steps = cli.steps.unwrap_or_else(|| scene.duration_steps());
     let seed = cli.seed.unwrap_or(scene.sim.seed);
     let threads = threads(cli.threads);
-    if let Some(dir) = &cli.out {
-        std::fs::create_dir_all(dir).map_err(|e| (2, format!("{}: cannot create directory: {e}", dir.display())))?;
-    }
+    let created = match &cli.out {
+        Some(dir) => {
+            cotransport::telemetry::claim(dir, "trials").map_err(|e| (2, e.to_string()))?;
+            cotransport::telemetry::create_dir(dir).map_err(|e| (2, e.to_string()))?
+        }
+        None => None,
+    };
     let bar = cotransport::sweep::progress_bar(count as u64, !cli.quiet, "trials");
     let trials = cotransport::trials::run_trials_with_progress(
         scene,
@@ -318,7 +326,13 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
         || bar.inc(1),
         cli.inject_panic,
     )
-    .map_err(|e| (1, e.to_string()))?;
+    .map_err(|e| {
+        // A failed trial removes its own files; the folder goes too if this run made it.
+        if let Some(dir) = &cli.out {
+            cotransport::telemetry::remove_created(dir, created.as_deref());
+        }
+        (1, e.to_string())
+    })?;
     bar.finish_and_clear();
     if let Some(dir) = &cli.out {
         trials.write(dir, &scene.name, seed).map_err(|e| (1, e.to_string()))?;
@@ -327,6 +341,7 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
         }
     }
     if !cli.quiet {
+        use cotransport::telemetry::fixed;
         println!("{:>6} {:>20} {:>12} {:>12} {:>12} {:>12}", "trial", "seed", "converged s", "speed m/s", "x m", "y m");
         for ((&k, s), x) in trials.ran.iter().zip(&trials.summaries).zip(&trials.series) {
             let conv = match (s.status, s.converged_at_s, s.inside_layers_since_s) {
@@ -337,20 +352,23 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
             };
             let (xe, ye) = (x.x.last().copied().unwrap_or(0.0), x.y.last().copied().unwrap_or(0.0));
             println!(
-                "{k:>6} {:>20} {conv:>12} {:>12.5} {xe:>12.4} {ye:>12.4}",
-                trials.seeds[k], s.final_speed_along_m_s
+                "{k:>6} {:>20} {conv:>12} {:>12} {:>12} {:>12}",
+                trials.seeds[k],
+                fixed(s.final_speed_along_m_s, 5),
+                fixed(xe, 4),
+                fixed(ye, 4)
             );
         }
         let last = |v: &[f64]| v.last().copied().unwrap_or(0.0);
         let complete = trials.ran.len() - trials.cut.len();
         println!(
-            "final (mean ± std over {complete}): speed {:.4} ± {:.4} m/s, heading {:.2} ± {:.2} deg, y {:.4} ± {:.4} m",
-            last(&trials.speed.mean),
-            last(&trials.speed.std),
-            last(&trials.heading_deg.mean),
-            last(&trials.heading_deg.std),
-            last(&trials.y.mean),
-            last(&trials.y.std)
+            "final (mean ± std over {complete}): speed {} ± {} m/s, heading {} ± {} deg, y {} ± {} m",
+            fixed(last(&trials.speed.mean), 4),
+            fixed(last(&trials.speed.std), 4),
+            fixed(last(&trials.heading_deg.mean), 2),
+            fixed(last(&trials.heading_deg.std), 2),
+            fixed(last(&trials.y.mean), 4),
+            fixed(last(&trials.y.std), 4)
         );
         if let Some(dir) = &cli.out {
             println!("written to {} (trial_NNN/, trials.csv, summary.json)", dir.display());
@@ -387,12 +405,25 @@ fn signal_name(signal: i32) -> &'static str {
     }
 }
 
-fn load_scene(path: Option<&std::path::Path>) -> Result<Scene, (u8, String)> {
-    match path {
-        Some(path) => Scene::load(path),
-        None => Scene::from_ron_str(DEFAULT_SCENE_RON, DEFAULT_SCENE_NAME),
+/// The scene, validated for a run of `steps` steps when given (its events may then fall after
+/// the run's end: a warning names them, unless `quiet`), else for its `sim.duration` (every
+/// event within it).
+fn load_scene(path: Option<&std::path::Path>, steps: Option<u64>, quiet: bool) -> Result<Scene, (u8, String)> {
+    let scene = match path {
+        Some(path) => Scene::load_for_steps(path, steps),
+        None => Scene::from_ron_str_for_steps(DEFAULT_SCENE_RON, DEFAULT_SCENE_NAME, steps),
     }
-    .map_err(|e| (2, e.to_string()))
+    .map_err(|e| (2, e.to_string()))?;
+    if let (Some(n), false) = (steps, quiet) {
+        for i in scene.events_after(n) {
+            eprintln!(
+                "warning: events[{i}] (at {} s) falls after the run's end ({n} steps = {} s): it will not happen (the summary lists it under events_not_reached)",
+                scene.events[i].at,
+                n as f64 * scene.sim.dt
+            );
+        }
+    }
+    Ok(scene)
 }
 
 fn plot(dir: &std::path::Path, formats: cotransport::figures::Formats, quiet: bool) -> Result<(), (u8, String)> {
@@ -410,7 +441,7 @@ fn threads(requested: Option<u64>) -> usize {
 
 fn sweep(args: SweepArgs) -> Result<(), (u8, String)> {
     use cotransport::sweep::{SweepOptions, run_sweep};
-    let scene = load_scene(args.scene.as_deref())?;
+    let scene = load_scene(args.scene.as_deref(), args.steps, args.quiet)?;
     let options = SweepOptions {
         out: args.out.clone(),
         steps: args.steps,
@@ -455,7 +486,7 @@ fn sweep(args: SweepArgs) -> Result<(), (u8, String)> {
 
 fn compare(args: CompareArgs) -> Result<(), (u8, String)> {
     use cotransport::compare::{CompareOptions, run_compare, table};
-    let scene = load_scene(args.scene.as_deref())?;
+    let scene = load_scene(args.scene.as_deref(), args.steps, args.quiet)?;
     let options = CompareOptions {
         controllers: args.controllers.clone(),
         out: args.out.clone(),
@@ -464,7 +495,7 @@ fn compare(args: CompareArgs) -> Result<(), (u8, String)> {
         threads: threads(args.threads),
     };
     // Every controller's scene is checked before anything runs or is written.
-    cotransport::compare::scenes(&scene, &options.controllers).map_err(|e| (2, e.to_string()))?;
+    cotransport::compare::scenes(&scene, &options.controllers, options.steps).map_err(|e| (2, e.to_string()))?;
     handle_interrupts();
     let rows = run_compare(&scene, &options).map_err(|e| (if e.output { 1 } else { 2 }, e.to_string()))?;
     if !args.quiet {
@@ -496,7 +527,7 @@ fn merge(args: MergeArgs) -> Result<(), (u8, String)> {
 
 fn analyze(args: AnalyzeArgs) -> Result<(), (u8, String)> {
     use cotransport::analysis::{AnalysisOptions, analyze};
-    let scene = load_scene(args.scene.as_deref())?;
+    let scene = load_scene(args.scene.as_deref(), None, true)?;
     let options = AnalysisOptions { margin: args.margin, orientations: args.orientations.unwrap_or(0) as usize };
     let analysis = analyze(&scene, &options).map_err(|e| (2, e.to_string()))?;
     if args.json {
@@ -514,7 +545,7 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
     if cli.threads.is_some() && cli.trials.is_none() {
         return Err((2, "--threads needs --trials K (a single run steps on one thread)".into()));
     }
-    let mut scene = load_scene(cli.scene.as_deref())?;
+    let mut scene = load_scene(cli.scene.as_deref(), cli.steps, cli.quiet)?;
     if let Some(count) = cli.trials {
         if count > 1 && !scene.is_random() && !cli.quiet {
             eprintln!(

@@ -76,11 +76,17 @@ fn circular_spread(columns: &[&Vec<f64>]) -> Spread {
             let a = col[i].to_radians();
             (s + a.sin(), c + a.cos())
         });
-        // R floored at 1e-12: headings spread evenly round the circle (R = 0) have the largest
-        // spread there is, not none.
-        let r = ((sin / k).hypot(cos / k)).clamp(1e-12, 1.0);
-        out.mean.push(sin.atan2(cos).to_degrees());
-        out.std.push(if columns.len() > 1 { (-2.0 * r.ln()).sqrt().to_degrees() } else { 0.0 });
+        let mean = sin.atan2(cos);
+        // R = mean of cos(a - mean), with 1 - R summed as 2 sin^2((a - mean) / 2): exact for
+        // identical headings (R = 1, no spread), where |mean unit vector| rounds below 1 and
+        // gave a spread of 1e-6 deg. R floored at 1e-12: headings spread evenly round the
+        // circle (R = 0) have the largest spread there is, not none.
+        let one_less_r =
+            columns.iter().map(|col| 2.0 * ((col[i].to_radians() - mean) / 2.0).sin().powi(2)).sum::<f64>() / k;
+        let r = (1.0 - one_less_r).clamp(1e-12, 1.0);
+        let minus_two_ln_r = -2.0 * (-one_less_r).ln_1p().max(r.ln());
+        out.mean.push(mean.to_degrees());
+        out.std.push(if columns.len() > 1 && minus_two_ln_r > 0.0 { minus_two_ln_r.sqrt().to_degrees() } else { 0.0 });
     }
     out
 }
@@ -185,6 +191,9 @@ pub fn run_trials_with_progress(
     trial_done: impl Fn() + Sync,
     inject_panic: Option<u64>,
 ) -> Result<Trials, RunError> {
+    if let Some(dir) = out {
+        crate::telemetry::claim(dir, "trials").map_err(RunError::Output)?;
+    }
     let seeds: Vec<u64> = (0..count).map(|k| trial_seed(seed, k)).collect();
     let next = AtomicUsize::new(0);
     type Outcome = Option<Result<(Summary, Series), RunError>>;
@@ -285,11 +294,21 @@ impl Trials {
             move |source| OutputError { path, action, source }
         };
         std::fs::create_dir_all(dir).map_err(fail(dir, "create directory"))?;
+        // What an earlier set of trials left that this one does not write: its figures, its
+        // trials beyond this one's count.
+        crate::telemetry::clear_figures(dir)?;
+        for entry in std::fs::read_dir(dir).map_err(fail(dir, "list"))?.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if let Some(k) = name.strip_prefix("trial_").and_then(|k| k.parse::<usize>().ok())
+                && k >= self.seeds.len()
+                && entry.path().is_dir()
+            {
+                std::fs::remove_dir_all(entry.path()).map_err(fail(&entry.path(), "remove an earlier trial"))?;
+            }
+        }
         let mut csv = String::from("t,speed_mean,speed_std,heading_mean,heading_std,x_mean,x_std,y_mean,y_std\n");
         for i in 0..self.t.len().min(self.speed.mean.len()) {
-            csv.push_str(&format!(
-                "{:.4},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9}\n",
-                self.t[i],
+            let cells: Vec<String> = [
                 self.speed.mean[i],
                 self.speed.std[i],
                 self.heading_deg.mean[i],
@@ -297,8 +316,12 @@ impl Trials {
                 self.x.mean[i],
                 self.x.std[i],
                 self.y.mean[i],
-                self.y.std[i]
-            ));
+                self.y.std[i],
+            ]
+            .iter()
+            .map(|&v| crate::telemetry::fixed(v, 9))
+            .collect();
+            csv.push_str(&format!("{:.4},{}\n", self.t[i], cells.join(",")));
         }
         let summary = TrialsSummary {
             scene,

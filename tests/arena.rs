@@ -120,11 +120,26 @@ fn a_load_outside_the_walls_or_on_an_obstacle_is_a_one_line_error() {
     let e = |from: &str, to: &str| Scene::from_ron_str(&base.replace(from, to), "t.ron").unwrap_err().to_string();
     assert_eq!(
         e("obstacles: [Circle(center: (2.5, 0.2), radius: 0.15)]", "walls: Some(Box(2.0, 2.0)), obstacles: []"),
-        "t.ron: invalid scene (1 error): arena.walls: the load's outline at its start reaches outside them, at (1.1000, -0.5000) m"
+        "t.ron: invalid scene (1 error): arena.walls: the load's outline at its start reaches outside them, at (1.0000, -0.5050) m"
     );
     assert_eq!(
         e("Circle(center: (2.5, 0.2), radius: 0.15)", "Circle(center: (0.5, 0.2), radius: 0.15)"),
-        "t.ron: invalid scene (1 error): arena.obstacles[0]: overlaps the load at its start, at (0.6500, 0.2000) m"
+        "t.ron: invalid scene (1 error): arena.obstacles[0]: overlaps the load at its start, at (0.5000, 0.2000) m"
+    );
+    // Shape against shape: a bar through the load with no vertex of either inside the
+    // other (before: accepted, the load thrown 0.58 m sideways at 1.6 m/s in the first steps).
+    assert_eq!(
+        e("Circle(center: (2.5, 0.2), radius: 0.15)", "Box(center: (0.0, 0.0), size: (5.0, 0.05))"),
+        "t.ron: invalid scene (1 error): arena.obstacles[0]: overlaps the load at its start, at (1.0472, -0.0250) m"
+    );
+    // Walls with a 0.1 m slot reaching into the load between its vertices (before: accepted,
+    // then a failure at step 1 with exit 1).
+    assert_eq!(
+        e(
+            "obstacles: [Circle(center: (2.5, 0.2), radius: 0.15)]",
+            "walls: Some(Polygon([(-3.0, -3.0), (0.05, -3.0), (0.05, 0.0), (0.15, 0.0), (0.15, -3.0), (3.0, -3.0), (3.0, 3.0), (-3.0, 3.0)])), obstacles: []"
+        ),
+        "t.ron: invalid scene (1 error): arena.walls: the load's outline at its start reaches outside them, at (0.0500, -0.5525) m"
     );
     assert_eq!(
         e("Circle(center: (2.5, 0.2), radius: 0.15)", "Box(center: (3.0, 0.0), size: (-1.0, 1.0))"),
@@ -276,4 +291,29 @@ fn a_robot_on_an_obstacle_or_beyond_the_walls_and_a_concave_obstacle_are_errors(
         errors(&concave),
         "t.ron: invalid scene (1 error): arena.obstacles[0]: must be convex, with no three vertices in a line (its collider is the convex hull)"
     );
+}
+
+#[test]
+fn a_disc_that_touches_nothing_changes_nothing() {
+    // A point mass's disc is a massless collider of the load's body, far from the post here.
+    // Before, it turned the load-post contact pair round (rapier orders a pair by collider
+    // handles, which followed bevy's archetypes, and the disc's `ChildOf` moved the load into
+    // a newer one than the post's); computed ball against polygon instead of polygon against
+    // ball the contact rounded otherwise in f32, and grew that to a millimetre (post_hit's
+    // penetration 5.66e-5 m became 4.43e-5 m).
+    let plain = common::scene("post_hit.ron");
+    let mut with_disc = plain.clone();
+    with_disc.robots[3].radius = Some(0.05);
+    let with_disc = Scene::from_ron_str(&with_disc.to_ron(), "disc").unwrap();
+    let run = |scene: &Scene| {
+        let mut sim = Simulation::new(scene);
+        sim.run(20_000).unwrap();
+        let state = sim.load_state();
+        (state, sim.finish().unwrap())
+    };
+    let ((a, sa), (b, sb)) = (run(&plain), run(&with_disc));
+    assert_eq!(sa.contacts, 1);
+    assert_eq!((a.position, a.velocity, a.theta, a.omega), (b.position, b.velocity, b.theta, b.omega));
+    assert_eq!(sa.max_penetration_m, sb.max_penetration_m);
+    assert_eq!(sa.contacts, sb.contacts);
 }

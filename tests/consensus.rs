@@ -146,8 +146,12 @@ fn loss_and_delay_slow_the_agreement_down() {
     for s in [&clean, &lossy, &late] {
         assert!(s.agreed_at_s.is_some() && s.final_disagreement_deg < 1e-3, "{s}");
     }
-    // Measured 0.2, 0.5 and 0.4 s: each lost message, and each message a tick late (5 ms late
-    // misses the tick it was sent at and waits for the next), slows the mixing.
+    // The README's 0.2, 0.5 and 0.4 s, to half a radio period (0.05 s at 10 Hz: the agreement
+    // is seen at a tick): each lost message, and each message a tick late (5 ms late misses
+    // the tick it was sent at and waits for the next), slows the mixing.
+    for (s, readme) in [(&clean, 0.2), (&lossy, 0.5), (&late, 0.4)] {
+        assert!((t(s) - readme).abs() <= 0.05, "agreed at {} s against the README's {readme} s", t(s));
+    }
     assert!(t(&lossy) > t(&clean), "loss slows it");
     assert!(t(&late) > t(&clean), "a delay slows it");
 }
@@ -156,9 +160,14 @@ fn loss_and_delay_slow_the_agreement_down() {
 fn an_anchor_keeps_each_estimate_biased_toward_its_measurement() {
     // With beta > 0 the fixed point is x = (I (eps L + beta))^-1 beta m: each robot stays
     // between its measurement and the others', the more the larger beta / eps.
+    // The README's table: disagreement 0.313 / 1.427 / 2.470 deg and mean internal force
+    // 0.0256 / 0.1165 / 0.2028 N at beta 0.02 / 0.1 / 0.19 (0 and 0.0004 N without the
+    // anchor), each to a unit of its last digit.
     let base = common::scene("consensus_5.ron");
     let mut last = -1.0;
-    for beta in [0.0, 0.02, 0.1, 0.19] {
+    for (beta, degrees, newtons) in
+        [(0.0, 0.0, 0.0004), (0.02, 0.313, 0.0256), (0.1, 1.427, 0.1165), (0.19, 2.470, 0.2028)]
+    {
         let mut s = base.clone();
         s.consensus.as_mut().unwrap().beta = beta;
         let (summary, _) = run(&valid(&s), 30_000);
@@ -167,6 +176,8 @@ fn an_anchor_keeps_each_estimate_biased_toward_its_measurement() {
             summary.final_disagreement_deg, summary.mean_internal_force_n
         );
         assert!(summary.final_disagreement_deg > last, "beta {beta}");
+        assert!((summary.final_disagreement_deg - degrees).abs() <= 1e-3, "beta {beta}: {summary}");
+        assert!((summary.mean_internal_force_n - newtons).abs() <= 1e-4, "beta {beta}: {summary}");
         last = summary.final_disagreement_deg;
     }
 }
@@ -304,7 +315,10 @@ fn reached(scene: &Scene, from_s: f64, phi_deg: f64) -> Option<f64> {
 #[test]
 fn intent_followers_converge_to_the_leaders_command_and_help_turn() {
     let scene = common::scene("intent_followers.ron");
-    // Their estimates: within 1 mm/s and 0.5 deg of the leaders' command 5 s after it.
+    // Their estimates reach the velocity the leaders hold, the command less the leaders'
+    // layer lag under the drag (0.1 - 0.1/61 = 0.098361 m/s), 5 s after each command: measured
+    // within 1.4e-7 m/s and 2.5e-4 deg (the README's figures), bounds 3e-7 m/s and 5e-4 deg.
+    let held = 0.1 - 0.1 / 61.0;
     let mut sim = Simulation::new(&scene);
     sim.run(10_000).unwrap();
     let w = |sim: &mut Simulation| -> Vec<DVec2> {
@@ -312,18 +326,24 @@ fn intent_followers_converge_to_the_leaders_command_and_help_turn() {
         let mut q = world.query::<&cotransport::control::intent_follower::IntentEstimate>();
         q.iter(world).map(|e| e.w).collect()
     };
-    for e in w(&mut sim) {
-        assert!((e.length() - 0.1).abs() < 2e-3 && e.y.atan2(e.x).abs() < 0.5f64.to_radians(), "{e:?}");
-    }
+    let worst = |ws: &[DVec2], phi_deg: f64| {
+        ws.iter().fold((0.0f64, 0.0f64), |(s, a), e| {
+            ((e.length() - held).abs().max(s), (e.y.atan2(e.x) - phi_deg.to_radians()).abs().to_degrees().max(a))
+        })
+    };
+    let first = w(&mut sim);
     sim.run(10_000).unwrap();
-    for e in w(&mut sim) {
-        assert!(
-            (e.length() - 0.1).abs() < 2e-3 && (e.y.atan2(e.x) - 45f64.to_radians()).abs() < 0.5f64.to_radians(),
-            "{e:?}"
-        );
+    let second = w(&mut sim);
+    assert_eq!((first.len(), second.len()), (4, 4), "four followers");
+    let (a, b) = (worst(&first, 0.0), worst(&second, 45.0));
+    println!("estimates 5 s after each command: {:.3e} m/s, {:.3e} deg; {:.3e} m/s, {:.3e} deg", a.0, a.1, b.0, b.1);
+    for (speed, angle) in [a, b] {
+        assert!(speed < 3e-7 && angle < 5e-4, "{speed} m/s, {angle} deg");
     }
-    // Against passive followers (no force) and force-amplifying ones: the time the load takes
-    // to settle on the new command at 15 s.
+    // The time the load takes to settle on the new command at 15 s, against passive followers
+    // (no force) and force-amplifying ones: the README's 2-leader, 1 kg row (0.54, 9.0, 0.68 and
+    // 1.03 s), each to 0.02 s (the settling test looks at every step; two 1 ms steps of margin
+    // would do, a tenth of the smallest gap between two of them is taken).
     let ControllerSpec::IntentFollower { leader, .. } = scene.controller.clone() else { unreachable!() };
     let passive = followers(&scene, ControllerSpec::LeaderFollower { leader: leader.clone(), force: 0.0, v_min: 0.02 });
     let amplify =
@@ -340,6 +360,9 @@ fn intent_followers_converge_to_the_leaders_command_and_help_turn() {
             .collect();
     println!("{times:?}");
     let t = |k: usize| times[k].1.unwrap_or(f64::INFINITY);
+    for (k, readme) in [(0, 0.54), (1, 9.0), (2, 0.68), (3, 1.03)] {
+        assert!((t(k) - readme).abs() < 0.02, "{}: {} s against the README's {readme} s", times[k].0, t(k));
+    }
     assert!(t(0) < t(2), "anticipating followers turn the team faster than passive ones");
     assert!(t(1) > t(2), "followers that only filter their velocity resist the turn");
 }

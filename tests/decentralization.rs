@@ -116,3 +116,114 @@ fn perturbing_every_other_entity_leaves_a_robots_command_unchanged() {
     let changed = (0..after.len()).filter(|&k| k != i && after[k].1 != before[k].1).count();
     assert_eq!(changed, after.len() - 1, "the perturbation does change every other robot's command");
 }
+
+/// Runs `system`, changes everything of a differential-drive team that is not robot `i`'s
+/// (the others' state estimates, encoders, targets; the load's state), runs it again, and
+/// returns how many other robots' wheel torques changed; panics if robot `i`'s did.
+fn perturb_diff_drive_but<M>(sim: &mut Simulation, i: usize, system: impl IntoSystem<(), (), M> + Copy) -> usize {
+    use cotransport::robot::WheelTorques;
+    use cotransport::sensors::{StateEstimate, WheelEncoders};
+    let world = sim.app.world_mut();
+    let torques = |world: &mut World| -> Vec<(usize, [f64; 2])> {
+        let mut q = world.query::<(&Robot, &WheelTorques)>();
+        let mut v: Vec<_> = q.iter(world).map(|(r, t)| (r.index, [t.right, t.left])).collect();
+        v.sort_by_key(|x| x.0);
+        v
+    };
+    world.run_system_once(system).unwrap();
+    let before = torques(world);
+    let mut others = world.query::<(&Robot, &mut StateEstimate, &mut WheelEncoders, &mut TransportTarget)>();
+    for (robot, mut estimate, mut encoders, mut target) in others.iter_mut(world) {
+        if robot.index != i {
+            estimate.heading += 1.0 + robot.index as f64;
+            estimate.speed = -0.2;
+            encoders.0.right += 3.0;
+            target.speed = 0.5;
+            target.direction += 2.0;
+        }
+    }
+    for mut state in world.query::<&mut LoadState>().iter_mut(world) {
+        state.velocity = DVec2::new(3.0, 3.0);
+        state.omega = 10.0;
+        state.theta += 1.0;
+    }
+    world.run_system_once(system).unwrap();
+    let after = torques(world);
+    assert_eq!(after[i], before[i], "robot {i}'s torques depend on its own data only");
+    (0..after.len()).filter(|&k| k != i && after[k].1 != before[k].1).count()
+}
+
+#[test]
+fn perturbing_every_other_pheeno_leaves_each_differential_drive_laws_torques_unchanged() {
+    use cotransport::control::heading_speed::heading_speed_control;
+    use cotransport::control::heading_speed_pi::heading_speed_pi_control;
+    use cotransport::scene::{ControllerSpec, Scene};
+    // Mid-transient on the paper's Pheenos (every robot turning toward phi, none saturated
+    // alike), the paper's law and the PI law on the same team.
+    let scene = common::scene("paper_pheeno.ron");
+    let mut sim = Simulation::new(&scene);
+    sim.run(300).unwrap();
+    assert_eq!(perturb_diff_drive_but(&mut sim, 2, heading_speed_control), 4);
+    let mut pi = scene.clone();
+    pi.set_controller(ControllerSpec::HeadingSpeedPI {
+        kp_h: 3.0,
+        ki_h: 0.75,
+        kp_v: 0.9,
+        ki_v: 0.225,
+        accel_limit: None,
+    });
+    let pi = Scene::from_ron_str(&pi.to_ron(), "pi").unwrap();
+    let mut sim = Simulation::new(&pi);
+    sim.run(300).unwrap();
+    assert_eq!(perturb_diff_drive_but(&mut sim, 2, heading_speed_pi_control), 4);
+}
+
+#[test]
+fn perturbing_every_other_robot_leaves_an_intent_followers_command_unchanged() {
+    use cotransport::control::intent_follower::{IntentEstimate, intent_follower_control};
+    let scene = common::scene("intent_followers.ron");
+    let mut sim = Simulation::new(&scene);
+    sim.run(1_500).unwrap();
+    let world = sim.app.world_mut();
+    let commands = |world: &mut World| -> Vec<(usize, DVec2)> {
+        let mut q = world.query::<(&Robot, &ForceCommand)>();
+        let mut v: Vec<_> = q.iter(world).map(|(r, c)| (r.index, c.0)).collect();
+        v.sort_by_key(|x| x.0);
+        v
+    };
+    let followers: Vec<usize> = scene
+        .robots
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.role == cotransport::scene::Role::Follower)
+        .map(|(k, _)| k)
+        .collect();
+    let i = followers[0];
+    world.run_system_once(intent_follower_control).unwrap();
+    let before = commands(world);
+    // Everything that is not follower i: the others' velocity sensors, estimates, limits and
+    // targets (leaders have them), the load's state.
+    let mut others = world.query::<(&Robot, &mut VelocitySensor, &mut ForceLimit, Option<&mut IntentEstimate>)>();
+    for (robot, mut v, mut limit, estimate) in others.iter_mut(world) {
+        if robot.index != i {
+            v.0 = DVec2::new(0.3, -0.2) * (robot.index as f64 + 1.0);
+            limit.0 *= 0.5;
+            if let Some(mut e) = estimate {
+                *e = IntentEstimate { w: DVec2::new(-0.2, 0.4), v_prev: Some(DVec2::new(0.1, 0.1)), used: None };
+            }
+        }
+    }
+    for mut t in world.query::<&mut TransportTarget>().iter_mut(world) {
+        t.speed = 0.5;
+        t.direction += 1.0;
+    }
+    for mut state in world.query::<&mut LoadState>().iter_mut(world) {
+        state.velocity = DVec2::new(3.0, 3.0);
+        state.omega = 10.0;
+    }
+    world.run_system_once(intent_follower_control).unwrap();
+    let after = commands(world);
+    assert_eq!(after[i], before[i], "follower {i}'s command depends on its own data only");
+    let changed = followers.iter().filter(|&&k| k != i && after[k].1 != before[k].1).count();
+    assert_eq!(changed, followers.len() - 1, "the perturbation changes every other follower's command");
+}

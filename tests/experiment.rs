@@ -45,22 +45,28 @@ fn ten_noisy_trials_keep_their_means_on_target_and_spread_with_time() {
     }
     // Each trial's load wanders off the x axis differently (the robots' heading estimates
     // follow their compasses' wandering errors), and the spread of y grows with time
-    // (Fig. 11). Measured with this seed: 4.5, 11.3 and 26.2 mm at 10, 20 and 30 s.
+    // (Fig. 11). Measured with this seed: 4.47, 11.99 and 28.98 mm at 10, 20 and 30 s (the
+    // README's 4.5, 12.0 and 29.0 mm, asserted to half a unit of their last digit).
     let (y10, y20, y30) = (trials.y.std[i10], trials.y.std[i20], trials.y.std[end]);
     println!(
         "std of y: {y10:.5} m at 10 s, {y20:.5} m at 20 s, {y30:.5} m at 30 s; final speed {:.4} ± {:.4} m/s, heading {:.3} ± {:.3} deg",
         trials.speed.mean[end], trials.speed.std[end], trials.heading_deg.mean[end], trials.heading_deg.std[end]
     );
     assert!(y20 > 1.5 * y10 && y30 > 1.5 * y20, "spread of y: {y10}, {y20}, {y30} m at 10, 20, 30 s");
+    for (y, readme) in [(y10, 4.5e-3), (y20, 12.0e-3), (y30, 29.0e-3)] {
+        assert!((y - readme).abs() <= 0.05e-3, "spread of y {y} m against the README's {readme} m");
+    }
     // The compass's random walk is what spreads them: without it (the same seeds, every
-    // other error as it was) the spread at 30 s is a fraction of it. Measured: 3.7 mm, 0.14 of it.
+    // other error as it was) the spread at 30 s is a fraction of it. Measured: 3.08 mm, 0.11
+    // of it (the README's 3.1 mm).
     let mut still = scene.clone();
     still.sensors.as_mut().unwrap().compass_walk_deg_per_sqrt_s = 0.0;
     let without = run_trials(&still, still.duration_steps(), 10, 2026, 2, None).unwrap();
     let y30_still = without.y.std[end];
     println!("std of y at 30 s without the compass walk: {y30_still:.5} m ({:.2} of it with)", y30_still / y30);
-    // Bound: half of it (measured 0.14).
+    // Bound: half of it (measured 0.11).
     assert!(y30_still < 0.5 * y30, "without the walk {y30_still} m, with it {y30} m");
+    assert!((y30_still - 3.1e-3).abs() <= 0.05e-3, "without the walk {y30_still} m against the README's 3.1 mm");
 }
 
 #[test]

@@ -1,13 +1,18 @@
 //! Property tests: structurally valid scenes drawn across the whole valid range of every field
-//! (`scene::validate::ranges`) are accepted by validation, build, and step without a panic,
-//! ending either finite or with a named `SimError`. proptest prints the failing scene (shrunk)
-//! when one is found.
+//! (`scene::validate::ranges`), with events, an arena, bearings with a radio and consensus, and
+//! a waypoint supervisor drawn too, are accepted by validation, build, and step without a
+//! panic, ending either finite or with a named `SimError`. proptest prints the failing scene
+//! (shrunk) when one is found.
 
 use cotransport::app::Simulation;
+use cotransport::arena::{ArenaSpec, ObstacleSpec, WallsSpec};
+use cotransport::events::{EventSpec, TimedEvent};
+use cotransport::radio::{BearingSpec, ConsensusGains, RadioSpec};
 use cotransport::scene::{
     ControllerSpec, DiffDriveSpec, LoadSpec, PoseSpec, RobotKind, RobotSpec, Scene, ShapeSpec, SimSettings, TargetSpec,
 };
 use cotransport::sensors::noise::SensorSpec;
+use cotransport::supervisor::SupervisorSpec;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
@@ -93,7 +98,128 @@ fn robot() -> impl Strategy<Value = RobotDraw> {
     (0.0..1.0f64, 0.0..std::f64::consts::TAU, log(1e-6, 1e6), log(1e-9, 1e6), -3600.0..3600.0f64, drive())
 }
 
+/// One event's draws: its time (a fraction of the run), its kind, a robot (a fraction of the
+/// team), and three numbers for its values.
+type EventDraw = (f64, usize, f64, f64, f64, f64);
+
+/// A supervisor's draws: its waypoints, its speed and tolerance (unit draws), its period and
+/// latency in steps.
+type SupervisorDraw = (Vec<(f64, f64)>, f64, f64, u64, u64);
+
+/// What a scene may have besides its team: events, an arena, bearings with a radio and
+/// consensus, a supervisor (each drawn on or off, with its numbers as unit draws).
+#[derive(Debug, Clone)]
+struct Extras {
+    events: Vec<EventDraw>,
+    arena: Option<(f64, f64, f64)>,
+    radio: Option<(f64, f64, f64, u64, u64, f64)>,
+    supervisor: Option<SupervisorDraw>,
+}
+
+fn extras() -> impl Strategy<Value = Extras> {
+    let event = (0.0..0.95f64, 0usize..7, 0.0..1.0f64, 0.0..1.0f64, 0.0..1.0f64, 0.0..1.0f64);
+    (
+        prop::collection::vec(event, 0..5),
+        prop::option::of((0.0..1.0f64, 0.0..1.0f64, 0.0..1.0f64)),
+        prop::option::of((0.0..180.0f64, 0.0..180.0f64, 0.0..0.9f64, 1u64..20, 0u64..10, 0.0..1.0f64)),
+        prop::option::of((
+            prop::collection::vec((-1e3..1e3f64, -1e3..1e3f64), 1..4),
+            0.0..1.0f64,
+            0.0..1.0f64,
+            1u64..50,
+            0u64..100,
+        )),
+    )
+        .prop_map(|(events, arena, radio, supervisor)| Extras { events, arena, radio, supervisor })
+}
+
+/// Puts the extras into a valid scene: every drawn value within its range, and the arena
+/// drawn around everything (walls beyond the farthest robot body, a post between them).
+fn with_extras(mut scene: Scene, x: Extras) -> Scene {
+    let n = scene.robots.len();
+    let dt = scene.sim.dt;
+    let diff_drive = scene.robot_kind() == RobotKind::DiffDrive;
+    let log = |u: f64, lo: f64, hi: f64| (lo.ln() + u * (hi.ln() - lo.ln())).exp().clamp(lo, hi);
+    for (at, kind, who, a, b, c) in x.events {
+        let robot = ((who * n as f64) as usize).min(n - 1);
+        let point = scene.robots[robot].attach;
+        let event = match kind {
+            0 => EventSpec::FailRobot { robot },
+            1 => EventSpec::StuckRobot { robot },
+            2 => EventSpec::RecoverRobot { robot },
+            3 => EventSpec::SetTarget { speed: 100.0 * a, direction_deg: 7200.0 * b - 3600.0, robots: None },
+            4 => EventSpec::Push {
+                force: (log(a, 1e-6, 1e3) * (c - 0.5).signum(), log(b, 1e-6, 1e3)),
+                point,
+                duration: log(c, 1e-6, 1e7),
+            },
+            5 => EventSpec::AddMass { mass: log(a, 1e-6, 1e6), point },
+            _ if diff_drive => EventSpec::SensorBias { robot, heading_deg: 360.0 * a - 180.0 },
+            _ => EventSpec::RecoverRobot { robot },
+        };
+        scene.events.push(TimedEvent { at: at * scene.sim.duration, event });
+    }
+    if let Some((bias, noise, loss, every, delay, eps)) = x.radio {
+        scene.bearing = Some(BearingSpec { bias_deg: bias, noise_deg: noise, hz: None });
+        scene.radio = Some(RadioSpec {
+            rate_hz: 1.0 / (every as f64 * dt),
+            range_m: Some(1e6),
+            graph: None,
+            loss,
+            delay_steps: delay,
+        });
+        // eps max_degree + beta < 1 on any graph of n robots (degree at most n - 1).
+        scene.consensus = Some(ConsensusGains { eps: (0.99 * eps / n as f64).max(1e-9), beta: 0.0 });
+    }
+    if let Some((points, speed, tolerance, every, latency)) = x.supervisor {
+        scene.supervisor = Some(SupervisorSpec::Waypoints {
+            points,
+            speed: log(speed, 1e-3, 100.0),
+            tolerance: log(tolerance, 1e-6, 1e3),
+            rate_hz: 1.0 / (every as f64 * dt),
+            latency_s: latency as f64 * dt,
+        });
+    }
+    if let Some((margin, post, friction)) = x.arena {
+        // Everything within `reach` of the origin: the load (moved to it) and the robots' bodies.
+        scene.load.pose.x = 0.0;
+        scene.load.pose.y = 0.0;
+        let t = scene.load.pose.theta_deg.to_radians();
+        let load = scene.load_polygon().vertices.iter().map(|v| v[0].hypot(v[1])).fold(0.0, f64::max);
+        let bodies = scene
+            .robots
+            .iter()
+            .map(|r| {
+                let grip = (t.cos() * r.attach.0 - t.sin() * r.attach.1, t.sin() * r.attach.0 + t.cos() * r.attach.1);
+                match r.drive {
+                    Some(d) => {
+                        let h = r.heading_deg.unwrap_or(scene.load.pose.theta_deg).to_radians();
+                        (grip.0 - d.arm_length * h.cos()).hypot(grip.1 - d.arm_length * h.sin()) + d.body_radius
+                    }
+                    None => grip.0.hypot(grip.1),
+                }
+            })
+            .fold(0.0, f64::max);
+        let reach = load.max(bodies);
+        let gap = reach * (0.01 + margin) + 1e-3;
+        let r = (reach * 0.2 * post).max(1e-3);
+        let centre = reach + gap + r;
+        let half = centre + r + gap;
+        scene.arena = Some(ArenaSpec {
+            walls: Some(WallsSpec::Box(2.0 * half, 2.0 * half)),
+            obstacles: vec![ObstacleSpec::Circle { center: (centre, 0.0), radius: r }],
+            friction: 2.0 * friction,
+            restitution: friction,
+        });
+    }
+    scene
+}
+
 fn scene() -> impl Strategy<Value = Scene> {
+    (base_scene(), extras()).prop_map(|(s, x)| with_extras(s, x))
+}
+
+fn base_scene() -> impl Strategy<Value = Scene> {
     (
         (log(1e-6, 0.1), 1u64..50, log(1.0, 1e7), 0.0..100.0f64, -3600.0..3600.0f64, any::<u64>()),
         (shape(), log(1e-6, 1e6), prop::option::of(log(1e-12, 1e12)), -1e6..1e6f64, -1e6..1e6f64, -3600.0..3600.0f64),
@@ -223,9 +349,12 @@ proptest! {
             Err(e) => {
                 prop_assert!(!e.internal, "a named SimError, not a caught panic: {e}");
                 // Joints that one Gauss–Seidel iteration holds do not break the energy budget:
-                // there it would be a false alarm.
-                let light = scene.robot_kind() == RobotKind::PointMass
-                    || cotransport::physics::joint_mass_ratio(&scene) <= 2.0;
+                // there it would be a false alarm. Contacts can (rapier's contact solver
+                // corrects penetration with velocity, and a wall 2 mm away is hit at 0.5 m/s in
+                // a drawn scene): in an arena the budget's alarm is a named failure like another.
+                let light = scene.arena.is_none()
+                    && (scene.robot_kind() == RobotKind::PointMass
+                        || cotransport::physics::joint_mass_ratio(&scene) <= 2.0);
                 prop_assert!(!(light && e.reason.contains("kinetic energy")), "{e}\n{text}");
             }
         }

@@ -307,9 +307,188 @@ fn cli_simulation_failure_exits_1_and_writes_nothing() {
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
     assert!(stderr.starts_with("error: simulation failed at step "), "{stderr}");
     assert!(stderr.contains(": load: left the world: "), "{stderr}");
-    let files: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
-    assert!(files.is_empty(), "no partial result: {files:?}");
+    // No partial result, and not the folder the run made for it (before: an empty folder).
+    assert!(!dir.exists(), "the failed run removed the folder it created");
     assert!(!Path::new(&dir.join("load.csv")).exists());
+    // A folder that was there before stays, empty, and so do its parents.
+    std::fs::create_dir_all(&dir).unwrap();
+    let (code, _, _) = run(&["--scene", scene.to_str().unwrap(), "--steps", "2000", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn events_are_checked_against_the_steps_the_run_takes() {
+    // gust.ron (20 s) pushes at 8 s and 14 s. Before: --steps 10000 dropped the 14 s push in
+    // silence (the summary said "events 1"); a push at 25 s was refused even with --steps 30000.
+    let gust = scene_path("gust.ron");
+    let dir = common::temp_dir("short-gust");
+    let (code, stdout, stderr) =
+        run(&["--scene", gust.to_str().unwrap(), "--steps", "10000", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(
+        stderr,
+        "warning: events[1] (at 14 s) falls after the run's end (10000 steps = 10 s): it will not happen (the summary lists it under events_not_reached)\n"
+    );
+    assert!(stdout.contains("events not reached  events[1] (the run ended before they took effect)"), "{stdout}");
+    let summary = |dir: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+    };
+    assert_eq!(summary(&dir)["events_not_reached"], serde_json::json!([1]));
+    let (_, _, stderr) = run(&["--scene", gust.to_str().unwrap(), "--steps", "10000", "--quiet"]);
+    assert!(stderr.is_empty(), "--quiet: {stderr}");
+    // Past the scene's own duration: an error without --steps, a run with enough of them.
+    let late = write_scene(
+        "late-push",
+        &std::fs::read_to_string(&gust).unwrap().replace("(at: 14.0, event: Push", "(at: 25.0, event: Push"),
+    );
+    assert_one_line_error(
+        &["--scene", late.to_str().unwrap()],
+        2,
+        "events[1].at: 25 s falls at or after the run's end (20000 steps of 0.001 s = sim.duration 20 s; it would take effect at step 25000, the first with k dt >= at - dt/2): give a time before 19.9995 s, or a longer duration",
+    );
+    let (code, stdout, stderr) =
+        run(&["--scene", late.to_str().unwrap(), "--steps", "30000", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.is_empty(), "{stderr}");
+    assert!(stdout.contains("events  2 (the team recovered after"), "{stdout}");
+    let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    assert!(events.lines().nth(2).is_some_and(|l| l.starts_with("25.000,Push")), "{events}");
+    assert_eq!(summary(&dir)["events_not_reached"], serde_json::json!([]));
+    // Sweeps and compare take the events against their --steps alike.
+    for sub in [vec!["sweep", "--set", "k=0.3", "--out"], vec!["compare", "--controllers", "sliding_mode", "--out"]] {
+        let out = common::temp_dir("late-sub");
+        let mut args = sub.clone();
+        args.push(out.to_str().unwrap());
+        args.extend(["--scene", late.to_str().unwrap(), "--steps", "30000"]);
+        let (code, _, stderr) = run(&args);
+        assert_eq!(code, 0, "{args:?}: {stderr}");
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_run_that_ends_before_an_event_lists_it_in_the_summary() {
+    // A run stepped fewer steps than its scene's events need (from Python, or cut by a
+    // signal) says which did not happen.
+    let mut sim = cotransport::app::Simulation::new(&common::scene("gust.ron"));
+    sim.run(10_000).unwrap();
+    let s = sim.finish().unwrap();
+    assert_eq!(s.events.len(), 1);
+    assert_eq!(s.events_not_reached, vec![1]);
+    assert!(s.to_string().contains("events not reached  events[1] (the run ended before they took effect)"), "{s}");
+    let mut sim = cotransport::app::Simulation::new(&common::scene("gust.ron"));
+    sim.run(20_000).unwrap();
+    assert!(sim.finish().unwrap().events_not_reached.is_empty());
+}
+
+#[test]
+fn a_set_target_must_reach_a_robot_and_roles_need_a_law_that_reads_them() {
+    let lf = std::fs::read_to_string(scene_path("leader_follower.ron")).unwrap();
+    let with_event =
+        |event: &str| lf.replace("    robots: [", &format!("    events: [(at: 5.0, event: {event})],\n    robots: ["));
+    // Before: accepted, and the run was scored against a command no robot received.
+    assert_eq!(
+        invalid(&with_event("SetTarget(speed: 0.05, direction_deg: 90.0, robots: [])")),
+        vec![
+            "events[0].event.robots: names no robot: the command would reach none, yet the run would be measured against it"
+        ]
+    );
+    assert_eq!(
+        invalid(&with_event("SetTarget(speed: 0.05, direction_deg: 90.0, robots: [0, 2, 4])")),
+        vec![
+            "events[0].event.robots[1]: robot 2 is a Follower: under LeaderFollower it has no receiver, the command cannot reach it",
+            "events[0].event.robots[2]: robot 4 is a Follower: under LeaderFollower it has no receiver, the command cannot reach it"
+        ]
+    );
+    assert!(
+        Scene::from_ron_str(&with_event("SetTarget(speed: 0.05, direction_deg: 90.0, robots: [0, 3])"), "t").is_ok()
+    );
+    // A role under a law that reads none. Before: ignored, the same load.csv.
+    let paper = DEFAULT_SCENE_RON.replace(
+        "attach: (0.45, 0.6), mass: 0.1, max_force: 0.1",
+        "attach: (0.45, 0.6), mass: 0.1, max_force: 0.1, role: Follower",
+    );
+    assert_eq!(
+        invalid(&paper),
+        vec![
+            "robots[1].role: Follower is read only by the LeaderFollower and IntentFollower laws; under SlidingMode every robot runs the law (remove the role, or run a leader-follower law)"
+        ]
+    );
+    // compare and sweeps that give a leader-follower scene another law make every robot run it.
+    let s = cotransport::scene::Scene::from_ron_str(&lf, "lf").unwrap();
+    let runs = cotransport::compare::scenes(&s, &["sliding_mode".into(), "leader_follower".into()], None).unwrap();
+    assert!(runs[0].1.robots.iter().all(|r| r.role == cotransport::scene::Role::Leader));
+    assert_eq!(runs[1].1.robots, s.robots);
+}
+
+#[test]
+fn a_run_owns_its_output_folder() {
+    let gust = scene_path("gust.ron");
+    let dir = common::temp_dir("owned");
+    let d = dir.to_str().unwrap();
+    let (code, _, stderr) =
+        run(&["--scene", gust.to_str().unwrap(), "--steps", "15000", "--out", d, "--plots", "--quiet"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(dir.join("figures/trajectories.png").is_file());
+    // Before: paper_pheeno's run kept gust's figures beside its own files.
+    let (code, _, stderr) =
+        run(&["--scene", scene_path("paper_pheeno.ron").to_str().unwrap(), "--steps", "100", "--out", d, "--quiet"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(!dir.join("figures").exists(), "the earlier run's figures went with its files");
+    // A folder of another kind of result is refused, naming what it holds.
+    let trials = common::temp_dir("owned-trials");
+    let t = trials.to_str().unwrap();
+    let (code, _, stderr) = run(&["--trials", "2", "--steps", "50", "--out", t, "--quiet"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert_one_line_error(
+        &["--steps", "10", "--out", t],
+        2,
+        &format!(
+            "error: {t}: cannot write into it: it holds the files of trials (trials.csv); a single run writes into a new or empty folder, or one of a single run"
+        ),
+    );
+    assert_one_line_error(
+        &["--trials", "2", "--steps", "10", "--out", d, "--quiet"],
+        2,
+        "it holds the files of a single run (load.csv)",
+    );
+    assert_one_line_error(
+        &["sweep", "--set", "k=0.3", "--steps", "10", "--out", t],
+        2,
+        "it holds the files of trials (trials.csv)",
+    );
+    // Trials replace an earlier set's extra trials.
+    let (code, _, stderr) = run(&["--trials", "1", "--steps", "50", "--out", t, "--quiet"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(trials.join("trial_000").is_dir() && !trials.join("trial_001").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&trials);
+}
+
+#[test]
+fn identical_trials_print_a_spread_of_zero_and_arena_runs_print_their_contacts() {
+    // The paper's point-mass team has no random element: its trials are identical. Before:
+    // `heading 30.00 ± -0.00`, and trials.csv had -0.000000000 and 8.5e-7 deg of spread.
+    let dir = common::temp_dir("same-trials");
+    let (code, stdout, stderr) = run(&["--trials", "3", "--steps", "500", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("heading 30.00 ± 0.00 deg") && !stdout.contains("-0.00"), "{stdout}");
+    let csv = std::fs::read_to_string(dir.join("trials.csv")).unwrap();
+    for line in csv.lines().skip(1) {
+        let c: Vec<&str> = line.split(',').collect();
+        for k in [2, 4, 6, 8] {
+            assert_eq!(c[k], "0.000000000", "a spread of identical trials: {line}");
+        }
+        assert!(!line.contains("-0.000000000"), "{line}");
+    }
+    let (code, stdout, stderr) = run(&["--scene", scene_path("post_hit.ron").to_str().unwrap(), "--steps", "30000"]);
+    assert_eq!(code, 0, "{stderr}");
+    let row = stdout.lines().find(|l| l.trim_start().starts_with("contacts")).unwrap_or_else(|| panic!("{stdout}"));
+    assert!(row.contains("1 begun; largest impulse ") && row.contains("deepest penetration "), "{row}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -344,8 +344,11 @@ fn events_and_the_supervisor_are_swept_by_path_and_bad_ones_are_one_line_errors(
     );
     assert_eq!(
         invalid("(at: 1.0, event: FailRobot(robot: 0)), (at: 500.0, event: StuckRobot(robot: 1))"),
-        vec!["events[1].at: must be within the run, 0 to sim.duration = 120 s, got 500"]
+        vec![
+            "events[1].at: 500 s falls at or after the run's end (120000 steps of 0.001 s = sim.duration 120 s; it would take effect at step 500000, the first with k dt >= at - dt/2): give a time before 119.9995 s, or a longer duration"
+        ]
     );
+    assert_eq!(invalid("(at: -1.0, event: FailRobot(robot: 0))"), vec!["events[0].at: must be >= 0 s, got -1"]);
     assert_eq!(
         invalid("(at: 2.0, event: AddMass(mass: -1.0, point: (5.0, 0.0)))"),
         vec![
@@ -378,7 +381,7 @@ fn events_and_the_supervisor_are_swept_by_path_and_bad_ones_are_one_line_errors(
     assert_eq!(
         invalid("(at: 119.9996, event: FailRobot(robot: 0))"),
         vec![
-            "events[0].at: 119.9996 s takes effect at the run's end (the first step with k dt >= at - dt/2 is its last instant, 120 s); give a time before 119.9995 s"
+            "events[0].at: 119.9996 s falls at or after the run's end (120000 steps of 0.001 s = sim.duration 120 s; it would take effect at step 120000, the first with k dt >= at - dt/2): give a time before 119.9995 s, or a longer duration"
         ]
     );
     // Unknown fields are errors with their place, in events, supervisor and controller alike.
@@ -496,13 +499,14 @@ fn a_compass_bias_turns_its_robot_and_a_zero_bias_takes_it_back() {
     let turned = biased[0].2 - phi;
     let others = biased[1..].iter().map(|e| (e.2 - phi).abs()).fold(0.0, f64::max);
     println!("robot 0 at 19.999 s: {} deg off phi; others at most {} deg", turned.to_degrees(), others.to_degrees());
-    // Measured: -9.99999 deg, the others within 8e-5 deg of phi (bounds 1e-3 deg).
+    // Measured: 1.4e-5 deg off phi - 10 deg, the others within 7.5e-5 deg of phi (the
+    // README's figures); bounds 2e-5 and 1e-4 deg.
     assert!(
-        (turned + 10f64.to_radians()).abs() < 1e-3f64.to_radians(),
+        (turned + 10f64.to_radians()).abs() < 2e-5f64.to_radians(),
         "robot 0 on phi - 10 deg: {} deg",
         turned.to_degrees()
     );
-    assert!(others < 2e-4f64.to_radians(), "the others hold phi: {} deg", others.to_degrees());
+    assert!(others < 1e-4f64.to_radians(), "the others hold phi: {} deg", others.to_degrees());
     for (i, error, heading) in &after {
         assert_eq!(*error, 0.0, "robot {i} after the bias is removed");
         assert!(

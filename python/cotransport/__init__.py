@@ -30,6 +30,7 @@ half of the next step: events, supervisor, broadcast, sensing) and ``sim.act(com
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -61,6 +62,18 @@ _PYTHON_LAWS = [{"Custom": {"name": n, "params": {}}} for n in ("python", "pytho
 
 #: The columns of a Python controller's input, one row per robot.
 OBSERVATION_COLUMNS = ("vx", "vy", "heading", "v_des", "phi")
+
+
+def _warn_roles(scene: "Scene") -> None:
+    """A Python law reads no roles: say so, naming the fields, when the scene has followers."""
+    followers = [i for i, r in enumerate(scene.get("robots")) if r.get("role") == "Follower"]
+    if followers:
+        fields = ", ".join(f"robots[{i}].role" for i in followers)
+        warnings.warn(
+            f"{fields}: Follower is read only by the Rust leader-follower laws; under a Python law "
+            "every robot has the command",
+            stacklevel=3,
+        )
 
 
 class Scene:
@@ -107,6 +120,7 @@ class Scene:
     @controller.setter
     def controller(self, value) -> None:
         if value == "external":
+            _warn_roles(self)
             self._inner.use_python_controller()
         else:
             self.set("controller", value)
@@ -138,6 +152,8 @@ class Simulation:
         if controller is not None and not external and not callable(controller):
             raise TypeError(f"controller must be a function or \"external\", got {type(controller).__name__}")
         self.scene = scene
+        if controller is not None:
+            _warn_roles(scene)
         law = None
         if callable(controller):
             # Lists, ints and float32 arrays are accepted: the Rust side reads float64.
@@ -204,10 +220,21 @@ class Simulation:
         """The files recorded so far (a simulation made with ``out``) into ``folder``."""
         return json.loads(self._inner.write(str(folder)))
 
-    def finish(self) -> dict:
+    def finish(self, controller=None) -> dict:
         """Ends the run as the command line does (final observation, files committed) and
-        returns the summary."""
-        return json.loads(self._inner.finish())
+        returns the summary. An ``"external"`` simulation has no law to answer its final
+        observation: ``controller`` (a function of the rows, as a Python law) gives the
+        commands ``robots.csv``'s last row records, so that the files equal a run of that law
+        bit for bit; without it they are zeros."""
+        law = None
+        if controller is not None:
+            if not callable(controller):
+                raise TypeError(f"controller must be a function, got {type(controller).__name__}")
+
+            def law(obs, f=controller):
+                return np.ascontiguousarray(f(obs), dtype=np.float64)
+
+        return json.loads(self._inner.finish(law))
 
 
 def sliding_mode(k1: float = 0.4, k2: float = 0.4, eps1: float = 0.01, eps2: float = 0.01) -> Callable:

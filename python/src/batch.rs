@@ -276,6 +276,13 @@ impl Batch {
         }
         let per_sim: Vec<Vec<[f64; 2]>> =
             (0..e).map(|k| (0..n).map(|i| [view[[k, i, 0]], view[[k, i, 1]]]).collect()).collect();
+        // Refused before any simulation steps: a command must be finite.
+        for (k, commands) in per_sim.iter().enumerate() {
+            if let Some((robot, c)) = crate::non_finite(commands) {
+                let step = self.last.get(k).map_or(0, |r| r.steps);
+                return Err(crate::non_finite_error(&format!("act() (simulation {k})"), robot, step, c));
+            }
+        }
         self.call(py, |w| Job::Act(per_sim[w.first..w.first + w.count].to_vec()))
     }
 

@@ -47,7 +47,9 @@ fn law_name(kind: RobotKind) -> &'static str {
 
 /// Makes `scene`'s team run the Python law of its kind.
 fn use_python_law(scene: &mut RustScene) {
-    scene.controller = ControllerSpec::Custom { name: law_name(scene.robot_kind()).into(), params: Params::new() };
+    // (A Python law reads no roles: every robot gets the command, as the scene's robots all
+    // become leaders.)
+    scene.set_controller(ControllerSpec::Custom { name: law_name(scene.robot_kind()).into(), params: Params::new() });
 }
 
 /// The columns of a load's row ([`load_row`]).
@@ -309,10 +311,24 @@ fn by_index<T>(mut rows: Vec<(usize, T)>) -> Vec<T> {
     rows.into_iter().map(|r| r.1).collect()
 }
 
-/// The team's commands for this step: those `act` gave, or the Python law's answer to the
-/// rows (zeros when it raised); and the rows. Row `k` is for the `k`-th robot of
-/// `law.order` (robot index order).
-fn ask_law(law: &mut PythonLaw, robots: &Query<(Entity, Measured)>) -> (Vec<[f64; 5]>, Vec<[f64; 2]>) {
+/// The first robot whose command is not finite (NaN or infinite), with that command.
+fn non_finite(commands: &[[f64; 2]]) -> Option<(usize, [f64; 2])> {
+    commands.iter().position(|c| !(c[0].is_finite() && c[1].is_finite())).map(|i| (i, commands[i]))
+}
+
+/// The error of a non-finite command: `who` gave it, for `robot` at `step` (counted from 0).
+fn non_finite_error(who: &str, robot: usize, step: u64, command: [f64; 2]) -> PyErr {
+    PyValueError::new_err(format!(
+        "{who} gave robot {robot} a non-finite command at step {step}: [{}, {}] (a command must be finite)",
+        command[0], command[1]
+    ))
+}
+
+/// The team's commands for this step (`step`, counted from 0): those `act` gave, or the
+/// Python law's answer to the rows (zeros when it raised, or when it answered a non-finite
+/// command: that is its error, naming the robot and the step); and the rows. Row `k` is for
+/// the `k`-th robot of `law.order` (robot index order).
+fn ask_law(law: &mut PythonLaw, robots: &Query<(Entity, Measured)>, step: u64) -> (Vec<[f64; 5]>, Vec<[f64; 2]>) {
     if law.order.is_empty() {
         law.order = by_index(robots.iter().map(|(e, (r, ..))| (r.index, e)).collect());
     }
@@ -321,10 +337,17 @@ fn ask_law(law: &mut PythonLaw, robots: &Query<(Entity, Measured)>) -> (Vec<[f64
         law.order.iter().map(|&e| row(robots.get(e).expect("a robot keeps its sensors").1)).collect();
     let n = rows.len();
     let commands = match law.pending.take() {
-        Some(commands) => commands,
-        None => call_law(law, rows.clone()).unwrap_or_else(|| vec![[0.0; 2]; n]),
+        Some(commands) => Some(commands),
+        None => call_law(law, rows.clone()).and_then(|commands| match non_finite(&commands) {
+            None => Some(commands),
+            Some((k, c)) => {
+                let robot = robots.get(law.order[k]).map(|(_, (r, ..))| r.index).unwrap_or(k);
+                law.error = Some(non_finite_error("the controller", robot, step, c));
+                None
+            }
+        }),
     };
-    (rows, commands)
+    (rows, commands.unwrap_or_else(|| vec![[0.0; 2]; n]))
 }
 
 /// The target a row carries, if its robot has a receiver.
@@ -335,15 +358,17 @@ fn row_target(r: &[f64; 5]) -> Option<TransportTarget> {
 /// The Python law of a point-mass team: forces, clamped to each robot's limit; and, for
 /// telemetry, the paper's sliding variables (10) of the row it was given.
 fn point_mass_python(
+    clock: Res<SimClock>,
     mut law: ResMut<PythonLaw>,
     robots: Query<(Entity, Measured)>,
     mut commands: Query<(&ForceLimit, &mut ForceCommand, &mut SlidingVariables)>,
 ) {
-    let (rows, forces) = ask_law(&mut law, &robots);
+    let (rows, forces) = ask_law(&mut law, &robots, clock.step);
     for ((&e, u), r) in law.order.iter().zip(forces).zip(rows) {
         let Ok((limit, mut command, mut s)) = commands.get_mut(e) else { continue };
         let u = DVec2::new(u[0], u[1]);
-        command.0 = if u.is_finite() { clamp_norm(u, limit.0) } else { DVec2::ZERO };
+        // (Finite: ask_law answers a non-finite command with zeros and the law's error.)
+        command.0 = clamp_norm(u, limit.0);
         if let Some(target) = row_target(&r) {
             *s = cotransport::control::sliding_mode::sliding_variables(DVec2::new(r[0], r[1]), &target);
         }
@@ -353,14 +378,15 @@ fn point_mass_python(
 /// The Python law of a differential-drive team: wheel torques, each within `max_torque`;
 /// and, for telemetry, the heading and speed errors of the estimate it was given.
 fn diff_drive_python(
+    clock: Res<SimClock>,
     mut law: ResMut<PythonLaw>,
     robots: Query<(Entity, Measured)>,
     mut torques: Query<(&DiffDrive, &mut WheelTorques, &mut SlidingVariables)>,
 ) {
-    let (rows, out) = ask_law(&mut law, &robots);
+    let (rows, out) = ask_law(&mut law, &robots, clock.step);
     for ((&e, [right, left]), r) in law.order.iter().zip(out).zip(rows) {
         let Ok((drive, mut tau, mut s)) = torques.get_mut(e) else { continue };
-        let clamp = |x: f64| if x.is_finite() { x.clamp(-drive.max_torque, drive.max_torque) } else { 0.0 };
+        let clamp = |x: f64| x.clamp(-drive.max_torque, drive.max_torque);
         *tau = WheelTorques { right: clamp(right), left: clamp(left) };
         if let Some(target) = row_target(&r) {
             // The row's velocity is the forward speed along the estimated heading.
@@ -583,6 +609,10 @@ impl Simulation {
         if !sim.mid_step() {
             return Err(PyRuntimeError::new_err("act() finishes the step sense() began: call sense() first"));
         }
+        if let Some((robot, c)) = non_finite(&commands) {
+            // Refused before the step: the simulation stays where sense() left it.
+            return Err(non_finite_error("act()", robot, sim.steps(), c));
+        }
         sim.app.world_mut().resource_mut::<PythonLaw>().pending = Some(commands);
         let start = std::time::Instant::now();
         let r = sim.act();
@@ -721,18 +751,30 @@ impl Simulation {
     }
 
     /// Ends the run as the command line does: observes the final state (after `sense()`,
-    /// the state it sensed; an `"external"` team's final commands are zeros), commits the
-    /// files (with `out`) and returns the summary as JSON text. An error the Python law
-    /// raises at that observation is raised here and the output removed. The simulation is
-    /// closed after it.
-    fn finish(&mut self) -> PyResult<String> {
+    /// the state it sensed), commits the files (with `out`) and returns the summary as JSON
+    /// text. An `"external"` team has no law to answer that observation: `controller`, a
+    /// function of the rows as a Python law is, gives the commands `robots.csv`'s final row
+    /// records (so that the files equal, bit for bit, a run with that law); without it they
+    /// are zeros. An error the Python law raises at that observation is raised here and the
+    /// output removed. The simulation is closed after it.
+    #[pyo3(signature = (controller = None))]
+    fn finish(&mut self, controller: Option<Py<PyAny>>) -> PyResult<String> {
+        if controller.is_some() && !self.external {
+            return Err(PyValueError::new_err(
+                "finish(controller) is for an \"external\" simulation: this one's law answers its final observation",
+            ));
+        }
         let mut law_error = None;
         if !self.failed {
             let external = self.external;
             let sim = self.sim().map_err(|_| PyRuntimeError::new_err("this simulation is already finished"))?;
             if external {
                 let n = sim.scene().robots.len();
-                sim.app.world_mut().resource_mut::<PythonLaw>().pending = Some(vec![[0.0; 2]; n]);
+                let mut law = sim.app.world_mut().resource_mut::<PythonLaw>();
+                match controller {
+                    Some(f) => law.callback = Some(f),
+                    None => law.pending = Some(vec![[0.0; 2]; n]),
+                }
             }
             sim.observe_final();
             law_error = self.take_law_error();

@@ -397,6 +397,80 @@ def test_an_external_simulation_finishes_with_zero_final_commands(tmp_path):
     assert float(first[ux]) == 0.05 and float(last[ux]) == 0.0 and float(last[0]) == pytest.approx(0.01)
 
 
+def test_an_external_run_finished_with_its_law_writes_the_files_of_that_laws_run_bit_for_bit(tmp_path):
+    # The noisy hardware experiment over 3,000 steps: a law called by the simulation, and the
+    # same law through sense/act with finish(law) answering the final observation, write the
+    # same files (before, robots.csv's last row held zero torques for the external run).
+    scene = cotransport.Scene.load(SCENES / "paper_experiment.ron")
+
+    def law(obs):  # a heading-and-speed push from each robot's own row
+        err = np.angle(np.exp(1j * (obs[:, 2] - obs[:, 4])))
+        speed = np.hypot(obs[:, 0], obs[:, 1])
+        tau_v = -0.005 * np.clip((speed - obs[:, 3]) / 0.05, -1, 1)
+        tau_h = -0.003 * np.clip(err / 0.1, -1, 1)
+        return np.stack([tau_v + tau_h, tau_v - tau_h], axis=1)
+
+    called = cotransport.Simulation(scene, controller=law, out=tmp_path / "called")
+    called.step(3000)
+    called.finish()
+    external = cotransport.Simulation(scene, controller="external", out=tmp_path / "external")
+    for _ in range(3000):
+        external.act(law(external.sense()))
+    external.finish(law)
+    for name in ["load.csv", "robots.csv", "events.csv", "contacts.csv"]:
+        assert filecmp.cmp(tmp_path / "called" / name, tmp_path / "external" / name, shallow=False), name
+    with pytest.raises(ValueError, match="external"):
+        cotransport.Simulation(scene, controller=law).finish(law)
+
+
+def test_a_non_finite_command_is_an_error_naming_the_robot_and_the_step(tmp_path):
+    # Before: NaN became zero force, and a run of 2,000 steps ended "complete" at rest.
+    def nan_from_step_3(obs, calls=[]):
+        calls.append(1)
+        u = np.full((len(obs), 2), 0.05)
+        if len(calls) > 3:
+            u[2, 1] = np.nan
+        return u
+
+    sim = cotransport.Simulation(cotransport.Scene.default(), controller=nan_from_step_3, out=tmp_path / "a")
+    with pytest.raises(ValueError, match=r"the controller gave robot 2 a non-finite command at step 3: \[0.05, nan\]"):
+        sim.step(2000)
+    assert sim.steps == 4
+    with pytest.raises(RuntimeError, match="failed"):
+        sim.finish()
+    assert not (tmp_path / "a").exists(), "a failed run removes the folder it made"
+    ext = cotransport.Simulation(cotransport.Scene.default(), controller="external")
+    ext.sense()
+    bad = np.zeros((5, 2))
+    bad[4, 0] = np.inf
+    with pytest.raises(ValueError, match=r"act\(\) gave robot 4 a non-finite command at step 0: \[inf, 0\]"):
+        ext.act(bad)
+    ext.act(np.zeros((5, 2)))  # refused before the step: it goes on from where sense() left it
+    assert ext.steps == 1
+    batch = cotransport._core.Batch([cotransport.Scene.default()._inner] * 2)
+    cmds = np.zeros((2, 5, 2))
+    cmds[1, 3, 1] = np.nan
+    with pytest.raises(ValueError, match=r"act\(\) \(simulation 1\) gave robot 3 a non-finite command at step 0"):
+        batch.act(cmds)
+
+
+def test_a_run_refuses_a_folder_of_another_kind_and_replaces_its_own_kinds_figures(tmp_path):
+    scene = cotransport.Scene.default()
+    cotransport.trials(scene, 2, out=tmp_path / "trials", steps=50)
+    with pytest.raises(ValueError, match=r"it holds the files of trials \(trials.csv\)"):
+        cotransport.Simulation(scene, out=tmp_path / "trials")
+    run = tmp_path / "run"
+    sim = cotransport.Simulation(scene, out=run)
+    sim.step(50)
+    sim.finish()
+    cotransport.plot(run)
+    assert (run / "figures").is_dir()
+    again = cotransport.Simulation(scene, out=run)
+    again.step(20)
+    again.finish()
+    assert not (run / "figures").exists(), "the earlier run's figures are gone with it"
+
+
 def test_the_team_reward_uses_the_applied_internal_force():
     env = CotransportParallelEnv(cotransport.Scene.default(), internal_weight=1.0, max_steps=5)
     env.reset()
@@ -479,8 +553,30 @@ def test_the_vectorized_env_seeds_environment_e_with_seed_plus_e_and_restarts_wi
 
 
 def test_under_a_python_law_every_robot_has_the_broadcast_target_whatever_its_role():
-    # Roles are read by the Rust leader-follower laws only (they remove followers' receivers).
+    # Roles are read by the Rust leader-follower laws only (they remove followers' receivers):
+    # a Python law says so, naming the fields.
     scene = cotransport.Scene.load(SCENES / "intent_followers.ron")
     assert scene.get("robots.1.role") == "Follower"
-    rows = cotransport.Simulation(scene, controller="external").sense()
+    with pytest.warns(UserWarning, match=r"robots\[1\].role, robots\[2\].role.*: Follower is read only"):
+        sim = cotransport.Simulation(scene, controller="external")
+    rows = sim.sense()
     assert np.all(rows[:, 3] == scene.get("target.speed")) and np.all(rows[:, 4] == 0.0)
+
+
+def test_the_readme_python_examples_run(tmp_path, monkeypatch):
+    # Every ```python block of the README, in order, in one namespace (a later block uses what
+    # an earlier one made), from a folder with the repository's scenes; figures off screen.
+    import re
+
+    pytest.importorskip("matplotlib")
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "scenes").symlink_to(SCENES)
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 4
+    namespace = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)
+    assert (tmp_path / "runs" / "py" / "summary.json").exists()
+    assert (tmp_path / "runs" / "trials" / "trials.csv").exists()

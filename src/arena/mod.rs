@@ -150,6 +150,103 @@ pub fn inside_polygon(v: &[DVec2], p: DVec2) -> bool {
     inside
 }
 
+/// A shape of the plane as the start checks see it, world frame, m: a polygon (the load's
+/// outline, a box or polygon obstacle: the vertices of its collider) or a disc (a post).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Region {
+    /// A simple polygon's vertices, in order.
+    Polygon(Vec<DVec2>),
+    /// A disc: centre and radius.
+    Disc(DVec2, f64),
+}
+
+impl ObstacleSpec {
+    /// The obstacle as its collider is: a disc for a post, else its polygon (m).
+    pub fn region(&self) -> Region {
+        match self {
+            ObstacleSpec::Circle { center, radius } => Region::Disc(DVec2::new(center.0, center.1), *radius),
+            _ => Region::Polygon(self.vertices()),
+        }
+    }
+}
+
+/// Where the segments `p1 p2` and `q1 q2` meet (touching counts), if they do.
+pub fn segment_crossing(p1: DVec2, p2: DVec2, q1: DVec2, q2: DVec2) -> Option<DVec2> {
+    let (r, s) = (p2 - p1, q2 - q1);
+    let denom = r.perp_dot(s);
+    let qp = q1 - p1;
+    if denom != 0.0 {
+        let t = qp.perp_dot(s) / denom;
+        let u = qp.perp_dot(r) / denom;
+        return ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u)).then(|| p1 + r * t);
+    }
+    // Parallel: they meet only when collinear and overlapping; an end inside the other.
+    if qp.perp_dot(r) != 0.0 {
+        return None;
+    }
+    let on = |a: DVec2, b: DVec2, c: DVec2| {
+        c.x >= a.x.min(b.x) && c.x <= a.x.max(b.x) && c.y >= a.y.min(b.y) && c.y <= a.y.max(b.y)
+    };
+    [(p1, p2, q1), (p1, p2, q2), (q1, q2, p1), (q1, q2, p2)].into_iter().find(|&(a, b, c)| on(a, b, c)).map(|t| t.2)
+}
+
+/// The point of the outline `v` nearest `p`, and its distance (m).
+pub fn nearest_on_outline(v: &[DVec2], p: DVec2) -> (DVec2, f64) {
+    (0..v.len())
+        .map(|k| {
+            let (a, b) = (v[k], v[(k + 1) % v.len()]);
+            let t = ((p - a).dot(b - a) / (b - a).length_squared().max(1e-300)).clamp(0.0, 1.0);
+            let q = a + (b - a) * t;
+            (q, (p - q).length())
+        })
+        .fold((p, f64::INFINITY), |best, c| if c.1 < best.1 { c } else { best })
+}
+
+/// The first pair of crossing edges of two outlines: where they meet.
+fn outlines_cross(a: &[DVec2], b: &[DVec2]) -> Option<DVec2> {
+    let edges = |v: &[DVec2]| (0..v.len()).map(|k| (v[k], v[(k + 1) % v.len()])).collect::<Vec<_>>();
+    let eb = edges(b);
+    edges(a).into_iter().find_map(|(p1, p2)| eb.iter().find_map(|&(q1, q2)| segment_crossing(p1, p2, q1, q2)))
+}
+
+impl Region {
+    /// A point where the two shapes overlap (or touch), if they do: shape against shape, so
+    /// a bar through a load with no vertex of either inside the other is found at an edge
+    /// crossing.
+    pub fn overlap(&self, other: &Region) -> Option<DVec2> {
+        match (self, other) {
+            (Region::Polygon(a), Region::Polygon(b)) => outlines_cross(a, b)
+                .or_else(|| a.iter().copied().find(|&p| inside_polygon(b, p)))
+                .or_else(|| b.iter().copied().find(|&p| inside_polygon(a, p))),
+            (Region::Polygon(v), &Region::Disc(c, r)) | (&Region::Disc(c, r), Region::Polygon(v)) => {
+                if inside_polygon(v, c) {
+                    return Some(c);
+                }
+                let (q, d) = nearest_on_outline(v, c);
+                (d <= r).then_some(q)
+            }
+            (&Region::Disc(c1, r1), &Region::Disc(c2, r2)) => {
+                let d = (c2 - c1).length();
+                (d <= r1 + r2).then(|| if d > 0.0 { c1 + (c2 - c1) * (r1 / d).min(1.0) } else { c1 })
+            }
+        }
+    }
+
+    /// A point of this shape on or beyond the closed outline `walls`, if any: an edge that
+    /// crosses or touches them, or a vertex (a disc's nearest boundary point) outside.
+    pub fn escape(&self, walls: &[DVec2]) -> Option<DVec2> {
+        match self {
+            Region::Polygon(v) => {
+                outlines_cross(v, walls).or_else(|| v.iter().copied().find(|&p| !inside_polygon(walls, p)))
+            }
+            &Region::Disc(c, r) => {
+                let (q, d) = nearest_on_outline(walls, c);
+                (!inside_polygon(walls, c) || d <= r).then_some(q)
+            }
+        }
+    }
+}
+
 /// The load's collision group.
 pub const LOAD_GROUP: Group = Group::GROUP_1;
 /// The robots' bodies.
@@ -324,5 +421,77 @@ pub struct ArenaPlugin;
 impl Plugin for ArenaPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<ContactMetrics>();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square(c: DVec2, half: f64) -> Region {
+        Region::Polygon(vec![
+            c + DVec2::new(-half, -half),
+            c + DVec2::new(half, -half),
+            c + DVec2::new(half, half),
+            c + DVec2::new(-half, half),
+        ])
+    }
+
+    #[test]
+    fn shapes_overlap_when_their_edges_cross_with_no_vertex_inside() {
+        // A thin bar through a square: no vertex of either lies inside the other.
+        let bar = Region::Polygon(vec![
+            DVec2::new(-5.0, -0.01),
+            DVec2::new(5.0, -0.01),
+            DVec2::new(5.0, 0.01),
+            DVec2::new(-5.0, 0.01),
+        ]);
+        let load = square(DVec2::ZERO, 1.0);
+        let p = load.overlap(&bar).expect("they cross");
+        assert!(p.x.abs() <= 1.0 + 1e-12 && p.y.abs() <= 0.01 + 1e-12, "{p}");
+        assert_eq!(bar.overlap(&square(DVec2::new(0.0, 2.0), 0.5)), None);
+        // One inside the other, no edge crossing: found by containment.
+        assert!(load.overlap(&square(DVec2::ZERO, 0.1)).is_some());
+        assert!(square(DVec2::ZERO, 0.1).overlap(&load).is_some());
+        // Discs: against a polygon by distance to its outline, and against each other.
+        assert_eq!(load.overlap(&Region::Disc(DVec2::new(1.2, 0.0), 0.19)), None);
+        assert_eq!(load.overlap(&Region::Disc(DVec2::new(1.2, 0.0), 0.21)), Some(DVec2::new(1.0, 0.0)));
+        assert_eq!(Region::Disc(DVec2::ZERO, 1.0).overlap(&Region::Disc(DVec2::new(2.5, 0.0), 1.4)), None);
+        assert!(Region::Disc(DVec2::ZERO, 1.0).overlap(&Region::Disc(DVec2::new(2.5, 0.0), 1.6)).is_some());
+    }
+
+    #[test]
+    fn a_shape_escapes_walls_through_a_slot_between_its_vertices() {
+        // Walls with a slot reaching up into a square whose four vertices are all inside.
+        let walls = vec![
+            DVec2::new(-3.0, -3.0),
+            DVec2::new(-0.05, -3.0),
+            DVec2::new(-0.05, 0.0),
+            DVec2::new(0.05, 0.0),
+            DVec2::new(0.05, -3.0),
+            DVec2::new(3.0, -3.0),
+            DVec2::new(3.0, 3.0),
+            DVec2::new(-3.0, 3.0),
+        ];
+        let load = square(DVec2::ZERO, 1.0);
+        if let Region::Polygon(v) = &load {
+            assert!(v.iter().all(|&p| inside_polygon(&walls, p)));
+        }
+        let p = load.escape(&walls).expect("the slot cuts the load");
+        assert!((p.y + 1.0).abs() < 1e-12 && p.x.abs() <= 0.05 + 1e-12, "{p}");
+        assert_eq!(square(DVec2::new(0.0, 1.5), 1.0).escape(&walls), None);
+        assert_eq!(Region::Disc(DVec2::new(0.0, 1.0), 0.9).escape(&walls), None);
+        assert!(Region::Disc(DVec2::new(0.0, 1.0), 1.1).escape(&walls).is_some());
+        assert!(Region::Disc(DVec2::new(9.0, 0.0), 0.1).escape(&walls).is_some());
+    }
+
+    #[test]
+    fn segments_meet_at_their_crossing_and_collinear_overlaps_count() {
+        let c =
+            segment_crossing(DVec2::new(0.0, 0.0), DVec2::new(2.0, 2.0), DVec2::new(0.0, 2.0), DVec2::new(2.0, 0.0));
+        assert_eq!(c, Some(DVec2::new(1.0, 1.0)));
+        assert_eq!(segment_crossing(DVec2::ZERO, DVec2::X, DVec2::new(0.0, 1.0), DVec2::new(1.0, 1.0)), None);
+        assert!(segment_crossing(DVec2::ZERO, DVec2::new(2.0, 0.0), DVec2::X, DVec2::new(3.0, 0.0)).is_some());
+        assert_eq!(segment_crossing(DVec2::ZERO, DVec2::X, DVec2::new(2.0, 0.0), DVec2::new(3.0, 0.0)), None);
     }
 }

@@ -261,6 +261,12 @@ impl ControllerSpec {
         }
     }
 
+    /// Whether the law reads the robots' `role` (the leader–follower laws: their followers
+    /// have no receiver for the command); every other law gives each robot the command.
+    pub fn reads_roles(&self) -> bool {
+        matches!(self, ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. })
+    }
+
     /// The key `compare` and sweeps name it by: `pi`, `sliding_mode`, or a custom law's name.
     pub fn key(&self) -> String {
         match self {

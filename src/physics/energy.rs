@@ -153,7 +153,7 @@ pub fn check_energy(
             clock.step + 1,
             "team".into(),
             format!(
-                "kinetic energy {after:.4e} J exceeds its budget {:.4e} J (initial energy and the work of the robots, the ground and pushes) by {excess:.3e} J: the solver put energy in (joints that could not hold the team?)",
+                "kinetic energy {after:.4e} J exceeds its budget {:.4e} J (initial energy and the work of the robots, the ground and pushes) by {excess:.3e} J: the solver put energy in (joints that could not hold the team, or a contact it resolved?)",
                 b.budget_j()
             ),
         ));

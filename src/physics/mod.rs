@@ -170,12 +170,22 @@ pub fn joint_pgs_iterations(ratio: f64) -> usize {
 }
 
 /// The ratio [`joint_pgs_iterations`] needs for a team of separate robot bodies: the larger
-/// of the robots' mass over the load's and their moment `sum m_i |r_i|^2` about the load's CG
-/// over its inertia, `r_i` the robot's centre (its arm's pivot) in the load frame.
+/// of the robots' mass over the load's and their moment `sum m_i |r_i|^2 (+ J_i)` about the
+/// load's CG over its inertia, `r_i` the robot's centre (its arm's pivot) in the load frame;
+/// a rigid arm (`arm_yaw: false`) turns the robot with the load, so its own yaw inertia `J_i`
+/// counts too (a property test found a 1 mm robot of 2e10 kg m^2 on a rigid arm, its joint
+/// never converging at one iteration).
 pub fn joint_mass_ratio(scene: &crate::scene::Scene) -> f64 {
     let mass: f64 = scene.robots.iter().map(|r| r.mass).sum();
-    let moment: f64 =
-        scene.robots.iter().map(|r| r.mass * crate::robot::DriveLayout::of(scene, r).centre.length_squared()).sum();
+    let moment: f64 = scene
+        .robots
+        .iter()
+        .map(|r| {
+            let layout = crate::robot::DriveLayout::of(scene, r);
+            let own = if layout.drive.arm_yaw { 0.0 } else { layout.base.inertia };
+            r.mass * layout.centre.length_squared() + own
+        })
+        .sum();
     (mass / scene.load.mass).max(moment / scene.load_inertia())
 }
 
@@ -385,7 +395,7 @@ pub fn write_back_bodies(
     let Ok((_, transform, velocity)) = bodies.get(load_entity) else { return };
     *state = load_state_from(&state, transform, velocity, frame, origin.offset);
     if failure.first.is_none()
-        && let Some(reason) = unhealthy(&state, bounds.radius)
+        && let Some(reason) = unhealthy(&state, bounds.radius, clock.dt)
     {
         failure.first = Some((clock.step + 1, "load".into(), reason));
     }
@@ -419,13 +429,26 @@ pub fn load_state_from(
     }
 }
 
-/// Why a load state stops the run, if it does: non-finite, or beyond the world's radius (m).
-pub fn unhealthy(s: &LoadState, radius: f64) -> Option<String> {
+/// The most a load may turn in one step, rad: beyond it the step cannot resolve its rotation
+/// (rapier integrates the rotation in f32 as one increment of `omega dt`), and what follows,
+/// the energy budget's accounting too, is rounding (a property test found a 1e-12 kg m^2 load
+/// under 4 N m spun to 4e10 rad/s in two steps of 9 ms).
+pub const MAX_TURN_PER_STEP_RAD: f64 = 1.0;
+
+/// Why a load state stops the run, if it does: non-finite, beyond the world's radius (m), or
+/// turning more than [`MAX_TURN_PER_STEP_RAD`] in a step of `dt` (s).
+pub fn unhealthy(s: &LoadState, radius: f64, dt: f64) -> Option<String> {
     let finite = s.position.is_finite() && s.theta.is_finite() && s.velocity.is_finite() && s.omega.is_finite();
     if !finite {
         Some(format!("non-finite state {s:?}"))
     } else if s.position.length() > radius {
         Some(format!("left the world: {:.3} m from the origin (sim.world_radius = {} m)", s.position.length(), radius))
+    } else if (s.omega * dt).abs() > MAX_TURN_PER_STEP_RAD {
+        Some(format!(
+            "turns {:.3e} rad in one step (omega {:.3e} rad/s, sim.dt {dt} s; at most {MAX_TURN_PER_STEP_RAD} rad): the step is too long for the load's rotation",
+            (s.omega * dt).abs(),
+            s.omega
+        ))
     } else {
         None
     }

@@ -315,6 +315,15 @@ impl std::error::Error for SceneError {}
 impl Scene {
     /// Parses and validates a scene from RON text; `path` names it in errors.
     pub fn from_ron_str(text: &str, path: &str) -> Result<Scene, SceneError> {
+        Scene::from_ron_str_for_steps(text, path, None)
+    }
+
+    /// Parses a scene from RON text and validates it for a run of `steps` steps in place of
+    /// its `sim.duration` (what `--steps` means): its events may then fall anywhere, even
+    /// after the duration; those after the run's end do not happen, and the run says so
+    /// ([`Self::events_after`], the summary's `events_not_reached`). `None`: a run of its
+    /// duration, every event of which must fall within it.
+    pub fn from_ron_str_for_steps(text: &str, path: &str, steps: Option<u64>) -> Result<Scene, SceneError> {
         // `implicit_some`: optional fields are written as plain values (`max_force: 0.1`).
         let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
         let scene: Scene = options.from_str(text).map_err(|e| SceneError::Parse {
@@ -323,15 +332,38 @@ impl Scene {
             column: e.span.start.col,
             message: e.code.to_string(),
         })?;
-        let errors = validate::validate(&scene);
-        if errors.is_empty() { Ok(scene) } else { Err(SceneError::Invalid { path: path.to_string(), errors }) }
+        scene.validated_for_steps(path, steps)
+    }
+
+    /// The scene if it is valid for a run of its duration, else every problem (`path` names
+    /// it in the error).
+    pub fn validated(self, path: &str) -> Result<Scene, SceneError> {
+        self.validated_for_steps(path, None)
+    }
+
+    /// [`Self::validated`] for a run of `steps` steps (see [`Self::from_ron_str_for_steps`]).
+    pub fn validated_for_steps(self, path: &str, steps: Option<u64>) -> Result<Scene, SceneError> {
+        let errors = validate::validate(&self, steps);
+        if errors.is_empty() { Ok(self) } else { Err(SceneError::Invalid { path: path.to_string(), errors }) }
+    }
+
+    /// The events (their indices) that a run of `steps` steps ends before: each takes effect
+    /// at a step of at least `steps` ([`crate::events::event_step`]), so it does not happen.
+    pub fn events_after(&self, steps: u64) -> Vec<usize> {
+        (0..self.events.len()).filter(|&i| crate::events::event_step(self.events[i].at, self.sim.dt) >= steps).collect()
     }
 
     /// Reads, parses and validates a scene file.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        Scene::load_for_steps(path, None)
+    }
+
+    /// Reads and parses a scene file and validates it for a run of `steps` steps (see
+    /// [`Self::from_ron_str_for_steps`]).
+    pub fn load_for_steps(path: &Path, steps: Option<u64>) -> Result<Scene, SceneError> {
         let shown = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?;
-        Scene::from_ron_str(&text, &shown)
+        Scene::from_ron_str_for_steps(&text, &shown, steps)
     }
 
     /// The embedded default scene (the paper's Sec. VI-A).
@@ -379,6 +411,18 @@ impl Scene {
     /// differ): noisy sensors with a random error.
     pub fn is_random(&self) -> bool {
         self.sensors.is_some_and(|s| s.is_random())
+    }
+
+    /// Gives the team another law (`compare`, a sweep over `controller`, the window's
+    /// picker): under a law that reads no roles every robot runs it, so the robots'
+    /// `role`s are reset to `Leader` (validation rejects a `Follower` under such a law).
+    pub fn set_controller(&mut self, spec: ControllerSpec) {
+        if !spec.reads_roles() {
+            for r in &mut self.robots {
+                r.role = Role::Leader;
+            }
+        }
+        self.controller = spec;
     }
 
     /// The target direction `phi`, rad.

@@ -101,9 +101,6 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
         crate::arena::load_groups(),
         crate::arena::material(scene.arena.as_ref()),
     ));
-    if let Some(arena) = &scene.arena {
-        crate::arena::spawn_arena(commands, origin, arena);
-    }
     if scene.arena.is_some() || scene.robots.iter().any(|r| r.kind == RobotKind::DiffDrive || r.radius.is_some()) {
         commands.insert_resource(crate::arena::Contacting);
     }
@@ -123,8 +120,34 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
     let layers = BoundaryLayers(law.band());
     if scene.robot_kind() == RobotKind::DiffDrive {
         spawn_diff_drive_team(commands, scene, load_entity, origin, target, layers, law.as_ref());
-        return;
+    } else {
+        spawn_point_mass_team(commands, scene, load_entity, &mass, target, layers, law.as_ref());
     }
+    // The arena last. rapier orders a contact pair's colliders by their handles, made in the
+    // order of bevy's archetypes, and a pair taken the other way round (ball against polygon,
+    // not polygon against ball) rounds differently in f32. A point mass's disc, a child of
+    // the load, moves the load into a new archetype (with `Children`): spawned before the
+    // arena, the load's collider still comes before every wall and obstacle, so a disc that
+    // touches nothing changes nothing (it turned post_hit's load-post pair round, and the
+    // contact grew the rounding to a millimetre: penetration 4.43e-5 m against 5.66e-5 m).
+    if let Some(arena) = &scene.arena {
+        crate::arena::spawn_arena(commands, origin, arena);
+    }
+}
+
+/// Point masses: parts of the load's body (their masses are in its [`CarriedMass`]), each
+/// with its sensors and actuator, and its disc when it has a `radius`.
+fn spawn_point_mass_team(
+    commands: &mut Commands,
+    scene: &Scene,
+    load_entity: Entity,
+    mass: &TeamMass,
+    target: TransportTarget,
+    layers: BoundaryLayers,
+    law: &dyn ControlLaw,
+) {
+    let theta0 = scene.load.pose.theta_deg.to_radians();
+    let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
     for (index, (spec, arm)) in scene.robots.iter().zip(&mass.arms).enumerate() {
         let a = DVec2::new(spec.attach.0, spec.attach.1);
         let position = p0 + DVec2::from_angle(theta0).rotate(a);
@@ -143,11 +166,20 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
         law.equip(&mut robot, spec);
         if let Some(radius) = spec.radius {
             // Its disc: a collider of the load's compound body (a child of the load entity)
-            // at its attachment point, carrying no mass (its mass is the body's already).
+            // carrying no mass (its mass is the body's already). Exactly none: parry adds a
+            // collider's mass properties, moved to where it sits on the body, to the body's
+            // unless they are zero with their centre at the body's origin; a massless ball at
+            // the grip keeps its centre there and runs the sum `com = (c m + 0 c') / m` in
+            // f32, which may round. So the collider sits at the body's origin with zero mass
+            // properties, its ball offset inside its shape.
+            let massless = MassProperties { local_center_of_mass: Vec2::ZERO, mass: 0.0, principal_inertia: 0.0 };
             commands.spawn((
                 (SceneEntity, crate::arena::SceneName(format!("robots[{index}]"))),
-                Transform::from_translation(arm.as_vec2().extend(0.0)),
-                (Collider::ball(radius as f32), ColliderMassProperties::Density(0.0)),
+                Transform::IDENTITY,
+                (
+                    Collider::compound(vec![(arm.as_vec2(), 0.0, Collider::ball(radius as f32))]),
+                    ColliderMassProperties::MassProperties(massless),
+                ),
                 (crate::arena::robot_groups(), crate::arena::material(scene.arena.as_ref())),
                 ChildOf(load_entity),
             ));

@@ -1,7 +1,7 @@
 //! Scene validation: every rule a scene must satisfy, checked all at once so that one run
 //! reports every problem, each naming its field path and the offending value.
 
-use super::{ControllerSpec, Polygon, RobotKind, Scene, ShapeProperties, ShapeSpec};
+use super::{ControllerSpec, Polygon, RobotKind, Role, Scene, ShapeProperties, ShapeSpec};
 use std::fmt;
 
 /// How far outside the load's outline an attachment point may lie and still count as on
@@ -138,8 +138,10 @@ impl Check {
     }
 }
 
-/// Every problem of the scene (empty when it is valid).
-pub fn validate(scene: &Scene) -> Vec<FieldError> {
+/// Every problem of the scene (empty when it is valid) for a run of its `sim.duration`, or
+/// of `steps` steps (`--steps`: its events may then fall after the run's end, which does not
+/// apply them and says so).
+pub fn validate(scene: &Scene, steps: Option<u64>) -> Vec<FieldError> {
     use ranges::*;
     let mut c = Check(Vec::new());
     // The name is printed in messages and file names: one line of text.
@@ -250,6 +252,15 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
                 c.non_negative_within(p("arm_length"), d.arm_length, ARM);
             }
         }
+        if r.role == Role::Follower && !scene.controller.reads_roles() {
+            c.fail(
+                format!("robots[{i}].role"),
+                format!(
+                    "Follower is read only by the LeaderFollower and IntentFollower laws; under {} every robot runs the law (remove the role, or run a leader-follower law)",
+                    scene.controller.variant()
+                ),
+            );
+        }
         let (x, y) = r.attach;
         if !(x.is_finite() && y.is_finite()) {
             c.fail(format!("robots[{i}].attach"), format!("must be finite, got ({x}, {y})"));
@@ -316,7 +327,7 @@ pub fn validate(scene: &Scene) -> Vec<FieldError> {
         c.positive_within("sensors.tau_heading_s", sensors.tau_heading_s, TIME);
         c.positive_within("sensors.tau_speed_s", sensors.tau_speed_s, TIME);
     }
-    validate_timeline(&mut c, scene, outline.as_ref());
+    validate_timeline(&mut c, scene, outline.as_ref(), steps);
     validate_radio(&mut c, scene);
     validate_arena(&mut c, scene, outline.as_ref());
     validate_robot_overlaps(&mut c, scene);
@@ -378,7 +389,7 @@ fn validate_robot_overlaps(c: &mut Check, scene: &Scene) {
 
 /// The walls and obstacles, and the load at its start clear of them.
 fn validate_arena(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
-    use crate::arena::{ObstacleSpec, WallsSpec, inside_polygon};
+    use crate::arena::{ObstacleSpec, Region, WallsSpec, inside_polygon, nearest_on_outline};
     use bevy::math::DVec2;
     use ranges::*;
     let Some(arena) = &scene.arena else { return };
@@ -455,16 +466,9 @@ fn validate_arena(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
         }
     }
     // Every robot's body at its start inside the walls and clear of every obstacle: its
-    // centre's distance to the outline against its radius (inside an obstacle the depth adds).
-    let edge_distance = |v: &[DVec2], p: DVec2| {
-        (0..v.len())
-            .map(|k| {
-                let (a, b) = (v[k], v[(k + 1) % v.len()]);
-                let t = ((p - a).dot(b - a) / (b - a).length_squared().max(1e-300)).clamp(0.0, 1.0);
-                (p - (a + (b - a) * t)).length()
-            })
-            .fold(f64::INFINITY, f64::min)
-    };
+    // centre's distance to the outline against its radius (inside an obstacle the depth adds):
+    // a disc against a shape, exact.
+    let edge_distance = |v: &[DVec2], p: DVec2| nearest_on_outline(v, p).1;
     for (i, (centre, radius)) in robot_discs(scene).into_iter().enumerate() {
         let r = radius.unwrap_or(0.0);
         if let Some(w) = &walls {
@@ -490,14 +494,16 @@ fn validate_arena(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
             }
         }
     }
-    // The load's outline at its starting pose: inside the walls, clear of every obstacle.
+    // The load's outline at its starting pose: inside the walls, clear of every obstacle,
+    // shape against shape (an edge crossing counts, not only a vertex inside the other).
     let Some(outline) = outline else { return };
     let theta = scene.load.pose.theta_deg.to_radians();
     let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
-    let load: Vec<DVec2> =
-        outline.vertices.iter().map(|&[x, y]| p0 + DVec2::from_angle(theta).rotate(DVec2::new(x, y))).collect();
+    let load = Region::Polygon(
+        outline.vertices.iter().map(|&[x, y]| p0 + DVec2::from_angle(theta).rotate(DVec2::new(x, y))).collect(),
+    );
     if let Some(w) = &walls
-        && let Some(v) = load.iter().find(|v| !inside_polygon(w, **v))
+        && let Some(v) = load.escape(w)
     {
         c.fail(
             "arena.walls",
@@ -505,12 +511,7 @@ fn validate_arena(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
         );
     }
     for (i, o) in obstacles {
-        let hit = load
-            .iter()
-            .find(|v| o.contains(**v))
-            .copied()
-            .or_else(|| o.vertices().into_iter().find(|v| inside_polygon(&load, *v)));
-        if let Some(v) = hit {
+        if let Some(v) = load.overlap(&o.region()) {
             c.fail(
                 format!("arena.obstacles[{i}]"),
                 format!("overlaps the load at its start, at ({:.4}, {:.4}) m", v.x, v.y),
@@ -637,7 +638,7 @@ fn inside_load(scene: &Scene, outline: &Polygon, (x, y): (f64, f64)) -> bool {
 }
 
 /// The drag, the events and the supervisor.
-fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
+fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>, steps: Option<u64>) {
     use crate::events::EventSpec;
     use ranges::*;
     if let Some(d) = scene.load.drag {
@@ -645,24 +646,34 @@ fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
         c.non_negative_within("load.drag.angular", d.angular, (0.0, 1e6, "N m s"));
     }
     let n = scene.robots.len();
-    let duration = scene.sim.duration;
+    // The run's length: `sim.duration`, or the `--steps` a run was given (then an event after
+    // the end is not an error: the run says that it did not happen).
+    let run_steps = steps.unwrap_or_else(|| scene.duration_steps());
+    let duration = steps.map_or(scene.sim.duration, |n| n as f64 * scene.sim.dt);
     for (i, e) in scene.events.iter().enumerate() {
         let p = |f: &str| format!("events[{i}].{f}");
         if !e.at.is_finite() {
             c.fail(p("at"), format!("must be a finite number, got {}", e.at));
-        } else if e.at < 0.0 || (duration.is_finite() && e.at > duration) {
-            c.fail(p("at"), format!("must be within the run, 0 to sim.duration = {duration} s, got {}", e.at));
-        } else if scene.sim.dt > 0.0
-            && (e.at / scene.sim.dt - 0.5).ceil() >= scene.duration_steps() as f64
-            && scene.duration_steps() > 0
+        } else if e.at < 0.0 {
+            c.fail(p("at"), format!("must be >= 0 s, got {}", e.at));
+        } else if e.at > DURATION.1 {
+            c.fail(p("at"), format!("must be at most {} s, got {}", DURATION.1, e.at));
+        } else if steps.is_none()
+            && scene.sim.dt > 0.0
+            && run_steps > 0
+            && crate::events::event_step(e.at, scene.sim.dt) >= run_steps
         {
-            // It would take effect at step N, the final state, which no step advances from.
+            // It would take effect at step N (the final state, which no step advances from)
+            // or after: the run ends first.
+            let dt = scene.sim.dt;
+            let end = run_steps as f64 * dt;
             c.fail(
                 p("at"),
                 format!(
-                    "{} s takes effect at the run's end (the first step with k dt >= at - dt/2 is its last instant, {duration} s); give a time before {} s",
+                    "{} s falls at or after the run's end ({run_steps} steps of {dt} s = sim.duration {end} s; it would take effect at step {}, the first with k dt >= at - dt/2): give a time before {} s, or a longer duration",
                     e.at,
-                    duration - scene.sim.dt / 2.0
+                    crate::events::event_step(e.at, dt),
+                    end - dt / 2.0
                 ),
             );
         }
@@ -687,9 +698,24 @@ fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
             EventSpec::SetTarget { speed, direction_deg, ref robots } => {
                 c.non_negative_within(p("event.speed"), speed, SPEED);
                 c.within(p("event.direction_deg"), direction_deg, ANGLE_DEG);
+                // It becomes the command the run is measured against: it must reach a robot.
+                if robots.as_ref().is_some_and(|r| r.is_empty()) {
+                    c.fail(
+                        p("event.robots"),
+                        "names no robot: the command would reach none, yet the run would be measured against it",
+                    );
+                }
                 for (k, &r) in robots.iter().flatten().enumerate() {
                     if r >= n {
                         c.fail(p(&format!("event.robots[{k}]")), format!("{r} is out of range ({n} robots)"));
+                    } else if scene.controller.reads_roles() && scene.robots[r].role == Role::Follower {
+                        c.fail(
+                            p(&format!("event.robots[{k}]")),
+                            format!(
+                                "robot {r} is a Follower: under {} it has no receiver, the command cannot reach it",
+                                scene.controller.variant()
+                            ),
+                        );
                     }
                 }
             }

@@ -240,8 +240,9 @@ impl Grid {
         out
     }
 
-    /// The scene of point `p`.
-    pub fn scene(&self, base: &Scene, p: usize) -> Result<Scene, SweepError> {
+    /// The scene of point `p`, validated for runs of `steps` steps when given (its events
+    /// must fall within them), else for its duration.
+    pub fn scene(&self, base: &Scene, p: usize, steps: Option<u64>) -> Result<Scene, SweepError> {
         let values = self.point(p);
         let mut scene = base.clone();
         for (param, &v) in self.params.iter().zip(&values) {
@@ -256,7 +257,7 @@ impl Grid {
             .collect();
         let text = scene.to_ron();
         let shown = format!("point {p} ({})", assignments.join(", "));
-        Scene::from_ron_str(&text, &shown).map_err(|e| SweepError(e.to_string()))
+        Scene::from_ron_str_for_steps(&text, &shown, steps).map_err(|e| SweepError(e.to_string()))
     }
 }
 
@@ -278,7 +279,7 @@ pub fn apply(scene: &Scene, name: &str, value: f64) -> Result<Scene, String> {
                 .map(|k| controller_keys()[k].clone())
                 .ok_or_else(|| format!("controller: no law numbered {value}"))?;
             let mut out = scene.clone();
-            out.controller = ControllerSpec::for_key(&key, scene)?;
+            out.set_controller(ControllerSpec::for_key(&key, scene)?);
             return Ok(out);
         }
         // A law with its own `k` or `eps` (IntentFollower's followers) takes them by name.

@@ -254,10 +254,11 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
     // Every scene of this shard is validated before anything runs (and made again, the same,
     // by the worker that runs it: a large grid is not held in memory).
     for &p in &mine {
-        grid.scene(base, p)?;
+        grid.scene(base, p, options.steps)?;
     }
 
     let dir = &options.out;
+    crate::telemetry::claim(dir, "a sweep").map_err(|e| SweepError(e.to_string()))?;
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, "create directory", e))?;
     let manifest = Manifest {
         scene: base.name.clone(),
@@ -312,7 +313,7 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
                     }
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&p) = todo.get(k) else { break };
-                    let row = match grid.scene(base, p) {
+                    let row = match grid.scene(base, p, options.steps) {
                         // A panic anywhere in the run (outside a step too) is the point's row.
                         Ok(scene) => std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                             run_point(grid, &scene, p, options)

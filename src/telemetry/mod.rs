@@ -27,7 +27,7 @@ mod output;
 mod summary;
 mod timeline;
 
-pub use output::{OutputDir, OutputError};
+pub use output::{OutputDir, OutputError, claim, clear_figures, create_dir, remove_created};
 pub use summary::Summary;
 pub use timeline::{EVENTS_HEADER, EventMetrics, SupervisorMetrics, TimelineMetrics, record_events, record_supervisor};
 
@@ -239,6 +239,22 @@ fn since_to_end(last_failed: Option<u64>, last_step: u64, dt: f64) -> Option<f64
 /// converting 30 deg to radians and back gives.
 pub fn degrees(radians: f64) -> f64 {
     (radians.to_degrees() * 1e9).round() / 1e9
+}
+
+/// `v` with `decimals` decimals, never `-0.000`: a value that rounds to zero is written as
+/// zero, whatever its sign.
+///
+/// ```
+/// assert_eq!(cotransport::telemetry::fixed(-1e-12, 3), "0.000");
+/// assert_eq!(cotransport::telemetry::fixed(-0.0, 2), "0.00");
+/// assert_eq!(cotransport::telemetry::fixed(-0.0051, 2), "-0.01");
+/// ```
+pub fn fixed(v: f64, decimals: usize) -> String {
+    let text = format!("{v:.decimals$}");
+    match text.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => text,
+    }
 }
 
 /// Whether the load does what the command asks (see the module docs).

@@ -26,6 +26,71 @@ impl fmt::Display for OutputError {
 
 impl std::error::Error for OutputError {}
 
+/// The file that marks each kind of result a folder can hold (the first one a kind writes
+/// that no other does): a single run, trials, a sweep, a comparison.
+const RESULT_KINDS: [(&str, &str); 5] = [
+    ("a single run", "load.csv"),
+    ("trials", "trials.csv"),
+    ("a sweep", "sweep.csv"),
+    ("a sweep", "sweep.json"),
+    ("a comparison", "compare.csv"),
+];
+
+/// Refuses `dir` for a result of `kind` (`"a single run"`, `"trials"`, `"a sweep"`, `"a
+/// comparison"`) when it holds another kind's files: the new result would mix with them (a
+/// run's `summary.json` over a trials summary). A missing or empty folder, or one of the same
+/// kind, is fine: the new result replaces that one's files.
+pub fn claim(dir: &Path, kind: &str) -> Result<(), OutputError> {
+    for (other, file) in RESULT_KINDS {
+        if other != kind && dir.join(file).exists() {
+            return Err(OutputError {
+                path: dir.to_path_buf(),
+                action: "write into it",
+                source: io::Error::other(format!(
+                    "it holds the files of {other} ({file}); {kind} writes into a new or empty folder, or one of {kind}"
+                )),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Creates `dir` and its missing parents; returns the topmost folder it created (`None`: it
+/// existed), for [`remove_created`] to take away again when the run fails.
+pub fn create_dir(dir: &Path) -> Result<Option<PathBuf>, OutputError> {
+    let topmost =
+        dir.ancestors().take_while(|a| !a.as_os_str().is_empty() && !a.exists()).last().map(Path::to_path_buf);
+    fs::create_dir_all(dir).map_err(|source| OutputError {
+        path: dir.to_path_buf(),
+        action: "create directory",
+        source,
+    })?;
+    Ok(topmost)
+}
+
+/// Removes the folders from `dir` up to `topmost` that a failed result created, if they are
+/// empty (anything else put there stays).
+pub fn remove_created(dir: &Path, topmost: Option<&Path>) {
+    let Some(topmost) = topmost else { return };
+    for a in dir.ancestors() {
+        if fs::remove_dir(a).is_err() || a == topmost {
+            break;
+        }
+    }
+}
+
+/// Removes what an earlier result of the same kind drew into `dir/figures/` (the new one
+/// draws its own, or none): no figure of another run is left beside the new files.
+pub fn clear_figures(dir: &Path) -> Result<(), OutputError> {
+    let figures = dir.join("figures");
+    match fs::remove_dir_all(&figures) {
+        Err(e) if e.kind() != io::ErrorKind::NotFound => {
+            Err(OutputError { path: figures, action: "remove the figures of the run before", source: e })
+        }
+        _ => Ok(()),
+    }
+}
+
 struct Stream {
     temp: PathBuf,
     target: PathBuf,
@@ -50,6 +115,8 @@ impl Stream {
 /// The run's output directory while the run goes on.
 pub struct OutputDir {
     dir: PathBuf,
+    /// The topmost folder [`Self::create`] made (removed again, if empty, when the run fails).
+    created: Option<PathBuf>,
     load: Stream,
     robots: Stream,
     events: Stream,
@@ -59,13 +126,21 @@ pub struct OutputDir {
 
 impl OutputDir {
     /// Creates the directory (and its parents) and the temporary CSV files; `robots_header`
-    /// is the team's `robots.csv` header ([`super::robots_header`]).
+    /// is the team's `robots.csv` header ([`super::robots_header`]). A folder holding another
+    /// kind of result (trials, a sweep, a comparison) is refused ([`claim`]); one of an
+    /// earlier run is replaced when this one commits (its figures removed with it).
     pub fn create(dir: &Path, robots_header: &str) -> Result<OutputDir, OutputError> {
-        fs::create_dir_all(dir).map_err(|source| OutputError {
-            path: dir.to_path_buf(),
-            action: "create directory",
-            source,
-        })?;
+        claim(dir, "a single run")?;
+        let created = create_dir(dir)?;
+        let made = Self::streams(dir, robots_header);
+        if made.is_err() {
+            remove_created(dir, created.as_deref());
+        }
+        let [load, robots, events, contacts] = made?;
+        Ok(OutputDir { dir: dir.to_path_buf(), created, load, robots, events, contacts, error: None })
+    }
+
+    fn streams(dir: &Path, robots_header: &str) -> Result<[Stream; 4], OutputError> {
         let load = Stream::create(dir, "load.csv", LOAD_HEADER)?;
         let mut made = vec![load];
         for (name, header) in [
@@ -88,7 +163,7 @@ impl OutputDir {
         let events = made.pop().expect("four streams");
         let robots = made.pop().expect("four streams");
         let load = made.pop().expect("four streams");
-        Ok(OutputDir { dir: dir.to_path_buf(), load, robots, events, contacts, error: None })
+        Ok([load, robots, events, contacts])
     }
 
     fn write_with(
@@ -137,6 +212,8 @@ impl OutputDir {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
+        // An earlier run's figures would sit beside this run's files as if they were its own.
+        clear_figures(&self.dir)?;
         for s in [&mut self.load, &mut self.robots, &mut self.events, &mut self.contacts] {
             s.writer.flush().map_err(|source| OutputError { path: s.temp.clone(), action: "write", source })?;
         }
@@ -206,7 +283,7 @@ impl OutputDir {
         copy(None, "summary.json")
     }
 
-    /// Removes the temporary files (the run failed).
+    /// Removes the temporary files, and the folder if this run created it (the run failed).
     pub fn abort(self) {
         self.remove_temps();
     }
@@ -222,5 +299,6 @@ impl OutputDir {
             let _ = fs::remove_file(p);
             crate::lifecycle::unregister_partial(p);
         }
+        remove_created(&self.dir, self.created.as_deref());
     }
 }

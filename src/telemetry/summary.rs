@@ -94,11 +94,18 @@ pub struct Summary {
     pub max_contact_impulse_n_s: f64,
     /// The deepest penetration of any contact, m.
     pub max_penetration_m: f64,
+    /// Whether the scene has an arena (the printed table then shows its contacts, even none).
+    #[serde(skip)]
+    pub arena: bool,
     /// The radio the robots talked over (`null` without one; figures draw its links).
     pub radio: Option<crate::radio::RadioSpec>,
     /// After each event of the timeline: its time, the team's recovery, the largest speed
     /// error and lateral offset until the next (see `crate::telemetry::timeline`).
     pub events: Vec<super::EventMetrics>,
+    /// The events (their indices in the scene's `events`) that had not taken effect when the
+    /// run ended: it ended first (interrupted, or stepped from Python fewer steps than they
+    /// need; a command-line run's events are checked against its steps). Empty otherwise.
+    pub events_not_reached: Vec<usize>,
     /// The waypoint supervisor's metrics, when the scene has one.
     pub supervisor: Option<super::SupervisorMetrics>,
     /// Wall-clock time of the stepping loop, s.
@@ -161,6 +168,19 @@ impl fmt::Display for Summary {
         if !self.events.is_empty() {
             let recovered = self.events.iter().filter(|e| e.recovered_at_s.is_some()).count();
             rows.push(("events", format!("{} (the team recovered after {recovered})", self.events.len())));
+        }
+        if !self.events_not_reached.is_empty() {
+            let list: Vec<String> = self.events_not_reached.iter().map(|i| format!("events[{i}]")).collect();
+            rows.push(("events not reached", format!("{} (the run ended before they took effect)", list.join(", "))));
+        }
+        if self.contacts > 0 || self.arena {
+            rows.push((
+                "contacts",
+                format!(
+                    "{} begun; largest impulse {:.3e} N s, deepest penetration {:.3e} m",
+                    self.contacts, self.max_contact_impulse_n_s, self.max_penetration_m
+                ),
+            ));
         }
         if let Some(s) = &self.supervisor {
             let reached = s.reached_at_s.iter().filter(|r| r.is_some()).count();
