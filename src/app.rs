@@ -367,7 +367,7 @@ impl Simulation {
             contacts: contacts.contacts,
             max_contact_impulse_n_s: contacts.max_impulse_n_s,
             max_penetration_m: contacts.max_penetration_m,
-            arena: self.scene.arena.is_some(),
+            colliders: world.contains_resource::<crate::arena::Contacting>(),
             radio: self.scene.radio.clone().filter(|_| self.scene.consensus.is_some()),
             events: world.resource::<Recorder>().timeline.finished(dt),
             events_not_reached: world.get_resource::<crate::events::Timeline>().map_or_else(Vec::new, |t| {

@@ -183,6 +183,9 @@ pub fn run_compare(scene: &Scene, options: &CompareOptions) -> Result<Vec<Compar
     let io =
         |path: &Path, e: std::io::Error| CompareError { message: format!("{}: {e}", path.display()), output: true };
     crate::telemetry::claim(out, "a comparison").map_err(|e| input(e.to_string()))?;
+    // An earlier comparison's figures show its rows, not these (--plots draws them anew).
+    crate::telemetry::clear_figures(out, "a comparison")
+        .map_err(|e| CompareError { message: e.to_string(), output: true })?;
     std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
     let trials = options.trials.max(1);
     // Every (controller, trial) is one job; the workers take them in turn.

@@ -121,7 +121,7 @@ struct SweepArgs {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// Steps per run (default: each point's scene duration). Events after the run's end do
-    /// not happen: a warning names them, and each point's summary lists them.
+    /// not happen: a warning names them.
     #[arg(long, value_name = "N")]
     steps: Option<u64>,
     /// Threads (default: the machine's cores). Rows do not depend on it.

@@ -51,6 +51,12 @@ fn spread(columns: &[&Vec<f64>]) -> Spread {
     let k = columns.len() as f64;
     let mut out = Spread::default();
     for i in 0..n {
+        // Identical values: that value, and no spread (not the rounding of their sum).
+        if columns.iter().all(|c| c[i].to_bits() == columns[0][i].to_bits()) {
+            out.mean.push(columns[0][i]);
+            out.std.push(0.0);
+            continue;
+        }
         let mean = columns.iter().map(|c| c[i]).sum::<f64>() / k;
         let var = if columns.len() > 1 {
             columns.iter().map(|c| (c[i] - mean).powi(2)).sum::<f64>() / (k - 1.0)
@@ -76,11 +82,18 @@ fn circular_spread(columns: &[&Vec<f64>]) -> Spread {
             let a = col[i].to_radians();
             (s + a.sin(), c + a.cos())
         });
+        // Identical headings: that heading, and no spread (not the rounding of atan2 and of
+        // the unit vectors' sum).
+        if columns.iter().all(|c| c[i].to_bits() == columns[0][i].to_bits()) {
+            out.mean.push(columns[0][i]);
+            out.std.push(0.0);
+            continue;
+        }
         let mean = sin.atan2(cos);
-        // R = mean of cos(a - mean), with 1 - R summed as 2 sin^2((a - mean) / 2): exact for
-        // identical headings (R = 1, no spread), where |mean unit vector| rounds below 1 and
-        // gave a spread of 1e-6 deg. R floored at 1e-12: headings spread evenly round the
-        // circle (R = 0) have the largest spread there is, not none.
+        // R = mean of cos(a - mean), with 1 - R summed as 2 sin^2((a - mean) / 2): headings a
+        // few ulps apart have a spread of that size (|mean unit vector| rounded below 1 and
+        // gave 1e-6 deg for identical ones). R floored at 1e-12: headings spread evenly round
+        // the circle (R = 0) have the largest spread there is, not none.
         let one_less_r =
             columns.iter().map(|col| 2.0 * ((col[i].to_radians() - mean) / 2.0).sin().powi(2)).sum::<f64>() / k;
         let r = (1.0 - one_less_r).clamp(1e-12, 1.0);
@@ -295,15 +308,16 @@ impl Trials {
         };
         std::fs::create_dir_all(dir).map_err(fail(dir, "create directory"))?;
         // What an earlier set of trials left that this one does not write: its figures, its
-        // trials beyond this one's count.
-        crate::telemetry::clear_figures(dir)?;
-        for entry in std::fs::read_dir(dir).map_err(fail(dir, "list"))?.flatten() {
-            let name = entry.file_name().to_string_lossy().into_owned();
-            if let Some(k) = name.strip_prefix("trial_").and_then(|k| k.parse::<usize>().ok())
-                && k >= self.seeds.len()
-                && entry.path().is_dir()
-            {
-                std::fs::remove_dir_all(entry.path()).map_err(fail(&entry.path(), "remove an earlier trial"))?;
+        // trials beyond this one's count (folders named as `trial_NNN` are, each holding a
+        // run's summary.json). Only when the folder holds such a set (its trials.csv).
+        if crate::telemetry::earlier(dir, "trials") {
+            crate::telemetry::clear_figures(dir, "trials")?;
+            for k in self.seeds.len().. {
+                let old = dir.join(format!("trial_{k:03}"));
+                if !old.join("summary.json").is_file() {
+                    break;
+                }
+                std::fs::remove_dir_all(&old).map_err(fail(&old, "remove an earlier trial"))?;
             }
         }
         let mut csv = String::from("t,speed_mean,speed_std,heading_mean,heading_std,x_mean,x_std,y_mean,y_std\n");

@@ -226,6 +226,11 @@ fn simulated_omega_and_h_stay_within_the_bounds() {
         "largest simulated/bound over 21 scenes: |omega| {:.2e}, |h1*| {:.3}, |h2*| {:.3}, (44) {:.3} / {:.3}",
         overall[0], overall[1], overall[2], overall[3], overall[4]
     );
+    // The README's largest ratios, 0.027, 0.13 and 0.04 (measured 0.0267, 0.134, 0.041), each
+    // to half a unit of its last digit.
+    for (w, readme, half_digit) in [(overall[0], 0.027, 5e-4), (overall[1], 0.13, 5e-3), (overall[2], 0.04, 5e-3)] {
+        assert!((w - readme).abs() <= half_digit, "ratio {w} against the README's {readme}");
+    }
 }
 
 /// Steps a scene for its duration; returns, for every robot, the largest amount by which its

@@ -33,8 +33,8 @@ fn a_load_pushed_into_a_wall_comes_to_rest_against_it_with_the_robots_at_their_l
     let at_limit = every_robot_at_its_limit(&mut sim);
     let s = sim.finish().unwrap();
     println!("{s}; speed at the end {v} m/s");
-    // Measured 5e-12 m/s; the bound 1e-3, ours 1e-9.
-    assert!(v < 1e-9, "at rest: {v} m/s");
+    // Measured 5.2e-12 m/s (the README's 5e-12); the bound 1e-3, ours 1e-11.
+    assert!(v < 1e-11, "at rest: {v} m/s");
     assert!(at_limit, "the robots keep pushing at their limit: they know nothing of the wall");
     assert!(s.max_penetration_m < 1e-3, "{}", s.max_penetration_m);
     let contacts = std::fs::read_to_string(dir.join("contacts.csv")).unwrap();
@@ -53,7 +53,7 @@ fn a_load_pushed_into_a_wall_comes_to_rest_against_it_with_the_robots_at_their_l
 fn a_post_stops_the_load_where_it_hits() {
     // post_hit: the post stands in the load's way: one contact, whose first step takes the
     // load's momentum (1.5 kg at 0.1 m/s = 0.15 N s); the load then creeps round the post's
-    // curve at about 2 mm/s (measured 1.9e-3 m/s), the robots pushing at their limit.
+    // curve at about 2 mm/s (measured 1.85e-3 m/s), the robots pushing at their limit.
     let scene = common::scene("post_hit.ron");
     let dir = common::temp_dir("post");
     let mut sim = Simulation::with_output(&scene, &dir).unwrap();
@@ -65,8 +65,9 @@ fn a_post_stops_the_load_where_it_hits() {
     assert_eq!(s.contacts, 1);
     assert!(at_limit, "the team keeps pushing");
     assert!((s.max_contact_impulse_n_s - 0.15).abs() < 0.01, "{}", s.max_contact_impulse_n_s);
-    // Measured 1.9e-3 m/s and 4.4e-5 m; bounds 2.5e-3 and 1e-4.
-    assert!(v < 2.5e-3 && s.max_penetration_m < 1e-4, "{v} m/s, {} m", s.max_penetration_m);
+    // Measured 1.848e-3 m/s and 5.66e-5 m (the README's figures); bounds 0.01 mm/s and 1e-7 m.
+    assert!((v - 1.85e-3).abs() < 0.01e-3, "creeping round the post at {v} m/s");
+    assert!((s.max_penetration_m - 5.66e-5).abs() < 1e-7, "{} m", s.max_penetration_m);
     let json = std::fs::read_to_string(dir.join("summary.json")).unwrap();
     for key in ["\"contacts\": 1", "\"max_contact_impulse_n_s\"", "\"max_penetration_m\""] {
         assert!(json.contains(key), "summary.json lacks {key}");
@@ -107,10 +108,10 @@ fn a_frictionless_inelastic_wall_keeps_the_tangential_velocity_and_removes_the_n
     let s = sim.finish().unwrap();
     println!("before {before:?}, after {:?}, x {}; {s}", state.velocity, state.position.x);
     assert!(s.contacts >= 1 && (state.position.x - 1.5).abs() < 1e-3, "against the wall at x = 2 - 0.5");
-    // Measured: the tangential velocity kept to 1e-13 m/s and the normal one below 1e-12 m/s
-    // (rapier's contact solver in f32); bounds 1e-9.
-    assert!((state.velocity.y - before.y).abs() < 1e-9, "{} vs {}", state.velocity.y, before.y);
-    assert!(state.velocity.x.abs() < 1e-9, "{}", state.velocity.x);
+    // Measured: the tangential velocity kept bit for bit and the normal one at 1.4e-20 m/s
+    // (the README's figures); bounds 0 and 1e-18.
+    assert_eq!(state.velocity.y, before.y);
+    assert!(state.velocity.x.abs() < 1e-18, "{}", state.velocity.x);
     assert!(s.max_penetration_m < 1e-3, "{}", s.max_penetration_m);
 }
 
@@ -141,6 +142,20 @@ fn a_load_outside_the_walls_or_on_an_obstacle_is_a_one_line_error() {
         ),
         "t.ron: invalid scene (1 error): arena.walls: the load's outline at its start reaches outside them, at (0.0500, -0.5525) m"
     );
+    // A round load is checked as its ball collider, not as the 64-gon drawn for it: a post
+    // overlapping the rim by 0.4 mm between two of the polygon's vertices (whose edge lies
+    // 1.2 mm inside the rim there) is found.
+    let round = base.replace(
+        "shape: Polygon([(-0.9, -0.6), (1.1, -0.5), (1.0, 0.4), (0.2, 0.9), (-0.8, 0.6)])",
+        "shape: Circle(1.0)",
+    );
+    let on_rim = round
+        .replace("Circle(center: (2.5, 0.2), radius: 0.15)", "Circle(center: (1.048735, 0.051521), radius: 0.0504)");
+    assert_eq!(
+        Scene::from_ron_str(&on_rim, "t.ron").unwrap_err().to_string(),
+        "t.ron: invalid scene (1 error): arena.obstacles[0]: overlaps the load at its start, at (0.9988, 0.0491) m"
+    );
+    assert!(Scene::from_ron_str(&on_rim.replace("radius: 0.0504", "radius: 0.0496"), "t.ron").is_ok());
     assert_eq!(
         e("Circle(center: (2.5, 0.2), radius: 0.15)", "Box(center: (3.0, 0.0), size: (-1.0, 1.0))"),
         "t.ron: invalid scene (1 error): arena.obstacles[0].size.0: must be > 0, got -1"
@@ -177,6 +192,8 @@ fn on_pheeno_50_no_two_robot_bodies_overlap_by_more_than_a_millimetre() {
     }
     println!("deepest overlap {worst:e} m over {} recorded steps; {s}", by_time.len());
     assert!(worst < 1e-3, "{worst} m");
+    // The README's "5.6 mm clear at the closest", to a tenth of a millimetre.
+    assert!((-worst - 5.6e-3).abs() < 0.1e-3, "closest clearance {} m", -worst);
     assert_eq!((s.contacts, s.max_penetration_m), (0, 0.0), "{s}");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -240,7 +257,8 @@ fn the_supervisor_takes_the_team_through_the_door_without_touching_it() {
     let m = s.supervisor.clone().unwrap();
     println!("{m:?}; {} contacts", s.contacts);
     assert_eq!(s.contacts, 0, "{s}");
-    assert!(m.last_reached && m.max_cross_track_m < 0.05, "{m:?}");
+    // The README's 25 mm, to half a millimetre.
+    assert!(m.last_reached && (m.max_cross_track_m - 0.025).abs() < 0.5e-3, "{m:?}");
 }
 
 #[test]

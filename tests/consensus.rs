@@ -54,13 +54,19 @@ fn on_a_connected_graph_the_estimates_agree_on_the_mean_of_the_measurements() {
     let mean = circular_mean(est.iter().map(|e| e.2));
     let worst = est.iter().map(|e| (e.1 - mean).abs()).fold(0.0, f64::max);
     println!("{est:?}\nmean {mean}, worst {worst:e} rad; {s}");
-    assert!(worst < 1e-9, "{worst}");
+    // The README: every phi_i the mean to 2e-16 rad (rounding); bound 1e-14.
+    assert!(worst < 1e-14, "{worst}");
     assert!(s.final_disagreement_deg < 1e-7 && s.agreed_at_s.is_some_and(|t| t < 1.0), "{s}");
     // The team heads along that mean: its error is the mean bias, 8.37 deg for this seed
     // (about bias_deg / sqrt N = 4.5 deg in expectation); the load's heading error is it to
     // 0.01 deg (the layers' residue).
     let mean_bias = (mean - scene.direction_rad()).to_degrees();
     assert!((s.heading_error_final_deg - mean_bias).abs() < 0.01, "{} vs {mean_bias}", s.heading_error_final_deg);
+    // The README's table, row "consensus": the mean bias -8.37 deg, agreed within 1 deg at
+    // 0.2 s, an internal force of 0.0004 N (each to a unit of its last digit).
+    assert!((mean_bias + 8.37).abs() < 0.01, "{mean_bias}");
+    assert!(s.agreed_at_s.is_some_and(|t| (t - 0.2).abs() < 0.05), "{s}");
+    assert!((s.mean_internal_force_n - 0.0004).abs() < 1e-4, "{s}");
     // Without consensus each robot steers along its own bearing: the team pushes against
     // itself (its internal force is most of its effort) and the load heads off by about the
     // mean bias too.
@@ -70,6 +76,12 @@ fn on_a_connected_graph_the_estimates_agree_on_the_mean_of_the_measurements() {
     assert!(off.mean_internal_force_n > 0.9 * off.mean_effort_n, "{off}");
     assert!(s.mean_internal_force_n < 0.01 * off.mean_internal_force_n, "{s}");
     assert!((off.heading_error_final_deg - mean_bias).abs() < 2.0, "{} vs {mean_bias}", off.heading_error_final_deg);
+    // Row "each its own bearing": disagreement 14.0 deg, heading error -9.30 deg, 0.273 N of
+    // internal force, 98 % of the effort.
+    assert!((off.final_disagreement_deg - 14.0).abs() < 0.05, "{off}");
+    assert!((off.heading_error_final_deg + 9.30).abs() < 0.01, "{off}");
+    assert!((off.mean_internal_force_n - 0.273).abs() < 1e-3, "{off}");
+    assert!((off.mean_internal_force_n / off.mean_effort_n - 0.98).abs() < 0.005, "{off}");
 }
 
 #[test]
@@ -92,6 +104,8 @@ fn two_components_agree_each_on_their_own_mean_and_the_team_fights() {
     }
     println!("components at {:.4} and {:.4} deg: {s}", a.to_degrees(), b.to_degrees());
     assert!((s.final_disagreement_deg - (a - b).abs().to_degrees()).abs() < 1e-6, "{s}");
+    // The README's 6.41 deg.
+    assert!((s.final_disagreement_deg - 6.41).abs() < 0.005, "{s}");
     // Two sub-teams pulling 1e1 deg apart spend force against each other, which one team
     // does not.
     let (one, _) = run(&scene_with_graph_connected(&scene), 30_000);
@@ -118,6 +132,8 @@ fn message_counts_follow_the_rate_the_graph_and_the_loss() {
         cotransport::radio::neighbours(scene.radio.as_ref().unwrap(), &positions).iter().map(Vec::len).sum();
     let (s, _) = run(&scene, 40_000);
     println!("{links} links; {s}");
+    // The README's 400 broadcasts x 140 links = 56,000 messages.
+    assert_eq!(links, 140);
     assert_eq!(s.messages_sent, 400 * links as u64);
     // The loss: each copy lost with probability 0.3, independently: 3 sigma of the count.
     let n = s.messages_sent as f64;
@@ -126,8 +142,10 @@ fn message_counts_follow_the_rate_the_graph_and_the_loss() {
     // Every copy not lost is delivered (the last broadcast, at 39.9 s, has landed 5 steps
     // later, well before the end: nothing is in flight).
     assert_eq!(s.messages_delivered + s.messages_lost, s.messages_sent);
-    // And it agrees even so.
-    assert!(s.agreed_at_s.is_some() && s.final_disagreement_deg < 1e-3, "{s}");
+    // And it agrees even so: in 2.4 s (the README's figure, to half a radio period), 30.0 %
+    // lost (this seed's count, to a tenth of a per cent).
+    assert!(s.agreed_at_s.is_some_and(|t| (t - 2.4).abs() <= 0.05) && s.final_disagreement_deg < 1e-3, "{s}");
+    assert!((s.messages_lost as f64 / n - 0.300).abs() < 5e-4, "{} lost of {n}", s.messages_lost);
 }
 
 #[test]

@@ -54,11 +54,13 @@ fn under_drag_pi_has_no_steady_error_and_p_and_the_layer_leave_the_predicted_one
         error(&pi)
     );
     // Measured: SM 1.482e-3 vs 1.478e-3 and P 1.3074e-2 vs 1.3043e-2 (the load still turns
-    // slowly towards its drag-balanced orientation: 0.3 % and 0.24 %); bounds 1 %.
+    // slowly towards its drag-balanced orientation: 0.3 % and 0.24 %), the README's figures,
+    // each to a unit of its last digit.
     assert!((error(&sm) / predicted(40.0) - 1.0).abs() < 0.01, "SM {}", error(&sm));
     assert!((error(&p) / predicted(4.0) - 1.0).abs() < 0.01, "P {}", error(&p));
-    // PI: measured 5.5e-9 m/s after 30 s.
-    assert!(error(&pi).abs() < 1e-7, "PI {}", error(&pi));
+    assert!((error(&sm) - 1.482e-3).abs() < 1e-6 && (error(&p) - 1.3074e-2).abs() < 1e-6, "{sm} {p}");
+    // PI: measured 5.5e-9 m/s after 30 s (the README's 5e-9); bound 1e-8.
+    assert!(error(&pi).abs() < 1e-8, "PI {}", error(&pi));
     assert_eq!(
         (sm.controller.as_str(), p.controller.as_str(), pi.controller.as_str()),
         ("sliding_mode", "proportional", "pi")
@@ -106,8 +108,9 @@ fn the_open_loop_push_turns_an_asymmetric_team() {
     let theta = sim.load_state().theta;
     let predicted = tau * 0.25 / (2.0 * m.inertia);
     println!("theta(0.5 s) = {theta:.6e} rad, predicted {predicted:.6e}");
-    // Measured within 0.3 % (the turn itself changes the arms a little); bound 1 %.
-    assert!((theta / predicted - 1.0).abs() < 0.01, "{theta} vs {predicted}");
+    // Measured 0.19 % off (the turn itself changes the arms a little: the README's figure);
+    // bound 0.3 %.
+    assert!((theta / predicted - 1.0).abs() < 0.003, "{theta} vs {predicted}");
     sim.run(19_500).unwrap();
     let s = sim.finish().unwrap();
     let sm = run(&common::scene("paper_point_mass.ron"), 20_000);
@@ -121,6 +124,8 @@ fn the_open_loop_push_turns_an_asymmetric_team() {
         s.max_rotation_rad,
         sm.max_rotation_rad
     );
+    // The README's 2.5 rad in 20 s and 2e-4 rad, each to half a unit of its last digit.
+    assert!((s.max_rotation_rad - 2.5).abs() < 0.05 && (sm.max_rotation_rad - 2e-4).abs() < 0.5e-4, "{s} {sm}");
 }
 
 #[test]
@@ -136,10 +141,10 @@ fn a_leader_follower_team_needs_two_leaders_of_six_against_four_followers() {
     one.robots[3].role = Role::Follower;
     let (s2, s1) = (run(&two, 30_000), run(&one, 30_000));
     println!("two leaders {} m/s, one leader {} m/s", s2.final_speed_along_m_s, s1.final_speed_along_m_s);
-    // Measured 0.1022950 and 0.199988 (its followers' 0.3 N at 0.2 m/s are not all along x
-    // yet); bounds 1e-5 and 5e-5 m/s.
-    assert!((s2.final_speed_along_m_s - (0.1 + 0.14 / 61.0)).abs() < 1e-5, "{s2}");
-    assert!((s1.final_speed_along_m_s - 0.2).abs() < 5e-5, "{s1}");
+    // Measured 0.1022950 against 0.1022951 and 0.199988 (its followers' 0.3 N at 0.2 m/s are
+    // not all along x yet): the README's figures, bounds 1e-7 and 2e-5 m/s.
+    assert!((s2.final_speed_along_m_s - (0.1 + 0.14 / 61.0)).abs() < 1e-7, "{s2}");
+    assert!((s1.final_speed_along_m_s - 0.2).abs() < 2e-5, "{s1}");
     // The leaders brake against the followers: with the followers' 0.24 N one way and the
     // leaders' 0.24 - linear v the other, internal = 2 (0.24 - v) N at the end (measured
     // 0.2754 at v = 0.1023).
@@ -309,6 +314,8 @@ fn a_pheeno_team_runs_the_pi_law_to_v_des() {
     // Measured 0.10000003 m/s.
     assert!((s.final_speed_along_m_s - 0.1).abs() < 1e-5, "{s}");
     assert!(0.1 - hs.final_speed_along_m_s > 3e-3, "{hs}");
+    // The README's 0.0966 m/s, to half a unit of its last digit.
+    assert!((hs.final_speed_along_m_s - 0.0966).abs() < 5e-5, "{hs}");
 }
 
 #[test]

@@ -164,7 +164,8 @@ fn convergence_is_judged_on_the_truth_and_settling_on_the_load() {
     let (s, _) = run(&scene, 10_000);
     println!("headings at phi: {s:?}");
     let converged = s.converged_at_s.expect("inside the layers from the start");
-    assert!(converged <= 0.01, "converged at {converged} s");
+    // The README's 0.001 s: inside from the first step.
+    assert!((converged - 0.001).abs() < 1e-9, "converged at {converged} s");
     // The load runs 3.4 % slow (the eps_V layer's offset): outside the 2 % of settling.
     assert!((s.final_speed_along_m_s - 0.0966).abs() < 5e-4, "{s:?}");
     assert_eq!(s.settled_at_s, None, "the load never does what was asked: {s:?}");

@@ -111,6 +111,8 @@ fn a_bar_pushed_at_one_end_turns_as_the_exact_rigid_body_does() {
     let e = reference_errors(&scene, scene.duration_steps());
     println!("bar_one_end vs reference over 30 s: {e:?}");
     assert!(e.turned > 0.1, "the bar turns: {e:?}");
+    // The README's 0.13 rad (measured 0.129), to half a unit of its last digit.
+    assert!((e.turned - 0.13).abs() < 0.005, "the bar turns: {e:?}");
     // Measured: 4.9e-5 m (the offset v dt / 2 and the turn's); 3.8e-5 rad with rapier's
     // offset w dt / 2, 6.1e-6 rad without (the bound: 1e-5 rad).
     assert!(e.position < POSITION_BOUND_M, "{e:?}");

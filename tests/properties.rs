@@ -351,8 +351,10 @@ proptest! {
                 // Joints that one Gauss–Seidel iteration holds do not break the energy budget:
                 // there it would be a false alarm. Contacts can (rapier's contact solver
                 // corrects penetration with velocity, and a wall 2 mm away is hit at 0.5 m/s in
-                // a drawn scene): in an arena the budget's alarm is a named failure like another.
-                let light = scene.arena.is_none()
+                // a drawn scene): after a contact the budget's alarm is a named failure like
+                // another.
+                let touched = sim.summary().contacts > 0;
+                let light = !touched
                     && (scene.robot_kind() == RobotKind::PointMass
                         || cotransport::physics::joint_mass_ratio(&scene) <= 2.0);
                 prop_assert!(!(light && e.reason.contains("kinetic energy")), "{e}\n{text}");

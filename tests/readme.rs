@@ -38,7 +38,15 @@ fn cli(args: &[&str]) -> (String, String) {
         .iter()
         .map(|a| if a.starts_with("scenes/") { repo().join(a).display().to_string() } else { a.to_string() })
         .collect();
-    let out = Command::new(env!("CARGO_BIN_EXE_cotransport")).args(&resolved).current_dir(work()).output().unwrap();
+    // Headless whatever the machine has: without `--steps` or `--out` a run opens a window
+    // when a display is there.
+    let out = Command::new(env!("CARGO_BIN_EXE_cotransport"))
+        .args(&resolved)
+        .current_dir(work())
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
     assert!(out.status.success(), "cotransport {args:?}: {}", String::from_utf8_lossy(&out.stderr));
     (String::from_utf8(out.stdout).unwrap(), format!("$ cotransport {}", args.join(" ")))
 }

@@ -87,6 +87,8 @@ fn exploding_joints_fail_the_energy_budget_and_iterations_from_the_mass_ratio_ho
     assert!(err.starts_with("simulation failed at step ") && err.contains(": team: kinetic energy "), "{err}");
     let step: u64 = err["simulation failed at step ".len()..].split(':').next().unwrap().parse().unwrap();
     assert!(step < 50, "caught within 0.05 s: step {step}");
+    // The README's "stops that run at step 4".
+    assert_eq!(step, 4, "{err}");
     // With the iterations chosen from the ratio (the larger of mass and moment) the same team holds: the load
     // moves at the team's 0.0966 m/s (as 5 Pheenos carry it), the arms' joints stay closed to
     // 0.1 mm and the energy stays within its budget.

@@ -414,7 +414,7 @@ fn a_set_target_must_reach_a_robot_and_roles_need_a_law_that_reads_them() {
     assert_eq!(
         invalid(&paper),
         vec![
-            "robots[1].role: Follower is read only by the LeaderFollower and IntentFollower laws; under SlidingMode every robot runs the law (remove the role, or run a leader-follower law)"
+            "robots[1].role: Follower is read only by the LeaderFollower and IntentFollower laws (and custom laws that say they read roles); under SlidingMode every robot runs the law (remove the role, or run a leader-follower law)"
         ]
     );
     // compare and sweeps that give a leader-follower scene another law make every robot run it.
@@ -447,7 +447,7 @@ fn a_run_owns_its_output_folder() {
         &["--steps", "10", "--out", t],
         2,
         &format!(
-            "error: {t}: cannot write into it: it holds the files of trials (trials.csv); a single run writes into a new or empty folder, or one of a single run"
+            "error: {t}: cannot write into it: it holds the files of trials (trials.csv); a single run writes into a new folder, one without another result, or one of a single run"
         ),
     );
     assert_one_line_error(
@@ -464,6 +464,23 @@ fn a_run_owns_its_output_folder() {
     let (code, _, stderr) = run(&["--trials", "1", "--steps", "50", "--out", t, "--quiet"]);
     assert_eq!(code, 0, "{stderr}");
     assert!(trials.join("trial_000").is_dir() && !trials.join("trial_001").exists());
+    // A folder of the user's own (no result in it) keeps what is there, figures/ included.
+    let own = common::temp_dir("owned-user");
+    std::fs::create_dir_all(own.join("figures")).unwrap();
+    std::fs::write(own.join("figures/sketch.png"), b"mine").unwrap();
+    std::fs::write(own.join("notes.txt"), b"mine").unwrap();
+    let (code, _, stderr) = run(&["--steps", "10", "--out", own.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        own.join("figures/sketch.png").is_file() && own.join("notes.txt").is_file() && own.join("load.csv").is_file()
+    );
+    // An earlier run's figures go, a file of the user's among them stays.
+    std::fs::write(own.join("figures/trajectories.png"), b"old").unwrap();
+    std::fs::write(own.join("figures/keep.txt"), b"mine").unwrap();
+    let (code, _, stderr) = run(&["--steps", "10", "--out", own.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(!own.join("figures/trajectories.png").exists() && own.join("figures/keep.txt").is_file());
+    let _ = std::fs::remove_dir_all(&own);
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&trials);
 }

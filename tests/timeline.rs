@@ -52,7 +52,8 @@ fn one_of_five_failed_the_team_still_reaches_v_des_when_the_rest_suffices() {
     sim.run(20_000).unwrap();
     let v = speed(&mut sim);
     println!("four of five failed: {v} m/s");
-    assert!(v <= 0.1 / 1.5 + 1e-4 && v > 0.06, "{v} m/s, at most 0.0667 m/s");
+    // Its force over the drag, 0.1 / 1.5 = 0.0667 m/s (the README's figure; measured 0.06667).
+    assert!((v - 0.1 / 1.5).abs() < 1e-4, "{v} m/s, 0.0667 m/s");
 }
 
 #[test]
@@ -168,6 +169,8 @@ fn a_push_on_a_dragged_load_decays_with_m_over_linear() {
     assert!(v0 > 0.05, "the push moved the load: {v0} m/s");
     // Explicit Euler at 1 ms: (1 - dt / tau)^1000 = 0.36770 against e^-1 = 0.36788; 0.1 %.
     assert!((ratio - (-1.0f64).exp()).abs() < 1e-3, "{ratio}");
+    // The README's 0.3676, to a unit of its last digit.
+    assert!((ratio - 0.3676).abs() < 1e-4, "{ratio}");
 }
 
 #[test]
@@ -573,4 +576,8 @@ fn an_added_mass_matches_the_exact_reference_over_120_s() {
     let (dp, dth) = common::reference_errors(&scene, 120_000);
     println!("payload_change vs reference over 120 s: {dp:.3e} m, {dth:.3e} rad");
     assert!(dp < 1.8e-4 && dth < 3.2e-10, "{dp} m, {dth} rad");
+    // Over the scene's own 20 s (the README's 1.1e-5 m), with the same margin.
+    let (dp20, _) = common::reference_errors(&scene, 20_000);
+    println!("over 20 s: {dp20:.3e} m");
+    assert!(dp20 < 1.65e-5, "{dp20} m");
 }

@@ -433,7 +433,7 @@ def test_a_non_finite_command_is_an_error_naming_the_robot_and_the_step(tmp_path
         return u
 
     sim = cotransport.Simulation(cotransport.Scene.default(), controller=nan_from_step_3, out=tmp_path / "a")
-    with pytest.raises(ValueError, match=r"the controller gave robot 2 a non-finite command at step 3: \[0.05, nan\]"):
+    with pytest.raises(ValueError, match=r"the controller gave robot 2 a non-finite command at step 3: \[0.05, NaN\]"):
         sim.step(2000)
     assert sim.steps == 4
     with pytest.raises(RuntimeError, match="failed"):

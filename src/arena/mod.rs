@@ -180,12 +180,14 @@ pub fn segment_crossing(p1: DVec2, p2: DVec2, q1: DVec2, q2: DVec2) -> Option<DV
         let u = qp.perp_dot(r) / denom;
         return ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u)).then(|| p1 + r * t);
     }
-    // Parallel: they meet only when collinear and overlapping; an end inside the other.
-    if qp.perp_dot(r) != 0.0 {
-        return None;
-    }
+    // Parallel (or a segment of no length: a repeated vertex): they meet only where an end
+    // of one lies on the other.
     let on = |a: DVec2, b: DVec2, c: DVec2| {
-        c.x >= a.x.min(b.x) && c.x <= a.x.max(b.x) && c.y >= a.y.min(b.y) && c.y <= a.y.max(b.y)
+        (b - a).perp_dot(c - a) == 0.0
+            && c.x >= a.x.min(b.x)
+            && c.x <= a.x.max(b.x)
+            && c.y >= a.y.min(b.y)
+            && c.y <= a.y.max(b.y)
     };
     [(p1, p2, q1), (p1, p2, q2), (q1, q2, p1), (q1, q2, p2)].into_iter().find(|&(a, b, c)| on(a, b, c)).map(|t| t.2)
 }
@@ -493,5 +495,13 @@ mod tests {
         assert_eq!(segment_crossing(DVec2::ZERO, DVec2::X, DVec2::new(0.0, 1.0), DVec2::new(1.0, 1.0)), None);
         assert!(segment_crossing(DVec2::ZERO, DVec2::new(2.0, 0.0), DVec2::X, DVec2::new(3.0, 0.0)).is_some());
         assert_eq!(segment_crossing(DVec2::ZERO, DVec2::X, DVec2::new(2.0, 0.0), DVec2::new(3.0, 0.0)), None);
+        // A segment of no length meets another only on it, not anywhere in its bounding box.
+        let p = DVec2::new(0.5, 0.1);
+        assert_eq!(segment_crossing(p, p, DVec2::ZERO, DVec2::ONE), None);
+        assert_eq!(
+            segment_crossing(DVec2::splat(0.5), DVec2::splat(0.5), DVec2::ZERO, DVec2::ONE),
+            Some(DVec2::splat(0.5))
+        );
+        assert_eq!(segment_crossing(DVec2::ZERO, DVec2::X, DVec2::new(0.0, 1.0), DVec2::new(1.0, 1.0)), None);
     }
 }

@@ -34,6 +34,12 @@ pub trait CustomController: Send + Sync + 'static {
     /// Puts changed `params` into the running robots (the window's sliders; default: none,
     /// the change applies on the next reset).
     fn retune(&self, _world: &mut World, _params: &Params) {}
+    /// Whether it reads the robots' `role` (in [`Self::equip`]'s `spec`; default no: then a
+    /// `role: Follower` in a scene that runs it is a validation error, as for every built-in
+    /// law but the leader–follower ones).
+    fn reads_roles(&self) -> bool {
+        false
+    }
 }
 
 type Registry = RwLock<BTreeMap<String, Arc<dyn CustomController>>>;
@@ -52,6 +58,11 @@ pub fn register_controller(name: &str, controller: impl CustomController) {
 /// Whether a law is registered under `name`.
 pub fn registered(name: &str) -> bool {
     lookup(name).is_some()
+}
+
+/// Whether the law registered under `name` reads the robots' roles.
+pub fn reads_roles(name: &str) -> bool {
+    lookup(name).is_some_and(|c| c.reads_roles())
 }
 
 /// The names registered so far.

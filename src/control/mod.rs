@@ -107,10 +107,25 @@ pub struct ForceCommand(pub DVec2);
 pub struct LawState(pub [f64; 2]);
 
 /// Scales `force` down to norm `limit` when it is longer, keeping its direction (every
-/// point-mass law's force limit).
+/// point-mass law's force limit), however long it is.
+///
+/// ```
+/// use bevy::math::DVec2;
+/// use cotransport::control::clamp_norm;
+/// assert_eq!(clamp_norm(DVec2::new(0.03, 0.04), 0.1), DVec2::new(0.03, 0.04));
+/// assert!((clamp_norm(DVec2::new(3.0, 4.0), 0.1) - DVec2::new(0.06, 0.08)).length() < 1e-15);
+/// // Its norm overflows f64, its direction does not.
+/// assert_eq!(clamp_norm(DVec2::new(-1e300, 0.0), 0.1), DVec2::new(-0.1, 0.0));
+/// ```
 #[inline]
 pub fn clamp_norm(force: DVec2, limit: f64) -> DVec2 {
     let norm = force.length();
+    if norm.is_infinite() && force.is_finite() {
+        // Components past 1e154 square to infinity: scale first (a finite command is never
+        // made zero).
+        let unit = force / force.abs().max_element();
+        return unit * (limit / unit.length());
+    }
     if norm > limit { force * (limit / norm) } else { force }
 }
 

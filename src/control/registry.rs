@@ -262,9 +262,15 @@ impl ControllerSpec {
     }
 
     /// Whether the law reads the robots' `role` (the leader–follower laws: their followers
-    /// have no receiver for the command); every other law gives each robot the command.
+    /// have no receiver for the command; a registered custom law that says so,
+    /// [`super::custom::CustomController::reads_roles`]); every other law gives each robot
+    /// the command.
     pub fn reads_roles(&self) -> bool {
-        matches!(self, ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. })
+        match self {
+            ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. } => true,
+            ControllerSpec::Custom { name, .. } => super::custom::reads_roles(name),
+            _ => false,
+        }
     }
 
     /// The key `compare` and sweeps name it by: `pi`, `sliding_mode`, or a custom law's name.

@@ -256,7 +256,7 @@ pub fn validate(scene: &Scene, steps: Option<u64>) -> Vec<FieldError> {
             c.fail(
                 format!("robots[{i}].role"),
                 format!(
-                    "Follower is read only by the LeaderFollower and IntentFollower laws; under {} every robot runs the law (remove the role, or run a leader-follower law)",
+                    "Follower is read only by the LeaderFollower and IntentFollower laws (and custom laws that say they read roles); under {} every robot runs the law (remove the role, or run a leader-follower law)",
                     scene.controller.variant()
                 ),
             );
@@ -499,9 +499,13 @@ fn validate_arena(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
     let Some(outline) = outline else { return };
     let theta = scene.load.pose.theta_deg.to_radians();
     let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
-    let load = Region::Polygon(
-        outline.vertices.iter().map(|&[x, y]| p0 + DVec2::from_angle(theta).rotate(DVec2::new(x, y))).collect(),
-    );
+    // As its collider is: a disc is a ball, not the 64-gon inscribed in it.
+    let load = match scene.load.shape {
+        ShapeSpec::Circle(r) => Region::Disc(p0, r),
+        _ => Region::Polygon(
+            outline.vertices.iter().map(|&[x, y]| p0 + DVec2::from_angle(theta).rotate(DVec2::new(x, y))).collect(),
+        ),
+    };
     if let Some(w) = &walls
         && let Some(v) = load.escape(w)
     {
@@ -649,7 +653,6 @@ fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>, st
     // The run's length: `sim.duration`, or the `--steps` a run was given (then an event after
     // the end is not an error: the run says that it did not happen).
     let run_steps = steps.unwrap_or_else(|| scene.duration_steps());
-    let duration = steps.map_or(scene.sim.duration, |n| n as f64 * scene.sim.dt);
     for (i, e) in scene.events.iter().enumerate() {
         let p = |f: &str| format!("events[{i}].{f}");
         if !e.at.is_finite() {
@@ -772,7 +775,8 @@ fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>, st
             c.fail("supervisor.latency_s", format!("must be >= 0, got {latency_s}"));
         } else if dt.is_finite() && dt > 0.0 {
             let steps = latency_s / dt;
-            if (steps - steps.round()).abs() > 1e-6 * steps.max(1.0) || *latency_s > duration {
+            // (Against the scene's own duration: a shorter `--steps` run just sees less.)
+            if (steps - steps.round()).abs() > 1e-6 * steps.max(1.0) || *latency_s > scene.sim.duration {
                 c.fail(
                     "supervisor.latency_s",
                     format!("must be a whole number of sim.dt = {dt} s steps within the run, got {latency_s} s"),

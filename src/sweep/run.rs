@@ -259,6 +259,8 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
 
     let dir = &options.out;
     crate::telemetry::claim(dir, "a sweep").map_err(|e| SweepError(e.to_string()))?;
+    // An earlier sweep's figures describe its rows, not these (--plots draws them anew).
+    crate::telemetry::clear_figures(dir, "a sweep").map_err(|e| SweepError(e.to_string()))?;
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, "create directory", e))?;
     let manifest = Manifest {
         scene: base.name.clone(),
@@ -433,6 +435,8 @@ pub fn merge(parts: &[PathBuf], options: &MergeOptions) -> Result<usize, SweepEr
             if missing.len() > 8 { ", ..." } else { "" }
         )));
     }
+    crate::telemetry::claim(&options.out, "a sweep").map_err(|e| SweepError(e.to_string()))?;
+    crate::telemetry::clear_figures(&options.out, "a sweep").map_err(|e| SweepError(e.to_string()))?;
     std::fs::create_dir_all(&options.out).map_err(|e| io_err(&options.out, "create directory", e))?;
     let mut text = format!("{head}\n");
     for row in rows.values() {

@@ -27,7 +27,7 @@ mod output;
 mod summary;
 mod timeline;
 
-pub use output::{OutputDir, OutputError, claim, clear_figures, create_dir, remove_created};
+pub use output::{OutputDir, OutputError, claim, clear_figures, create_dir, earlier, remove_created};
 pub use summary::Summary;
 pub use timeline::{EVENTS_HEADER, EventMetrics, SupervisorMetrics, TimelineMetrics, record_events, record_supervisor};
 

@@ -37,9 +37,10 @@ const RESULT_KINDS: [(&str, &str); 5] = [
 ];
 
 /// Refuses `dir` for a result of `kind` (`"a single run"`, `"trials"`, `"a sweep"`, `"a
-/// comparison"`) when it holds another kind's files: the new result would mix with them (a
-/// run's `summary.json` over a trials summary). A missing or empty folder, or one of the same
-/// kind, is fine: the new result replaces that one's files.
+/// comparison"`) when it holds another kind's marker file: the new result would mix with
+/// that one (a run's `summary.json` over a trials summary). A folder with no marker (missing,
+/// empty, or holding the user's own files, which are left alone) or with an earlier result of
+/// the same kind is used: the new result replaces that one's files ([`earlier`]).
 pub fn claim(dir: &Path, kind: &str) -> Result<(), OutputError> {
     for (other, file) in RESULT_KINDS {
         if other != kind && dir.join(file).exists() {
@@ -47,7 +48,7 @@ pub fn claim(dir: &Path, kind: &str) -> Result<(), OutputError> {
                 path: dir.to_path_buf(),
                 action: "write into it",
                 source: io::Error::other(format!(
-                    "it holds the files of {other} ({file}); {kind} writes into a new or empty folder, or one of {kind}"
+                    "it holds the files of {other} ({file}); {kind} writes into a new folder, one without another result, or one of {kind}"
                 )),
             });
         }
@@ -79,16 +80,29 @@ pub fn remove_created(dir: &Path, topmost: Option<&Path>) {
     }
 }
 
-/// Removes what an earlier result of the same kind drew into `dir/figures/` (the new one
-/// draws its own, or none): no figure of another run is left beside the new files.
-pub fn clear_figures(dir: &Path) -> Result<(), OutputError> {
+/// Whether `dir` holds an earlier result of `kind` (its marker file, see [`claim`]).
+pub fn earlier(dir: &Path, kind: &str) -> bool {
+    RESULT_KINDS.iter().any(|(k, file)| *k == kind && dir.join(file).is_file())
+}
+
+/// Removes the figures an earlier result of `kind` drew into `dir/figures/` (the new one draws
+/// its own, or none), so that none of another run is left beside the new files: the files
+/// `cotransport plot` writes there (`.png`, `.svg`), and the folder if that empties it. Only
+/// when `dir` holds such a result ([`earlier`]): a folder of the user's own is left alone.
+pub fn clear_figures(dir: &Path, kind: &str) -> Result<(), OutputError> {
     let figures = dir.join("figures");
-    match fs::remove_dir_all(&figures) {
-        Err(e) if e.kind() != io::ErrorKind::NotFound => {
-            Err(OutputError { path: figures, action: "remove the figures of the run before", source: e })
-        }
-        _ => Ok(()),
+    if !earlier(dir, kind) || !figures.is_dir() {
+        return Ok(());
     }
+    let fail = |path: PathBuf| move |source| OutputError { path, action: "remove a figure of the run before", source };
+    for entry in fs::read_dir(&figures).map_err(fail(figures.clone()))?.flatten() {
+        let path = entry.path();
+        if path.is_file() && path.extension().is_some_and(|e| e == "png" || e == "svg") {
+            fs::remove_file(&path).map_err(fail(path.clone()))?;
+        }
+    }
+    let _ = fs::remove_dir(&figures);
+    Ok(())
 }
 
 struct Stream {
@@ -213,7 +227,7 @@ impl OutputDir {
             return Err(e);
         }
         // An earlier run's figures would sit beside this run's files as if they were its own.
-        clear_figures(&self.dir)?;
+        clear_figures(&self.dir, "a single run")?;
         for s in [&mut self.load, &mut self.robots, &mut self.events, &mut self.contacts] {
             s.writer.flush().map_err(|source| OutputError { path: s.temp.clone(), action: "write", source })?;
         }

@@ -94,9 +94,10 @@ pub struct Summary {
     pub max_contact_impulse_n_s: f64,
     /// The deepest penetration of any contact, m.
     pub max_penetration_m: f64,
-    /// Whether the scene has an arena (the printed table then shows its contacts, even none).
+    /// Whether anything can touch anything (an arena, or robots with bodies): the printed table
+    /// then shows the contacts, even none.
     #[serde(skip)]
-    pub arena: bool,
+    pub colliders: bool,
     /// The radio the robots talked over (`null` without one; figures draw its links).
     pub radio: Option<crate::radio::RadioSpec>,
     /// After each event of the timeline: its time, the team's recovery, the largest speed
@@ -173,7 +174,7 @@ impl fmt::Display for Summary {
             let list: Vec<String> = self.events_not_reached.iter().map(|i| format!("events[{i}]")).collect();
             rows.push(("events not reached", format!("{} (the run ended before they took effect)", list.join(", "))));
         }
-        if self.contacts > 0 || self.arena {
+        if self.contacts > 0 || self.colliders {
             rows.push((
                 "contacts",
                 format!(
