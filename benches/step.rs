@@ -14,8 +14,8 @@
 //! `t = a N^b` fitted over the point-mass teams of 100 to 10,000 robots.
 //! `tests/baseline.rs` checks that each bare loop moves the load as the app does.
 
-use cotransport::app::Simulation;
-use cotransport::baseline::{AttachmentMethod, BareDiffDrive, BareLoop};
+use cotransport::oracle::baseline::{AttachmentMethod, BareDiffDrive, BareLoop};
+use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;
 use cotransport::scene::generate::grid_team;
 use criterion::{BenchmarkGroup, BenchmarkId, Criterion, measurement::WallTime};

@@ -3,11 +3,11 @@
 //! of the same scene, and drawing a run's figures (PNG and SVG) against the run that wrote
 //! the files.
 
-use cotransport::analysis::{AnalysisOptions, analyze};
-use cotransport::app::Simulation;
-use cotransport::figures::{Formats, plot_dir};
+use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;
 use cotransport::scene::generate::grid_team;
+use cotransport::tools::analysis::{AnalysisOptions, analyze};
+use cotransport::tools::figures::{Formats, plot_dir};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use std::path::Path;

@@ -1,12 +1,12 @@
 //! How should the robots hold the load? Runs the four attachment methods of
-//! `cotransport::baseline` in a bare rapier2d world against the exact rigid-body reference,
+//! `cotransport::oracle::baseline` in a bare rapier2d world against the exact rigid-body reference,
 //! and prints, per team size, the largest load position error, the largest load speed
 //! (a blow-up shows there) and the wall time per step.
 //!
 //! `cargo run --release --example attachment_study [SECONDS]` (default 10 s simulated).
 
-use cotransport::baseline::{AttachmentMethod, BareLoop};
-use cotransport::reference::Reference;
+use cotransport::oracle::baseline::{AttachmentMethod, BareLoop};
+use cotransport::oracle::reference::Reference;
 use cotransport::scene::Scene;
 use cotransport::scene::generate::grid_team;
 use std::time::Instant;

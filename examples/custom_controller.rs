@@ -13,12 +13,12 @@
 
 use bevy::math::DVec2;
 use bevy::prelude::*;
-use cotransport::app::Simulation;
-use cotransport::control::custom::{CustomController, Params, register_controller};
-use cotransport::control::{ForceCommand, ForceLimit, TransportTarget, clamp_norm};
+use cotransport::run::app::Simulation;
 use cotransport::scene::{RobotKind, Scene};
-use cotransport::schedule::{SimStep, SimSystems};
-use cotransport::sensors::VelocitySensor;
+use cotransport::sim::control::custom::{CustomController, Params, register_controller};
+use cotransport::sim::control::{ForceCommand, ForceLimit, TransportTarget, clamp_norm};
+use cotransport::sim::schedule::{SimStep, SimSystems};
+use cotransport::sim::sensors::VelocitySensor;
 
 /// The law, pure: measured velocity (world, m/s), target, gains (N/(m/s), N) and limit (N)
 /// -> force (world, N).
@@ -86,7 +86,7 @@ fn main() {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cotransport::control::access::check_decentralized;
+    use cotransport::sim::control::access::check_decentralized;
 
     #[test]
     fn its_system_reads_only_its_robots_own_components() {
@@ -95,11 +95,11 @@ mod tests {
         let world = sim.app.world_mut();
         assert_eq!(check_decentralized(world, velocity_p_system(2.0, 0.0), &[]), Ok(()));
         // The check can fail: a law that peeks at the load is caught.
-        let peeking = |_load: Query<&cotransport::physics::LoadState>, _q: Query<&mut ForceCommand>| {};
+        let peeking = |_load: Query<&cotransport::sim::physics::LoadState>, _q: Query<&mut ForceCommand>| {};
         let e = check_decentralized(world, peeking, &[]).unwrap_err();
         // (Named when Bevy has its `debug` feature, as with the window; else by its id.)
-        let load = world.component_id::<cotransport::physics::LoadState>().unwrap();
-        let named = ["cotransport::physics::LoadState".to_string(), format!("component {}", load.index())];
+        let load = world.component_id::<cotransport::sim::physics::LoadState>().unwrap();
+        let named = ["cotransport::sim::physics::LoadState".to_string(), format!("component {}", load.index())];
         assert!(named.iter().any(|n| e == format!("touches {n} (held by 1 entities that are not robots)")), "{e}");
     }
 

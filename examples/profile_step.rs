@@ -2,11 +2,11 @@
 //! (`valgrind --tool=callgrind`, `perf record`) when the benches say a step got dearer.
 //!
 //! `cargo run --release --no-default-features --example profile_step -- <scene.ron | grid:N> [steps] [bare]`
-//! runs the app (or, with `bare`, the bare rapier loop of `cotransport::baseline`) for
+//! runs the app (or, with `bare`, the bare rapier loop of `cotransport::oracle::baseline`) for
 //! `steps` steps (default 20,000) after 500 steps of warm-up.
 
-use cotransport::app::Simulation;
-use cotransport::baseline::{AttachmentMethod, BareLoop};
+use cotransport::oracle::baseline::{AttachmentMethod, BareLoop};
+use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;
 use cotransport::scene::generate::grid_team;
 use std::path::Path;

@@ -12,29 +12,16 @@
 //! One step of the fixed schedule [`schedule::SimStep`]:
 //! `Events -> Supervise -> Broadcast -> Sense -> Control -> Record -> Actuate -> Physics -> Advance`.
 
-pub mod analysis;
-pub mod app;
-pub mod arena;
-pub mod baseline;
-pub mod compare;
-pub mod control;
-pub mod events;
-pub mod figures;
 pub mod lifecycle;
-pub mod physics;
-pub mod radio;
-pub mod reference;
-pub mod robot;
+pub mod oracle;
+pub mod run;
 pub mod scene;
-pub mod schedule;
-pub mod sensors;
-pub mod supervisor;
-pub mod sweep;
-pub mod telemetry;
-pub mod trials;
+pub mod sim;
+pub mod tools;
 pub mod viz;
 
 use bevy::app::{PluginGroup, PluginGroupBuilder};
+use sim::{arena, control, events, physics, radio, robot, schedule, sensors, supervisor, telemetry};
 
 /// The simulation's plugins, in the order of their domains.
 pub struct CotransportPlugins {
@@ -100,12 +87,12 @@ impl PluginGroup for CotransportPlugins {
 
 /// The types most users need.
 pub mod prelude {
-    pub use crate::app::{Simulation, build_app};
-    pub use crate::control::{ForceCommand, SlidingModeGains, SlidingVariables, TransportTarget};
-    pub use crate::physics::{Load, LoadState};
-    pub use crate::robot::{Attachment, Robot};
+    pub use crate::run::app::{Simulation, build_app};
     pub use crate::scene::Scene;
-    pub use crate::schedule::{SimStep, SimSystems};
-    pub use crate::sensors::{HeadingSensor, VelocitySensor};
-    pub use crate::telemetry::Summary;
+    pub use crate::sim::control::{ForceCommand, SlidingModeGains, SlidingVariables, TransportTarget};
+    pub use crate::sim::physics::{Load, LoadState};
+    pub use crate::sim::robot::{Attachment, Robot};
+    pub use crate::sim::schedule::{SimStep, SimSystems};
+    pub use crate::sim::sensors::{HeadingSensor, VelocitySensor};
+    pub use crate::sim::telemetry::Summary;
 }

@@ -2,7 +2,7 @@
 //! (0 success, 1 the simulation or its output failed, 2 bad input).
 
 use clap::Parser;
-use cotransport::app::{RunError, RunStatus, Simulation};
+use cotransport::run::app::{RunError, RunStatus, Simulation};
 use cotransport::scene::{DEFAULT_SCENE_NAME, DEFAULT_SCENE_RON, Scene};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -97,8 +97,8 @@ enum FigureFormat {
 }
 
 impl FigureFormat {
-    fn formats(self) -> cotransport::figures::Formats {
-        cotransport::figures::Formats {
+    fn formats(self) -> cotransport::tools::figures::Formats {
+        cotransport::tools::figures::Formats {
             png: matches!(self, FigureFormat::Png | FigureFormat::Both),
             svg: matches!(self, FigureFormat::Svg | FigureFormat::Both),
         }
@@ -115,8 +115,8 @@ struct SweepArgs {
     /// controller=pi,sliding_mode), the law's parameters (k1, kp, ki, force, v_min, k_h, ...),
     /// speed, direction_deg, load_mass, load_inertia, robot_mass, max_force, noise, dt, seed, or
     /// a scene field path (load.pose.theta_deg).
-    #[arg(long = "set", value_name = "NAME=VALUES", required = true, value_parser = cotransport::sweep::parse_set)]
-    set: Vec<cotransport::sweep::Param>,
+    #[arg(long = "set", value_name = "NAME=VALUES", required = true, value_parser = cotransport::run::sweep::parse_set)]
+    set: Vec<cotransport::run::sweep::Param>,
     /// Output directory for sweep.json and sweep.csv.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -310,13 +310,13 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
     let threads = threads(cli.threads);
     let created = match &cli.out {
         Some(dir) => {
-            cotransport::telemetry::claim(dir, "trials").map_err(|e| (2, e.to_string()))?;
-            cotransport::telemetry::create_dir(dir).map_err(|e| (2, e.to_string()))?
+            cotransport::sim::telemetry::claim(dir, "trials").map_err(|e| (2, e.to_string()))?;
+            cotransport::sim::telemetry::create_dir(dir).map_err(|e| (2, e.to_string()))?
         }
         None => None,
     };
-    let bar = cotransport::sweep::progress_bar(count as u64, !cli.quiet, "trials");
-    let trials = cotransport::trials::run_trials_with_progress(
+    let bar = cotransport::run::sweep::progress_bar(count as u64, !cli.quiet, "trials");
+    let trials = cotransport::run::trials::run_trials_with_progress(
         scene,
         steps,
         count,
@@ -329,7 +329,7 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
     .map_err(|e| {
         // A failed trial removes its own files; the folder goes too if this run made it.
         if let Some(dir) = &cli.out {
-            cotransport::telemetry::remove_created(dir, created.as_deref());
+            cotransport::sim::telemetry::remove_created(dir, created.as_deref());
         }
         (1, e.to_string())
     })?;
@@ -341,7 +341,7 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
         }
     }
     if !cli.quiet {
-        use cotransport::telemetry::fixed;
+        use cotransport::sim::telemetry::fixed;
         println!("{:>6} {:>20} {:>12} {:>12} {:>12} {:>12}", "trial", "seed", "converged s", "speed m/s", "x m", "y m");
         for ((&k, s), x) in trials.ran.iter().zip(&trials.summaries).zip(&trials.series) {
             let conv = match (s.status, s.converged_at_s, s.inside_layers_since_s) {
@@ -426,9 +426,9 @@ fn load_scene(path: Option<&std::path::Path>, steps: Option<u64>, quiet: bool) -
     Ok(scene)
 }
 
-fn plot(dir: &std::path::Path, formats: cotransport::figures::Formats, quiet: bool) -> Result<(), (u8, String)> {
-    let written =
-        cotransport::figures::plot_dir(dir, formats).map_err(|e| (if e.output { 1 } else { 2 }, e.to_string()))?;
+fn plot(dir: &std::path::Path, formats: cotransport::tools::figures::Formats, quiet: bool) -> Result<(), (u8, String)> {
+    let written = cotransport::tools::figures::plot_dir(dir, formats)
+        .map_err(|e| (if e.output { 1 } else { 2 }, e.to_string()))?;
     if !quiet {
         println!("{} figures written to {}", written.len(), dir.join("figures").display());
     }
@@ -440,7 +440,7 @@ fn threads(requested: Option<u64>) -> usize {
 }
 
 fn sweep(args: SweepArgs) -> Result<(), (u8, String)> {
-    use cotransport::sweep::{SweepOptions, run_sweep};
+    use cotransport::run::sweep::{SweepOptions, run_sweep};
     let scene = load_scene(args.scene.as_deref(), args.steps, args.quiet)?;
     let options = SweepOptions {
         out: args.out.clone(),
@@ -485,7 +485,7 @@ fn sweep(args: SweepArgs) -> Result<(), (u8, String)> {
 }
 
 fn compare(args: CompareArgs) -> Result<(), (u8, String)> {
-    use cotransport::compare::{CompareOptions, run_compare, table};
+    use cotransport::run::compare::{CompareOptions, run_compare, table};
     let scene = load_scene(args.scene.as_deref(), args.steps, args.quiet)?;
     let options = CompareOptions {
         controllers: args.controllers.clone(),
@@ -495,7 +495,7 @@ fn compare(args: CompareArgs) -> Result<(), (u8, String)> {
         threads: threads(args.threads),
     };
     // Every controller's scene is checked before anything runs or is written.
-    cotransport::compare::scenes(&scene, &options.controllers, options.steps).map_err(|e| (2, e.to_string()))?;
+    cotransport::run::compare::scenes(&scene, &options.controllers, options.steps).map_err(|e| (2, e.to_string()))?;
     handle_interrupts();
     let rows = run_compare(&scene, &options).map_err(|e| (if e.output { 1 } else { 2 }, e.to_string()))?;
     if !args.quiet {
@@ -516,8 +516,8 @@ fn compare(args: CompareArgs) -> Result<(), (u8, String)> {
 }
 
 fn merge(args: MergeArgs) -> Result<(), (u8, String)> {
-    let options = cotransport::sweep::MergeOptions { out: args.out.clone(), allow_missing: args.allow_missing };
-    let rows = cotransport::sweep::merge(&args.parts, &options).map_err(|e| (2, e.to_string()))?;
+    let options = cotransport::run::sweep::MergeOptions { out: args.out.clone(), allow_missing: args.allow_missing };
+    let rows = cotransport::run::sweep::merge(&args.parts, &options).map_err(|e| (2, e.to_string()))?;
     println!("merged {} parts: {rows} rows in {}", args.parts.len(), args.out.join("sweep.csv").display());
     if args.plots {
         plot(&args.out, Default::default(), false)?;
@@ -526,7 +526,7 @@ fn merge(args: MergeArgs) -> Result<(), (u8, String)> {
 }
 
 fn analyze(args: AnalyzeArgs) -> Result<(), (u8, String)> {
-    use cotransport::analysis::{AnalysisOptions, analyze};
+    use cotransport::tools::analysis::{AnalysisOptions, analyze};
     let scene = load_scene(args.scene.as_deref(), None, true)?;
     let options = AnalysisOptions { margin: args.margin, orientations: args.orientations.unwrap_or(0) as usize };
     let analysis = analyze(&scene, &options).map_err(|e| (2, e.to_string()))?;
@@ -580,7 +580,7 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
     if let Some(k) = cli.inject_panic {
         sim.inject_panic_at(k);
     }
-    let bar = cotransport::sweep::progress_bar(steps, !cli.quiet && steps >= 10_000, "steps");
+    let bar = cotransport::run::sweep::progress_bar(steps, !cli.quiet && steps >= 10_000, "steps");
     let result = sim.run_with_progress(steps, |done| bar.set_position(done));
     bar.finish_and_clear();
     let status = match result {

@@ -4,14 +4,14 @@
 mod common;
 
 use bevy::math::DVec2;
-use cotransport::analysis::{
+use cotransport::run::app::Simulation;
+use cotransport::scene::{ControllerSpec, Scene};
+use cotransport::sim::control::ForceCommand;
+use cotransport::sim::robot::{Attachment, Robot};
+use cotransport::tools::analysis::{
     AnalysisOptions, Team, analyze, closed_form_eigenvalues, is_nonsingular_m_matrix, m_a_matrix, minimal_gains,
     p1_inverse, p1_matrix, sym2_eigenvalues,
 };
-use cotransport::app::Simulation;
-use cotransport::control::ForceCommand;
-use cotransport::robot::{Attachment, Robot};
-use cotransport::scene::{ControllerSpec, Scene};
 use nalgebra::{Matrix2, Matrix3, Rotation2, Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -236,8 +236,8 @@ fn simulated_omega_and_h_stay_within_the_bounds() {
 /// Steps a scene for its duration; returns, for every robot, the largest amount by which its
 /// `|s1|` and `|s2|` ever exceeded the (52) envelope `|s(0)| - g0 b t` while outside its
 /// boundary layer (<= 0: inside the envelope), m/s, and the summary.
-fn envelope_excess(scene: &Scene, g0: f64, b: [f64; 2]) -> ([f64; 2], cotransport::telemetry::Summary) {
-    use cotransport::control::SlidingVariables;
+fn envelope_excess(scene: &Scene, g0: f64, b: [f64; 2]) -> ([f64; 2], cotransport::sim::telemetry::Summary) {
+    use cotransport::sim::control::SlidingVariables;
     let mut sim = Simulation::new(scene);
     let read = |sim: &mut Simulation| -> Vec<[f64; 2]> {
         let world = sim.app.world_mut();

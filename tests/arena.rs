@@ -3,11 +3,11 @@
 
 mod common;
 
-use cotransport::app::Simulation;
-use cotransport::arena::{ArenaSpec, ObstacleSpec, WallsSpec};
-use cotransport::control::{ForceCommand, ForceLimit};
-use cotransport::events::{EventSpec, TimedEvent};
+use cotransport::run::app::Simulation;
 use cotransport::scene::{Scene, ShapeSpec};
+use cotransport::sim::arena::{ArenaSpec, ObstacleSpec, WallsSpec};
+use cotransport::sim::control::{ForceCommand, ForceLimit};
+use cotransport::sim::events::{EventSpec, TimedEvent};
 
 /// Whether every robot commands a force of its limit's norm (to 1e-9 N).
 fn every_robot_at_its_limit(sim: &mut Simulation) -> bool {
@@ -265,9 +265,9 @@ fn the_supervisor_takes_the_team_through_the_door_without_touching_it() {
 fn a_team_resized_past_what_fits_is_an_error_not_an_overlap() {
     let scene = common::scene("paper_pheeno.ron");
     // 30 fit; 60 do not (the outline is 6.1 m, but by the corners grips come closer).
-    assert!(cotransport::sweep::apply(&scene, "robots", 30.0).is_ok());
+    assert!(cotransport::run::sweep::apply(&scene, "robots", 30.0).is_ok());
     assert_eq!(
-        cotransport::sweep::apply(&scene, "robots", 60.0).unwrap_err(),
+        cotransport::run::sweep::apply(&scene, "robots", 60.0).unwrap_err(),
         "robots: 60 robots with bodies of 0.127 m cannot fit along the load's 6.100 m outline (two would be 0.0669 m apart)"
     );
 }

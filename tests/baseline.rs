@@ -1,9 +1,9 @@
-//! The benchmarks' yardsticks (`cotransport::baseline`): the bare rapier loops must do the
+//! The benchmarks' yardsticks (`cotransport::oracle::baseline`): the bare rapier loops must do the
 //! app's work, or the ratios `cargo bench` prints mean nothing. Each moves the load as the
 //! app does, step for step.
 
-use cotransport::app::Simulation;
-use cotransport::baseline::{AttachmentMethod, BareDiffDrive, BareLoop};
+use cotransport::oracle::baseline::{AttachmentMethod, BareDiffDrive, BareLoop};
+use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;
 use std::path::Path;
 

@@ -5,12 +5,12 @@ mod common;
 
 use bevy::math::DVec2;
 use bevy::prelude::*;
-use cotransport::app::Simulation;
-use cotransport::control::ControllerSpec;
-use cotransport::radio::{BearingSensor, OwnDirection, RadioSpec};
-use cotransport::robot::Robot;
+use cotransport::run::app::Simulation;
 use cotransport::scene::{Role, Scene};
-use cotransport::telemetry::Summary;
+use cotransport::sim::control::ControllerSpec;
+use cotransport::sim::radio::{BearingSensor, OwnDirection, RadioSpec};
+use cotransport::sim::robot::Robot;
+use cotransport::sim::telemetry::Summary;
 
 fn valid(scene: &Scene) -> Scene {
     Scene::from_ron_str(&scene.to_ron(), "t.ron").unwrap_or_else(|e| panic!("{e}"))
@@ -129,7 +129,7 @@ fn message_counts_follow_the_rate_the_graph_and_the_loss() {
     let positions: Vec<DVec2> =
         scene.robots.iter().map(|r| DVec2::from_angle(theta).rotate(DVec2::new(r.attach.0, r.attach.1))).collect();
     let links: usize =
-        cotransport::radio::neighbours(scene.radio.as_ref().unwrap(), &positions).iter().map(Vec::len).sum();
+        cotransport::sim::radio::neighbours(scene.radio.as_ref().unwrap(), &positions).iter().map(Vec::len).sum();
     let (s, _) = run(&scene, 40_000);
     println!("{links} links; {s}");
     // The README's 400 broadcasts x 140 links = 56,000 messages.
@@ -210,8 +210,8 @@ fn runs_with_a_radio_are_deterministic_across_runs_and_threads() {
         }
         v
     };
-    let one = cotransport::trials::run_trials(&scene, 5_000, 3, 1, 1, None).unwrap();
-    let two = cotransport::trials::run_trials(&scene, 5_000, 3, 1, 2, None).unwrap();
+    let one = cotransport::run::trials::run_trials(&scene, 5_000, 3, 1, 1, None).unwrap();
+    let two = cotransport::run::trials::run_trials(&scene, 5_000, 3, 1, 2, None).unwrap();
     for (a, b) in one.summaries.iter().zip(&two.summaries) {
         assert_eq!(strip(a), strip(b));
     }
@@ -221,19 +221,19 @@ fn runs_with_a_radio_are_deterministic_across_runs_and_threads() {
 
 #[test]
 fn a_robots_consensus_reads_only_its_own_parts_and_the_medium_alone_carries_data() {
-    use cotransport::control::access::check_decentralized;
-    use cotransport::radio::{consensus_update, own_bearing, radio_medium, sense_bearing, steer_by_own_direction};
+    use cotransport::sim::control::access::check_decentralized;
+    use cotransport::sim::radio::{consensus_update, own_bearing, radio_medium, sense_bearing, steer_by_own_direction};
     let scene = common::scene("consensus_5.ron");
     let mut sim = Simulation::new(&scene);
     sim.run(250).unwrap();
     let world = sim.app.world_mut();
-    let clock = world.component_id::<cotransport::schedule::SimClock>().unwrap();
-    let command = world.component_id::<cotransport::control::BroadcastCommand>().unwrap();
+    let clock = world.component_id::<cotransport::sim::schedule::SimClock>().unwrap();
+    let command = world.component_id::<cotransport::sim::control::BroadcastCommand>().unwrap();
     assert_eq!(check_decentralized(world, consensus_update, &[clock]), Ok(()));
     // Exactly: its bearing sensor, gains and radio period read; its inbox, estimate and
     // transmitter written (the inbox emptied); the clock.
-    use cotransport::radio::{ConsensusGains, Inbox, RadioPeriod, RadioTx};
-    let (touched, written) = cotransport::control::access::system_access(world, consensus_update);
+    use cotransport::sim::radio::{ConsensusGains, Inbox, RadioPeriod, RadioTx};
+    let (touched, written) = cotransport::sim::control::access::system_access(world, consensus_update);
     let id = |w: &World, c: Option<bevy::ecs::component::ComponentId>| c.unwrap_or_else(|| panic!("registered {w:?}"));
     let reads = [
         id(world, world.component_id::<BearingSensor>()),
@@ -262,7 +262,7 @@ fn a_robots_consensus_reads_only_its_own_parts_and_the_medium_alone_carries_data
         let mut q = world.query::<(&Robot, &OwnDirection)>();
         q.iter(world).find(|r| r.0.index == 0).map(|r| *r.1).unwrap()
     };
-    let mut snapshot = world.query::<(&Robot, &cotransport::radio::Inbox)>();
+    let mut snapshot = world.query::<(&Robot, &cotransport::sim::radio::Inbox)>();
     let inbox0 = snapshot.iter(world).find(|r| r.0.index == 0).unwrap().1.clone();
     let before = own0(world);
     for (r, mut b, mut o) in world.query::<(&Robot, &mut BearingSensor, &mut OwnDirection)>().iter_mut(world) {
@@ -271,7 +271,7 @@ fn a_robots_consensus_reads_only_its_own_parts_and_the_medium_alone_carries_data
             o.x = DVec2::new(-1.0, 0.0);
         }
     }
-    world.resource_mut::<cotransport::schedule::SimClock>().step = 300;
+    world.resource_mut::<cotransport::sim::schedule::SimClock>().step = 300;
     world.run_system_once(consensus_update).unwrap();
     let after = own0(world);
     let inbox_pull: DVec2 = inbox0.0.iter().map(|x| *x - before.x).sum();
@@ -341,7 +341,7 @@ fn intent_followers_converge_to_the_leaders_command_and_help_turn() {
     sim.run(10_000).unwrap();
     let w = |sim: &mut Simulation| -> Vec<DVec2> {
         let world = sim.app.world_mut();
-        let mut q = world.query::<&cotransport::control::intent_follower::IntentEstimate>();
+        let mut q = world.query::<&cotransport::sim::control::intent_follower::IntentEstimate>();
         q.iter(world).map(|e| e.w).collect()
     };
     let worst = |ws: &[DVec2], phi_deg: f64| {
@@ -440,22 +440,26 @@ fn a_set_target_to_some_robots_reaches_those_only() {
     scene.bearing = None;
     scene.radio = None;
     scene.consensus = None;
-    scene.events = vec![cotransport::events::TimedEvent {
+    scene.events = vec![cotransport::sim::events::TimedEvent {
         at: 1.0,
-        event: cotransport::events::EventSpec::SetTarget { speed: 0.05, direction_deg: 90.0, robots: Some(vec![1, 3]) },
+        event: cotransport::sim::events::EventSpec::SetTarget {
+            speed: 0.05,
+            direction_deg: 90.0,
+            robots: Some(vec![1, 3]),
+        },
     }];
     let scene = valid(&scene);
     let mut sim = Simulation::new(&scene);
     sim.run(1_001).unwrap();
     let world = sim.app.world_mut();
-    let mut q = world.query::<(&Robot, &cotransport::control::TransportTarget)>();
+    let mut q = world.query::<(&Robot, &cotransport::sim::control::TransportTarget)>();
     let mut targets: Vec<(usize, f64)> = q.iter(world).map(|(r, t)| (r.index, t.speed)).collect();
     targets.sort_by_key(|t| t.0);
     assert_eq!(targets, vec![(0, 0.1), (1, 0.05), (2, 0.1), (3, 0.05), (4, 0.1)]);
     // Out of range: a one-line error with its path.
     let mut bad = scene.clone();
     bad.events[0].event =
-        cotransport::events::EventSpec::SetTarget { speed: 0.05, direction_deg: 90.0, robots: Some(vec![1, 9]) };
+        cotransport::sim::events::EventSpec::SetTarget { speed: 0.05, direction_deg: 90.0, robots: Some(vec![1, 9]) };
     assert_eq!(
         Scene::from_ron_str(&bad.to_ron(), "t.ron").unwrap_err().to_string(),
         "t.ron: invalid scene (1 error): events[0].event.robots[1]: 9 is out of range (5 robots)"
@@ -488,11 +492,11 @@ fn a_sweep_over_loss_and_team_size_maps_the_time_to_agree() {
     let mut scene = common::scene("consensus_lossy_20.ron");
     scene.consensus.as_mut().unwrap().eps = 0.07;
     let grid = vec![
-        cotransport::sweep::parse_set("radio.loss=0,0.6").unwrap(),
-        cotransport::sweep::parse_set("robots=10,30").unwrap(),
+        cotransport::run::sweep::parse_set("radio.loss=0,0.6").unwrap(),
+        cotransport::run::sweep::parse_set("robots=10,30").unwrap(),
     ];
     let dir = common::temp_dir("consensus-sweep");
-    let options = cotransport::sweep::SweepOptions {
+    let options = cotransport::run::sweep::SweepOptions {
         out: dir.clone(),
         steps: Some(12_000),
         threads: 2,
@@ -501,9 +505,9 @@ fn a_sweep_over_loss_and_team_size_maps_the_time_to_agree() {
         progress: false,
         inject_panic: None,
     };
-    cotransport::sweep::run_sweep(&scene, grid, &options).unwrap();
+    cotransport::run::sweep::run_sweep(&scene, grid, &options).unwrap();
     let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
-    let mut rows: Vec<Vec<String>> = csv.lines().skip(1).map(cotransport::figures::split_csv_line).collect();
+    let mut rows: Vec<Vec<String>> = csv.lines().skip(1).map(cotransport::tools::figures::split_csv_line).collect();
     rows.sort_by_key(|r| r[0].parse::<usize>().unwrap());
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let col = header.iter().position(|h| *h == "agreed_at_s").unwrap();
@@ -512,7 +516,7 @@ fn a_sweep_over_loss_and_team_size_maps_the_time_to_agree() {
     // Measured 2.9, 1.1, 6.8, 1.9 s.
     assert!(t[2] > t[0] && t[3] > t[1], "loss delays it: {t:?}");
     assert!(t[1] < t[0] && t[3] < t[2], "a denser team agrees sooner: {t:?}");
-    let written = cotransport::figures::plot_dir(&dir, Default::default()).unwrap();
+    let written = cotransport::tools::figures::plot_dir(&dir, Default::default()).unwrap();
     assert!(written.iter().any(|p| p.ends_with("sweep_heatmap.svg")));
     let svg = std::fs::read_to_string(dir.join("figures").join("sweep_heatmap.svg")).unwrap();
     assert!(svg.contains("agreed within 1 deg at (s)"), "the heatmap has the agreement times");

@@ -4,13 +4,13 @@
 mod common;
 
 use bevy::prelude::*;
-use cotransport::app::Simulation;
-use cotransport::control::access::check_decentralized;
-use cotransport::control::{ControllerSpec, LawState};
-use cotransport::events::{EventSpec, TimedEvent};
-use cotransport::robot::Robot;
+use cotransport::run::app::Simulation;
 use cotransport::scene::{Role, Scene};
-use cotransport::schedule::SimClock;
+use cotransport::sim::control::access::check_decentralized;
+use cotransport::sim::control::{ControllerSpec, LawState};
+use cotransport::sim::events::{EventSpec, TimedEvent};
+use cotransport::sim::robot::Robot;
+use cotransport::sim::schedule::SimClock;
 
 fn with(scene: &Scene, controller: ControllerSpec) -> Scene {
     let mut s = scene.clone();
@@ -18,7 +18,7 @@ fn with(scene: &Scene, controller: ControllerSpec) -> Scene {
     Scene::from_ron_str(&s.to_ron(), "t.ron").unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn run(scene: &Scene, steps: u64) -> cotransport::telemetry::Summary {
+fn run(scene: &Scene, steps: u64) -> cotransport::sim::telemetry::Summary {
     let mut sim = Simulation::new(scene);
     sim.run(steps).unwrap();
     sim.finish().unwrap()
@@ -43,7 +43,7 @@ fn under_drag_pi_has_no_steady_error_and_p_and_the_layer_leave_the_predicted_one
     let sm = run(&scene, 30_000);
     let p = run(&with(&scene, ControllerSpec::Proportional { kp: 4.0 }), 30_000);
     let pi = run(&with(&scene, ControllerSpec::PI { kp: 3.0, ki: 4.0 }), 30_000);
-    let error = |s: &cotransport::telemetry::Summary| v_des - s.final_speed_along_m_s;
+    let error = |s: &cotransport::sim::telemetry::Summary| v_des - s.final_speed_along_m_s;
     let predicted = |g: f64| v_des * linear / (n * g + linear);
     println!(
         "SM {:.6e} (predicted {:.6e}), P {:.6e} ({:.6e}), PI {:.3e}",
@@ -165,7 +165,7 @@ fn a_leader_follower_team_needs_two_leaders_of_six_against_four_followers() {
     // reaches them.
     let mut sim = Simulation::new(&two);
     let world = sim.app.world_mut();
-    let mut q = world.query::<(&Robot, Option<&cotransport::control::TransportTarget>)>();
+    let mut q = world.query::<(&Robot, Option<&cotransport::sim::control::TransportTarget>)>();
     let mut receivers: Vec<(usize, bool)> = q.iter(world).map(|(r, t)| (r.index, t.is_some())).collect();
     receivers.sort();
     assert_eq!(receivers, vec![(0, true), (1, false), (2, false), (3, true), (4, false), (5, false)]);
@@ -217,7 +217,7 @@ fn conditional_integration_holds_the_integral_while_the_actuators_saturate() {
 
 #[test]
 fn the_internal_force_is_what_the_robots_spend_against_each_other() {
-    use cotransport::telemetry::internal_force;
+    use cotransport::sim::telemetry::internal_force;
     let v = bevy::math::DVec2::new;
     // By hand: two opposite 0.1 N pushes cancel: 0.2 N internal, all of the effort.
     assert_eq!(internal_force([v(0.1, 0.0), v(-0.1, 0.0)]), (0.2, 0.2));
@@ -254,7 +254,7 @@ fn the_internal_force_is_what_the_robots_spend_against_each_other() {
 
 #[test]
 fn every_controller_system_reads_only_its_robots_own_components() {
-    use cotransport::control::{
+    use cotransport::sim::control::{
         constant_push, heading_speed, heading_speed_pi, leader_follower, pi, proportional, sliding_mode,
     };
     let point = common::scene("compare_drag.ron");
@@ -282,7 +282,7 @@ fn every_controller_system_reads_only_its_robots_own_components() {
     });
     check(&common::scene("intent_followers.ron"), "intent follower", &|w| {
         let shared = clock(w);
-        check_decentralized(w, cotransport::control::intent_follower::intent_follower_control, &shared)
+        check_decentralized(w, cotransport::sim::control::intent_follower::intent_follower_control, &shared)
     });
     check(&pheeno, "heading_speed", &|w| {
         let shared = clock(w);
@@ -341,7 +341,7 @@ fn compare_runs_every_law_on_one_scene_and_writes_a_row_each() {
         "controller,status,runs,converged_at_s,settled_at_s,speed_error_along_m_s,speed_error_across_m_s,max_lateral_drift_m,max_rotation_rad,mean_internal_force_n,max_internal_force_n,mean_effort_n,gains,recovery_0_Push_s,error"
     );
     assert_eq!(lines.len(), 5, "{csv}");
-    let cell = |row: usize, col: usize| cotransport::figures::split_csv_line(lines[row])[col].clone();
+    let cell = |row: usize, col: usize| cotransport::tools::figures::split_csv_line(lines[row])[col].clone();
     assert_eq!((cell(1, 0), cell(2, 0), cell(2, 12)), ("sliding_mode".into(), "pi".into(), "kp=3, ki=4".into()));
     // Each row is its own run's summary: 5 s after the push PI's error is the smallest
     // (measured 1.6e-5 m/s, against the layer's 1.48e-3 and P's 1.31e-2).
@@ -368,11 +368,11 @@ fn compare_runs_every_law_on_one_scene_and_writes_a_row_each() {
 fn sweeps_set_the_controller_by_name_and_its_gains_by_theirs() {
     let scene = dragged();
     let grid = vec![
-        cotransport::sweep::parse_set("controller=pi,proportional").unwrap(),
-        cotransport::sweep::parse_set("kp=2,4").unwrap(),
+        cotransport::run::sweep::parse_set("controller=pi,proportional").unwrap(),
+        cotransport::run::sweep::parse_set("kp=2,4").unwrap(),
     ];
     let dir = common::temp_dir("sweep-controllers");
-    let options = cotransport::sweep::SweepOptions {
+    let options = cotransport::run::sweep::SweepOptions {
         out: dir.clone(),
         steps: Some(20_000),
         threads: 2,
@@ -381,10 +381,10 @@ fn sweeps_set_the_controller_by_name_and_its_gains_by_theirs() {
         progress: false,
         inject_panic: None,
     };
-    let report = cotransport::sweep::run_sweep(&scene, grid, &options).unwrap();
+    let report = cotransport::run::sweep::run_sweep(&scene, grid, &options).unwrap();
     assert_eq!((report.points, report.failed), (4, 0));
     let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
-    let mut rows: Vec<Vec<String>> = csv.lines().skip(1).map(cotransport::figures::split_csv_line).collect();
+    let mut rows: Vec<Vec<String>> = csv.lines().skip(1).map(cotransport::tools::figures::split_csv_line).collect();
     rows.sort_by_key(|r| r[0].parse::<usize>().unwrap());
     let labels: Vec<(&str, &str)> = rows.iter().map(|r| (r[1].as_str(), r[2].as_str())).collect();
     assert_eq!(labels, vec![("pi", "2"), ("pi", "4"), ("proportional", "2"), ("proportional", "4")]);
@@ -396,7 +396,7 @@ fn sweeps_set_the_controller_by_name_and_its_gains_by_theirs() {
     }
     assert!((along(&rows[0]) - 0.1).abs() < 1e-5 && (along(&rows[1]) - 0.1).abs() < 1e-5, "{rows:?}");
     // Its figures number the laws on their axis and say which is which.
-    let written = cotransport::figures::plot_dir(&dir, Default::default()).unwrap();
+    let written = cotransport::tools::figures::plot_dir(&dir, Default::default()).unwrap();
     let names: Vec<String> = written.iter().map(|p| p.file_name().unwrap().to_string_lossy().into_owned()).collect();
     for f in ["sweep_controller.svg", "sweep_kp.svg", "sweep_heatmap.svg"] {
         assert!(names.contains(&f.to_string()), "{names:?}");
@@ -407,7 +407,7 @@ fn sweeps_set_the_controller_by_name_and_its_gains_by_theirs() {
     assert!(svg.contains("(2 runs without a value") && !svg.contains("(4 runs without"), "only P's times are missing");
     // A gain of another law is an error that says whose it is.
     assert_eq!(
-        cotransport::sweep::apply(&scene, "kp", 1.0).unwrap_err(),
+        cotransport::run::sweep::apply(&scene, "kp", 1.0).unwrap_err(),
         "kp: not a parameter of this scene's SlidingMode law (its parameters: k1, k2, eps1, eps2)"
     );
     let _ = std::fs::remove_dir_all(&dir);
@@ -465,8 +465,9 @@ fn scene_syntax_and_errors_of_the_laws() {
         errors("controller: PI(kp: 3.0)")
     );
     // The Sec. V analysis says which law it covers.
-    let e = cotransport::analysis::analyze(&parse("controller: PI(kp: 3.0, ki: 4.0)").unwrap(), &Default::default())
-        .unwrap_err();
+    let e =
+        cotransport::tools::analysis::analyze(&parse("controller: PI(kp: 3.0, ki: 4.0)").unwrap(), &Default::default())
+            .unwrap_err();
     assert!(e.to_string().starts_with("analyze covers the SlidingMode law of (19)-(20) only"), "{e}");
 }
 
@@ -475,8 +476,8 @@ fn scene_syntax_and_errors_of_the_laws() {
 /// robots' commands changed; panics if robot `i`'s did.
 fn perturb_all_but<M>(sim: &mut Simulation, i: usize, system: impl IntoSystem<(), (), M> + Copy) -> usize {
     use bevy::ecs::system::RunSystemOnce;
-    use cotransport::control::{ForceCommand, ForceLimit, TransportTarget};
-    use cotransport::sensors::VelocitySensor;
+    use cotransport::sim::control::{ForceCommand, ForceLimit, TransportTarget};
+    use cotransport::sim::sensors::VelocitySensor;
     let world = sim.app.world_mut();
     let commands = |world: &mut World| -> Vec<(usize, bevy::math::DVec2)> {
         let mut q = world.query::<(&Robot, &ForceCommand)>();
@@ -497,7 +498,7 @@ fn perturb_all_but<M>(sim: &mut Simulation, i: usize, system: impl IntoSystem<()
             limit.0 *= 0.5;
         }
     }
-    for mut state in world.query::<&mut cotransport::physics::LoadState>().iter_mut(world) {
+    for mut state in world.query::<&mut cotransport::sim::physics::LoadState>().iter_mut(world) {
         state.velocity = bevy::math::DVec2::new(3.0, 3.0);
         state.omega = 10.0;
     }
@@ -509,7 +510,7 @@ fn perturb_all_but<M>(sim: &mut Simulation, i: usize, system: impl IntoSystem<()
 
 #[test]
 fn perturbing_every_other_robot_leaves_each_laws_command_unchanged() {
-    use cotransport::control::{constant_push, leader_follower, pi, proportional};
+    use cotransport::sim::control::{constant_push, leader_follower, pi, proportional};
     let point = dragged();
     let mut sim = Simulation::new(&with(&point, ControllerSpec::PI { kp: 3.0, ki: 4.0 }));
     sim.run(150).unwrap();
@@ -547,7 +548,7 @@ fn compare_with_trials_runs_each_law_on_every_seed_and_rows_their_mean() {
     ]);
     assert_eq!(code, 0, "{stdout}{stderr}");
     let csv = std::fs::read_to_string(dir.join("compare.csv")).unwrap();
-    let rows: Vec<Vec<String>> = csv.lines().skip(1).map(cotransport::figures::split_csv_line).collect();
+    let rows: Vec<Vec<String>> = csv.lines().skip(1).map(cotransport::tools::figures::split_csv_line).collect();
     for (row, key) in rows.iter().zip(["heading_speed", "heading_speed_pi"]) {
         assert_eq!((row[0].as_str(), row[2].as_str()), (key, "2"));
         let along: Vec<f64> = (0..2)

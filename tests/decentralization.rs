@@ -8,14 +8,14 @@ use bevy::ecs::component::ComponentId;
 use bevy::ecs::system::RunSystemOnce;
 use bevy::math::DVec2;
 use bevy::prelude::*;
-use cotransport::app::Simulation;
-use cotransport::control::sliding_mode::sliding_mode_control;
-use cotransport::control::{
+use cotransport::run::app::Simulation;
+use cotransport::sim::control::sliding_mode::sliding_mode_control;
+use cotransport::sim::control::{
     ForceCommand, ForceLimit, SlidingModeGains, SlidingVariables, TransportTarget, sliding_mode_force,
 };
-use cotransport::physics::{Load, LoadState};
-use cotransport::robot::Robot;
-use cotransport::sensors::{HeadingSensor, VelocitySensor};
+use cotransport::sim::physics::{Load, LoadState};
+use cotransport::sim::robot::Robot;
+use cotransport::sim::sensors::{HeadingSensor, VelocitySensor};
 use std::collections::{BTreeMap, BTreeSet};
 
 /// The ids of the component types a system may touch.
@@ -121,8 +121,8 @@ fn perturbing_every_other_entity_leaves_a_robots_command_unchanged() {
 /// (the others' state estimates, encoders, targets; the load's state), runs it again, and
 /// returns how many other robots' wheel torques changed; panics if robot `i`'s did.
 fn perturb_diff_drive_but<M>(sim: &mut Simulation, i: usize, system: impl IntoSystem<(), (), M> + Copy) -> usize {
-    use cotransport::robot::WheelTorques;
-    use cotransport::sensors::{StateEstimate, WheelEncoders};
+    use cotransport::sim::robot::WheelTorques;
+    use cotransport::sim::sensors::{StateEstimate, WheelEncoders};
     let world = sim.app.world_mut();
     let torques = |world: &mut World| -> Vec<(usize, [f64; 2])> {
         let mut q = world.query::<(&Robot, &WheelTorques)>();
@@ -155,9 +155,9 @@ fn perturb_diff_drive_but<M>(sim: &mut Simulation, i: usize, system: impl IntoSy
 
 #[test]
 fn perturbing_every_other_pheeno_leaves_each_differential_drive_laws_torques_unchanged() {
-    use cotransport::control::heading_speed::heading_speed_control;
-    use cotransport::control::heading_speed_pi::heading_speed_pi_control;
     use cotransport::scene::{ControllerSpec, Scene};
+    use cotransport::sim::control::heading_speed::heading_speed_control;
+    use cotransport::sim::control::heading_speed_pi::heading_speed_pi_control;
     // Mid-transient on the paper's Pheenos (every robot turning toward phi, none saturated
     // alike), the paper's law and the PI law on the same team.
     let scene = common::scene("paper_pheeno.ron");
@@ -180,7 +180,7 @@ fn perturbing_every_other_pheeno_leaves_each_differential_drive_laws_torques_unc
 
 #[test]
 fn perturbing_every_other_robot_leaves_an_intent_followers_command_unchanged() {
-    use cotransport::control::intent_follower::{IntentEstimate, intent_follower_control};
+    use cotransport::sim::control::intent_follower::{IntentEstimate, intent_follower_control};
     let scene = common::scene("intent_followers.ron");
     let mut sim = Simulation::new(&scene);
     sim.run(1_500).unwrap();

@@ -5,18 +5,18 @@ mod common;
 
 use bevy::ecs::component::ComponentId;
 use bevy::prelude::*;
-use cotransport::app::Simulation;
-use cotransport::control::heading_speed::{MotorServo, heading_speed_control};
-use cotransport::control::{HeadingSpeedGains, SlidingVariables, TransportTarget};
-use cotransport::physics::{LoadState, wrap_angle};
-use cotransport::robot::{ArmPivot, DiffDrive, Robot, RobotKinematics, WheelTorques};
+use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;
-use cotransport::schedule::SimClock;
-use cotransport::sensors::{HeadingSensor, StateEstimate, VelocitySensor, WheelEncoders};
+use cotransport::sim::control::heading_speed::{MotorServo, heading_speed_control};
+use cotransport::sim::control::{HeadingSpeedGains, SlidingVariables, TransportTarget};
+use cotransport::sim::physics::{LoadState, wrap_angle};
+use cotransport::sim::robot::{ArmPivot, DiffDrive, Robot, RobotKinematics, WheelTorques};
+use cotransport::sim::schedule::SimClock;
+use cotransport::sim::sensors::{HeadingSensor, StateEstimate, VelocitySensor, WheelEncoders};
 use std::collections::BTreeSet;
 
 /// Runs a scene; returns the summary and every robot's final heading (rad).
-fn run(scene: &Scene, steps: u64) -> (cotransport::telemetry::Summary, Vec<f64>) {
+fn run(scene: &Scene, steps: u64) -> (cotransport::sim::telemetry::Summary, Vec<f64>) {
     let mut sim = Simulation::new(scene);
     sim.run(steps).unwrap_or_else(|e| panic!("{e}"));
     let world = sim.app.world_mut();
@@ -129,7 +129,7 @@ fn a_push_on_the_load_acts_on_a_differential_drive_team() {
     // robots' tyres hold the team sideways up to their friction, mu g (sum m_i + m_o) =
     // 0.8 x 9.81 x 1.5 = 11.8 N: a 2 N push across the target direction is held (the load
     // moves less than 0.1 mm), a 20 N one slides the team.
-    use cotransport::physics::{ExternalDisturbance, Load, LoadFrame};
+    use cotransport::sim::physics::{ExternalDisturbance, Load, LoadFrame};
     let scene = common::scene("paper_pheeno.ron");
     let across = bevy::math::DVec2::from_angle(scene.direction_rad()).perp();
     let mut quiet = Simulation::new(&scene);
@@ -180,7 +180,7 @@ fn a_recorded_slip_is_that_of_its_own_row() {
     let mut sim = Simulation::with_output(&scene, &dir).unwrap();
     sim.run(500).unwrap();
     sim.finish().unwrap();
-    let table = cotransport::figures::read_csv(&dir.join("robots.csv")).unwrap();
+    let table = cotransport::tools::figures::read_csv(&dir.join("robots.csv")).unwrap();
     let col = |n: &str| table.column(n).unwrap().to_vec();
     let (vx, vy, heading, wr, wl, sr, sl) =
         (col("vx"), col("vy"), col("heading"), col("omega_r"), col("omega_l"), col("slip_r"), col("slip_l"));

@@ -3,9 +3,9 @@
 
 mod common;
 
-use cotransport::app::Simulation;
+use cotransport::run::app::Simulation;
+use cotransport::run::trials::run_trials;
 use cotransport::scene::Scene;
-use cotransport::trials::run_trials;
 
 fn experiment() -> Scene {
     common::scene("paper_experiment.ron")

@@ -5,8 +5,8 @@ mod common;
 
 use common::{bin, run};
 
-use cotransport::app::Simulation;
-use cotransport::figures::{Formats, plot_dir, robot_colour};
+use cotransport::run::app::Simulation;
+use cotransport::tools::figures::{Formats, plot_dir, robot_colour};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -171,7 +171,7 @@ fn plot_errors_are_one_line() {
 
 /// A sweep's rows (without the header), sorted by point.
 fn rows(dir: &Path) -> Vec<String> {
-    let mut rows = cotransport::sweep::read_rows(&dir.join("sweep.csv")).unwrap();
+    let mut rows = cotransport::run::sweep::read_rows(&dir.join("sweep.csv")).unwrap();
     rows.sort_by_key(|r| r.split(',').next().unwrap().parse::<usize>().unwrap());
     rows
 }
@@ -382,7 +382,7 @@ fn heatmap_labels_stay_on_the_figure() {
     // leftmost pixel columns of the figure stay blank), and float noise is not shown.
     let dir = common::temp_dir("heatmap-labels");
     std::fs::create_dir_all(&dir).unwrap();
-    let mut csv = format!("point,k,load.pose.theta_deg,{}\n", cotransport::sweep::METRIC_COLUMNS.join(","));
+    let mut csv = format!("point,k,load.pose.theta_deg,{}\n", cotransport::run::sweep::METRIC_COLUMNS.join(","));
     let ys = [-0.000123456789, 0.15000000000000002, 0.000987654321];
     for (p, (k, y)) in [0.1, 0.2].iter().flat_map(|k| ys.iter().map(move |y| (*k, *y))).enumerate() {
         csv.push_str(&format!("{p},{k},{y},5,ok,0.3,0.4,0.1,0,1e-6,1e-4,0.001,0,0,\n"));

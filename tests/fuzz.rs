@@ -6,9 +6,9 @@
 
 mod common;
 
-use cotransport::analysis::{AnalysisOptions, analyze};
-use cotransport::app::Simulation;
+use cotransport::run::app::Simulation;
 use cotransport::scene::{RobotKind, Scene};
+use cotransport::tools::analysis::{AnalysisOptions, analyze};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::panic::{AssertUnwindSafe, catch_unwind};

@@ -72,7 +72,7 @@ fn a_panic_is_one_line_exit_1_and_no_result() {
         assert_eq!(stderr.lines().count(), 1, "one line, no backtrace: {stderr:?}");
         let scene = if trials { "paper_experiment" } else { "paper_point_mass" };
         assert!(
-            stderr.starts_with("internal error: injected panic at step 200 at src/app.rs:")
+            stderr.starts_with("internal error: injected panic at step 200 at src/run/app.rs:")
                 && stderr.trim_end().ends_with(&format!("(scene {scene}, step 200)")),
             "{stderr}"
         );
@@ -91,7 +91,7 @@ fn a_panicking_sweep_point_is_a_failed_row_and_the_sweep_goes_on() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    let rows = cotransport::sweep::read_rows(&dir.join("sweep.csv")).unwrap();
+    let rows = cotransport::run::sweep::read_rows(&dir.join("sweep.csv")).unwrap();
     assert_eq!(rows.len(), 2);
     for row in rows {
         assert!(row.contains(",failed,") && row.contains("\"internal error: injected panic at step 100"), "{row}");
@@ -190,7 +190,7 @@ fn an_interrupted_sweep_keeps_its_rows_and_exits_130() {
     let (code, stderr) = interrupt_when(child, ready, "INT");
     assert_eq!(code, 130, "{stderr}");
     assert!(stderr.contains("interrupted by SIGINT: ") && stderr.contains("--resume runs the rest"), "{stderr}");
-    let rows = cotransport::sweep::read_rows(&csv).unwrap();
+    let rows = cotransport::run::sweep::read_rows(&csv).unwrap();
     assert!(rows.len() >= 2 && rows.len() < 40, "{} rows", rows.len());
     assert!(rows.iter().all(|r| r.contains(",ok,")), "only finished runs are rows");
     no_partials(&dir);

@@ -3,8 +3,8 @@
 
 mod common;
 
-use cotransport::app::Simulation;
-use cotransport::reference::Reference;
+use cotransport::oracle::reference::Reference;
+use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -284,7 +284,7 @@ fn metrics_follow_the_command_in_force() {
     // Mid-run the operator turns the command from 30 to 120 deg (as the window's panel does):
     // every robot's receiver gets it, the load turns onto the new line, and the summary and
     // load.csv measure against the command in force, not the scene's.
-    use cotransport::control::{BroadcastCommand, TransportTarget};
+    use cotransport::sim::control::{BroadcastCommand, TransportTarget};
     let scene = common::scene("paper_point_mass.ron");
     let dir = common::temp_dir("live-command");
     let mut sim = Simulation::with_output(&scene, &dir).unwrap();

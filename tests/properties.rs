@@ -4,15 +4,15 @@
 //! panic, ending either finite or with a named `SimError`. proptest prints the failing scene
 //! (shrunk) when one is found.
 
-use cotransport::app::Simulation;
-use cotransport::arena::{ArenaSpec, ObstacleSpec, WallsSpec};
-use cotransport::events::{EventSpec, TimedEvent};
-use cotransport::radio::{BearingSpec, ConsensusGains, RadioSpec};
+use cotransport::run::app::Simulation;
 use cotransport::scene::{
     ControllerSpec, DiffDriveSpec, LoadSpec, PoseSpec, RobotKind, RobotSpec, Scene, ShapeSpec, SimSettings, TargetSpec,
 };
-use cotransport::sensors::noise::SensorSpec;
-use cotransport::supervisor::SupervisorSpec;
+use cotransport::sim::arena::{ArenaSpec, ObstacleSpec, WallsSpec};
+use cotransport::sim::events::{EventSpec, TimedEvent};
+use cotransport::sim::radio::{BearingSpec, ConsensusGains, RadioSpec};
+use cotransport::sim::sensors::noise::SensorSpec;
+use cotransport::sim::supervisor::SupervisorSpec;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
@@ -356,7 +356,7 @@ proptest! {
                 let touched = sim.summary().contacts > 0;
                 let light = !touched
                     && (scene.robot_kind() == RobotKind::PointMass
-                        || cotransport::physics::joint_mass_ratio(&scene) <= 2.0);
+                        || cotransport::sim::physics::joint_mass_ratio(&scene) <= 2.0);
                 prop_assert!(!(light && e.reason.contains("kinetic energy")), "{e}\n{text}");
             }
         }

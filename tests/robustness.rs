@@ -6,10 +6,10 @@ mod common;
 
 use bevy::prelude::*;
 use cotransport::CotransportPlugins;
-use cotransport::app::Simulation;
-use cotransport::physics::WorldOrigin;
-use cotransport::robot::ArmPivot;
+use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;
+use cotransport::sim::physics::WorldOrigin;
+use cotransport::sim::robot::ArmPivot;
 
 /// Steps a simulation `steps` times; returns the largest arm-joint gap seen (m) and the error
 /// that stopped it, if any.
@@ -78,7 +78,7 @@ fn exploding_joints_fail_the_energy_budget_and_iterations_from_the_mass_ratio_ho
     // the arm joints explode within 0.01 s (the load then reaches hundreds of m/s, all finite,
     // far inside the world radius); the energy budget stops the run at once and names it.
     let base = small_bodied_pheenos();
-    let scene = cotransport::sweep::apply(&base, "robots", 60.0).unwrap();
+    let scene = cotransport::run::sweep::apply(&base, "robots", 60.0).unwrap();
     let plugins = CotransportPlugins { pgs_iterations: 1, ..CotransportPlugins::for_scene(&scene) };
     let mut sim = Simulation::with_plugins(&scene, plugins);
     let (_, err) = run(&mut sim, 5_000);
@@ -93,7 +93,7 @@ fn exploding_joints_fail_the_energy_budget_and_iterations_from_the_mass_ratio_ho
     // moves at the team's 0.0966 m/s (as 5 Pheenos carry it), the arms' joints stay closed to
     // 0.1 mm and the energy stays within its budget.
     for n in [55.0, 60.0, 80.0] {
-        let scene = cotransport::sweep::apply(&base, "robots", n).unwrap();
+        let scene = cotransport::run::sweep::apply(&base, "robots", n).unwrap();
         let mut sim = Simulation::new(&scene);
         let (gap, err) = run(&mut sim, 5_000);
         let s = sim.summary();
@@ -117,16 +117,16 @@ fn a_moment_ratio_of_39_holds_and_59_does_not() {
     // within 0.01 s. Measured: 1.3e-7 m, 0.09665 m/s, excess 0.048 of the tolerance at 160;
     // stopped at step 7 at 240.
     let base = small_bodied_pheenos();
-    let scene = cotransport::sweep::apply(&base, "robots", 160.0).unwrap();
-    let ratio = cotransport::physics::joint_mass_ratio(&scene);
-    assert!((ratio - 39.3).abs() < 0.1 && cotransport::physics::joint_pgs_iterations(ratio) == 64, "{ratio}");
+    let scene = cotransport::run::sweep::apply(&base, "robots", 160.0).unwrap();
+    let ratio = cotransport::sim::physics::joint_mass_ratio(&scene);
+    assert!((ratio - 39.3).abs() < 0.1 && cotransport::sim::physics::joint_pgs_iterations(ratio) == 64, "{ratio}");
     let mut sim = Simulation::new(&scene);
     let (gap, err) = run(&mut sim, 2_000);
     let s = sim.summary();
     println!("160 Pheenos: gap {gap:.2e} m, speed {:.5}, excess {:.3}", s.final_speed_along_m_s, s.max_energy_excess);
     assert_eq!(err, None);
     assert!(gap < 1e-6 && (s.final_speed_along_m_s - 0.0966).abs() < 5e-4 && s.max_energy_excess < 0.7, "{s:?}");
-    let scene = cotransport::sweep::apply(&base, "robots", 240.0).unwrap();
+    let scene = cotransport::run::sweep::apply(&base, "robots", 240.0).unwrap();
     let mut sim = Simulation::new(&scene);
     let (_, err) = run(&mut sim, 2_000);
     let err = err.expect("ratio 24 does not hold");
@@ -151,7 +151,7 @@ fn no_point_of_the_issues_grid_is_ok_with_a_load_faster_than_its_robots() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    let rows = cotransport::sweep::read_rows(&dir.join("sweep.csv")).unwrap();
+    let rows = cotransport::run::sweep::read_rows(&dir.join("sweep.csv")).unwrap();
     assert_eq!(rows.len(), 12);
     for row in &rows {
         let cells: Vec<&str> = row.split(',').collect();

@@ -373,13 +373,13 @@ fn events_are_checked_against_the_steps_the_run_takes() {
 fn a_run_that_ends_before_an_event_lists_it_in_the_summary() {
     // A run stepped fewer steps than its scene's events need (from Python, or cut by a
     // signal) says which did not happen.
-    let mut sim = cotransport::app::Simulation::new(&common::scene("gust.ron"));
+    let mut sim = cotransport::run::app::Simulation::new(&common::scene("gust.ron"));
     sim.run(10_000).unwrap();
     let s = sim.finish().unwrap();
     assert_eq!(s.events.len(), 1);
     assert_eq!(s.events_not_reached, vec![1]);
     assert!(s.to_string().contains("events not reached  events[1] (the run ended before they took effect)"), "{s}");
-    let mut sim = cotransport::app::Simulation::new(&common::scene("gust.ron"));
+    let mut sim = cotransport::run::app::Simulation::new(&common::scene("gust.ron"));
     sim.run(20_000).unwrap();
     assert!(sim.finish().unwrap().events_not_reached.is_empty());
 }
@@ -419,7 +419,7 @@ fn a_set_target_must_reach_a_robot_and_roles_need_a_law_that_reads_them() {
     );
     // compare and sweeps that give a leader-follower scene another law make every robot run it.
     let s = cotransport::scene::Scene::from_ron_str(&lf, "lf").unwrap();
-    let runs = cotransport::compare::scenes(&s, &["sliding_mode".into(), "leader_follower".into()], None).unwrap();
+    let runs = cotransport::run::compare::scenes(&s, &["sliding_mode".into(), "leader_follower".into()], None).unwrap();
     assert!(runs[0].1.robots.iter().all(|r| r.role == cotransport::scene::Role::Leader));
     assert_eq!(runs[1].1.robots, s.robots);
 }
@@ -607,11 +607,11 @@ fn an_encoder_rate_between_whole_steps_is_an_error() {
 #[test]
 fn the_readme_documents_the_files_as_they_are_written() {
     let readme = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
-    use cotransport::telemetry::{DIFF_DRIVE_ROBOTS_HEADER, LOAD_HEADER, ROBOTS_HEADER};
+    use cotransport::sim::telemetry::{DIFF_DRIVE_ROBOTS_HEADER, LOAD_HEADER, ROBOTS_HEADER};
     for header in [LOAD_HEADER, ROBOTS_HEADER, DIFF_DRIVE_ROBOTS_HEADER] {
         assert!(readme.contains(&format!("`{header}`")), "README lacks the header `{header}`");
     }
-    let sweep = format!("`point,<param>...,{}`", cotransport::sweep::METRIC_COLUMNS.join(","));
+    let sweep = format!("`point,<param>...,{}`", cotransport::run::sweep::METRIC_COLUMNS.join(","));
     assert!(readme.contains(&sweep), "README lacks the sweep.csv header {sweep}");
 }
 

@@ -7,12 +7,12 @@ mod common;
 use bevy::ecs::system::RunSystemOnce;
 use bevy::math::DVec2;
 use bevy::prelude::*;
-use cotransport::app::Simulation;
-use cotransport::events::{EventSpec, TimedEvent};
-use cotransport::physics::energy::BodyMass;
-use cotransport::physics::{Load, LoadDrag, LoadFrame, LoadState};
-use cotransport::robot::{Actuator, Robot};
+use cotransport::run::app::Simulation;
 use cotransport::scene::{Scene, SceneError};
+use cotransport::sim::events::{EventSpec, TimedEvent};
+use cotransport::sim::physics::energy::BodyMass;
+use cotransport::sim::physics::{Load, LoadDrag, LoadFrame, LoadState};
+use cotransport::sim::robot::{Actuator, Robot};
 
 fn ev(at: f64, event: EventSpec) -> TimedEvent {
     TimedEvent { at, event }
@@ -64,7 +64,7 @@ fn a_stuck_robots_force_is_constant() {
     let mut sim = Simulation::new(&scene);
     let robot2 = |sim: &mut Simulation| {
         let world = sim.app.world_mut();
-        let mut q = world.query::<(&Robot, &Actuator, &cotransport::control::ForceCommand)>();
+        let mut q = world.query::<(&Robot, &Actuator, &cotransport::sim::control::ForceCommand)>();
         q.iter(world).find(|r| r.0.index == 2).map(|(_, a, c)| (a.held, c.0)).unwrap()
     };
     // What robot 2 put on the load this step: the load's force (no drag, no push here) less
@@ -72,8 +72,8 @@ fn a_stuck_robots_force_is_constant() {
     let applied_by_2 = |sim: &mut Simulation| {
         let world = sim.app.world_mut();
         let total =
-            world.query_filtered::<&cotransport::physics::LoadWrench, With<Load>>().single(world).unwrap().force;
-        let mut q = world.query::<(&Robot, &cotransport::control::ForceCommand)>();
+            world.query_filtered::<&cotransport::sim::physics::LoadWrench, With<Load>>().single(world).unwrap().force;
+        let mut q = world.query::<(&Robot, &cotransport::sim::control::ForceCommand)>();
         total - q.iter(world).filter(|r| r.0.index != 2).map(|r| r.1.0).sum::<DVec2>()
     };
     sim.run(200).unwrap();
@@ -104,7 +104,7 @@ fn add_mass_matches_the_composite_body_and_keeps_every_point_moving() {
     let frame0 = *world.query_filtered::<&LoadFrame, With<Load>>().single(world).unwrap();
     let v_before: Vec<DVec2> = points.iter().map(|p| point_velocity(&before, *p, &frame0)).collect();
     // The event takes effect at step 10,000, before its commands: apply it alone.
-    world.run_system_once(cotransport::events::apply_events).unwrap();
+    world.run_system_once(cotransport::sim::events::apply_events).unwrap();
     let (frame, mass, velocity) = {
         let mut q = world.query_filtered::<(&LoadFrame, &BodyMass, &bevy_rapier2d::prelude::Velocity), With<Load>>();
         let (f, m, v) = q.single(world).unwrap();
@@ -276,7 +276,7 @@ fn event_runs_are_deterministic_and_write_events_csv() {
     };
     assert_eq!(summary_without_wall(&dirs[0]), summary_without_wall(&dirs[1]));
     // Both pushes are marked on the figures, labelled.
-    cotransport::figures::plot_dir(&dirs[0], cotransport::figures::Formats::default()).unwrap();
+    cotransport::tools::figures::plot_dir(&dirs[0], cotransport::tools::figures::Formats::default()).unwrap();
     let svg = std::fs::read_to_string(dirs[0].join("figures").join("rotation_drift.svg")).unwrap();
     assert_eq!(svg.matches("\nPush\n").count(), 2 * 3, "a labelled line per push on each of the 3 panels");
     let events = std::fs::read_to_string(dirs[0].join("events.csv")).unwrap();
@@ -296,10 +296,10 @@ fn event_runs_are_deterministic_and_write_events_csv() {
 #[test]
 fn an_event_takes_effect_at_the_step_that_rounds_to_its_time() {
     // at = 0.0105 s with dt = 1 ms: the first k with k dt >= at - dt / 2 = 0.01 s is k = 10.
-    assert_eq!(cotransport::events::event_step(0.0105, 1e-3), 10);
-    assert_eq!(cotransport::events::event_step(0.0104, 1e-3), 10);
-    assert_eq!(cotransport::events::event_step(0.0106, 1e-3), 11);
-    assert_eq!(cotransport::events::event_step(0.0, 1e-3), 0);
+    assert_eq!(cotransport::sim::events::event_step(0.0105, 1e-3), 10);
+    assert_eq!(cotransport::sim::events::event_step(0.0104, 1e-3), 10);
+    assert_eq!(cotransport::sim::events::event_step(0.0106, 1e-3), 11);
+    assert_eq!(cotransport::sim::events::event_step(0.0, 1e-3), 0);
     // A push of 0.5 s from 8 s acts on the 500 steps 8000..8499.
     let scene = Scene {
         events: vec![ev(8.0, EventSpec::Push { force: (1.0, 0.0), point: (0.0, 0.0), duration: 0.5 })],
@@ -308,7 +308,7 @@ fn an_event_takes_effect_at_the_step_that_rounds_to_its_time() {
     let mut sim = Simulation::new(&scene);
     let wrench = |sim: &mut Simulation| {
         let world = sim.app.world_mut();
-        world.query_filtered::<&cotransport::physics::LoadWrench, With<Load>>().single(world).unwrap().force
+        world.query_filtered::<&cotransport::sim::physics::LoadWrench, With<Load>>().single(world).unwrap().force
     };
     sim.run(8_000).unwrap();
     let quiet = wrench(&mut sim);
@@ -326,12 +326,12 @@ fn an_event_takes_effect_at_the_step_that_rounds_to_its_time() {
 #[test]
 fn events_and_the_supervisor_are_swept_by_path_and_bad_ones_are_one_line_errors() {
     let scene = common::scene("fault_one_of_five.ron");
-    let s = cotransport::sweep::apply(&scene, "events.0.at", 7.5).unwrap();
+    let s = cotransport::run::sweep::apply(&scene, "events.0.at", 7.5).unwrap();
     assert_eq!(s.events[0].at, 7.5);
-    let s = cotransport::sweep::apply(&scene, "events.1.event.robot", 3.0).unwrap();
+    let s = cotransport::run::sweep::apply(&scene, "events.1.event.robot", 3.0).unwrap();
     assert_eq!(s.events[1].event, EventSpec::RecoverRobot { robot: 3 });
     let payload = common::scene("payload_change.ron");
-    let s = cotransport::sweep::apply(&payload, "events.0.event.mass", 0.8).unwrap();
+    let s = cotransport::run::sweep::apply(&payload, "events.0.event.mass", 0.8).unwrap();
     assert_eq!(s.events[0].event, EventSpec::AddMass { mass: 0.8, point: (0.3, -0.2) });
     let invalid = |events: &str| -> Vec<String> {
         let text = cotransport::scene::DEFAULT_SCENE_RON
@@ -376,9 +376,9 @@ fn events_and_the_supervisor_are_swept_by_path_and_bad_ones_are_one_line_errors(
     );
     let e = Scene::from_ron_str(&text, "t.ron").unwrap_err().to_string();
     // The supervisor's fields are swept by path too.
-    let s = cotransport::sweep::apply(&common::scene("waypoints.ron"), "supervisor.latency_s", 0.5).unwrap();
+    let s = cotransport::run::sweep::apply(&common::scene("waypoints.ron"), "supervisor.latency_s", 0.5).unwrap();
     assert!(
-        matches!(s.supervisor, Some(cotransport::supervisor::SupervisorSpec::Waypoints { latency_s, .. }) if latency_s == 0.5)
+        matches!(s.supervisor, Some(cotransport::sim::supervisor::SupervisorSpec::Waypoints { latency_s, .. }) if latency_s == 0.5)
     );
     // An event in the last half step would fall on the final state: no step applies it.
     assert_eq!(
@@ -419,7 +419,7 @@ fn events_and_the_supervisor_are_swept_by_path_and_bad_ones_are_one_line_errors(
 #[test]
 fn trials_apply_the_events_in_every_trial() {
     let scene = common::scene("pheeno_compass_fault.ron");
-    let trials = cotransport::trials::run_trials(&scene, 12_000, 2, 1, 2, None).unwrap();
+    let trials = cotransport::run::trials::run_trials(&scene, 12_000, 2, 1, 2, None).unwrap();
     for s in &trials.summaries {
         assert_eq!(s.events.len(), 1);
         assert_eq!((s.events[0].event, s.events[0].robot, s.events[0].time_s), ("SensorBias", Some(0), 10.0));
@@ -469,7 +469,8 @@ fn the_cli_sweeps_an_events_time() {
 /// Every robot's (index, heading reading - true heading, true heading), rad.
 fn compass_errors(sim: &mut Simulation) -> Vec<(usize, f64, f64)> {
     let world = sim.app.world_mut();
-    let mut q = world.query::<(&Robot, &cotransport::sensors::HeadingSensor, &cotransport::robot::RobotKinematics)>();
+    let mut q =
+        world.query::<(&Robot, &cotransport::sim::sensors::HeadingSensor, &cotransport::sim::robot::RobotKinematics)>();
     let mut v: Vec<_> = q.iter(world).map(|(r, h, k)| (r.index, h.0 - k.heading, k.heading)).collect();
     v.sort_by_key(|e| e.0);
     v
@@ -529,7 +530,7 @@ fn a_failed_or_stuck_pheeno_applies_no_or_its_held_torques() {
     scene.events = vec![ev(5.0, EventSpec::StuckRobot { robot: 2 })];
     let robot2 = |sim: &mut Simulation| {
         let world = sim.app.world_mut();
-        let mut q = world.query::<(&Robot, &Actuator, &cotransport::robot::WheelTorques)>();
+        let mut q = world.query::<(&Robot, &Actuator, &cotransport::sim::robot::WheelTorques)>();
         q.iter(world).find(|r| r.0.index == 2).map(|(_, a, t)| (a.held, [t.right, t.left])).unwrap()
     };
     let mut sim = Simulation::new(&scene);

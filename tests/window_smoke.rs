@@ -7,7 +7,7 @@
 
 mod common;
 
-use cotransport::app::Simulation;
+use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;
 use std::process::Command;
 

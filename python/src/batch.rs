@@ -7,10 +7,10 @@
 
 use crate::{Measured, PythonLaw, Scene, by_index, row};
 use bevy::prelude::*;
-use cotransport::app::Simulation as RustSimulation;
-use cotransport::physics::{Load, LoadState};
+use cotransport::run::app::Simulation as RustSimulation;
 use cotransport::scene::Scene as RustScene;
-use cotransport::schedule::SimClock;
+use cotransport::sim::physics::{Load, LoadState};
+use cotransport::sim::schedule::SimClock;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray3};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -75,7 +75,7 @@ impl Env {
         let mut sim = external(scene)?;
         let world = sim.app.world_mut();
         let order = by_index(
-            world.query::<(Entity, &cotransport::robot::Robot)>().iter(world).map(|(e, r)| (r.index, e)).collect(),
+            world.query::<(Entity, &cotransport::sim::robot::Robot)>().iter(world).map(|(e, r)| (r.index, e)).collect(),
         );
         let robots = world.query::<Measured>();
         let load = world.query_filtered::<&LoadState, With<Load>>();
@@ -97,11 +97,11 @@ impl Env {
         let world = self.sim.app.world();
         let t = world.resource::<SimClock>().time();
         let s = *self.load.single(world).expect("one load");
-        let c = world.resource::<cotransport::control::BroadcastCommand>().0;
+        let c = world.resource::<cotransport::sim::control::BroadcastCommand>().0;
         let mut report = Report {
             rows: Vec::new(),
             load: crate::load_row(t, &s),
-            internal_n: world.resource::<cotransport::telemetry::Recorder>().metrics.last_internal_n,
+            internal_n: world.resource::<cotransport::sim::telemetry::Recorder>().metrics.last_internal_n,
             command: [c.speed, c.direction],
             steps: world.resource::<SimClock>().step,
             error: None,

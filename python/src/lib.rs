@@ -15,14 +15,14 @@
 
 use bevy::math::DVec2;
 use bevy::prelude::*;
-use cotransport::app::{SimError, Simulation as RustSimulation};
-use cotransport::control::custom::{CustomController, Params, register_controller};
-use cotransport::control::{ForceCommand, ForceLimit, SlidingVariables, TransportTarget, clamp_norm};
-use cotransport::physics::LoadState;
-use cotransport::robot::{DiffDrive, Robot, RobotKinematics, WheelTorques};
+use cotransport::run::app::{SimError, Simulation as RustSimulation};
 use cotransport::scene::{ControllerSpec, RobotKind, Scene as RustScene};
-use cotransport::schedule::{SimClock, SimStep, SimSystems};
-use cotransport::sensors::{HeadingSensor, StateEstimate, VelocitySensor};
+use cotransport::sim::control::custom::{CustomController, Params, register_controller};
+use cotransport::sim::control::{ForceCommand, ForceLimit, SlidingVariables, TransportTarget, clamp_norm};
+use cotransport::sim::physics::LoadState;
+use cotransport::sim::robot::{DiffDrive, Robot, RobotKinematics, WheelTorques};
+use cotransport::sim::schedule::{SimClock, SimStep, SimSystems};
+use cotransport::sim::sensors::{HeadingSensor, StateEstimate, VelocitySensor};
 use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -370,7 +370,7 @@ fn point_mass_python(
         // (Finite: ask_law answers a non-finite command with zeros and the law's error.)
         command.0 = clamp_norm(u, limit.0);
         if let Some(target) = row_target(&r) {
-            *s = cotransport::control::sliding_mode::sliding_variables(DVec2::new(r[0], r[1]), &target);
+            *s = cotransport::sim::control::sliding_mode::sliding_variables(DVec2::new(r[0], r[1]), &target);
         }
     }
 }
@@ -391,7 +391,7 @@ fn diff_drive_python(
         if let Some(target) = row_target(&r) {
             // The row's velocity is the forward speed along the estimated heading.
             let speed = DVec2::new(r[0], r[1]).dot(DVec2::from_angle(r[2]));
-            *s = cotransport::control::heading_speed::sliding_variables(r[2], speed, &target);
+            *s = cotransport::sim::control::heading_speed::sliding_variables(r[2], speed, &target);
         }
     }
 }
@@ -672,7 +672,7 @@ impl Simulation {
             .query::<(
                 &Robot,
                 &RobotKinematics,
-                &cotransport::control::SlidingVariables,
+                &cotransport::sim::control::SlidingVariables,
                 Option<&ForceCommand>,
                 Option<&WheelTorques>,
             )>()
@@ -729,12 +729,12 @@ impl Simulation {
     /// The internal force of the forces the team applied in the last step, N (`load.csv`'s
     /// `internal_force`: the robots' applied force norms summed, less the norm of their sum).
     fn internal_force(&mut self) -> PyResult<f64> {
-        Ok(self.sim()?.app.world().resource::<cotransport::telemetry::Recorder>().metrics.last_internal_n)
+        Ok(self.sim()?.app.world().resource::<cotransport::sim::telemetry::Recorder>().metrics.last_internal_n)
     }
 
     /// The command in force, `(v_des, phi)` (m/s, rad): the environment's broadcast.
     fn command(&mut self) -> PyResult<(f64, f64)> {
-        let c = self.sim()?.app.world().resource::<cotransport::control::BroadcastCommand>().0;
+        let c = self.sim()?.app.world().resource::<cotransport::sim::control::BroadcastCommand>().0;
         Ok((c.speed, c.direction))
     }
 
@@ -828,7 +828,7 @@ fn trials(
     let scene = &scene.inner;
     let steps = steps.unwrap_or_else(|| scene.duration_steps());
     let seed = seed.unwrap_or(scene.sim.seed);
-    let result = cotransport::trials::run_trials(scene, steps, count, seed, threads_or_cores(threads), Some(&out))
+    let result = cotransport::run::trials::run_trials(scene, steps, count, seed, threads_or_cores(threads), Some(&out))
         .map_err(|e| SimulationError::new_err(e.to_string()))?;
     result.write(&out, &scene.name, seed).map_err(|e| PyValueError::new_err(e.to_string()))?;
     std::fs::read_to_string(out.join("summary.json")).map_err(|e| PyValueError::new_err(e.to_string()))
@@ -847,9 +847,9 @@ fn sweep(
 ) -> PyResult<PathBuf> {
     let params = sets
         .iter()
-        .map(|s| cotransport::sweep::parse_set(s).map_err(|e| PyValueError::new_err(format!("--set {s}: {e}"))))
+        .map(|s| cotransport::run::sweep::parse_set(s).map_err(|e| PyValueError::new_err(format!("--set {s}: {e}"))))
         .collect::<PyResult<Vec<_>>>()?;
-    let options = cotransport::sweep::SweepOptions {
+    let options = cotransport::run::sweep::SweepOptions {
         out: out.clone(),
         steps,
         threads: threads_or_cores(threads),
@@ -858,7 +858,7 @@ fn sweep(
         progress: false,
         inject_panic: None,
     };
-    cotransport::sweep::run_sweep(&scene.inner, params, &options).map_err(value_error)?;
+    cotransport::run::sweep::run_sweep(&scene.inner, params, &options).map_err(value_error)?;
     Ok(out.join("sweep.csv"))
 }
 
@@ -867,8 +867,8 @@ fn sweep(
 #[pyfunction]
 #[pyo3(signature = (scene, margin = (1e-3, 1e-3)))]
 fn analyze(scene: &Scene, margin: (f64, f64)) -> PyResult<String> {
-    let options = cotransport::analysis::AnalysisOptions { margin: [margin.0, margin.1], ..Default::default() };
-    let analysis = cotransport::analysis::analyze(&scene.inner, &options).map_err(value_error)?;
+    let options = cotransport::tools::analysis::AnalysisOptions { margin: [margin.0, margin.1], ..Default::default() };
+    let analysis = cotransport::tools::analysis::analyze(&scene.inner, &options).map_err(value_error)?;
     Ok(analysis.to_json())
 }
 
@@ -876,7 +876,7 @@ fn analyze(scene: &Scene, margin: (f64, f64)) -> PyResult<String> {
 /// `cotransport plot` does; returns the files written.
 #[pyfunction]
 fn plot(dir: PathBuf) -> PyResult<Vec<PathBuf>> {
-    cotransport::figures::plot_dir(&dir, cotransport::figures::Formats::default()).map_err(value_error)
+    cotransport::tools::figures::plot_dir(&dir, cotransport::tools::figures::Formats::default()).map_err(value_error)
 }
 
 /// `cotransport._core`.

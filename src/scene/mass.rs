@@ -1,6 +1,6 @@
 //! The mass properties of a scene's rigid team, computed once for the whole simulation:
 //! the physics (the compound rapier body), the stability analysis and the bare rapier loop
-//! all read them from here. The exact reference (`crate::reference`) keeps its own
+//! all read them from here. The exact reference (`crate::oracle::reference`) keeps its own
 //! implementation on purpose, so that a mistake here cannot cancel out in the tests.
 //!
 //! Point-mass robots are rigidly attached (eq. 3): with them the load forms one rigid body

@@ -13,8 +13,8 @@ mod shape;
 mod spawn;
 mod validate;
 
-pub use crate::control::leader_follower::Role;
-pub use crate::control::registry::{CompareSpec, ControllerSpec};
+pub use crate::sim::control::leader_follower::Role;
+pub use crate::sim::control::registry::{CompareSpec, ControllerSpec};
 pub use mass::TeamMass;
 pub use shape::{Polygon, ShapeProperties};
 pub use spawn::{ActiveScene, SceneEntity, ScenePlugin, active_scene, spawn_scene};
@@ -47,7 +47,7 @@ pub struct Scene {
     /// The team, in the order of their indices (`robots[i]` is robot `i`).
     pub robots: Vec<RobotSpec>,
     /// The controller every robot runs (the same for all; a leader–follower team's
-    /// followers run the followers' push). See [`crate::control::registry`].
+    /// followers run the followers' push). See [`crate::sim::control::registry`].
     pub controller: ControllerSpec,
     /// `cotransport compare`'s gains for the laws the scene does not run, by key
     /// (`compare: (pi: (kp: 3.0, ki: 4.0))`). Omitted: each law's default for the scene.
@@ -56,29 +56,29 @@ pub struct Scene {
     /// `DiffDrive` teams only: noisy sensors and the complementary filter whose estimate the
     /// controller reads (Sec. VII). Omitted: ideal heading and wheel-speed readings.
     #[serde(default)]
-    pub sensors: Option<crate::sensors::noise::SensorSpec>,
+    pub sensors: Option<crate::sim::sensors::noise::SensorSpec>,
     /// The timeline: failures, pushes, payload changes, new commands (see
-    /// [`crate::events`]). Omitted: none. In any order.
+    /// [`crate::sim::events`]). Omitted: none. In any order.
     #[serde(default)]
-    pub events: Vec<crate::events::TimedEvent>,
+    pub events: Vec<crate::sim::events::TimedEvent>,
     /// An outside observer that steers the team by broadcasting commands (see
-    /// [`crate::supervisor`]). Omitted: none.
+    /// [`crate::sim::supervisor`]). Omitted: none.
     #[serde(default)]
-    pub supervisor: Option<crate::supervisor::SupervisorSpec>,
+    pub supervisor: Option<crate::sim::supervisor::SupervisorSpec>,
     /// Each robot's own bearing to the goal, in place of the broadcast direction (see
-    /// [`crate::radio`]). Omitted: every robot is told `phi`.
+    /// [`crate::sim::radio`]). Omitted: every robot is told `phi`.
     #[serde(default)]
-    pub bearing: Option<crate::radio::BearingSpec>,
+    pub bearing: Option<crate::sim::radio::BearingSpec>,
     /// The radio the robots talk over (needs `bearing` and `consensus`). Omitted: none.
     #[serde(default)]
-    pub radio: Option<crate::radio::RadioSpec>,
+    pub radio: Option<crate::sim::radio::RadioSpec>,
     /// Average consensus on the bearings over the radio. Omitted: each robot steers along its
     /// own bearing.
     #[serde(default)]
-    pub consensus: Option<crate::radio::ConsensusGains>,
-    /// Walls and obstacles the load can hit (see [`crate::arena`]). Omitted: open space.
+    pub consensus: Option<crate::sim::radio::ConsensusGains>,
+    /// Walls and obstacles the load can hit (see [`crate::sim::arena`]). Omitted: open space.
     #[serde(default)]
-    pub arena: Option<crate::arena::ArenaSpec>,
+    pub arena: Option<crate::sim::arena::ArenaSpec>,
 }
 
 /// Integration and recording settings.
@@ -140,7 +140,7 @@ pub struct LoadSpec {
     /// Viscous drag: a force `-linear v` at the load's CG (N s/m) and a torque `-angular w`
     /// (N m s). Omitted: none (the paper's load is held above the ground).
     #[serde(default)]
-    pub drag: Option<crate::physics::LoadDrag>,
+    pub drag: Option<crate::sim::physics::LoadDrag>,
 }
 
 /// An outline in the load frame, m.
@@ -348,9 +348,11 @@ impl Scene {
     }
 
     /// The events (their indices) that a run of `steps` steps ends before: each takes effect
-    /// at a step of at least `steps` ([`crate::events::event_step`]), so it does not happen.
+    /// at a step of at least `steps` ([`crate::sim::events::event_step`]), so it does not happen.
     pub fn events_after(&self, steps: u64) -> Vec<usize> {
-        (0..self.events.len()).filter(|&i| crate::events::event_step(self.events[i].at, self.sim.dt) >= steps).collect()
+        (0..self.events.len())
+            .filter(|&i| crate::sim::events::event_step(self.events[i].at, self.sim.dt) >= steps)
+            .collect()
     }
 
     /// Reads, parses and validates a scene file.

@@ -2,18 +2,18 @@
 //! robot with its sensors, its target, its controller and its command.
 
 use super::{RobotKind, Scene, ShapeSpec, TeamMass};
-use crate::control::heading_speed::MotorServo;
-use crate::control::{BroadcastCommand, ControlLaw, ForceCommand, ForceLimit, SlidingVariables, TransportTarget};
-use crate::events::{CarriedMass, Timeline};
-use crate::physics::energy::{BodyMass, EnergyProbe};
-use crate::physics::{ExternalDisturbance, Load, LoadFrame, LoadState, LoadWrench, WorldOrigin};
-use crate::robot::{
+use crate::sim::control::heading_speed::MotorServo;
+use crate::sim::control::{BroadcastCommand, ControlLaw, ForceCommand, ForceLimit, SlidingVariables, TransportTarget};
+use crate::sim::events::{CarriedMass, Timeline};
+use crate::sim::physics::energy::{BodyMass, EnergyProbe};
+use crate::sim::physics::{ExternalDisturbance, Load, LoadFrame, LoadState, LoadWrench, WorldOrigin};
+use crate::sim::robot::{
     Actuator, ArmPivot, Attachment, BoundaryLayers, DiffDrive, DriveLayout, PointMass, Robot, RobotKinematics,
     TyreState, WheelTorques, Wheels,
 };
-use crate::sensors::noise::{ComplementaryFilter, SensorSuite};
-use crate::sensors::{CompassBias, HeadingSensor, NoisySensors, StateEstimate, VelocitySensor, WheelEncoders};
-use crate::supervisor::Supervisor;
+use crate::sim::sensors::noise::{ComplementaryFilter, SensorSuite};
+use crate::sim::sensors::{CompassBias, HeadingSensor, NoisySensors, StateEstimate, VelocitySensor, WheelEncoders};
+use crate::sim::supervisor::Supervisor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 use bevy_rapier2d::prelude::*;
@@ -22,7 +22,7 @@ use bevy_rapier2d::prelude::*;
 #[derive(Resource, Debug, Clone)]
 pub struct ActiveScene(pub Scene);
 
-/// The scene an app is being built for, when [`crate::app::build_app`] builds it: plugins
+/// The scene an app is being built for, when [`crate::run::app::build_app`] builds it: plugins
 /// leave out the systems a scene has nothing for (no timeline, no supervisor, no bearings, no
 /// contact to record), since every system costs a step a few hundred instructions even when
 /// its queries are empty. Without an [`ActiveScene`] (an app put together by hand) a plugin
@@ -97,12 +97,12 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
     }
     // The load meets the world's walls and obstacles, never the robots that hold it.
     commands.entity(load_entity).insert((
-        crate::arena::SceneName("load".into()),
-        crate::arena::load_groups(),
-        crate::arena::material(scene.arena.as_ref()),
+        crate::sim::arena::SceneName("load".into()),
+        crate::sim::arena::load_groups(),
+        crate::sim::arena::material(scene.arena.as_ref()),
     ));
     if scene.arena.is_some() || scene.robots.iter().any(|r| r.kind == RobotKind::DiffDrive || r.radius.is_some()) {
-        commands.insert_resource(crate::arena::Contacting);
+        commands.insert_resource(crate::sim::arena::Contacting);
     }
 
     let target = TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() };
@@ -112,7 +112,7 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
         commands.spawn((SceneEntity, Supervisor::new(spec, scene.sim.dt)));
     }
     if let (Some(spec), Some(_)) = (&scene.radio, &scene.consensus) {
-        commands.spawn((SceneEntity, crate::radio::Radio::new(spec, scene.sim.seed, scene.sim.dt)));
+        commands.spawn((SceneEntity, crate::sim::radio::Radio::new(spec, scene.sim.seed, scene.sim.dt)));
     }
     // The kind makes the robot (body, sensors, actuator, receiver); the law equips it with
     // what its own system reads.
@@ -131,7 +131,7 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
     // touches nothing changes nothing (it turned post_hit's load-post pair round, and the
     // contact grew the rounding to a millimetre: penetration 4.43e-5 m against 5.66e-5 m).
     if let Some(arena) = &scene.arena {
-        crate::arena::spawn_arena(commands, origin, arena);
+        crate::sim::arena::spawn_arena(commands, origin, arena);
     }
 }
 
@@ -160,9 +160,9 @@ fn spawn_point_mass_team(
             (VelocitySensor::default(), HeadingSensor(theta0)),
             (target, ForceLimit(spec.max_force_n()), layers),
             (ForceCommand::default(), SlidingVariables::default(), Actuator::default()),
-            crate::arena::SceneName(format!("robots[{index}]")),
+            crate::sim::arena::SceneName(format!("robots[{index}]")),
         ));
-        crate::radio::equip(&mut robot, scene, index);
+        crate::sim::radio::equip(&mut robot, scene, index);
         law.equip(&mut robot, spec);
         if let Some(radius) = spec.radius {
             // Its disc: a collider of the load's compound body (a child of the load entity)
@@ -174,13 +174,13 @@ fn spawn_point_mass_team(
             // properties, its ball offset inside its shape.
             let massless = MassProperties { local_center_of_mass: Vec2::ZERO, mass: 0.0, principal_inertia: 0.0 };
             commands.spawn((
-                (SceneEntity, crate::arena::SceneName(format!("robots[{index}]"))),
+                (SceneEntity, crate::sim::arena::SceneName(format!("robots[{index}]"))),
                 Transform::IDENTITY,
                 (
                     Collider::compound(vec![(arm.as_vec2(), 0.0, Collider::ball(radius as f32))]),
                     ColliderMassProperties::MassProperties(massless),
                 ),
-                (crate::arena::robot_groups(), crate::arena::material(scene.arena.as_ref())),
+                (crate::sim::arena::robot_groups(), crate::sim::arena::material(scene.arena.as_ref())),
                 ChildOf(load_entity),
             ));
         }
@@ -241,9 +241,9 @@ fn spawn_diff_drive_team(
             (
                 Collider::ball(d.body_radius as f32),
                 ColliderMassProperties::Density(0.0),
-                crate::arena::robot_groups(),
-                crate::arena::material(scene.arena.as_ref()),
-                crate::arena::SceneName(format!("robots[{index}]")),
+                crate::sim::arena::robot_groups(),
+                crate::sim::arena::material(scene.arena.as_ref()),
+                crate::sim::arena::SceneName(format!("robots[{index}]")),
             ),
             (target, layers),
             (WheelTorques::default(), SlidingVariables::default(), Actuator::default(), TyreState::default()),
@@ -251,7 +251,7 @@ fn spawn_diff_drive_team(
         if let Some(sensors) = sensors {
             robot.insert(sensors);
         }
-        crate::radio::equip(&mut robot, scene, index);
+        crate::sim::radio::equip(&mut robot, scene, index);
         law.equip(&mut robot, spec);
     }
 }

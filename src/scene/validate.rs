@@ -298,7 +298,7 @@ pub fn validate(scene: &Scene, steps: Option<u64>) -> Vec<FieldError> {
         if sensors.noise && hz.is_finite() && hz > 0.0 && s.dt.is_finite() && s.dt > 0.0 {
             // The encoders are read every whole number of steps: a rate between two would
             // silently run at another one (and the motor servo is tuned to the rate).
-            let steps = crate::sensors::noise::encoder_steps(hz, s.dt);
+            let steps = crate::sim::sensors::noise::encoder_steps(hz, s.dt);
             if steps < 1.0 - 1e-9 {
                 c.fail(
                     "sensors.encoder_hz",
@@ -389,7 +389,7 @@ fn validate_robot_overlaps(c: &mut Check, scene: &Scene) {
 
 /// The walls and obstacles, and the load at its start clear of them.
 fn validate_arena(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
-    use crate::arena::{ObstacleSpec, Region, WallsSpec, inside_polygon, nearest_on_outline};
+    use crate::sim::arena::{ObstacleSpec, Region, WallsSpec, inside_polygon, nearest_on_outline};
     use bevy::math::DVec2;
     use ranges::*;
     let Some(arena) = &scene.arena else { return };
@@ -589,14 +589,14 @@ fn validate_radio(c: &mut Check, scene: &Scene) {
     if let (Some(g), Some(r)) = (&scene.consensus, &scene.radio) {
         c.positive_within("consensus.eps", g.eps, (1e-9, 1.0, ""));
         c.within("consensus.beta", g.beta, (0.0, 0.999, ""));
-        // Stability (see crate::radio): eps d_i + beta < 1 for every robot's degree d_i, on the
+        // Stability (see crate::sim::radio): eps d_i + beta < 1 for every robot's degree d_i, on the
         // graph of the starting positions.
         // Where the medium measures the robots: a point mass at its grip, a differential-drive
         // robot at its centre, `arm_length` behind its grip along its heading.
         let positions: Vec<bevy::math::DVec2> = robot_discs(scene).into_iter().map(|d| d.0).collect();
         let valid_graph = r.graph.iter().flatten().all(|&(a, b)| a < n && b < n);
         if valid_graph && g.eps.is_finite() && g.beta.is_finite() {
-            let degree = crate::radio::neighbours(r, &positions).iter().map(Vec::len).max().unwrap_or(0);
+            let degree = crate::sim::radio::neighbours(r, &positions).iter().map(Vec::len).max().unwrap_or(0);
             if g.eps * degree as f64 + g.beta >= 1.0 {
                 c.fail(
                     "consensus.eps",
@@ -615,7 +615,7 @@ fn validate_radio(c: &mut Check, scene: &Scene) {
 
 /// A controller's numbers within their ranges, its own rules, and its kind the team's.
 fn validate_controller(c: &mut Check, scene: &Scene, path: &str, spec: &ControllerSpec, kind: RobotKind) {
-    use crate::control::Bound;
+    use crate::sim::control::Bound;
     let law = spec.law();
     for p in law.params() {
         let at = format!("{path}.{}", p.path);
@@ -643,7 +643,7 @@ fn inside_load(scene: &Scene, outline: &Polygon, (x, y): (f64, f64)) -> bool {
 
 /// The drag, the events and the supervisor.
 fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>, steps: Option<u64>) {
-    use crate::events::EventSpec;
+    use crate::sim::events::EventSpec;
     use ranges::*;
     if let Some(d) = scene.load.drag {
         c.non_negative_within("load.drag.linear", d.linear, (0.0, 1e6, "N s/m"));
@@ -664,7 +664,7 @@ fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>, st
         } else if steps.is_none()
             && scene.sim.dt > 0.0
             && run_steps > 0
-            && crate::events::event_step(e.at, scene.sim.dt) >= run_steps
+            && crate::sim::events::event_step(e.at, scene.sim.dt) >= run_steps
         {
             // It would take effect at step N (the final state, which no step advances from)
             // or after: the run ends first.
@@ -675,7 +675,7 @@ fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>, st
                 format!(
                     "{} s falls at or after the run's end ({run_steps} steps of {dt} s = sim.duration {end} s; it would take effect at step {}, the first with k dt >= at - dt/2): give a time before {} s, or a longer duration",
                     e.at,
-                    crate::events::event_step(e.at, dt),
+                    crate::sim::events::event_step(e.at, dt),
                     end - dt / 2.0
                 ),
             );
@@ -747,7 +747,7 @@ fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>, st
             EventSpec::FailRobot { .. } | EventSpec::StuckRobot { .. } | EventSpec::RecoverRobot { .. } => {}
         }
     }
-    if let Some(crate::supervisor::SupervisorSpec::Waypoints { points, speed, tolerance, rate_hz, latency_s }) =
+    if let Some(crate::sim::supervisor::SupervisorSpec::Waypoints { points, speed, tolerance, rate_hz, latency_s }) =
         &scene.supervisor
     {
         if points.is_empty() {
@@ -763,7 +763,7 @@ fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>, st
         if !(rate_hz.is_finite() && *rate_hz > 0.0) {
             c.fail("supervisor.rate_hz", format!("must be > 0, got {rate_hz}"));
         } else if dt.is_finite() && dt > 0.0 {
-            let steps = crate::supervisor::period_steps(*rate_hz, dt);
+            let steps = crate::sim::supervisor::period_steps(*rate_hz, dt);
             if steps < 1.0 - 1e-9 || (steps - steps.round()).abs() > 1e-6 * steps {
                 c.fail(
                     "supervisor.rate_hz",

@@ -3,8 +3,8 @@
 //! and a push on the load.
 
 use super::window::{Drag, Host, VizState, WorldCamera};
-use crate::control::{ForceCommand, ForceLimit};
-use crate::robot::{Actuator, Attachment, DiffDrive, Robot, RobotKinematics, WheelTorques};
+use crate::sim::control::{ForceCommand, ForceLimit};
+use crate::sim::robot::{Actuator, Attachment, DiffDrive, Robot, RobotKinematics, WheelTorques};
 use bevy::math::DVec2;
 use bevy::prelude::*;
 
@@ -114,7 +114,7 @@ pub fn draw_world(
 
     // The supervisor's waypoints and the path through them from the load's start.
     let world = host.0.sim.app.world_mut();
-    let mut supervisors = world.query::<&crate::supervisor::Supervisor>();
+    let mut supervisors = world.query::<&crate::sim::supervisor::Supervisor>();
     if let Some(sup) = supervisors.iter(world).next() {
         let mut route = vec![start.as_vec2()];
         route.extend(sup.points.iter().map(|p| p.as_vec2()));
@@ -163,7 +163,7 @@ pub fn draw_world(
         &DiffDrive,
         &WheelTorques,
         &Actuator,
-        Option<&crate::sensors::StateEstimate>,
+        Option<&crate::sim::sensors::StateEstimate>,
     )>();
     for (robot, attachment, k, d, tau, actuator, estimate) in pheenos.iter(world) {
         let (p, f) = (k.position, DVec2::from_angle(k.heading));
@@ -198,7 +198,7 @@ pub fn draw_world(
         }
     }
     // Where something touched at the last step: a red ring.
-    if let Some(contacts) = world.get_resource::<crate::arena::ContactMetrics>() {
+    if let Some(contacts) = world.get_resource::<crate::sim::arena::ContactMetrics>() {
         for p in &contacts.last_points {
             gizmos.circle_2d(p.as_vec2(), 0.04, CONTACT);
         }
@@ -210,7 +210,7 @@ pub fn draw_world(
         world.query::<(&Robot, &RobotKinematics)>().iter(world).map(|(r, k)| (r.index, k.position)).collect();
     positions.sort_by_key(|p| p.0);
     let at = |i: usize| positions.get(i).map(|p| p.1);
-    if let Some(radio) = world.query::<&crate::radio::Radio>().iter(world).next() {
+    if let Some(radio) = world.query::<&crate::sim::radio::Radio>().iter(world).next() {
         for &(a, b, delivered) in &radio.last_links {
             if let (Some(pa), Some(pb)) = (at(a), at(b)) {
                 let colour = if delivered { RADIO_OK } else { RADIO_LOST };
@@ -218,15 +218,18 @@ pub fn draw_world(
             }
         }
     }
-    for (robot, own) in world.query::<(&Robot, &crate::radio::OwnDirection)>().iter(world) {
+    for (robot, own) in world.query::<(&Robot, &crate::sim::radio::OwnDirection)>().iter(world) {
         if let Some(p) = at(robot.index) {
             gizmos.line_2d(p.as_vec2(), (p + DVec2::from_angle(own.phi) * 0.2).as_vec2(), palette.robot(robot.index));
         }
     }
     if let Some(Drag::Push(at_body)) = state.drag {
         let p = load.body_point_to_world(at_body);
-        let d =
-            world.query::<&crate::physics::ExternalDisturbance>().single(world).map(|d| d.force).unwrap_or_default();
+        let d = world
+            .query::<&crate::sim::physics::ExternalDisturbance>()
+            .single(world)
+            .map(|d| d.force)
+            .unwrap_or_default();
         gizmos.arrow_2d(p.as_vec2(), (p + d / super::window::PUSH_N_PER_M).as_vec2(), PUSH);
     }
 }

@@ -4,10 +4,10 @@
 //!
 //! This file needs no rendering: the frame budget and the sampling are tested headless.
 
-use crate::app::{SimError, Simulation};
-use crate::physics::LoadState;
+use crate::run::app::{SimError, Simulation};
 use crate::scene::Scene;
-use crate::telemetry::{Recorder, Samples};
+use crate::sim::physics::LoadState;
+use crate::sim::telemetry::{Recorder, Samples};
 use std::path::PathBuf;
 
 /// How many fixed steps a frame runs: real time elapsed times the speed, carried over in
@@ -55,7 +55,7 @@ pub struct SimHost {
 
 impl SimHost {
     /// A fresh run of a scene, streaming its rows under a temporary directory.
-    pub fn new(scene: &Scene, scene_path: Option<PathBuf>) -> Result<SimHost, crate::telemetry::OutputError> {
+    pub fn new(scene: &Scene, scene_path: Option<PathBuf>) -> Result<SimHost, crate::sim::telemetry::OutputError> {
         static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
         let run = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let stream_dir = std::env::temp_dir().join(format!("cotransport-window-{}-{run}", std::process::id()));
@@ -164,7 +164,7 @@ mod tests {
         host.advance(300);
         let dir = std::env::temp_dir().join(format!("cotransport-host-samples-{}", std::process::id()));
         host.sim.snapshot(&dir).unwrap();
-        let table = crate::figures::read_csv(&dir.join("robots.csv")).unwrap();
+        let table = crate::tools::figures::read_csv(&dir.join("robots.csv")).unwrap();
         let (t, robot, s1) = (table.column("t").unwrap(), table.column("robot").unwrap(), table.column("s1").unwrap());
         let samples = host.samples();
         assert!(samples.t.len() >= 30, "{} samples", samples.t.len());

@@ -3,9 +3,9 @@
 
 use super::draw::Palette;
 use super::window::{Host, VizState, WorldCamera};
-use crate::robot::{Actuator, ActuatorState, Robot};
 use crate::scene::ControllerSpec;
-use crate::sensors::NoisySensors;
+use crate::sim::robot::{Actuator, ActuatorState, Robot};
+use crate::sim::sensors::NoisySensors;
 use bevy::camera::Viewport;
 use bevy::prelude::*;
 use bevy::window::PrimaryWindow;
@@ -169,7 +169,7 @@ pub(super) fn broadcast_editor(
     b: &mut super::window::Broadcast,
     scene: &crate::scene::Scene,
 ) -> Option<ControllerSpec> {
-    use crate::control::Bound;
+    use crate::sim::control::Bound;
     fn value(v: &mut f64, step: f64, lo: f64, hi: f64) -> egui::DragValue<'_> {
         egui::DragValue::new(v).speed(step).range(lo..=hi).clamp_existing_to_range(false)
     }
@@ -177,7 +177,7 @@ pub(super) fn broadcast_editor(
     let current = b.controller.key();
     let kind = scene.robot_kind();
     egui::ComboBox::from_label("controller").selected_text(current.clone()).show_ui(ui, |ui| {
-        for key in crate::control::registry::known_keys() {
+        for key in crate::sim::control::registry::known_keys() {
             let Ok(spec) = ControllerSpec::for_key(&key, scene) else { continue };
             if spec.law().kind() != kind {
                 continue;
@@ -228,7 +228,7 @@ fn analysis(ui: &mut egui::Ui, host: &super::host::SimHost, state: &mut VizState
             scene.target.speed = state.broadcast.speed;
             scene.target.direction_deg = state.broadcast.direction_deg;
             scene.controller = state.broadcast.controller.clone();
-            state.analysis = Some(match crate::analysis::analyze(&scene, &Default::default()) {
+            state.analysis = Some(match crate::tools::analysis::analyze(&scene, &Default::default()) {
                 Ok(a) => {
                     let v = &a.verdict;
                     let mut lines = vec![
@@ -265,7 +265,7 @@ fn timeline(ui: &mut egui::Ui, host: &super::host::SimHost) {
     let scene = host.sim.scene();
     let world = host.sim.world();
     if !scene.events.is_empty() {
-        let timeline = world.resource::<crate::events::Timeline>();
+        let timeline = world.resource::<crate::sim::events::Timeline>();
         ui.label("Timeline (the scene's events):");
         for (k, (step, _, e)) in timeline.events.iter().enumerate() {
             let mark = if k < timeline.next {
@@ -281,7 +281,7 @@ fn timeline(ui: &mut egui::Ui, host: &super::host::SimHost) {
             ui.label(egui::RichText::new(line).small().monospace());
         }
     }
-    let mut q = world.try_query::<&crate::supervisor::Supervisor>();
+    let mut q = world.try_query::<&crate::sim::supervisor::Supervisor>();
     if let Some(sup) = q.as_mut().and_then(|q| q.iter(world).next()) {
         let line = match sup.last {
             Some((t, c)) => format!(
@@ -300,7 +300,7 @@ fn timeline(ui: &mut egui::Ui, host: &super::host::SimHost) {
 /// The event times of the scene, s (for the plots' vertical lines).
 fn event_times(host: &super::host::SimHost) -> Vec<(f64, String)> {
     let scene = host.sim.scene();
-    let timeline = host.sim.world().resource::<crate::events::Timeline>();
+    let timeline = host.sim.world().resource::<crate::sim::events::Timeline>();
     timeline.events.iter().map(|(step, _, e)| (*step as f64 * scene.sim.dt, e.event.name().to_string())).collect()
 }
 
@@ -339,7 +339,7 @@ fn plots(ui: &mut egui::Ui, host: &super::host::SimHost, state: &VizState, palet
     Plot::new("heading").height(90.0).show(ui, |p| {
         p.line(Line::new("heading", line(&s.heading_deg)));
         // The samples are headings in (-180, 180]: phi is drawn there too, whatever its turns.
-        let phi = crate::physics::wrap_angle(state.broadcast.direction_deg.to_radians()).to_degrees();
+        let phi = crate::sim::physics::wrap_angle(state.broadcast.direction_deg.to_radians()).to_degrees();
         p.hline(HLine::new("phi", phi).color(egui::Color32::RED));
         marks(p);
     });

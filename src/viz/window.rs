@@ -4,10 +4,10 @@
 use super::draw::{self, Palette};
 use super::host::{SimHost, StepBudget};
 use super::panel;
-use crate::control::{BroadcastCommand, TransportTarget};
-use crate::physics::{ExternalDisturbance, Load, LoadFrame};
-use crate::robot::{Actuator, ActuatorState, Attachment, BoundaryLayers, DiffDrive, Robot, RobotKinematics};
 use crate::scene::{ControllerSpec, DEFAULT_SCENE_NAME, Scene};
+use crate::sim::control::{BroadcastCommand, TransportTarget};
+use crate::sim::physics::{ExternalDisturbance, Load, LoadFrame};
+use crate::sim::robot::{Actuator, ActuatorState, Attachment, BoundaryLayers, DiffDrive, Robot, RobotKinematics};
 use bevy::asset::RenderAssetUsages;
 use bevy::camera::{CameraOutputMode, visibility::RenderLayers};
 use bevy::input::mouse::{MouseScrollUnit, MouseWheel};
@@ -95,7 +95,7 @@ pub struct VizState {
     /// The broadcast being edited; written to every robot when it changes.
     pub broadcast: Broadcast,
     /// The command in force after the last frame (to see the run change it).
-    pub last_command: Option<crate::control::TransportTarget>,
+    pub last_command: Option<crate::sim::control::TransportTarget>,
     /// Scenes to pick from: label and file (`None`: the embedded default).
     pub scenes: Vec<(String, Option<PathBuf>)>,
     /// Index into `scenes` of the running one.
@@ -524,7 +524,7 @@ fn broadcast_to_robots(host: &mut SimHost, b: &Broadcast, applied: &mut Controll
     if *world.resource::<BroadcastCommand>() != command {
         world.insert_resource(command);
         // The panel broadcasts: to every robot.
-        world.insert_resource(crate::control::Addressees(None));
+        world.insert_resource(crate::sim::control::Addressees(None));
     }
     if *applied == b.controller || b.controller.variant() != applied.variant() {
         return;
@@ -553,7 +553,7 @@ fn drive(mut host: NonSendMut<Host>, mut state: ResMut<VizState>, time: Res<Time
     let current = host.0.sim.world().resource::<BroadcastCommand>().0;
     if state.last_command.is_some_and(|c| c != current) {
         state.broadcast.speed = current.speed;
-        state.broadcast.direction_deg = crate::telemetry::degrees(current.direction);
+        state.broadcast.direction_deg = crate::sim::telemetry::degrees(current.direction);
     }
     let broadcast = state.broadcast.clone();
     let mut applied = state.applied_controller.clone();
@@ -669,7 +669,7 @@ fn save_requests(mut commands: Commands, mut host: NonSendMut<Host>, mut state: 
         let dir = PathBuf::from(format!("cotransport-{}-step{}", host.0.sim.scene().name, host.0.sim.steps()));
         state.status = match host.0.sim.snapshot(&dir) {
             // The run's figures too, drawn from the files just written.
-            Ok(_) => match crate::figures::plot_dir(&dir, crate::figures::Formats::default()) {
+            Ok(_) => match crate::tools::figures::plot_dir(&dir, crate::tools::figures::Formats::default()) {
                 Ok(files) => format!(
                     "saved {}/{{load.csv, robots.csv, events.csv, summary.json}} and {} figures in figures/",
                     dir.display(),

@@ -139,8 +139,8 @@ pub fn run(args: &[&str]) -> (i32, String, String) {
 /// Steps the app and the reference side by side; returns the largest position and orientation
 /// differences of the load, with rapier's half-step offset taken out.
 pub fn reference_errors(scene: &Scene, steps: u64) -> (f64, f64) {
-    let mut sim = cotransport::app::Simulation::new(scene);
-    let mut reference = cotransport::reference::Reference::new(scene, 4);
+    let mut sim = cotransport::run::app::Simulation::new(scene);
+    let mut reference = cotransport::oracle::reference::Reference::new(scene, 4);
     let h = scene.sim.dt / 2.0;
     let (mut dp, mut dth) = (0.0f64, 0.0f64);
     for _ in 0..steps {

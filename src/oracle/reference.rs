@@ -1,0 +1,556 @@
+//! The exact reference: the load and its rigidly attached point-mass robots integrated as
+//! one rigid body in `f64` with classical Runge–Kutta, independently of Bevy and rapier.
+//!
+//! The paper's "exact alternative" (Sec. V, eq. 26): robots and load form one rigid body of
+//! mass `M = m_o + sum m_i`; about its centre of mass `c = sum m_i r_i / M` (load frame) its
+//! inertia is `I_c = I_o + m_o |c|^2 + sum m_i |r_i - c|^2`, and
+//!
+//! ```text
+//! M  pdd_c = sum u_i
+//! I_c wd   = sum (R(theta) (r_i - c)) x u_i
+//! ```
+//!
+//! The scene's events (failures, stuck actuators, new commands, pushes, added masses) and the
+//! load's viscous drag are applied as the simulation documents them (`crate::sim::events`), each
+//! implemented again here. Each robot's command is computed from its velocity
+//! `pd_c + w x R (r_i - c)` once per control period `dt` and held over it (the robots' controllers are sampled at the
+//! simulation's step); the rigid body's continuous motion over the period is integrated
+//! with RK4 in `substeps` sub-steps.
+//!
+//! **Independent on purpose.** Nothing here calls the code it checks: every point-mass law
+//! (the sliding-mode law (17)–(20) with the boundary layer, PI with conditional integration,
+//! P, the open-loop push, the leader–follower team) with the force limit, the composite mass, CG and
+//! inertia, and the uniform plate's moment of inertia (by a triangle fan and the parallel
+//! axis theorem, not the simulation's shoelace sums) are implemented again below, so that a
+//! mistake in either shows up as a disagreement.
+
+use crate::scene::{ControllerSpec, Role, Scene, ShapeSpec};
+use crate::sim::events::{EventSpec, TimedEvent};
+use nalgebra::{Rotation2, Vector2};
+
+/// A robot's law as the reference implements it, from the scene's words (never the
+/// simulation's code): each maps the robot's velocity (world, m/s), the command in force, its
+/// limit (N), its integral `z` (target frame, m) and `dt` (s) to its force (world, N) and
+/// `z` for the next step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum RefLaw {
+    /// (17)–(20): `u* = -k sat(s / eps)`.
+    Sliding { k: [f64; 2], eps: [f64; 2] },
+    /// `u* = -(kp s + ki z)`, `z += s dt` unless `|u*| > limit`.
+    Pi { kp: f64, ki: f64 },
+    /// `u* = -kp s`.
+    P { kp: f64 },
+    /// `min(force, limit)` along `phi`.
+    Push { force: f64 },
+    /// `min(force, limit)` along the robot's own velocity when `|v| > v_min`.
+    Follower { force: f64, v_min: f64 },
+    /// An intent-inferring follower: `w += gamma dt (v + tau a - w)`, then (17)–(20) with
+    /// `k`, `eps` toward `(|w|, atan2 w)` within `min(force, limit)`, if `|w| > v_min`; its
+    /// state `z` holds `w`, and `a` comes from the velocity of the step before.
+    Intent { k: f64, eps: f64, gamma: f64, tau: f64, force: f64, v_min: f64 },
+}
+
+impl RefLaw {
+    fn of(spec: &ControllerSpec) -> Result<RefLaw, String> {
+        Ok(match *spec {
+            ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } => RefLaw::Sliding { k: [k1, k2], eps: [eps1, eps2] },
+            ControllerSpec::PI { kp, ki } => RefLaw::Pi { kp, ki },
+            ControllerSpec::Proportional { kp } => RefLaw::P { kp },
+            ControllerSpec::ConstantPush { force } => RefLaw::Push { force },
+            _ => return Err(format!("the exact reference models point-mass laws, not {}", spec.variant())),
+        })
+    }
+
+    fn follower_of(spec: &ControllerSpec) -> Option<RefLaw> {
+        Some(match *spec {
+            ControllerSpec::LeaderFollower { force, v_min, .. } => RefLaw::Follower { force, v_min },
+            ControllerSpec::IntentFollower { k, eps, gamma, tau, force, v_min, .. } => {
+                RefLaw::Intent { k, eps, gamma, tau, force, v_min }
+            }
+            _ => return None,
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn force(
+        &self,
+        v: Vector2<f64>,
+        v_prev: Option<Vector2<f64>>,
+        speed: f64,
+        phi: f64,
+        limit: f64,
+        z: Vector2<f64>,
+        dt: f64,
+    ) -> (Vector2<f64>, Vector2<f64>) {
+        let (c, s) = (phi.cos(), phi.sin());
+        let s1 = c * v.x + s * v.y - speed;
+        let s2 = -s * v.x + c * v.y;
+        let world = |u1: f64, u2: f64| Vector2::new(c * u1 - s * u2, s * u1 + c * u2);
+        let clamp = |u: Vector2<f64>| {
+            let n = (u.x * u.x + u.y * u.y).sqrt();
+            if n > limit { u * (limit / n) } else { u }
+        };
+        match *self {
+            RefLaw::Sliding { k, eps } => (sliding_mode_law(v, speed, phi, k, eps, limit), z),
+            RefLaw::Pi { kp, ki } => {
+                let (u1, u2) = (-(kp * s1 + ki * z.x), -(kp * s2 + ki * z.y));
+                let saturated = (u1 * u1 + u2 * u2).sqrt() > limit;
+                let z_next = if saturated { z } else { z + Vector2::new(s1, s2) * dt };
+                (clamp(world(u1, u2)), z_next)
+            }
+            RefLaw::P { kp } => (clamp(world(-kp * s1, -kp * s2)), z),
+            RefLaw::Push { force } => (Vector2::new(c, s) * force.min(limit), z),
+            RefLaw::Follower { force, v_min } => {
+                let n = (v.x * v.x + v.y * v.y).sqrt();
+                (if n > v_min { v * (force.min(limit) / n) } else { Vector2::zeros() }, z)
+            }
+            RefLaw::Intent { k, eps, gamma, tau, force, v_min } => {
+                let a = v_prev.map_or(Vector2::zeros(), |p| (v - p) / dt);
+                let w = z + (v + a * tau - z) * (gamma * dt);
+                let n = (w.x * w.x + w.y * w.y).sqrt();
+                if n <= v_min {
+                    return (Vector2::zeros(), w);
+                }
+                let own = RefLaw::Sliding { k: [k, k], eps: [eps, eps] };
+                (own.force(v, None, n, w.y.atan2(w.x), force.min(limit), Vector2::zeros(), dt).0, w)
+            }
+        }
+    }
+}
+
+/// The sliding-mode law (17)–(20) with `sat(s / eps)` and the force limit (norm clamped,
+/// direction kept), written out in components: velocity (world, m/s) -> force (world, N).
+fn sliding_mode_law(v: Vector2<f64>, speed: f64, phi: f64, k: [f64; 2], eps: [f64; 2], limit: f64) -> Vector2<f64> {
+    let (c, s) = (phi.cos(), phi.sin());
+    let s1 = c * v.x + s * v.y - speed;
+    let s2 = -s * v.x + c * v.y;
+    let sat = |x: f64| x.clamp(-1.0, 1.0);
+    let (u1, u2) = (-k[0] * sat(s1 / eps[0]), -k[1] * sat(s2 / eps[1]));
+    let u = Vector2::new(c * u1 - s * u2, s * u1 + c * u2);
+    let n = (u.x * u.x + u.y * u.y).sqrt();
+    if n > limit { u * (limit / n) } else { u }
+}
+
+/// Polar moment of inertia per kg of a uniform plate about its centroid, m², and the
+/// centroid, m: a fan of triangles from the first vertex, each with its own centroid and
+/// moment `(a^2 + b^2 + c^2) / 36` per kg (sides a, b, c), moved to the plate's centroid.
+fn plate_moment_per_kg(shape: &ShapeSpec) -> (f64, Vector2<f64>) {
+    let vertices: Vec<Vector2<f64>> = match shape {
+        ShapeSpec::Circle(r) => return (r * r / 2.0, Vector2::zeros()),
+        ShapeSpec::Box(w, h) => return ((w * w + h * h) / 12.0, Vector2::zeros()),
+        ShapeSpec::Polygon(v) => v.iter().map(|&(x, y)| Vector2::new(x, y)).collect(),
+    };
+    let mut parts = Vec::new();
+    for k in 1..vertices.len() - 1 {
+        let (a, b, c) = (vertices[0], vertices[k], vertices[k + 1]);
+        let area = 0.5 * ((b - a).x * (c - a).y - (b - a).y * (c - a).x); // signed
+        let centroid = (a + b + c) / 3.0;
+        let sides = (b - a).norm_squared() + (c - b).norm_squared() + (a - c).norm_squared();
+        parts.push((area, centroid, sides / 36.0));
+    }
+    let total: f64 = parts.iter().map(|p| p.0).sum();
+    let centroid = parts.iter().map(|p| p.1 * p.0).sum::<Vector2<f64>>() / total;
+    let moment = parts.iter().map(|(a, c, j)| a * (j + (c - centroid).norm_squared())).sum::<f64>() / total;
+    (moment, centroid)
+}
+
+/// Rigid-body state about the composite centre of mass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidState {
+    /// Composite CG position, m.
+    pub p: Vector2<f64>,
+    /// Orientation, rad.
+    pub theta: f64,
+    /// Composite CG velocity, m/s.
+    pub v: Vector2<f64>,
+    /// Angular velocity, rad/s.
+    pub omega: f64,
+}
+
+/// The exact reference run of a point-mass scene.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    /// Current state.
+    pub state: RigidState,
+    /// Steps taken.
+    pub steps: u64,
+    mass: f64,
+    inertia: f64,
+    /// Attachment points relative to the composite CG, body frame, m.
+    arms: Vec<Vector2<f64>>,
+    max_force: Vec<f64>,
+    /// The load's own CG relative to the composite CG, body frame, m.
+    load_cg: Vector2<f64>,
+    /// `v_des`, m/s.
+    speed: f64,
+    /// `phi`, rad.
+    phi: f64,
+    /// Each robot's law and its state `z` (a PI's integral, m; a follower's estimate, m/s).
+    laws: Vec<(RefLaw, Vector2<f64>)>,
+    /// Each robot's velocity at the step before (the intent followers' acceleration).
+    v_prev: Vec<Option<Vector2<f64>>>,
+    /// Each robot's own command `(v_des, phi)` as its receiver holds it.
+    targets: Vec<(f64, f64)>,
+    /// Which robots have a receiver (a leader–follower team's followers have none).
+    receivers: Vec<bool>,
+    /// Each robot's bearing bias, rad, when robots measure their own bearings.
+    bearings: Option<Vec<f64>>,
+    /// The consensus over the radio, if any.
+    consensus: Option<RefConsensus>,
+    dt: f64,
+    substeps: u32,
+    /// Viscous drag `(linear N s/m, angular N m s)`, if any.
+    drag: Option<(f64, f64)>,
+    /// The scene's events, `(first step, index, event)`, in the order they take effect.
+    events: Vec<(u64, usize, TimedEvent)>,
+    next_event: usize,
+    /// Each robot: `0` working, `1` failed, `2` stuck; and its last healthy force.
+    actuators: Vec<(u8, Vector2<f64>)>,
+    /// Pushes: `[from, until)` steps, world force (N), load-frame point (m).
+    pushes: Vec<(u64, u64, Vector2<f64>, Vector2<f64>)>,
+}
+
+/// Average consensus over a lossless radio, implemented again: on every `period`-th step each
+/// robot's `x` goes to each neighbour, arriving `delay` steps later; on the same ticks each
+/// robot moves `x += eps sum (x_j - x) + beta (m - x)` with what arrived since its last tick.
+#[derive(Debug, Clone)]
+struct RefConsensus {
+    eps: f64,
+    beta: f64,
+    period: u64,
+    delay: u64,
+    links: Vec<Vec<usize>>,
+    x: Vec<Vector2<f64>>,
+    in_flight: Vec<(u64, usize, Vector2<f64>)>,
+    inbox: Vec<Vec<Vector2<f64>>>,
+}
+
+/// The first step of an event at `at` (s): the first `k` with `k dt >= at - dt / 2`.
+fn first_step(at: f64, dt: f64) -> u64 {
+    let k = (at / dt - 0.5).ceil();
+    if k > 0.0 { k as u64 } else { 0 }
+}
+
+fn cross(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+impl Reference {
+    /// The reference of a scene, with `substeps` RK4 sub-steps per control period.
+    ///
+    /// # Panics
+    /// If the scene is not a point-mass team with a built-in law (see [`Reference::try_new`]).
+    pub fn new(scene: &Scene, substeps: u32) -> Reference {
+        Reference::try_new(scene, substeps).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// The reference of a scene, or why it cannot model it (differential-drive teams, custom
+    /// laws).
+    pub fn try_new(scene: &Scene, substeps: u32) -> Result<Reference, String> {
+        let r: Vec<Vector2<f64>> = scene.robots.iter().map(|s| Vector2::new(s.attach.0, s.attach.1)).collect();
+        let m_o = scene.load.mass;
+        let i_o = scene.load.inertia.unwrap_or_else(|| m_o * plate_moment_per_kg(&scene.load.shape).0);
+        let mass = m_o + scene.robots.iter().map(|s| s.mass).sum::<f64>();
+        let c = scene.robots.iter().zip(&r).map(|(s, ri)| ri * s.mass).sum::<Vector2<f64>>() / mass;
+        let inertia = i_o
+            + m_o * c.norm_squared()
+            + scene.robots.iter().zip(&r).map(|(s, ri)| s.mass * (ri - c).norm_squared()).sum::<f64>();
+        let theta = scene.load.pose.theta_deg.to_radians();
+        let p_load = Vector2::new(scene.load.pose.x, scene.load.pose.y);
+        let laws = match &scene.controller {
+            spec @ (ControllerSpec::LeaderFollower { leader, .. } | ControllerSpec::IntentFollower { leader, .. }) => {
+                let lead = RefLaw::of(leader)?;
+                let follow = RefLaw::follower_of(spec).expect("a follower law");
+                scene
+                    .robots
+                    .iter()
+                    .map(|r| (if r.role == Role::Leader { lead } else { follow }, Vector2::zeros()))
+                    .collect()
+            }
+            spec => vec![(RefLaw::of(spec)?, Vector2::zeros()); scene.robots.len()],
+        };
+        let receivers: Vec<bool> = match &scene.controller {
+            ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. } => {
+                scene.robots.iter().map(|r| r.role == Role::Leader).collect()
+            }
+            _ => vec![true; scene.robots.len()],
+        };
+        // Each robot's own bearing: the bias drawn as the simulation draws it (the same
+        // seeded stream: an input, like the scene's numbers), no noise, no loss.
+        let bearings: Option<Vec<f64>> = match &scene.bearing {
+            None => None,
+            Some(b) if b.noise_deg > 0.0 => return Err("the exact reference models noiseless bearings".into()),
+            Some(b) if b.hz.is_some_and(|hz| (hz * scene.sim.dt - 1.0).abs() > 1e-9) => {
+                return Err("the exact reference models bearings sampled every step".into());
+            }
+            Some(b) => Some(
+                (0..scene.robots.len())
+                    .map(|i| crate::sim::radio::BearingSensor::new(b, scene.sim.seed, i, scene.sim.dt).bias)
+                    .collect(),
+            ),
+        };
+        if scene.radio.as_ref().is_some_and(|r| r.loss > 0.0) {
+            return Err("the exact reference models a radio without loss".into());
+        }
+        if scene.robots.iter().any(|r| r.max_force.is_none()) {
+            return Err("the exact reference models point-mass teams only".into());
+        }
+        let phi0 = scene.target.direction_deg.to_radians();
+        let consensus = match (&scene.radio, scene.consensus, &bearings) {
+            (Some(radio), Some(gains), Some(b)) => {
+                let positions: Vec<Vector2<f64>> = r.iter().map(|ri| p_load + Rotation2::new(theta) * ri).collect();
+                let period = ((1.0f64 / (radio.rate_hz * scene.sim.dt)).round() as u64).max(1);
+                Some(RefConsensus {
+                    eps: gains.eps,
+                    beta: gains.beta,
+                    period,
+                    delay: radio.delay_steps,
+                    links: (0..r.len())
+                        .map(|a| {
+                            (0..r.len())
+                                .filter(|&b| {
+                                    a != b
+                                        && match (&radio.graph, radio.range_m) {
+                                            (Some(g), _) => {
+                                                g.iter().any(|&(i, j)| (i == a && j == b) || (i == b && j == a))
+                                            }
+                                            (None, Some(range)) => (positions[a] - positions[b]).norm() <= range,
+                                            _ => false,
+                                        }
+                                })
+                                .collect()
+                        })
+                        .collect(),
+                    x: b.iter().map(|bi| Vector2::new((phi0 + bi).cos(), (phi0 + bi).sin())).collect(),
+                    in_flight: Vec::new(),
+                    inbox: vec![Vec::new(); r.len()],
+                })
+            }
+            _ => None,
+        };
+        Ok(Reference {
+            state: RigidState { p: p_load + Rotation2::new(theta) * c, theta, v: Vector2::zeros(), omega: 0.0 },
+            steps: 0,
+            mass,
+            inertia,
+            arms: r.iter().map(|ri| ri - c).collect(),
+            max_force: scene.robots.iter().map(|s| s.max_force.unwrap_or(0.0)).collect(),
+            load_cg: -c,
+            speed: scene.target.speed,
+            phi: scene.target.direction_deg.to_radians(),
+            laws,
+            v_prev: vec![None; scene.robots.len()],
+            targets: vec![(scene.target.speed, phi0); scene.robots.len()],
+            receivers,
+            bearings,
+            consensus,
+            dt: scene.sim.dt,
+            substeps,
+            drag: scene.load.drag.map(|d| (d.linear, d.angular)),
+            events: {
+                let mut e: Vec<(u64, usize, TimedEvent)> = scene
+                    .events
+                    .iter()
+                    .enumerate()
+                    .map(|(i, e)| (first_step(e.at, scene.sim.dt), i, e.clone()))
+                    .collect();
+                e.sort_by_key(|x| (x.0, x.1));
+                e
+            },
+            next_event: 0,
+            actuators: vec![(0, Vector2::zeros()); scene.robots.len()],
+            pushes: Vec::new(),
+        })
+    }
+
+    /// Applies the events due at the current step (before its commands are computed).
+    fn apply_events(&mut self) {
+        while let Some((k, _, e)) = self.events.get(self.next_event).cloned() {
+            if k > self.steps {
+                break;
+            }
+            self.next_event += 1;
+            match e.event {
+                EventSpec::FailRobot { robot } => self.actuators[robot].0 = 1,
+                EventSpec::StuckRobot { robot } => self.actuators[robot].0 = 2,
+                EventSpec::RecoverRobot { robot } => self.actuators[robot].0 = 0,
+                EventSpec::SetTarget { speed, direction_deg, ref robots } => {
+                    self.speed = speed;
+                    self.phi = direction_deg.to_radians();
+                    for (i, t) in self.targets.iter_mut().enumerate() {
+                        if self.receivers[i] && robots.as_ref().is_none_or(|list| list.contains(&i)) {
+                            *t = (speed, direction_deg.to_radians());
+                        }
+                    }
+                }
+                EventSpec::Push { force, point, duration } => {
+                    let until = first_step(e.at + duration, self.dt);
+                    self.pushes.push((k, until, Vector2::new(force.0, force.1), Vector2::new(point.0, point.1)));
+                }
+                EventSpec::AddMass { mass: m, point } => {
+                    // The new composite CG, `d` from the old one (body frame); the inertia
+                    // moved to it by the parallel axis theorem; the state re-expressed there,
+                    // every point keeping its velocity.
+                    let q = Vector2::new(point.0, point.1) + self.load_cg;
+                    let total = self.mass + m;
+                    let d = q * (m / total);
+                    self.inertia += self.mass * d.norm_squared() + m * (q - d).norm_squared();
+                    self.mass = total;
+                    for a in &mut self.arms {
+                        *a -= d;
+                    }
+                    self.load_cg -= d;
+                    let rd = Rotation2::new(self.state.theta) * d;
+                    self.state.p += rd;
+                    self.state.v += self.state.omega * Vector2::new(-rd.y, rd.x);
+                }
+                EventSpec::SensorBias { .. } => {}
+            }
+        }
+    }
+
+    /// The load's inertia about its own CG that the reference uses, kg m², and the centroid
+    /// of its shape, m (the given inertia, or that of a uniform plate).
+    pub fn load_inertia_and_centroid(scene: &Scene) -> (f64, Vector2<f64>) {
+        let (j, centroid) = plate_moment_per_kg(&scene.load.shape);
+        (scene.load.inertia.unwrap_or(scene.load.mass * j), centroid)
+    }
+
+    /// Each robot's velocity at its attachment point, m/s.
+    pub fn robot_velocities(&self) -> Vec<Vector2<f64>> {
+        let rot = Rotation2::new(self.state.theta);
+        self.arms
+            .iter()
+            .map(|a| {
+                let ra = rot * a;
+                self.state.v + self.state.omega * Vector2::new(-ra.y, ra.x)
+            })
+            .collect()
+    }
+
+    /// Advances one control period: the events due, then the commands and the drag from the
+    /// current state, held while RK4 integrates the rigid body.
+    pub fn step(&mut self) {
+        self.apply_events();
+        let velocities = self.robot_velocities();
+        // Every force on the body: (arm from the composite CG in the body frame, world force).
+        let mut applied: Vec<(Vector2<f64>, Vector2<f64>)> = Vec::with_capacity(self.arms.len() + 2);
+        // Robots that measure their own bearing steer along it, or along what their consensus
+        // makes of it.
+        if let Some(biases) = &self.bearings {
+            let m: Vec<f64> = biases.iter().map(|b| self.phi + b).collect();
+            match &mut self.consensus {
+                None => {
+                    for (t, mi) in self.targets.iter_mut().zip(&m) {
+                        t.1 = *mi;
+                    }
+                }
+                Some(c) => {
+                    let k = self.steps;
+                    if k.is_multiple_of(c.period) {
+                        for a in 0..c.x.len() {
+                            for &b in &c.links[a] {
+                                c.in_flight.push((k + c.delay, b, c.x[a]));
+                            }
+                        }
+                    }
+                    let (due, later): (Vec<_>, Vec<_>) = c.in_flight.drain(..).partition(|m| m.0 <= k);
+                    c.in_flight = later;
+                    for (_, to, x) in due {
+                        c.inbox[to].push(x);
+                    }
+                    if k.is_multiple_of(c.period) {
+                        for ((x, inbox), mi) in c.x.iter_mut().zip(&mut c.inbox).zip(&m) {
+                            let pull: Vector2<f64> = inbox.iter().map(|xj| xj - *x).sum();
+                            let own = Vector2::new(mi.cos(), mi.sin());
+                            *x += pull * c.eps + (own - *x) * c.beta;
+                            inbox.clear();
+                        }
+                    }
+                    for (t, x) in self.targets.iter_mut().zip(&c.x) {
+                        t.1 = x.y.atan2(x.x);
+                    }
+                }
+            }
+        }
+        for (i, v) in velocities.iter().enumerate() {
+            // Every robot's controller runs, whatever its actuator does (a PI integrates on).
+            let (rule, z) = self.laws[i];
+            let (speed, phi) = self.targets[i];
+            let (law, z_next) = rule.force(*v, self.v_prev[i], speed, phi, self.max_force[i], z, self.dt);
+            self.laws[i].1 = z_next;
+            self.v_prev[i] = Some(*v);
+            let u = match self.actuators[i].0 {
+                0 => {
+                    self.actuators[i].1 = law;
+                    law
+                }
+                2 => self.actuators[i].1,
+                _ => continue,
+            };
+            applied.push((self.arms[i], u));
+        }
+        let k = self.steps;
+        self.pushes.retain(|p| p.1 > k);
+        for &(from, _, force, point) in &self.pushes {
+            if from <= k {
+                applied.push((point + self.load_cg, force));
+            }
+        }
+        let mut torque_extra = 0.0;
+        if let Some((linear, angular)) = self.drag {
+            let r = Rotation2::new(self.state.theta) * self.load_cg;
+            let v_cg = self.state.v + self.state.omega * Vector2::new(-r.y, r.x);
+            applied.push((self.load_cg, -linear * v_cg));
+            torque_extra = -angular * self.state.omega;
+        }
+        let total: Vector2<f64> = applied.iter().map(|(_, f)| f).sum();
+        let deriv = |s: &RigidState| -> RigidState {
+            let rot = Rotation2::new(s.theta);
+            let torque: f64 = applied.iter().map(|(a, f)| cross(&(rot * a), f)).sum::<f64>() + torque_extra;
+            RigidState { p: s.v, theta: s.omega, v: total / self.mass, omega: torque / self.inertia }
+        };
+        let add = |s: &RigidState, d: &RigidState, h: f64| RigidState {
+            p: s.p + d.p * h,
+            theta: s.theta + d.theta * h,
+            v: s.v + d.v * h,
+            omega: s.omega + d.omega * h,
+        };
+        let h = self.dt / self.substeps as f64;
+        for _ in 0..self.substeps {
+            let s = self.state;
+            let k1 = deriv(&s);
+            let k2 = deriv(&add(&s, &k1, h / 2.0));
+            let k3 = deriv(&add(&s, &k2, h / 2.0));
+            let k4 = deriv(&add(&s, &k3, h));
+            self.state = RigidState {
+                p: s.p + (k1.p + k2.p * 2.0 + k3.p * 2.0 + k4.p) * (h / 6.0),
+                theta: s.theta + (k1.theta + 2.0 * k2.theta + 2.0 * k3.theta + k4.theta) * (h / 6.0),
+                v: s.v + (k1.v + k2.v * 2.0 + k3.v * 2.0 + k4.v) * (h / 6.0),
+                omega: s.omega + (k1.omega + 2.0 * k2.omega + 2.0 * k3.omega + k4.omega) * (h / 6.0),
+            };
+        }
+        self.steps += 1;
+    }
+
+    /// The load's own CG position in the world, m.
+    pub fn load_position(&self) -> Vector2<f64> {
+        self.state.p + Rotation2::new(self.state.theta) * self.load_cg
+    }
+
+    /// The velocity of the load's own CG, m/s.
+    pub fn load_velocity(&self) -> Vector2<f64> {
+        let r = Rotation2::new(self.state.theta) * self.load_cg;
+        self.state.v + self.state.omega * Vector2::new(-r.y, r.x)
+    }
+
+    /// The angular velocity, rad/s.
+    pub fn omega(&self) -> f64 {
+        self.state.omega
+    }
+
+    /// The load's orientation, rad.
+    pub fn theta(&self) -> f64 {
+        self.state.theta
+    }
+}

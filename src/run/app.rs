@@ -1,0 +1,455 @@
+//! Building an App from a scene and stepping it: the one place where the plugins are put
+//! together, used alike by the CLI, the tests and the benchmarks.
+
+use crate::CotransportPlugins;
+use crate::scene::{ActiveScene, Scene};
+use crate::sim::physics::{Load, LoadState, SimFailure};
+use crate::sim::schedule::{SimClock, SimStep, StepMode, StepPart};
+use crate::sim::telemetry::{OutputDir, OutputError, Recorder, Summary};
+use bevy::prelude::*;
+use std::fmt;
+use std::panic::AssertUnwindSafe;
+use std::path::Path;
+use std::time::Instant;
+
+/// Builds the headless app of a validated scene: MinimalPlugins and the simulation's
+/// plugins, with the scene spawned. Nothing has been stepped yet.
+pub fn build_app(scene: &Scene, output: Option<OutputDir>) -> App {
+    build_app_with(scene, output, CotransportPlugins::for_scene(scene))
+}
+
+/// [`build_app`] with the simulation's plugins configured by hand (solver studies).
+pub fn build_app_with(scene: &Scene, output: Option<OutputDir>, plugins: CotransportPlugins) -> App {
+    let mut app = App::new();
+    let mut recorder = Recorder::new(scene.record_every_steps(), scene.sim.dt, output);
+    recorder.state_columns = scene.controller.law().state_columns().len();
+    recorder.bearings = scene.bearing.is_some();
+    app.add_plugins(MinimalPlugins)
+        .insert_resource(ActiveScene(scene.clone()))
+        .insert_resource(recorder)
+        .add_plugins(plugins);
+    app.finish();
+    app.cleanup();
+    // Runs the start-up schedules: the rapier context, then the scene's entities.
+    app.update();
+    app.world_mut().run_schedule(crate::sim::physics::BuildBodies);
+    app
+}
+
+/// The simulation failed: a state became non-finite, left the world or broke its energy
+/// budget, or the code panicked (a bug: `internal`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimError {
+    /// The step at whose end the failure was seen.
+    pub step: u64,
+    /// The entity, named as in the scene (`load`, `robots[3]`, `team`); for an internal error,
+    /// the scene's name.
+    pub entity: String,
+    /// What happened.
+    pub reason: String,
+    /// A panic caught at a step (a bug, not a physical failure).
+    pub internal: bool,
+}
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.internal {
+            write!(f, "internal error: {} (scene {}, step {})", self.reason, self.entity, self.step)
+        } else {
+            write!(f, "simulation failed at step {}: {}: {}", self.step, self.entity, self.reason)
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+/// A panic's payload as text.
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    crate::lifecycle::take_panic_message().unwrap_or_else(|| {
+        payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into())
+    })
+}
+
+/// How a run of steps ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunStatus {
+    /// Every step asked for ran.
+    Complete,
+    /// A signal (`SIGINT` 2, `SIGTERM` 15) stopped it at a step boundary.
+    Interrupted(i32),
+}
+
+/// Why a run produced no result.
+#[derive(Debug)]
+pub enum RunError {
+    /// The physics failed (exit code 1).
+    Sim(SimError),
+    /// The results could not be written (exit code 1: the input was fine).
+    Output(OutputError),
+}
+
+impl fmt::Display for RunError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RunError::Sim(e) => e.fmt(f),
+            RunError::Output(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+/// A scene's app and the stepping of it.
+pub struct Simulation {
+    /// The Bevy app; its world holds every entity of the scene.
+    pub app: App,
+    /// [`SimStep`], held here rather than in the world's `Schedules`: `World::run_schedule`
+    /// takes a schedule out of its map and puts it back on every call (about 1,900
+    /// instructions, a third of the paper team's whole fixed cost at the time).
+    step_schedule: Schedule,
+    scene: Scene,
+    wall_s: f64,
+    interrupted: Option<i32>,
+    /// [`Self::sense`] has run the first half of the step in progress.
+    mid_step: bool,
+    /// [`Self::observe_final`] has run: [`Self::finish`] does not observe again.
+    observed: bool,
+}
+
+impl Simulation {
+    /// A simulation built with any panic in its start-up (a bug) caught and returned as an
+    /// internal error, recording nothing to disk.
+    pub fn try_new(scene: &Scene) -> Result<Simulation, SimError> {
+        crate::lifecycle::set_context(&scene.name);
+        std::panic::catch_unwind(AssertUnwindSafe(|| Simulation::new(scene))).map_err(|payload| SimError {
+            step: 0,
+            entity: scene.name.clone(),
+            reason: panic_text(&*payload),
+            internal: true,
+        })
+    }
+
+    /// A simulation that records nothing to disk.
+    pub fn new(scene: &Scene) -> Simulation {
+        Simulation::from_app(build_app(scene, None), scene)
+    }
+
+    fn from_app(mut app: App, scene: &Scene) -> Simulation {
+        let step_schedule =
+            app.world_mut().resource_mut::<Schedules>().remove(SimStep).expect("the schedule plugin adds SimStep");
+        Simulation {
+            app,
+            step_schedule,
+            scene: scene.clone(),
+            wall_s: 0.0,
+            interrupted: None,
+            mid_step: false,
+            observed: false,
+        }
+    }
+
+    /// A simulation with its plugins configured by hand (solver studies), recording nothing.
+    pub fn with_plugins(scene: &Scene, plugins: CotransportPlugins) -> Simulation {
+        Simulation::from_app(build_app_with(scene, None, plugins), scene)
+    }
+
+    /// A simulation that streams its rows under `dir` (created if needed).
+    pub fn with_output(scene: &Scene, dir: &Path) -> Result<Simulation, OutputError> {
+        let output = OutputDir::create(dir, &crate::sim::telemetry::robots_header(scene))?;
+        Ok(Simulation::from_app(build_app(scene, Some(output)), scene))
+    }
+
+    /// The scene being run.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The world, to query entities.
+    pub fn world(&self) -> &World {
+        self.app.world()
+    }
+
+    /// Steps completed.
+    pub fn steps(&self) -> u64 {
+        self.app.world().resource::<SimClock>().step
+    }
+
+    /// The load's current state.
+    pub fn load_state(&mut self) -> LoadState {
+        let world = self.app.world_mut();
+        *world.query_filtered::<&LoadState, With<Load>>().single(world).expect("a scene has one load")
+    }
+
+    /// Advances one fixed step (the rest of it after [`Self::sense`]). A panic inside it (a
+    /// bug) is caught and returned as an internal [`SimError`] (the command line's panic hook
+    /// reports it and exits first).
+    pub fn step(&mut self) -> Result<(), SimError> {
+        if self.mid_step {
+            return self.act();
+        }
+        self.run_part(StepPart::Whole)
+    }
+
+    /// Runs the first half of the next step: the events due, the supervisor, the broadcast
+    /// and every robot's sensing, so that each robot's sensor components hold what its
+    /// controller is about to read (at `t_k`). [`Self::act`] (or [`Self::step`]) runs the
+    /// rest. Split or whole, a step runs the same systems in the same order: the results are
+    /// the same bit for bit. A second call before `act` does nothing.
+    pub fn sense(&mut self) -> Result<(), SimError> {
+        if self.mid_step {
+            return Ok(());
+        }
+        if !self.app.world().contains_resource::<StepPart>() {
+            crate::sim::schedule::split(&mut self.step_schedule, self.app.world_mut());
+        }
+        let sensed = self.run_part(StepPart::Sensing);
+        self.mid_step = sensed.is_ok();
+        sensed
+    }
+
+    /// Runs the rest of the step [`Self::sense`] began: control, record, forces, physics, the
+    /// tick (a whole step if none was begun).
+    pub fn act(&mut self) -> Result<(), SimError> {
+        if !self.mid_step {
+            return self.run_part(StepPart::Whole);
+        }
+        self.mid_step = false;
+        self.run_part(StepPart::Acting)
+    }
+
+    /// Whether a step has been begun by [`Self::sense`] and not finished.
+    pub fn mid_step(&self) -> bool {
+        self.mid_step
+    }
+
+    fn run_part(&mut self, part: StepPart) -> Result<(), SimError> {
+        if self.observed {
+            return Err(SimError {
+                step: self.steps(),
+                entity: self.scene.name.clone(),
+                reason: "the run is over: its final state was observed (observe_final)".into(),
+                internal: false,
+            });
+        }
+        let world = self.app.world_mut();
+        if let Some(mut p) = world.get_resource_mut::<StepPart>() {
+            *p = part;
+        }
+        let step = world.resource::<SimClock>().step;
+        crate::lifecycle::set_step(step);
+        let schedule = &mut self.step_schedule;
+        // A schedule outside `Schedules` is not reached by the world's periodic clamp of old
+        // change ticks: hand it over here, or change detection breaks after ~2^32 ticks.
+        if let Some(check) = world.check_change_ticks() {
+            schedule.check_change_ticks(check);
+        }
+        if let Err(payload) = std::panic::catch_unwind(AssertUnwindSafe(|| schedule.run(world))) {
+            // The step as the panic hook names it: the one being run, counted from 0.
+            return Err(SimError {
+                step,
+                entity: self.scene.name.clone(),
+                reason: panic_text(&*payload),
+                internal: true,
+            });
+        }
+        match &world.resource::<SimFailure>().first {
+            None => Ok(()),
+            Some((step, entity, reason)) => {
+                Err(SimError { step: *step, entity: entity.clone(), reason: reason.clone(), internal: false })
+            }
+        }
+    }
+
+    /// Advances `n` fixed steps, calling `progress(done)` now and then (every 1% or so), and
+    /// stopping at a step boundary when an interrupt ([`crate::lifecycle::interrupt`]) arrives.
+    pub fn run_with_progress(&mut self, n: u64, mut progress: impl FnMut(u64)) -> Result<RunStatus, SimError> {
+        let start = Instant::now();
+        let every = (n / 100).max(1);
+        let mut result = Ok(RunStatus::Complete);
+        for k in 0..n {
+            if let Some(signal) = crate::lifecycle::interrupt() {
+                self.interrupted = Some(signal);
+                result = Ok(RunStatus::Interrupted(signal));
+                break;
+            }
+            if let Err(e) = self.step() {
+                result = Err(e);
+                break;
+            }
+            if (k + 1).is_multiple_of(every) {
+                progress(k + 1);
+            }
+        }
+        self.wall_s += start.elapsed().as_secs_f64();
+        result
+    }
+
+    /// Makes the run panic at step `k`, as a bug would (for the tests of what a panic does:
+    /// the command line's hidden `--inject-panic K`).
+    pub fn inject_panic_at(&mut self, k: u64) {
+        self.step_schedule.add_systems(
+            (move |clock: Res<SimClock>| {
+                if clock.step == k {
+                    panic!("injected panic at step {k}");
+                }
+            })
+            .in_set(crate::sim::schedule::SimSystems::Control),
+        );
+    }
+
+    /// Records that an interrupt (`signal`) stopped this run (for loops that step it one
+    /// step at a time).
+    pub fn mark_interrupted(&mut self, signal: i32) {
+        self.interrupted = Some(signal);
+    }
+
+    /// Whether an interrupt stopped a run of this simulation (the signal).
+    pub fn interrupted(&self) -> Option<i32> {
+        self.interrupted
+    }
+
+    /// Advances `n` fixed steps (fewer if interrupted).
+    pub fn run(&mut self, n: u64) -> Result<RunStatus, SimError> {
+        self.run_with_progress(n, |_| {})
+    }
+
+    /// The run's figures so far (up to the last observed state).
+    pub fn summary(&self) -> Summary {
+        let world = self.app.world();
+        let steps = world.resource::<SimClock>().step;
+        let m = &world.resource::<Recorder>().metrics;
+        let dt = self.scene.sim.dt;
+        let (along, across) = m.final_speed_along_across();
+        let contacts = world.get_resource::<crate::sim::arena::ContactMetrics>().cloned().unwrap_or_default();
+        let counts = world
+            .try_query::<&crate::sim::radio::Radio>()
+            .and_then(|mut q| q.iter(world).next().map(|r| r.counts))
+            .unwrap_or_default();
+        let simulated_s = steps as f64 * dt;
+        let wall_s = self.wall_s;
+        Summary {
+            status: if self.interrupted.is_some() { "interrupted" } else { "complete" },
+            completed_steps: steps,
+            scene: self.scene.name.clone(),
+            robots: self.scene.robots.len(),
+            steps,
+            dt,
+            simulated_s,
+            target_speed_m_s: m.command.speed,
+            target_direction_deg: crate::sim::telemetry::degrees(m.command.direction),
+            controller: self.scene.controller.key(),
+            sliding_variables: self.scene.controller.law().variables().map(|v| v.0),
+            boundary_layers: m.layers,
+            dwell_s: crate::sim::telemetry::DWELL_S,
+            converged_at_s: m.converged_at_s(),
+            inside_layers_since_s: m.inside_layers_since_s(),
+            settled_at_s: m.settled_at_s(),
+            settled_since_s: m.settled_since_s(),
+            max_lateral_drift_m: m.max_lateral_drift_m,
+            max_rotation_rad: m.max_rotation_rad,
+            max_energy_excess: world.resource::<crate::sim::physics::energy::EnergyBudget>().worst_excess_of_tolerance,
+            final_speed_along_m_s: along,
+            final_speed_across_m_s: across,
+            mean_internal_force_n: m.mean_internal_force_n(),
+            max_internal_force_n: m.internal_max_n,
+            mean_effort_n: m.mean_effort_n(),
+            final_disagreement_deg: m.disagreement_deg,
+            // Only robots with bearings of their own can disagree.
+            agreed_at_s: m.agreed_at_s().filter(|_| self.scene.bearing.is_some()),
+            heading_error_final_deg: m.heading_error_deg,
+            messages_sent: counts.sent,
+            messages_delivered: counts.delivered,
+            messages_lost: counts.lost,
+            contacts: contacts.contacts,
+            max_contact_impulse_n_s: contacts.max_impulse_n_s,
+            max_penetration_m: contacts.max_penetration_m,
+            colliders: world.contains_resource::<crate::sim::arena::Contacting>(),
+            radio: self.scene.radio.clone().filter(|_| self.scene.consensus.is_some()),
+            events: world.resource::<Recorder>().timeline.finished(dt),
+            events_not_reached: world.get_resource::<crate::sim::events::Timeline>().map_or_else(Vec::new, |t| {
+                let mut left: Vec<usize> = t.events[t.next..].iter().map(|e| e.1).collect();
+                left.sort_unstable();
+                left
+            }),
+            supervisor: world.resource::<Recorder>().timeline.supervisor.clone(),
+            wall_s,
+            steps_per_s: if wall_s > 0.0 { steps as f64 / wall_s } else { 0.0 },
+            real_time_factor: if wall_s > 0.0 { simulated_s / wall_s } else { 0.0 },
+        }
+    }
+
+    /// Runs the observation half of a step (sense, control, record) without advancing; after
+    /// [`Self::sense`], control and record only. That final observation is then of the step
+    /// sensed, whose first half ran in full: the events due at it, the supervisor's look and
+    /// the radio's round have happened, where the command line's final observation (after
+    /// whole steps) has none of them.
+    fn observe(&mut self) {
+        let world = self.app.world_mut();
+        if let Some(mut p) = world.get_resource_mut::<StepPart>() {
+            *p = if self.mid_step { StepPart::Acting } else { StepPart::Whole };
+        }
+        world.resource_mut::<StepMode>().advance = false;
+        if let Some(check) = world.check_change_ticks() {
+            self.step_schedule.check_change_ticks(check);
+        }
+        self.step_schedule.run(world);
+        world.resource_mut::<StepMode>().advance = true;
+    }
+
+    /// Observes the final state (sense, control, record, without advancing), as
+    /// [`Self::finish`] does first: for a caller that checks the observation (an outside
+    /// controller's error) before the files are committed. Once only: the run cannot step
+    /// after it.
+    pub fn observe_final(&mut self) {
+        if !self.observed {
+            self.observed = true;
+            self.observe();
+        }
+    }
+
+    /// Observes the final state (sense, control, record, without advancing; unless
+    /// [`Self::observe_final`] did), and returns the run's summary, writing the output files
+    /// if there are any.
+    pub fn finish(mut self) -> Result<Summary, RunError> {
+        self.observe_final();
+        let summary = self.summary();
+        let mut recorder = self.app.world_mut().remove_resource::<Recorder>().expect("the recorder exists");
+        if let Some(out) = recorder.output.take() {
+            out.commit(&summary.to_json()).map_err(RunError::Output)?;
+        }
+        Ok(summary)
+    }
+
+    /// Writes what has been recorded so far, with the summary up to now, under `dest`; the
+    /// run goes on. Needs a simulation made [`Self::with_output`].
+    pub fn snapshot(&mut self, dest: &Path) -> Result<Summary, OutputError> {
+        let summary = self.summary();
+        let mut recorder = self.app.world_mut().resource_mut::<Recorder>();
+        match recorder.output.as_mut() {
+            Some(out) => out.snapshot(dest, &summary.to_json()).map(|_| summary),
+            None => Err(OutputError {
+                path: dest.to_path_buf(),
+                action: "save (this run records nothing)",
+                source: std::io::Error::other("no output stream"),
+            }),
+        }
+    }
+
+    /// Adds wall-clock time spent stepping outside [`Self::run`] (a window's frames), s.
+    pub fn add_wall_time(&mut self, seconds: f64) {
+        self.wall_s += seconds;
+    }
+
+    /// Abandons the run, removing any partial output.
+    pub fn abort(mut self) {
+        if let Some(mut recorder) = self.app.world_mut().remove_resource::<Recorder>()
+            && let Some(out) = recorder.output.take()
+        {
+            out.abort();
+        }
+    }
+}

@@ -1,0 +1,297 @@
+//! `cotransport compare`: the same scene (its events, drag, noise and seeds) run once per
+//! controller, in parallel, with one row per controller in `DIR/compare.csv` and each run's
+//! files under `DIR/<controller>/` (with `--trials K`, `DIR/<controller>/trial_NNN/`, and the
+//! row the mean over the trials).
+//!
+//! A controller is named by its key (`sliding_mode`, `pi`, `proportional`, `constant_push`,
+//! `leader_follower`, `intent_follower`, `heading_speed`, `heading_speed_pi`, or a registered custom law's
+//! name). Its gains: the scene's own controller when it is that law, else the scene's
+//! `compare: (...)` entry, else the law's default for the scene
+//! ([`crate::sim::control::registry::defaults`]).
+
+use crate::run::app::{RunStatus, Simulation};
+use crate::scene::Scene;
+use crate::sim::control::ControllerSpec;
+use crate::sim::telemetry::Summary;
+use std::fmt;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// What to compare and where.
+#[derive(Debug, Clone)]
+pub struct CompareOptions {
+    /// The controllers' keys, in the order of the rows.
+    pub controllers: Vec<String>,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Trials per controller (seeds `trial_seed(seed, k)`, as `--trials`); 1: one run with the
+    /// scene's seed.
+    pub trials: usize,
+    /// Steps per run (default: the scene's duration).
+    pub steps: Option<u64>,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+/// A bad `compare` request, or its output could not be written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompareError {
+    /// One line.
+    pub message: String,
+    /// `true`: writing the results failed (exit 1); `false`: bad input (exit 2).
+    pub output: bool,
+}
+
+impl fmt::Display for CompareError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for CompareError {}
+
+fn input(message: String) -> CompareError {
+    CompareError { message, output: false }
+}
+
+/// One controller's row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompareRow {
+    /// Its key.
+    pub controller: String,
+    /// The law as it ran (its gains).
+    pub spec: ControllerSpec,
+    /// The summaries of its runs (one per trial), in trial order; empty when it failed.
+    pub runs: Vec<Summary>,
+    /// Why its runs failed, if they did.
+    pub error: Option<String>,
+}
+
+/// The columns of `compare.csv` before the per-event recovery columns.
+pub const COMPARE_COLUMNS: [&str; 13] = [
+    "controller",
+    "status",
+    "runs",
+    "converged_at_s",
+    "settled_at_s",
+    "speed_error_along_m_s",
+    "speed_error_across_m_s",
+    "max_lateral_drift_m",
+    "max_rotation_rad",
+    "mean_internal_force_n",
+    "max_internal_force_n",
+    "mean_effort_n",
+    "gains",
+];
+
+fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let v: Vec<f64> = values.collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// A time over trials: the mean when every trial has one, else none.
+fn mean_all(values: impl Iterator<Item = Option<f64>>) -> Option<f64> {
+    let v: Option<Vec<f64>> = values.collect();
+    v.and_then(|v| mean(v.into_iter()))
+}
+
+fn cell(v: Option<f64>) -> String {
+    match v {
+        None => String::new(),
+        Some(v) if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e7) => format!("{v:.6e}"),
+        Some(v) => format!("{v:.6}"),
+    }
+}
+
+fn quote(text: &str) -> String {
+    format!("\"{}\"", text.replace('"', "'"))
+}
+
+impl CompareRow {
+    /// The row's cells, with one recovery cell per event of `event_names`.
+    pub fn cells(&self, events: usize) -> Vec<String> {
+        let r = &self.runs;
+        let m = |f: fn(&Summary) -> f64| cell(mean(r.iter().map(f)));
+        let mut cells = vec![
+            self.controller.clone(),
+            if self.error.is_some() { "failed".into() } else { "ok".into() },
+            r.len().to_string(),
+            cell(mean_all(r.iter().map(|s| s.converged_at_s))),
+            cell(mean_all(r.iter().map(|s| s.settled_at_s))),
+            m(|s| s.final_speed_along_m_s - s.target_speed_m_s),
+            m(|s| s.final_speed_across_m_s),
+            m(|s| s.max_lateral_drift_m),
+            m(|s| s.max_rotation_rad),
+            m(|s| s.mean_internal_force_n),
+            m(|s| s.max_internal_force_n),
+            m(|s| s.mean_effort_n),
+            quote(&gains_text(&self.spec)),
+        ];
+        for k in 0..events {
+            cells.push(cell(mean_all(
+                r.iter().map(|s| s.events.get(k).and_then(|e| e.recovered_at_s.map(|t| t - e.time_s))),
+            )));
+        }
+        cells.push(self.error.as_deref().map(quote).unwrap_or_default());
+        cells
+    }
+}
+
+/// The law's gains in one line: `kp=10, ki=83.3`.
+pub fn gains_text(spec: &ControllerSpec) -> String {
+    spec.law().params().iter().map(|p| format!("{}={}", p.path, p.value)).collect::<Vec<_>>().join(", ")
+}
+
+/// `compare.csv`'s header for a scene with these events.
+pub fn header(scene: &Scene) -> String {
+    let mut cols: Vec<String> = COMPARE_COLUMNS.iter().map(|c| c.to_string()).collect();
+    for (i, e) in scene.events.iter().enumerate() {
+        cols.push(format!("recovery_{i}_{}_s", e.event.name()));
+    }
+    cols.push("error".into());
+    cols.join(",")
+}
+
+/// The scene each controller runs, validated as a scene file would be (for runs of `steps`
+/// steps when given, see [`Scene::from_ron_str_for_steps`]).
+pub fn scenes(scene: &Scene, controllers: &[String], steps: Option<u64>) -> Result<Vec<(String, Scene)>, CompareError> {
+    if controllers.is_empty() {
+        return Err(input("--controllers: name at least one controller".into()));
+    }
+    let mut out: Vec<(String, Scene)> = Vec::new();
+    for key in controllers {
+        let key = key.trim().to_string();
+        if out.iter().any(|(k, _)| *k == key) {
+            return Err(input(format!("--controllers: {key} is named twice")));
+        }
+        let spec = ControllerSpec::for_key(&key, scene).map_err(|e| input(format!("--controllers: {e}")))?;
+        let mut s = scene.clone();
+        s.set_controller(spec);
+        let s = Scene::from_ron_str_for_steps(&s.to_ron(), &format!("{} with {key}", scene.name), steps)
+            .map_err(|e| input(format!("--controllers: {e}")))?;
+        out.push((key, s));
+    }
+    Ok(out)
+}
+
+/// Runs the comparison; writes `compare.csv` (and each run's files) under `options.out`.
+pub fn run_compare(scene: &Scene, options: &CompareOptions) -> Result<Vec<CompareRow>, CompareError> {
+    let runs = scenes(scene, &options.controllers, options.steps)?;
+    let out = &options.out;
+    let io =
+        |path: &Path, e: std::io::Error| CompareError { message: format!("{}: {e}", path.display()), output: true };
+    crate::sim::telemetry::claim(out, "a comparison").map_err(|e| input(e.to_string()))?;
+    // An earlier comparison's figures show its rows, not these (--plots draws them anew).
+    crate::sim::telemetry::clear_figures(out, "a comparison")
+        .map_err(|e| CompareError { message: e.to_string(), output: true })?;
+    std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
+    let trials = options.trials.max(1);
+    // Every (controller, trial) is one job; the workers take them in turn.
+    let jobs: Vec<(usize, usize)> = (0..runs.len()).flat_map(|c| (0..trials).map(move |t| (c, t))).collect();
+    type Outcome = Option<Result<Summary, String>>;
+    let results: Mutex<Vec<Outcome>> = Mutex::new(vec![None; jobs.len()]);
+    let next = AtomicUsize::new(0);
+    std::thread::scope(|s| {
+        for _ in 0..options.threads.clamp(1, jobs.len()) {
+            s.spawn(|| {
+                crate::lifecycle::set_panic_policy(crate::lifecycle::PanicPolicy::Record);
+                loop {
+                    if crate::lifecycle::interrupt().is_some() {
+                        break;
+                    }
+                    let j = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&(c, t)) = jobs.get(j) else { break };
+                    let (key, base) = &runs[c];
+                    let mut scene = base.clone();
+                    let dir = if trials > 1 {
+                        scene.sim.seed = crate::run::trials::trial_seed(base.sim.seed, t);
+                        out.join(key).join(format!("trial_{t:03}"))
+                    } else {
+                        out.join(key)
+                    };
+                    let steps = options.steps.unwrap_or_else(|| scene.duration_steps());
+                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_one(&scene, steps, &dir)))
+                        .unwrap_or_else(|_| {
+                            let message = crate::lifecycle::take_panic_message().unwrap_or_else(|| "a panic".into());
+                            Err(crate::lifecycle::internal_error_line(&message))
+                        });
+                    results.lock().unwrap_or_else(|e| e.into_inner())[j] = Some(r);
+                }
+            });
+        }
+    });
+    let results = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    let mut rows = Vec::new();
+    for (c, (key, s)) in runs.iter().enumerate() {
+        let mut row = CompareRow { controller: key.clone(), spec: s.controller.clone(), runs: Vec::new(), error: None };
+        for (j, &(jc, _)) in jobs.iter().enumerate() {
+            if jc != c {
+                continue;
+            }
+            match &results[j] {
+                Some(Ok(summary)) => row.runs.push(summary.clone()),
+                Some(Err(e)) => {
+                    row.error.get_or_insert_with(|| e.clone());
+                }
+                None => {
+                    row.error.get_or_insert_with(|| "interrupted before it ran".into());
+                }
+            }
+        }
+        if row.error.is_some() {
+            row.runs.clear();
+        }
+        rows.push(row);
+    }
+    let path = out.join("compare.csv");
+    let mut text = header(scene) + "\n";
+    for row in &rows {
+        text += &(row.cells(scene.events.len()).join(",") + "\n");
+    }
+    let partial = out.join("compare.csv.partial");
+    std::fs::File::create(&partial)
+        .and_then(|mut f| f.write_all(text.as_bytes()))
+        .and_then(|()| std::fs::rename(&partial, &path))
+        .map_err(|e| io(&path, e))?;
+    Ok(rows)
+}
+
+fn run_one(scene: &Scene, steps: u64, dir: &Path) -> Result<Summary, String> {
+    crate::lifecycle::set_context(&scene.name);
+    let mut sim = Simulation::with_output(scene, dir).map_err(|e| e.to_string())?;
+    match sim.run(steps).map_err(|e| e.to_string())? {
+        RunStatus::Complete | RunStatus::Interrupted(_) => sim.finish().map_err(|e| e.to_string()),
+    }
+}
+
+/// The comparison as a table for people.
+pub fn table(rows: &[CompareRow]) -> String {
+    let mut out = format!(
+        "{:<18} {:>10} {:>10} {:>12} {:>12} {:>10} {:>10} {:>10} {:>10}\n",
+        "controller", "converged", "settled", "err along", "err across", "drift", "rotation", "internal", "effort"
+    );
+    let time = |t: Option<f64>| t.map(|t| format!("{t:.3} s")).unwrap_or_else(|| "never".into());
+    for row in rows {
+        if let Some(e) = &row.error {
+            out += &format!("{:<18} failed: {e}\n", row.controller);
+            continue;
+        }
+        let r = &row.runs;
+        let m = |f: fn(&Summary) -> f64| mean(r.iter().map(f)).unwrap_or(f64::NAN);
+        out += &format!(
+            "{:<18} {:>10} {:>10} {:>10.2e} {:>12.2e} {:>8.2e} m {:>6.4} rad {:>8.4} N {:>8.4} N\n",
+            row.controller,
+            time(mean_all(r.iter().map(|s| s.converged_at_s))),
+            time(mean_all(r.iter().map(|s| s.settled_at_s))),
+            m(|s| s.final_speed_along_m_s - s.target_speed_m_s),
+            m(|s| s.final_speed_across_m_s),
+            m(|s| s.max_lateral_drift_m),
+            m(|s| s.max_rotation_rad),
+            m(|s| s.mean_internal_force_n),
+            m(|s| s.mean_effort_n),
+        );
+    }
+    out
+}

@@ -1,0 +1,363 @@
+//! Repeated trials of one scene with different random seeds (the paper's five hardware
+//! trials, Sec. VII, Fig. 11): each trial seeded from the run's seed and its index, run on
+//! as many threads as asked, the load's speed, heading and position sampled at the record
+//! interval, and their mean and standard deviation over the trials at each time.
+//!
+//! Results do not depend on the number of threads: every trial is a deterministic,
+//! single-threaded simulation of its own seed, and the statistics are taken in trial order.
+
+use crate::run::app::{RunError, Simulation};
+use crate::scene::Scene;
+use crate::sim::sensors::noise::SplitMix64;
+use crate::sim::telemetry::{OutputError, Summary};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The seed of trial `k` of a run seeded `seed`.
+pub fn trial_seed(seed: u64, k: usize) -> u64 {
+    SplitMix64::stream(seed, k as u64).next_u64()
+}
+
+/// The load's state sampled over one trial.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Series {
+    /// Times, s.
+    pub t: Vec<f64>,
+    /// Speed of the load CG, m/s.
+    pub speed: Vec<f64>,
+    /// Direction of the load CG's velocity, deg (0 at rest).
+    pub heading_deg: Vec<f64>,
+    /// Position of the load CG, m.
+    pub x: Vec<f64>,
+    /// m
+    pub y: Vec<f64>,
+}
+
+/// Mean and spread over the trials of one quantity at each time: the sample standard
+/// deviation (n - 1 in the denominator; 0 for one trial), or for headings the circular mean
+/// and circular standard deviation (see `circular_spread`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct Spread {
+    /// Mean at each time.
+    pub mean: Vec<f64>,
+    /// Standard deviation at each time (0 for one trial).
+    pub std: Vec<f64>,
+}
+
+fn spread(columns: &[&Vec<f64>]) -> Spread {
+    let n = columns.iter().map(|c| c.len()).min().unwrap_or(0);
+    let k = columns.len() as f64;
+    let mut out = Spread::default();
+    for i in 0..n {
+        // Identical values: that value, and no spread (not the rounding of their sum).
+        if columns.iter().all(|c| c[i].to_bits() == columns[0][i].to_bits()) {
+            out.mean.push(columns[0][i]);
+            out.std.push(0.0);
+            continue;
+        }
+        let mean = columns.iter().map(|c| c[i]).sum::<f64>() / k;
+        let var = if columns.len() > 1 {
+            columns.iter().map(|c| (c[i] - mean).powi(2)).sum::<f64>() / (k - 1.0)
+        } else {
+            0.0
+        };
+        out.mean.push(mean);
+        out.std.push(var.sqrt());
+    }
+    out
+}
+
+/// Circular mean and standard deviation over the trials of an angle (deg) at each time: the
+/// mean is the direction of the mean unit vector, the spread `sqrt(-2 ln R)` with `R` its
+/// length (the circular standard deviation; 0 for one trial). Headings near +-180 deg then
+/// average to +-180, not to 0.
+fn circular_spread(columns: &[&Vec<f64>]) -> Spread {
+    let n = columns.iter().map(|c| c.len()).min().unwrap_or(0);
+    let k = columns.len() as f64;
+    let mut out = Spread::default();
+    for i in 0..n {
+        let (sin, cos) = columns.iter().fold((0.0, 0.0), |(s, c), col| {
+            let a = col[i].to_radians();
+            (s + a.sin(), c + a.cos())
+        });
+        // Identical headings: that heading, and no spread (not the rounding of atan2 and of
+        // the unit vectors' sum).
+        if columns.iter().all(|c| c[i].to_bits() == columns[0][i].to_bits()) {
+            out.mean.push(columns[0][i]);
+            out.std.push(0.0);
+            continue;
+        }
+        let mean = sin.atan2(cos);
+        // R = mean of cos(a - mean), with 1 - R summed as 2 sin^2((a - mean) / 2): headings a
+        // few ulps apart have a spread of that size (|mean unit vector| rounded below 1 and
+        // gave 1e-6 deg for identical ones). R floored at 1e-12: headings spread evenly round
+        // the circle (R = 0) have the largest spread there is, not none.
+        let one_less_r =
+            columns.iter().map(|col| 2.0 * ((col[i].to_radians() - mean) / 2.0).sin().powi(2)).sum::<f64>() / k;
+        let r = (1.0 - one_less_r).clamp(1e-12, 1.0);
+        let minus_two_ln_r = -2.0 * (-one_less_r).ln_1p().max(r.ln());
+        out.mean.push(mean.to_degrees());
+        out.std.push(if columns.len() > 1 && minus_two_ln_r > 0.0 { minus_two_ln_r.sqrt().to_degrees() } else { 0.0 });
+    }
+    out
+}
+
+/// All trials of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trials {
+    /// Each trial's seed.
+    pub seeds: Vec<u64>,
+    /// Each trial's summary (of the trials that ran, in order: `ran` gives their indices).
+    pub summaries: Vec<Summary>,
+    /// Each trial's sampled load state (as `summaries`).
+    pub series: Vec<Series>,
+    /// The indices of the trials that ran (all of them unless an interrupt stopped the run
+    /// before some began).
+    pub ran: Vec<usize>,
+    /// The trials an interrupt cut short (their files are written with status
+    /// `interrupted`; the statistics leave them out).
+    pub cut: Vec<usize>,
+    /// Sample times, s.
+    pub t: Vec<f64>,
+    /// Speed over the complete trials.
+    pub speed: Spread,
+    /// Heading over the trials (circular mean and standard deviation, deg).
+    pub heading_deg: Spread,
+    /// x over the trials.
+    pub x: Spread,
+    /// y over the trials.
+    pub y: Spread,
+}
+
+/// Runs one trial; writes its files under `dir` if given.
+fn run_one(
+    scene: &Scene,
+    steps: u64,
+    dir: Option<&Path>,
+    inject_panic: Option<u64>,
+) -> Result<(Summary, Series), RunError> {
+    crate::lifecycle::set_context(&scene.name);
+    let mut sim = match dir {
+        Some(d) => Simulation::with_output(scene, d).map_err(RunError::Output)?,
+        None => Simulation::new(scene),
+    };
+    if let Some(k) = inject_panic {
+        sim.inject_panic_at(k);
+    }
+    let every = scene.record_every_steps();
+    let dt = scene.sim.dt;
+    let mut series = Series::default();
+    let sample = |sim: &mut Simulation, series: &mut Series| {
+        let s = sim.load_state();
+        series.t.push(sim.steps() as f64 * dt);
+        series.speed.push(s.velocity.length());
+        series.heading_deg.push(if s.velocity.length() > 1e-9 {
+            s.velocity.y.atan2(s.velocity.x).to_degrees()
+        } else {
+            0.0
+        });
+        series.x.push(s.position.x);
+        series.y.push(s.position.y);
+    };
+    sample(&mut sim, &mut series);
+    for _ in 0..steps {
+        if let Some(signal) = crate::lifecycle::interrupt() {
+            sim.mark_interrupted(signal);
+            break;
+        }
+        if let Err(e) = sim.step() {
+            sim.abort();
+            return Err(RunError::Sim(e));
+        }
+        if sim.steps().is_multiple_of(every) {
+            sample(&mut sim, &mut series);
+        }
+    }
+    Ok((sim.finish()?, series))
+}
+
+/// Runs `count` trials of `scene` for `steps` steps each, seeded from `seed`, on `threads`
+/// threads; with `out`, each trial's files go under `out/trial_NNN/`.
+pub fn run_trials(
+    scene: &Scene,
+    steps: u64,
+    count: usize,
+    seed: u64,
+    threads: usize,
+    out: Option<&Path>,
+) -> Result<Trials, RunError> {
+    run_trials_with_progress(scene, steps, count, seed, threads, out, || {}, None)
+}
+
+/// [`run_trials`], calling `trial_done` as each trial ends (from the worker threads); with
+/// `inject_panic`, every trial panics at that step as a bug would (a testing aid).
+#[allow(clippy::too_many_arguments)]
+pub fn run_trials_with_progress(
+    scene: &Scene,
+    steps: u64,
+    count: usize,
+    seed: u64,
+    threads: usize,
+    out: Option<&Path>,
+    trial_done: impl Fn() + Sync,
+    inject_panic: Option<u64>,
+) -> Result<Trials, RunError> {
+    if let Some(dir) = out {
+        crate::sim::telemetry::claim(dir, "trials").map_err(RunError::Output)?;
+    }
+    let seeds: Vec<u64> = (0..count).map(|k| trial_seed(seed, k)).collect();
+    let next = AtomicUsize::new(0);
+    type Outcome = Option<Result<(Summary, Series), RunError>>;
+    let results: Mutex<Vec<Outcome>> = Mutex::new((0..count).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..threads.clamp(1, count.max(1)) {
+            s.spawn(|| {
+                loop {
+                    if crate::lifecycle::interrupt().is_some() {
+                        break;
+                    }
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= count {
+                        break;
+                    }
+                    let mut trial = scene.clone();
+                    trial.sim.seed = seeds[k];
+                    let dir: Option<PathBuf> = out.map(|d| d.join(format!("trial_{k:03}")));
+                    let r = run_one(&trial, steps, dir.as_deref(), inject_panic);
+                    results.lock().expect("no panics while holding it")[k] = Some(r);
+                    trial_done();
+                }
+            });
+        }
+    });
+    // Trials an interrupt cut short keep their files (status "interrupted") and are listed;
+    // the statistics are over the complete ones.
+    let (mut summaries, mut series, mut ran, mut cut) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (k, r) in results.into_inner().expect("threads joined").into_iter().enumerate() {
+        let Some(r) = r else { continue };
+        let (s, x) = r?;
+        if s.status != "complete" {
+            cut.push(k);
+        }
+        ran.push(k);
+        summaries.push(s);
+        series.push(x);
+    }
+    let complete: Vec<&Series> =
+        series.iter().zip(&summaries).filter(|(_, s)| s.status == "complete").map(|(x, _)| x).collect();
+    let col = |f: fn(&Series) -> &Vec<f64>| spread(&complete.iter().map(|x| f(x)).collect::<Vec<_>>());
+    let t = complete.first().map(|s| s.t.clone()).unwrap_or_default();
+    Ok(Trials {
+        speed: col(|s| &s.speed),
+        heading_deg: circular_spread(&complete.iter().map(|s| &s.heading_deg).collect::<Vec<_>>()),
+        x: col(|s| &s.x),
+        y: col(|s| &s.y),
+        t,
+        seeds,
+        summaries,
+        series,
+        ran,
+        cut,
+    })
+}
+
+/// The run-level `summary.json` of a set of trials.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrialsSummary<'a> {
+    /// Scene name.
+    pub scene: &'a str,
+    /// Number of trials.
+    pub trials: usize,
+    /// The run's seed.
+    pub seed: u64,
+    /// Each trial's seed.
+    pub seeds: &'a [u64],
+    /// Each trial's summary (the trials that ran).
+    pub per_trial: &'a [Summary],
+    /// `"complete"`, or `"interrupted"` when a signal stopped the trials.
+    pub status: &'static str,
+    /// The trials that ran to the end: the statistics are over them.
+    pub complete: Vec<usize>,
+    /// The trials an interrupt cut short.
+    pub cut: &'a [usize],
+    /// The trials that never began.
+    pub not_run: Vec<usize>,
+    /// Final load speed: mean and standard deviation over the trials, m/s.
+    pub final_speed_m_s: [f64; 2],
+    /// Final heading of the load's velocity, deg.
+    pub final_heading_deg: [f64; 2],
+    /// Final position, m.
+    pub final_x_m: [f64; 2],
+    /// m
+    pub final_y_m: [f64; 2],
+}
+
+impl Trials {
+    /// Mean and standard deviation of the last sample.
+    fn last(s: &Spread) -> [f64; 2] {
+        [s.mean.last().copied().unwrap_or(0.0), s.std.last().copied().unwrap_or(0.0)]
+    }
+
+    /// Writes `trials.csv` and `summary.json` under `dir` (temporary names, then renamed).
+    pub fn write(&self, dir: &Path, scene: &str, seed: u64) -> Result<(), OutputError> {
+        let fail = |path: &Path, action: &'static str| {
+            let path = path.to_path_buf();
+            move |source| OutputError { path, action, source }
+        };
+        std::fs::create_dir_all(dir).map_err(fail(dir, "create directory"))?;
+        // What an earlier set of trials left that this one does not write: its figures, its
+        // trials beyond this one's count (folders named as `trial_NNN` are, each holding a
+        // run's summary.json). Only when the folder holds such a set (its trials.csv).
+        if crate::sim::telemetry::earlier(dir, "trials") {
+            crate::sim::telemetry::clear_figures(dir, "trials")?;
+            for k in self.seeds.len().. {
+                let old = dir.join(format!("trial_{k:03}"));
+                if !old.join("summary.json").is_file() {
+                    break;
+                }
+                std::fs::remove_dir_all(&old).map_err(fail(&old, "remove an earlier trial"))?;
+            }
+        }
+        let mut csv = String::from("t,speed_mean,speed_std,heading_mean,heading_std,x_mean,x_std,y_mean,y_std\n");
+        for i in 0..self.t.len().min(self.speed.mean.len()) {
+            let cells: Vec<String> = [
+                self.speed.mean[i],
+                self.speed.std[i],
+                self.heading_deg.mean[i],
+                self.heading_deg.std[i],
+                self.x.mean[i],
+                self.x.std[i],
+                self.y.mean[i],
+                self.y.std[i],
+            ]
+            .iter()
+            .map(|&v| crate::sim::telemetry::fixed(v, 9))
+            .collect();
+            csv.push_str(&format!("{:.4},{}\n", self.t[i], cells.join(",")));
+        }
+        let summary = TrialsSummary {
+            scene,
+            trials: self.seeds.len(),
+            seed,
+            seeds: &self.seeds,
+            per_trial: &self.summaries,
+            status: if self.ran.len() == self.seeds.len() && self.cut.is_empty() { "complete" } else { "interrupted" },
+            complete: self.ran.iter().copied().filter(|k| !self.cut.contains(k)).collect(),
+            cut: &self.cut,
+            not_run: (0..self.seeds.len()).filter(|k| !self.ran.contains(k)).collect(),
+            final_speed_m_s: Self::last(&self.speed),
+            final_heading_deg: Self::last(&self.heading_deg),
+            final_x_m: Self::last(&self.x),
+            final_y_m: Self::last(&self.y),
+        };
+        let json = serde_json::to_string_pretty(&summary).expect("serializes") + "\n";
+        for (name, text) in [("trials.csv", csv), ("summary.json", json)] {
+            let temp = dir.join(format!(".{name}.partial"));
+            crate::lifecycle::write_through(&temp, &dir.join(name), |t| std::fs::write(t, text.as_bytes()))
+                .map_err(|(path, action, source)| OutputError { path, action, source })?;
+        }
+        Ok(())
+    }
+}

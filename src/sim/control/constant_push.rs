@@ -1,0 +1,84 @@
+//! Open loop: every robot pushes `min(force, max_force)` along the broadcast direction `phi`,
+//! whatever it measures. It shows why feedback is needed: on a team whose forces do not act
+//! through the load's CG the load turns, and with it the direction the pushes move it.
+
+use super::registry::{Bound, ControlLaw, LawParam};
+use super::{ForceCommand, ForceLimit, SlidingVariables, TransportTarget};
+use crate::scene::{RobotKind, RobotSpec};
+use crate::sim::schedule::{SimStep, SimSystems};
+use crate::sim::sensors::VelocitySensor;
+use bevy::math::DVec2;
+use bevy::prelude::*;
+
+/// The push, the same for every robot of a team.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct ConstantPushGains {
+    /// Force, N.
+    pub force: f64,
+}
+
+/// The open-loop command: `min(force, max_force)` along `phi` (world frame, N).
+///
+/// ```
+/// use cotransport::sim::control::constant_push::constant_push_force;
+/// use cotransport::sim::control::TransportTarget;
+/// let u = constant_push_force(&TransportTarget { speed: 0.1, direction: 0.0 }, 0.3, 0.1);
+/// assert_eq!(u.x, 0.1);
+/// ```
+pub fn constant_push_force(target: &TransportTarget, force: f64, max_force: f64) -> DVec2 {
+    DVec2::from_angle(target.direction) * force.min(max_force)
+}
+
+/// Runs the open-loop push for every robot that has one.
+pub struct ConstantPushPlugin;
+
+impl Plugin for ConstantPushPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(SimStep, constant_push_control.in_set(SimSystems::Control));
+    }
+}
+
+/// Each robot's push: its own target, push and limit. Its velocity sensor is read only for
+/// the sliding variables it reports (telemetry); the command does not use it.
+pub fn constant_push_control(
+    mut robots: Query<(
+        &VelocitySensor,
+        &TransportTarget,
+        &ConstantPushGains,
+        &ForceLimit,
+        &mut ForceCommand,
+        &mut SlidingVariables,
+    )>,
+) {
+    for (velocity, target, gains, limit, mut command, mut s) in &mut robots {
+        command.0 = constant_push_force(target, gains.force, limit.0);
+        *s = super::sliding_mode::sliding_variables(velocity.0, target);
+    }
+}
+
+impl ControlLaw for ConstantPushGains {
+    fn name(&self) -> String {
+        "ConstantPush".into()
+    }
+    fn kind(&self) -> RobotKind {
+        RobotKind::PointMass
+    }
+    fn band(&self) -> [f64; 2] {
+        super::registry::default_band(RobotKind::PointMass)
+    }
+    fn params(&self) -> Vec<LawParam> {
+        use crate::scene::ranges::FORCE;
+        vec![LawParam::new("force", self.force, "N", Bound::NonNegative(0.0, FORCE.1))]
+    }
+    fn install(&self, app: &mut App) {
+        app.add_plugins(ConstantPushPlugin);
+    }
+    fn equip(&self, robot: &mut EntityCommands, _spec: &RobotSpec) {
+        robot.insert(*self);
+    }
+    fn retune(&self, world: &mut World) {
+        for mut g in world.query::<&mut ConstantPushGains>().iter_mut(world) {
+            *g = *self;
+        }
+    }
+}

@@ -1,0 +1,171 @@
+//! Force amplification by a leader–follower team (after Wang & Schwager's kinematic
+//! transport, 2016).
+//!
+//! Robots with `role: Leader` know the broadcast command and run the `leader` law. Robots
+//! with `role: Follower` know nothing of the command (they have no [`TransportTarget`]
+//! component: the broadcast never reaches them): each pushes `min(force, max_force)` along its
+//! own measured velocity when that velocity's norm exceeds `v_min`, else nothing. The leaders
+//! start the motion and steer; the followers amplify whatever motion they feel. Followers
+//! compute no sliding variables (their `s1`, `s2` stay 0 in `robots.csv`).
+
+use super::registry::{Bound, ControlLaw, ControllerSpec, LawParam};
+use super::{ForceCommand, ForceLimit, TransportTarget};
+use crate::scene::{RobotKind, RobotSpec, Scene};
+use crate::sim::schedule::{SimStep, SimSystems};
+use crate::sim::sensors::VelocitySensor;
+use bevy::math::DVec2;
+use bevy::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// What a robot is in a leader–follower team (a robot field, `role`, default `Leader`; other
+/// laws ignore it).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Role {
+    /// Knows the command and runs the leaders' law.
+    #[default]
+    Leader,
+    /// Knows nothing of the command; pushes along its own velocity.
+    Follower,
+}
+
+/// The leader–follower law: the leaders' law and the followers' push.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeaderFollowerGains {
+    /// The leaders' law.
+    pub leader: ControllerSpec,
+    /// A follower's push, N.
+    pub force: f64,
+    /// A follower pushes only when its measured speed exceeds this, m/s.
+    pub v_min: f64,
+}
+
+/// A follower's push and threshold.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct FollowerGains {
+    /// Push, N.
+    pub force: f64,
+    /// Threshold speed, m/s.
+    pub v_min: f64,
+}
+
+/// A follower's command: `min(force, max_force)` along its measured velocity (world, m/s)
+/// when `|v| > v_min`, else zero (N).
+///
+/// ```
+/// use bevy::math::DVec2;
+/// use cotransport::sim::control::leader_follower::{follower_force, FollowerGains};
+/// let g = FollowerGains { force: 0.05, v_min: 0.02 };
+/// assert_eq!(follower_force(DVec2::new(0.0, 0.03), &g, 0.1), DVec2::new(0.0, 0.05));
+/// assert_eq!(follower_force(DVec2::new(0.0, 0.01), &g, 0.1), DVec2::ZERO);
+/// ```
+pub fn follower_force(velocity: DVec2, gains: &FollowerGains, max_force: f64) -> DVec2 {
+    let speed = velocity.length();
+    if speed > gains.v_min { velocity * (gains.force.min(max_force) / speed) } else { DVec2::ZERO }
+}
+
+/// Runs the followers' push.
+pub struct FollowerPlugin;
+
+impl Plugin for FollowerPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(SimStep, follower_control.in_set(SimSystems::Control));
+    }
+}
+
+/// Each follower: its own velocity sensor, push and limit; its own command. No target, no
+/// other robot, nothing shared.
+pub fn follower_control(mut robots: Query<(&VelocitySensor, &FollowerGains, &ForceLimit, &mut ForceCommand)>) {
+    for (velocity, gains, limit, mut command) in &mut robots {
+        command.0 = follower_force(velocity.0, gains, limit.0);
+    }
+}
+
+/// The leaders' law's parameters, their paths under `leader.` (for a law whose leaders run
+/// another law: `LeaderFollower`, `IntentFollower`).
+pub fn leader_params(leader: &ControllerSpec) -> Vec<LawParam> {
+    let mut params = leader.law().params();
+    for p in &mut params {
+        p.path = format!("leader.{}", p.path);
+    }
+    params
+}
+
+/// The rules of a leaders' law: a built-in point-mass law (its own rules too), and at least
+/// one robot with `role: Leader`.
+pub fn check_leader(leader: &ControllerSpec, scene: &Scene) -> Vec<(String, String)> {
+    let mut errors = Vec::new();
+    if matches!(
+        leader,
+        ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. } | ControllerSpec::Custom { .. }
+    ) {
+        errors.push(("leader".into(), format!("must be a built-in point-mass law, got {}", leader.variant())));
+    } else if leader.law().kind() != RobotKind::PointMass {
+        errors.push(("leader".into(), format!("{} drives DiffDrive robots, not point masses", leader.variant())));
+    } else {
+        errors.extend(leader.law().check(scene).into_iter().map(|(p, m)| (format!("leader.{p}"), m)));
+    }
+    if !scene.robots.iter().any(|r| r.role == Role::Leader) {
+        errors.push(("leader".into(), "no robot has role: Leader (the team would never move)".into()));
+    }
+    errors
+}
+
+impl ControlLaw for LeaderFollowerGains {
+    fn name(&self) -> String {
+        "LeaderFollower".into()
+    }
+    fn kind(&self) -> RobotKind {
+        RobotKind::PointMass
+    }
+    fn band(&self) -> [f64; 2] {
+        self.leader.law().band()
+    }
+    fn params(&self) -> Vec<LawParam> {
+        use crate::scene::ranges::{FORCE, SPEED};
+        let mut params = vec![
+            LawParam::new("force", self.force, "N", Bound::NonNegative(0.0, FORCE.1)),
+            LawParam::new("v_min", self.v_min, "m/s", Bound::NonNegative(0.0, SPEED.1)),
+        ];
+        params.extend(leader_params(&self.leader));
+        params
+    }
+    fn check(&self, scene: &Scene) -> Vec<(String, String)> {
+        check_leader(&self.leader, scene)
+    }
+    fn state_columns(&self) -> &'static [&'static str] {
+        self.leader.law().state_columns()
+    }
+    fn install(&self, app: &mut App) {
+        self.leader.law().install(app);
+        app.add_plugins(FollowerPlugin);
+    }
+    fn equip(&self, robot: &mut EntityCommands, spec: &RobotSpec) {
+        match spec.role {
+            Role::Leader => self.leader.law().equip(robot, spec),
+            Role::Follower => {
+                robot.remove::<TransportTarget>();
+                robot.insert((FollowerGains { force: self.force, v_min: self.v_min }, super::LawState::default()));
+            }
+        }
+    }
+    fn retune(&self, world: &mut World) {
+        self.leader.law().retune(world);
+        for mut g in world.query::<&mut FollowerGains>().iter_mut(world) {
+            *g = FollowerGains { force: self.force, v_min: self.v_min };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_follower_pushes_along_its_velocity_at_most_its_limit() {
+        let g = FollowerGains { force: 0.3, v_min: 0.02 };
+        let u = follower_force(DVec2::new(0.03, 0.04), &g, 0.1);
+        assert!((u - DVec2::new(0.06, 0.08)).length() < 1e-15, "{u:?}");
+        // At exactly v_min it does not push (strictly above).
+        assert_eq!(follower_force(DVec2::new(0.02, 0.0), &g, 0.1), DVec2::ZERO);
+    }
+}

@@ -1,0 +1,97 @@
+//! The P-only baseline: `u* = -kp s` on the sliding variables (17)–(18) of the robot's own
+//! measured velocity, turned to the world frame and clamped to `max_force` in norm.
+//!
+//! Under viscous drag `-linear v` it leaves a steady speed error: along the target, the team's
+//! `N` robots give `N kp (v_des - v) = linear v`, so `v = v_des N kp / (N kp + linear)` and the
+//! error is `v_des - v = v_des linear / (N kp + linear)` (while no robot saturates).
+
+use super::registry::{Bound, ControlLaw, LawParam};
+use super::{ForceCommand, ForceLimit, SlidingVariables, TransportTarget, clamp_norm, to_world};
+use crate::scene::{RobotKind, RobotSpec};
+use crate::sim::schedule::{SimStep, SimSystems};
+use crate::sim::sensors::VelocitySensor;
+use bevy::math::DVec2;
+use bevy::prelude::*;
+
+/// The P gain, the same for every robot of a team.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct ProportionalGains {
+    /// Gain, N/(m/s).
+    pub kp: f64,
+}
+
+/// The P law for one robot: its measured velocity (world, m/s), the target, the gain and its
+/// limit (N) -> the sliding variables and the force (world, N).
+///
+/// ```
+/// use bevy::math::DVec2;
+/// use cotransport::sim::control::proportional::{proportional_force, ProportionalGains};
+/// use cotransport::sim::control::TransportTarget;
+/// let target = TransportTarget { speed: 0.1, direction: 0.0 };
+/// let (_, u) = proportional_force(DVec2::new(0.09, 0.0), &target, &ProportionalGains { kp: 4.0 }, 1.0);
+/// assert!((u - DVec2::new(0.04, 0.0)).length() < 1e-15);
+/// ```
+pub fn proportional_force(
+    velocity: DVec2,
+    target: &TransportTarget,
+    gains: &ProportionalGains,
+    max_force: f64,
+) -> (SlidingVariables, DVec2) {
+    let s = super::sliding_mode::sliding_variables(velocity, target);
+    let u_star = -gains.kp * DVec2::new(s.s1, s.s2);
+    (s, clamp_norm(to_world(u_star, target.direction), max_force))
+}
+
+/// Runs the P law for every robot that has its gain.
+pub struct ProportionalPlugin;
+
+impl Plugin for ProportionalPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(SimStep, proportional_control.in_set(SimSystems::Control));
+    }
+}
+
+/// Each robot's P controller: its own velocity sensor, target, gain and limit; its own
+/// command. Nothing shared.
+pub fn proportional_control(
+    mut robots: Query<(
+        &VelocitySensor,
+        &TransportTarget,
+        &ProportionalGains,
+        &ForceLimit,
+        &mut ForceCommand,
+        &mut SlidingVariables,
+    )>,
+) {
+    for (velocity, target, gains, limit, mut command, mut s) in &mut robots {
+        let (sv, u) = proportional_force(velocity.0, target, gains, limit.0);
+        command.0 = u;
+        *s = sv;
+    }
+}
+
+impl ControlLaw for ProportionalGains {
+    fn name(&self) -> String {
+        "Proportional".into()
+    }
+    fn kind(&self) -> RobotKind {
+        RobotKind::PointMass
+    }
+    fn band(&self) -> [f64; 2] {
+        super::registry::default_band(RobotKind::PointMass)
+    }
+    fn params(&self) -> Vec<LawParam> {
+        vec![LawParam::new("kp", self.kp, "N/(m/s)", Bound::Positive(1e-9, 1e9))]
+    }
+    fn install(&self, app: &mut App) {
+        app.add_plugins(ProportionalPlugin);
+    }
+    fn equip(&self, robot: &mut EntityCommands, _spec: &RobotSpec) {
+        robot.insert(*self);
+    }
+    fn retune(&self, world: &mut World) {
+        for mut g in world.query::<&mut ProportionalGains>().iter_mut(world) {
+            *g = *self;
+        }
+    }
+}

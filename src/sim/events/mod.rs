@@ -1,0 +1,350 @@
+//! Experiments on a timeline: robot failures, pushes, payload changes and new commands, each
+//! a line in a scene's `events`, applied at a given time in batch runs, trials, sweeps and the
+//! window alike.
+//!
+//! # Semantics
+//! - An event takes effect at the first step `k` with `k dt >= at - dt/2` ([`event_step`]);
+//!   the commands computed at that step already see it (events are applied in
+//!   [`SimSystems::Events`], the first set of a step).
+//! - `FailRobot`: the robot's actuator gives no force (or torque) from then on; its sensors
+//!   and its mass stay. `StuckRobot`: its actuator repeats the command it computed at its last
+//!   healthy step, forever. `RecoverRobot`: it works again (from failed or stuck).
+//! - `SetTarget`: a new command in force ([`BroadcastCommand`]), delivered to every robot's
+//!   receiver or, with `robots: [..]`, to those robots' only ([`crate::sim::control::Addressees`]).
+//! - `Push`: a world-frame force (N) at a load-frame point (m), on the steps whose `t_k` lie in
+//!   `[at, at + duration)` with the same rounding (a push may act on no step when its window
+//!   holds no step time).
+//! - `AddMass`: a point mass (kg) put rigidly on the load at a load-frame point (m), moving
+//!   with the load: the body's mass, centre of mass and inertia change, and the velocity of
+//!   every point of the load is continuous across the event.
+//! - `SensorBias`: a differential-drive robot's compass reads a constant error (deg) from then
+//!   on (0 removes it).
+
+use crate::sim::control::{BroadcastCommand, TransportTarget};
+use crate::sim::physics::energy::{BodyMass, EnergyBudget};
+use crate::sim::physics::{Load, LoadFrame, LoadState, LoadWrench, apply_load_wrench, start_load_wrench};
+use crate::sim::robot::{Actuator, ActuatorState, Robot};
+use crate::sim::schedule::{SimClock, SimStep, SimSystems};
+use crate::sim::sensors::CompassBias;
+use bevy::math::DVec2;
+use bevy::prelude::*;
+use bevy_rapier2d::prelude::{AdditionalMassProperties, MassProperties, Velocity};
+use serde::{Deserialize, Serialize};
+
+/// One line of a scene's `events`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimedEvent {
+    /// When it takes effect, s (see the module docs for the rounding to steps).
+    pub at: f64,
+    /// What happens.
+    pub event: EventSpec,
+}
+
+/// What can happen on the timeline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum EventSpec {
+    /// The robot's actuator gives no force from now on (its sensors and mass stay).
+    FailRobot {
+        /// Index in `robots`.
+        robot: usize,
+    },
+    /// The robot's actuator keeps its last healthy command forever.
+    StuckRobot {
+        /// Index in `robots`.
+        robot: usize,
+    },
+    /// The robot works again (from failed or stuck).
+    RecoverRobot {
+        /// Index in `robots`.
+        robot: usize,
+    },
+    /// A new command: broadcast to every robot, or (with `robots`) delivered to those only.
+    SetTarget {
+        /// `v_des`, m/s.
+        speed: f64,
+        /// `phi`, degrees counter-clockwise from the world x axis.
+        direction_deg: f64,
+        /// Only these robots receive it (e.g. a leader–follower team's leaders); omitted:
+        /// every robot with a receiver. Either way it becomes the command in force that the
+        /// run is measured against.
+        #[serde(default)]
+        robots: Option<Vec<usize>>,
+    },
+    /// A push on the load.
+    Push {
+        /// World-frame force, N.
+        force: (f64, f64),
+        /// Where it acts, in the load frame (origin at the load's own CG), m.
+        point: (f64, f64),
+        /// For how long, s.
+        duration: f64,
+    },
+    /// A point mass put rigidly on the load.
+    AddMass {
+        /// kg
+        mass: f64,
+        /// Where, in the load frame, m.
+        point: (f64, f64),
+    },
+    /// A differential-drive robot's compass reads a constant error from now on.
+    SensorBias {
+        /// Index in `robots`.
+        robot: usize,
+        /// The error, deg (0 removes it).
+        heading_deg: f64,
+    },
+}
+
+impl EventSpec {
+    /// The event's name, as in the scene and `events.csv`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            EventSpec::FailRobot { .. } => "FailRobot",
+            EventSpec::StuckRobot { .. } => "StuckRobot",
+            EventSpec::RecoverRobot { .. } => "RecoverRobot",
+            EventSpec::SetTarget { .. } => "SetTarget",
+            EventSpec::Push { .. } => "Push",
+            EventSpec::AddMass { .. } => "AddMass",
+            EventSpec::SensorBias { .. } => "SensorBias",
+        }
+    }
+
+    /// The robot the event addresses, if one.
+    pub fn robot(&self) -> Option<usize> {
+        match *self {
+            EventSpec::FailRobot { robot }
+            | EventSpec::StuckRobot { robot }
+            | EventSpec::RecoverRobot { robot }
+            | EventSpec::SensorBias { robot, .. } => Some(robot),
+            _ => None,
+        }
+    }
+
+    /// The event's parameters as text (for `events.csv`).
+    pub fn details(&self) -> String {
+        match *self {
+            EventSpec::FailRobot { .. } => "actuator off".into(),
+            EventSpec::StuckRobot { .. } => "actuator holds its last command".into(),
+            EventSpec::RecoverRobot { .. } => "actuator works".into(),
+            EventSpec::SetTarget { speed, direction_deg, ref robots } => match robots {
+                None => format!("speed {speed} m/s, direction {direction_deg} deg"),
+                Some(r) => format!("speed {speed} m/s, direction {direction_deg} deg, to robots {r:?}"),
+            },
+            EventSpec::Push { force, point, duration } => {
+                format!("force ({}, {}) N at ({}, {}) m for {duration} s", force.0, force.1, point.0, point.1)
+            }
+            EventSpec::AddMass { mass, point } => format!("{mass} kg at ({}, {}) m", point.0, point.1),
+            EventSpec::SensorBias { heading_deg, .. } => format!("compass bias {heading_deg} deg"),
+        }
+    }
+}
+
+/// The first step at which an event at `at` (s) takes effect with step `dt` (s): the first
+/// `k` with `k dt >= at - dt/2`.
+pub fn event_step(at: f64, dt: f64) -> u64 {
+    (at / dt - 0.5).ceil().max(0.0) as u64
+}
+
+/// A push in progress: the steps it acts on, `[from, until)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActivePush {
+    /// First step, inclusive.
+    pub from: u64,
+    /// Last step, exclusive.
+    pub until: u64,
+    /// World-frame force, N.
+    pub force: DVec2,
+    /// Load-frame point, m.
+    pub point: DVec2,
+}
+
+/// An event that has taken effect (for telemetry: `events.csv` and the summary's metrics).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AppliedEvent {
+    /// Its index in the scene's `events`.
+    pub index: usize,
+    /// The step it took effect at.
+    pub step: u64,
+    /// What it was.
+    pub event: EventSpec,
+}
+
+/// The scene's timeline, in the order events take effect (ties in scene order).
+#[derive(Resource, Debug, Clone, Default)]
+pub struct Timeline {
+    /// `(step, index in the scene, the event)`, sorted.
+    pub events: Vec<(u64, usize, TimedEvent)>,
+    /// The next event to apply.
+    pub next: usize,
+    /// Pushes that have started.
+    pub pushes: Vec<ActivePush>,
+    /// Events applied at the current step (telemetry drains them).
+    pub applied: Vec<AppliedEvent>,
+}
+
+impl Timeline {
+    /// The timeline of a scene's events with step `dt` (s).
+    pub fn new(events: &[TimedEvent], dt: f64) -> Timeline {
+        let mut list: Vec<(u64, usize, TimedEvent)> =
+            events.iter().enumerate().map(|(i, e)| (event_step(e.at, dt), i, e.clone())).collect();
+        list.sort_by_key(|e| (e.0, e.1));
+        Timeline { events: list, ..Timeline::default() }
+    }
+}
+
+/// The mass the load's body carries besides the load itself (its point-mass robots and any
+/// added masses), in `f64`: what rapier's `AdditionalMassProperties` is made from.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct CarriedMass {
+    /// kg
+    pub mass: f64,
+    /// Its centre of mass, body frame, m.
+    pub com: DVec2,
+    /// Its inertia about `com`, kg m².
+    pub inertia: f64,
+}
+
+impl CarriedMass {
+    /// This and a point mass `m` (kg) at `q` (body frame, m).
+    pub fn with_point(self, m: f64, q: DVec2) -> CarriedMass {
+        let mass = self.mass + m;
+        let com = (self.com * self.mass + q * m) / mass;
+        let inertia = self.inertia + self.mass * (self.com - com).length_squared() + m * (q - com).length_squared();
+        CarriedMass { mass, com, inertia }
+    }
+
+    /// As rapier takes it.
+    pub fn rapier(&self) -> AdditionalMassProperties {
+        AdditionalMassProperties::MassProperties(MassProperties {
+            local_center_of_mass: self.com.as_vec2(),
+            mass: self.mass as f32,
+            principal_inertia: self.inertia as f32,
+        })
+    }
+}
+
+/// Applies the timeline in [`SimSystems::Events`].
+pub struct EventsPlugin;
+
+impl Plugin for EventsPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<Timeline>();
+        if crate::scene::active_scene(app).is_some_and(|s| s.events.is_empty()) {
+            return;
+        }
+        app.add_systems(SimStep, apply_events.in_set(SimSystems::Events)).add_systems(
+            SimStep,
+            apply_pushes.after(start_load_wrench).before(apply_load_wrench).in_set(SimSystems::Actuate),
+        );
+    }
+}
+
+type LoadBody<'a> = (
+    &'a mut LoadFrame,
+    &'a LoadState,
+    &'a mut CarriedMass,
+    &'a mut AdditionalMassProperties,
+    &'a mut BodyMass,
+    &'a mut Velocity,
+);
+
+/// Applies the events that take effect at this step.
+pub fn apply_events(
+    clock: Res<SimClock>,
+    mut timeline: ResMut<Timeline>,
+    mut command: ResMut<BroadcastCommand>,
+    mut addressees: ResMut<crate::sim::control::Addressees>,
+    mut budget: ResMut<EnergyBudget>,
+    mut robots: Query<(&Robot, &mut Actuator, Option<&mut CompassBias>)>,
+    mut load: Query<LoadBody, With<Load>>,
+) {
+    let timeline = &mut *timeline;
+    timeline.applied.clear();
+    while let Some((step, index, TimedEvent { at, event })) = timeline.events.get(timeline.next).cloned() {
+        if step > clock.step {
+            break;
+        }
+        timeline.next += 1;
+        let set =
+            |robots: &mut Query<(&Robot, &mut Actuator, Option<&mut CompassBias>)>, i: usize, state: ActuatorState| {
+                for (r, mut a, _) in robots.iter_mut() {
+                    if r.index == i {
+                        a.state = state;
+                    }
+                }
+            };
+        match event {
+            EventSpec::FailRobot { robot: i } => set(&mut robots, i, ActuatorState::Failed),
+            EventSpec::StuckRobot { robot: i } => set(&mut robots, i, ActuatorState::Stuck),
+            EventSpec::RecoverRobot { robot: i } => set(&mut robots, i, ActuatorState::Working),
+            EventSpec::SensorBias { robot: i, heading_deg } => {
+                for (r, _, bias) in robots.iter_mut() {
+                    if let (true, Some(mut bias)) = (r.index == i, bias) {
+                        bias.0 = heading_deg.to_radians();
+                    }
+                }
+            }
+            EventSpec::SetTarget { speed, direction_deg, robots: ref to } => {
+                command.0 = TransportTarget { speed, direction: direction_deg.to_radians() };
+                addressees.0 = to.clone();
+            }
+            EventSpec::Push { force, point, duration } => {
+                // The steps with t_k in [at, at + duration), rounded as the start is.
+                let until = event_step(at + duration, clock.dt);
+                let (f, p) = (DVec2::new(force.0, force.1), DVec2::new(point.0, point.1));
+                timeline.pushes.push(ActivePush { from: step, until, force: f, point: p });
+            }
+            EventSpec::AddMass { mass, point } => {
+                if let Ok((mut frame, state, mut carried, mut rapier, mut body, mut velocity)) = load.single_mut() {
+                    let p = DVec2::new(point.0, point.1);
+                    let parts = (&mut *frame, state, &mut *carried, &mut *rapier, &mut *body, &mut *velocity);
+                    add_mass(parts, mass, p, &mut budget);
+                }
+            }
+        }
+        timeline.applied.push(AppliedEvent { index, step, event });
+    }
+}
+
+/// Puts a point mass `m` (kg) at the load-frame point `p` (m) on the load's body, moving with
+/// it: the carried mass, the body's mass and inertia about its new centre of mass change, and
+/// the new centre of mass gets the velocity that point had, so that every point of the load
+/// keeps its velocity. The kinetic energy the mass brings is credited to the energy budget.
+fn add_mass(body: LoadBody, m: f64, p: DVec2, budget: &mut EnergyBudget) {
+    let (frame, state, carried, rapier, mass, velocity) = body;
+    let q = p + frame.cg_in_body;
+    let old_com = frame.com_in_body;
+    let rotation = DVec2::from_angle(state.theta);
+    let (v_old, w) = (velocity.linear.as_dvec2(), velocity.angular as f64);
+    let energy_before = 0.5 * (mass.mass * v_old.length_squared() + mass.inertia * w * w);
+    *carried = carried.with_point(m, q);
+    *rapier = carried.rapier();
+    let new_com = (frame.cg_in_body * frame.load_mass + carried.com * carried.mass) / (frame.load_mass + carried.mass);
+    frame.com_in_body = new_com;
+    let inertia = mass.inertia + mass.mass * (old_com - new_com).length_squared() + m * (q - new_com).length_squared();
+    *mass = BodyMass { mass: mass.mass + m, inertia };
+    let v_new = v_old + w * rotation.rotate(new_com - old_com).perp();
+    velocity.linear = v_new.as_vec2();
+    let energy_after = 0.5 * (mass.mass * v_new.length_squared() + mass.inertia * w * w);
+    budget.credit(energy_after - energy_before);
+}
+
+/// Adds every push in progress to the load's wrench.
+pub fn apply_pushes(
+    clock: Res<SimClock>,
+    mut timeline: ResMut<Timeline>,
+    load: Single<(&LoadState, &LoadFrame, &mut LoadWrench), With<Load>>,
+) {
+    let k = clock.step;
+    timeline.pushes.retain(|p| p.until > k);
+    if timeline.pushes.is_empty() {
+        return;
+    }
+    let (state, frame, mut wrench) = load.into_inner();
+    let rotation = DVec2::from_angle(state.theta);
+    for push in timeline.pushes.iter().filter(|p| p.from <= k) {
+        wrench.add_at(push.force, rotation.rotate(push.point + frame.cg_in_body));
+    }
+}

@@ -1,0 +1,17 @@
+//! The simulation core: one fixed step of one experiment and every domain it is made of,
+//! from the bottom up. `schedule` (the step's phases and clock) and `physics` (rapier, the
+//! load's body) are the ground; `robot` (the kinds and their actuators), `sensors`, `control`
+//! (the laws) stand on them; `events`, `supervisor`, `radio` and `arena` act on the team from
+//! outside; `telemetry` records it all. A domain imports only the ones below it, and none
+//! imports the scene files that describe an experiment (`crate::scene` gathers and spawns).
+
+pub mod arena;
+pub mod control;
+pub mod events;
+pub mod physics;
+pub mod radio;
+pub mod robot;
+pub mod schedule;
+pub mod sensors;
+pub mod supervisor;
+pub mod telemetry;

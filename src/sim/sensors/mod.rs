@@ -1,0 +1,154 @@
+//! Sensors: what each robot measures of itself, and nothing else, written from the physical
+//! state every step. Point masses: the velocity of their own attachment point and their
+//! heading (ideal). Differential-drive robots: wheel encoders and a compass, ideal or noisy
+//! ([`noise`]), and the [`StateEstimate`] their controller reads (the truth when ideal, the
+//! complementary filter's output when noisy).
+
+pub mod noise;
+
+use crate::scene::RobotKind;
+use crate::sim::physics::{Load, LoadState, WorldOrigin, wrap_angle, yaw_of};
+use crate::sim::robot::wheels::{BodyVelocity, WheelSpeeds};
+use crate::sim::robot::{Attachment, DiffDrive, PointMass, RobotKinematics, TyreState, Wheels};
+use crate::sim::schedule::{SimStep, SimSystems};
+use bevy::math::DVec2;
+use bevy::prelude::*;
+use bevy_rapier2d::prelude::Velocity;
+
+/// The robot's own velocity, world frame, m/s.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct VelocitySensor(pub DVec2);
+
+/// The robot's own heading, counter-clockwise from the world x axis, rad. A rigidly
+/// attached point-mass robot turns with the load.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct HeadingSensor(pub f64);
+
+/// A constant error of a differential-drive robot's compass, rad (a `SensorBias` event sets
+/// it; 0 by default): its heading reading, ideal or noisy, is off by this much.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct CompassBias(pub f64);
+
+/// A differential-drive robot's wheel encoders: its wheel speeds, rad/s.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct WheelEncoders(pub WheelSpeeds);
+
+/// What a differential-drive robot's controller reads: its heading and forward speed as
+/// its sensors (and, with noisy sensors, its complementary filter) estimate them.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct StateEstimate {
+    /// Heading, rad (unwrapped).
+    pub heading: f64,
+    /// Forward speed, m/s.
+    pub speed: f64,
+}
+
+/// A robot's noisy sensors and its filter (scenes with `sensors`).
+#[derive(Component, Debug, Clone, PartialEq)]
+pub struct NoisySensors {
+    /// The sensors and their random stream.
+    pub suite: noise::SensorSuite,
+    /// The filter.
+    pub filter: noise::ComplementaryFilter,
+}
+
+/// Writes every robot's sensors (the systems of the team's kind only).
+pub struct SensorPlugin {
+    /// The team's kind.
+    pub kind: RobotKind,
+}
+
+impl Plugin for SensorPlugin {
+    fn build(&self, app: &mut App) {
+        match self.kind {
+            RobotKind::PointMass => app.add_systems(SimStep, sense_attached_robots.in_set(SimSystems::Sense)),
+            RobotKind::DiffDrive => app.add_systems(SimStep, sense_diff_drive.in_set(SimSystems::Sense)),
+        };
+    }
+}
+
+/// A rigidly attached robot moves with the load's body: its velocity is
+/// `v_c + w x (R r_i)` and its heading the load's orientation (ideal sensors). Its true
+/// pose is kept for telemetry.
+pub fn sense_attached_robots(
+    load: Single<&LoadState, With<Load>>,
+    mut robots: Query<(&Attachment, &mut VelocitySensor, &mut HeadingSensor, &mut RobotKinematics), With<PointMass>>,
+) {
+    let state: &LoadState = &load;
+    let rotation = DVec2::from_angle(state.theta);
+    for (attachment, mut velocity, mut heading, mut truth) in &mut robots {
+        *truth = attached_kinematics(state, rotation, attachment.in_body);
+        velocity.0 = truth.velocity;
+        heading.0 = state.theta;
+    }
+}
+
+/// The true pose and velocity of a point rigidly attached to the load at `in_body` (body
+/// frame, m), `rotation` being `R(theta)` of `state`: what an attached robot's ideal sensors
+/// read.
+#[inline]
+pub fn attached_kinematics(state: &LoadState, rotation: DVec2, in_body: DVec2) -> RobotKinematics {
+    let arm = rotation.rotate(in_body);
+    let v = state.body_velocity + state.omega * arm.perp();
+    RobotKinematics { position: state.body_position + arm, velocity: v, heading: state.theta }
+}
+
+/// The true pose and velocity of a robot body from its written-back `Transform` and
+/// `Velocity`, the heading unwrapped to the one nearest `previous` (rad).
+pub fn body_kinematics(origin: DVec2, transform: &Transform, velocity: &Velocity, previous: f64) -> RobotKinematics {
+    RobotKinematics {
+        position: origin + transform.translation.truncate().as_dvec2(),
+        velocity: velocity.linear.as_dvec2(),
+        heading: previous + wrap_angle(yaw_of(transform) - previous),
+    }
+}
+
+/// A differential-drive robot senses its own body: wheel encoders and a heading sensor,
+/// ideal or noisy; with noisy sensors its complementary filter gives the estimate. Its true
+/// pose is kept for telemetry.
+#[allow(clippy::type_complexity)]
+pub fn sense_diff_drive(
+    origin: Res<WorldOrigin>,
+    clock: Res<crate::sim::schedule::SimClock>,
+    mut robots: Query<(
+        (&Transform, &Velocity, &Wheels, &DiffDrive),
+        (&mut WheelEncoders, &mut HeadingSensor, &mut VelocitySensor, &mut StateEstimate),
+        (&mut RobotKinematics, &mut TyreState, &CompassBias),
+        Option<&mut NoisySensors>,
+    )>,
+) {
+    let (t, dt) = (clock.time(), clock.dt);
+    for (
+        (transform, velocity, wheels, drive),
+        (mut encoders, mut heading, mut v, mut estimate),
+        (mut truth, mut tyres, bias),
+        noisy,
+    ) in &mut robots
+    {
+        // Unwrapped: the new heading is the one nearest the previous.
+        *truth = body_kinematics(origin.offset, transform, velocity, truth.heading);
+        let yaw = truth.heading;
+        v.0 = truth.velocity;
+        let body = BodyVelocity { linear: v.0, angular: velocity.angular as f64 };
+        tyres.slip = drive.base.slip(yaw, body, wheels.0);
+        let r = drive.base.wheel_radius;
+        match noisy {
+            None => {
+                encoders.0 = wheels.0;
+                heading.0 = yaw + bias.0;
+                *estimate = StateEstimate { heading: heading.0, speed: r * 0.5 * (wheels.0.right + wheels.0.left) };
+            }
+            Some(mut n) => {
+                let forward = DVec2::from_angle(yaw).dot(v.0);
+                let read = n.suite.read(t, [wheels.0.right, wheels.0.left], yaw, forward);
+                encoders.0 = WheelSpeeds { right: read.wheels[0], left: read.wheels[1] };
+                heading.0 = read.compass + bias.0;
+                let odo = r * (read.wheel_turn[0] - read.wheel_turn[1]) / drive.base.track_width;
+                let encoder_speed = r * 0.5 * (read.wheels[0] + read.wheels[1]);
+                let spec = n.suite.spec;
+                n.filter.update(&spec, dt, odo, encoder_speed, heading.0, read.accel);
+                *estimate = StateEstimate { heading: n.filter.heading, speed: n.filter.speed };
+            }
+        }
+    }
+}

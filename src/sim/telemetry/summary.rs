@@ -1,0 +1,216 @@
+//! The run's summary: what `summary.json` holds and the table printed at the end.
+
+use serde::Serialize;
+use std::fmt;
+
+/// The figures of one run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// `"complete"`, or `"interrupted"` when a signal stopped the run at a step boundary (its
+    /// files then hold the run up to `completed_steps`).
+    pub status: &'static str,
+    /// Steps run.
+    pub completed_steps: u64,
+    /// Scene name.
+    pub scene: String,
+    /// Team size.
+    pub robots: usize,
+    /// Steps simulated.
+    pub steps: u64,
+    /// Step length, s.
+    pub dt: f64,
+    /// Simulated time, s.
+    pub simulated_s: f64,
+    /// The target speed `v_des` in force at the end of the run, m/s.
+    pub target_speed_m_s: f64,
+    /// The target direction `phi` in force at the end of the run, degrees.
+    pub target_direction_deg: f64,
+    /// The law the team ran, by its key (`sliding_mode`, `pi`, ..., or a custom law's name).
+    pub controller: String,
+    /// The team's two sliding variables: `["s1", "s2"]` (point masses, eq. 17–18) or
+    /// `["s_h", "s_v"]` (differential drive, eq. 55).
+    pub sliding_variables: [&'static str; 2],
+    /// Their boundary layers (m/s, or rad for `s_h`); for a law without any, the band
+    /// convergence is judged in (`crate::sim::control::registry::CONVERGENCE_BAND`).
+    pub boundary_layers: [f64; 2],
+    /// How long a convergence or settling must have held before the end to count, s.
+    pub dwell_s: f64,
+    /// The paper's convergence (Figs. 4, 8): first time after which every robot's two true
+    /// sliding variables stay inside their boundary layers to the end of the run, s; `null`
+    /// if never, or if that held for less than `dwell_s` before the end (not established:
+    /// then `inside_layers_since_s` says since when).
+    pub converged_at_s: Option<f64>,
+    /// Since when every robot has been inside its layers to the end, however short, s
+    /// (`null`: outside at the end).
+    pub inside_layers_since_s: Option<f64>,
+    /// First time after which the load CG's speed stays within 2 % of `v_des` and the heading
+    /// of its velocity within 1 degree of `phi`, to the end of the run and for at least
+    /// `dwell_s`, s; `null` if never or not established (see `crate::sim::telemetry`).
+    pub settled_at_s: Option<f64>,
+    /// Since when the load has been settled to the end, however short, s (`null`: not
+    /// settled at the end).
+    pub settled_since_s: Option<f64>,
+    /// Largest distance of the load CG from the desired path: the straight line along the
+    /// `phi` of the command in force through where the load was when that command was given
+    /// (its start, unless the command changed), m.
+    pub max_lateral_drift_m: f64,
+    /// Largest `|theta - theta0|`, rad.
+    pub max_rotation_rad: f64,
+    /// Largest excess of the bodies' kinetic energy over its budget (initial energy plus the
+    /// work of the external forces), as a fraction of the check's tolerance (1 % of the energy
+    /// that has flowed, plus 1e-6 J per kilogram of the bodies): at 1 the run fails; at most 0 when the energy never
+    /// exceeded its budget (see `crate::sim::physics::energy`).
+    pub max_energy_excess: f64,
+    /// Final load CG speed along `phi`, m/s.
+    pub final_speed_along_m_s: f64,
+    /// Final load CG speed across `phi` (positive to the left), m/s.
+    pub final_speed_across_m_s: f64,
+    /// Mean over the run's steps of the internal force `sum_i |u_i| - |sum_i u_i|`, N: what the
+    /// robots spend pushing against each other through the load.
+    pub mean_internal_force_n: f64,
+    /// Its largest value, N.
+    pub max_internal_force_n: f64,
+    /// Mean of the effort `sum_i |u_i|`, N.
+    pub mean_effort_n: f64,
+    /// The robots' directions' disagreement `max_ij |phi_i - phi_j|` at the end, deg (0 when
+    /// every robot is told `phi`; see `crate::sim::radio`).
+    pub final_disagreement_deg: f64,
+    /// The time from which the disagreement stays below 1 deg to the end, s (`null`: above
+    /// at the end).
+    pub agreed_at_s: Option<f64>,
+    /// The load velocity's heading error against the true `phi` at the end, deg.
+    pub heading_error_final_deg: f64,
+    /// Radio messages (copies on links) sent, delivered and lost over the run (0 without a
+    /// radio).
+    pub messages_sent: u64,
+    /// Of them, delivered.
+    pub messages_delivered: u64,
+    /// Of them, lost.
+    pub messages_lost: u64,
+    /// Contacts begun: pairs (the load, the robots' bodies, the arena's walls and obstacles)
+    /// that touch at a step where they did not at the step before.
+    pub contacts: u64,
+    /// The largest impulse of one contact pair in one step, N s.
+    pub max_contact_impulse_n_s: f64,
+    /// The deepest penetration of any contact, m.
+    pub max_penetration_m: f64,
+    /// Whether anything can touch anything (an arena, or robots with bodies): the printed table
+    /// then shows the contacts, even none.
+    #[serde(skip)]
+    pub colliders: bool,
+    /// The radio the robots talked over (`null` without one; figures draw its links).
+    pub radio: Option<crate::sim::radio::RadioSpec>,
+    /// After each event of the timeline: its time, the team's recovery, the largest speed
+    /// error and lateral offset until the next (see `crate::sim::telemetry::timeline`).
+    pub events: Vec<super::EventMetrics>,
+    /// The events (their indices in the scene's `events`) that had not taken effect when the
+    /// run ended: it ended first (interrupted, or stepped from Python fewer steps than they
+    /// need; a command-line run's events are checked against its steps). Empty otherwise.
+    pub events_not_reached: Vec<usize>,
+    /// The waypoint supervisor's metrics, when the scene has one.
+    pub supervisor: Option<super::SupervisorMetrics>,
+    /// Wall-clock time of the stepping loop, s.
+    pub wall_s: f64,
+    /// Steps per wall-clock second.
+    pub steps_per_s: f64,
+    /// Simulated seconds per wall-clock second.
+    pub real_time_factor: f64,
+}
+
+impl Summary {
+    /// `summary.json`'s text.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a summary always serializes") + "\n"
+    }
+}
+
+impl fmt::Display for Summary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let converged = established(self.converged_at_s, self.inside_layers_since_s, "inside the layers", self.dwell_s);
+        let settled = established(self.settled_at_s, self.settled_since_s, "settled", self.dwell_s);
+        let mut rows: Vec<(&str, String)> = vec![
+            ("scene", self.scene.clone()),
+            ("robots", self.robots.to_string()),
+            ("steps", format!("{} x {} s = {:.3} s", self.steps, self.dt, self.simulated_s)),
+            ("converged at", converged),
+            ("settled at", settled),
+            ("max lateral drift", format!("{:.3e} m", self.max_lateral_drift_m)),
+            ("max rotation", format!("{:.3e} rad", self.max_rotation_rad)),
+            ("final speed along", format!("{:.6} m/s", self.final_speed_along_m_s)),
+            ("final speed across", format!("{:.3e} m/s", self.final_speed_across_m_s)),
+            ("controller", self.controller.clone()),
+            (
+                "internal force",
+                format!(
+                    "mean {:.4} N, max {:.4} N (effort {:.4} N)",
+                    self.mean_internal_force_n, self.max_internal_force_n, self.mean_effort_n
+                ),
+            ),
+            ("wall time", format!("{:.3} s ({:.0} steps/s)", self.wall_s, self.steps_per_s)),
+            ("real-time factor", format!("{:.1}x", self.real_time_factor)),
+        ];
+        if self.messages_sent > 0 || self.final_disagreement_deg > 0.0 {
+            let agreed = self.agreed_at_s.map(|t| format!("{t:.3} s")).unwrap_or_else(|| "never".into());
+            rows.push((
+                "directions",
+                format!(
+                    "disagree by {:.4} deg at the end (agreed within 1 deg from {agreed}); load heading off by {:.4} deg",
+                    self.final_disagreement_deg, self.heading_error_final_deg
+                ),
+            ));
+            rows.push((
+                "radio",
+                format!(
+                    "{} messages sent, {} delivered, {} lost",
+                    self.messages_sent, self.messages_delivered, self.messages_lost
+                ),
+            ));
+        }
+        if !self.events.is_empty() {
+            let recovered = self.events.iter().filter(|e| e.recovered_at_s.is_some()).count();
+            rows.push(("events", format!("{} (the team recovered after {recovered})", self.events.len())));
+        }
+        if !self.events_not_reached.is_empty() {
+            let list: Vec<String> = self.events_not_reached.iter().map(|i| format!("events[{i}]")).collect();
+            rows.push(("events not reached", format!("{} (the run ended before they took effect)", list.join(", "))));
+        }
+        if self.contacts > 0 || self.colliders {
+            rows.push((
+                "contacts",
+                format!(
+                    "{} begun; largest impulse {:.3e} N s, deepest penetration {:.3e} m",
+                    self.contacts, self.max_contact_impulse_n_s, self.max_penetration_m
+                ),
+            ));
+        }
+        if let Some(s) = &self.supervisor {
+            let reached = s.reached_at_s.iter().filter(|r| r.is_some()).count();
+            rows.push((
+                "waypoints",
+                format!(
+                    "{reached} of {} reached; cross-track error max {:.4} m, rms {:.4} m",
+                    s.waypoints.len(),
+                    s.max_cross_track_m,
+                    s.rms_cross_track_m
+                ),
+            ));
+        }
+        if self.status != "complete" {
+            rows.insert(0, ("status", format!("{} after {} steps", self.status, self.completed_steps)));
+        }
+        for (k, v) in rows {
+            writeln!(f, "{k:>20}  {v}")?;
+        }
+        Ok(())
+    }
+}
+
+/// A time metric for people: `0.272 s`, `never`, or `not established (settled since 9.979 s,
+/// less than the 1 s dwell)`.
+pub fn established(at: Option<f64>, since: Option<f64>, what: &str, dwell_s: f64) -> String {
+    match (at, since) {
+        (Some(t), _) => format!("{t:.3} s"),
+        (None, Some(t)) => format!("not established ({what} since {t:.3} s, less than the {dwell_s} s dwell)"),
+        (None, None) => "never".to_string(),
+    }
+}

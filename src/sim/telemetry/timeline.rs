@@ -1,0 +1,246 @@
+//! Telemetry of the timeline: `events.csv` (one row per event as it takes effect), how the
+//! team recovered after each event, and the waypoint supervisor's metrics.
+//!
+//! **After an event**, until the next one (or the end of the run): `recovered_at_s`, the
+//! first time after which every *working* robot's true sliding variables stay inside their
+//! boundary layers to the end of that window (`null` if they never do, or if no robot works:
+//! no dwell is asked for); the largest load
+//! speed error `| |v| - v_des |` against the command in force (m/s); and the largest lateral
+//! offset of the load CG from the desired path of the command in force (m, as
+//! `max_lateral_drift_m`). Events that take effect at the same step share their window.
+//!
+//! **The supervisor**: the cross-track error, the distance of the load CG from the polyline
+//! through its start and the waypoints (largest and root-mean-square over the run's steps, m);
+//! the time each waypoint is reached (the load CG within the supervisor's tolerance of it,
+//! in order); whether the last was reached; the supervisor's latest broadcast.
+
+use super::Recorder;
+use crate::sim::control::{BroadcastCommand, true_sliding_variables};
+use crate::sim::events::Timeline;
+use crate::sim::physics::{Load, LoadState};
+use crate::sim::robot::{Actuator, BoundaryLayers, Robot, RobotKinematics};
+use crate::sim::schedule::SimClock;
+use crate::sim::supervisor::{Supervisor, distance_to_polyline};
+use bevy::math::DVec2;
+use bevy::prelude::*;
+use serde::Serialize;
+use std::io::Write;
+
+/// Header of `events.csv`.
+pub const EVENTS_HEADER: &str = "t,event,robot,details";
+
+/// How the team did after one event (see the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EventMetrics {
+    /// The event's index in the scene's `events`.
+    pub index: usize,
+    /// Its name (`FailRobot`, ...).
+    pub event: &'static str,
+    /// The robot it addresses, if one.
+    pub robot: Option<usize>,
+    /// When it took effect, s.
+    pub time_s: f64,
+    /// First time after which every working robot stayed inside its layers to the end of the
+    /// window, s; `null` if never.
+    pub recovered_at_s: Option<f64>,
+    /// Largest `| |v| - v_des |` in the window, m/s.
+    pub max_speed_error_m_s: f64,
+    /// Largest lateral offset from the desired path in the window, m.
+    pub max_lateral_offset_m: f64,
+    #[serde(skip)]
+    from_step: u64,
+    #[serde(skip)]
+    last_step: u64,
+    #[serde(skip)]
+    last_outside: Option<u64>,
+    #[serde(skip)]
+    open: bool,
+}
+
+impl EventMetrics {
+    fn close(&mut self, dt: f64) {
+        self.open = false;
+        self.recovered_at_s = match self.last_outside {
+            None => Some(self.from_step as f64 * dt),
+            Some(k) if k >= self.last_step => None,
+            Some(k) => Some((k + 1) as f64 * dt),
+        };
+    }
+}
+
+/// The supervisor's metrics (see the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct SupervisorMetrics {
+    /// The waypoints, m.
+    pub waypoints: Vec<[f64; 2]>,
+    /// When each was reached, s (`null`: not reached).
+    pub reached_at_s: Vec<Option<f64>>,
+    /// Whether the last waypoint was reached.
+    pub last_reached: bool,
+    /// Largest distance of the load CG from the polyline start -> waypoints, m.
+    pub max_cross_track_m: f64,
+    /// Its root mean square over the steps, m.
+    pub rms_cross_track_m: f64,
+    /// The supervisor's latest broadcast: time (s), speed (m/s), direction (deg).
+    pub last_broadcast: Option<[f64; 3]>,
+    #[serde(skip)]
+    polyline: Vec<DVec2>,
+    #[serde(skip)]
+    logged: Option<(f64, f64)>,
+    #[serde(skip)]
+    sum_squares: f64,
+    #[serde(skip)]
+    samples: u64,
+}
+
+/// What the timeline's telemetry keeps.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TimelineMetrics {
+    /// One entry per event that took effect, in order.
+    pub events: Vec<EventMetrics>,
+    /// The supervisor's, if the scene has one.
+    pub supervisor: Option<SupervisorMetrics>,
+}
+
+impl TimelineMetrics {
+    /// The event metrics with the windows still open closed at the last observed step.
+    pub fn finished(&self, dt: f64) -> Vec<EventMetrics> {
+        let mut out = self.events.clone();
+        for e in out.iter_mut().filter(|e| e.open) {
+            e.close(dt);
+        }
+        out
+    }
+}
+
+/// Decimals that tell two steps of `dt` (s) apart, for event times.
+fn step_decimals(dt: f64) -> usize {
+    // The fewest decimals that write every multiple of dt exactly (0.0025 s: 4), at most 9.
+    (0..9).find(|&d| ((dt * 10f64.powi(d as i32)).round() - dt * 10f64.powi(d as i32)).abs() < 1e-9).unwrap_or(9)
+}
+
+type EventRobot<'a> = (&'a Robot, &'a RobotKinematics, &'a BoundaryLayers, &'a Actuator);
+
+/// Writes `events.csv`'s rows and updates the metrics after each event.
+pub fn record_events(
+    clock: Res<SimClock>,
+    timeline: Res<Timeline>,
+    command: Res<BroadcastCommand>,
+    mut recorder: ResMut<Recorder>,
+    load: Single<&LoadState, With<Load>>,
+    robots: Query<EventRobot>,
+) {
+    let step = clock.step;
+    let dt = clock.dt;
+    let recorder = &mut *recorder;
+    // Only those applied at this very step: the final observation repeats the last step's
+    // state without applying events, and must not record them again.
+    let applied: Vec<_> = timeline.applied.iter().filter(|a| a.step == step).collect();
+    if !applied.is_empty() {
+        for e in recorder.timeline.events.iter_mut().filter(|e| e.open) {
+            e.close(dt);
+        }
+        for a in &applied {
+            recorder.timeline.events.push(EventMetrics {
+                index: a.index,
+                event: a.event.name(),
+                robot: a.event.robot(),
+                time_s: step as f64 * dt,
+                recovered_at_s: None,
+                max_speed_error_m_s: 0.0,
+                max_lateral_offset_m: 0.0,
+                from_step: step,
+                last_step: step,
+                last_outside: None,
+                open: true,
+            });
+        }
+        if let Some(out) = recorder.output.as_mut() {
+            let t = step as f64 * dt;
+            let d = step_decimals(dt);
+            out.write_events(|w| {
+                for a in &applied {
+                    let robot = a.event.robot().map(|r| r.to_string()).unwrap_or_default();
+                    writeln!(w, "{t:.d$},{},{robot},\"{}\"", a.event.name(), a.event.details().replace('"', "'"))?;
+                }
+                Ok(())
+            });
+        }
+    }
+    if !recorder.timeline.events.iter().any(|e| e.open) {
+        return;
+    }
+    let c = command.0;
+    // A team with no working robot cannot recover: that counts as outside.
+    let working = robots.iter().any(|(.., actuator)| actuator.working());
+    let outside = !working
+        || robots.iter().any(|(robot, truth, layers, actuator)| {
+            let s = true_sliding_variables(robot.kind, truth, &c);
+            actuator.working() && (s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1])
+        });
+    let speed_error = (load.velocity.length() - c.speed).abs();
+    let m = &recorder.metrics;
+    let offset = DVec2::from_angle(c.direction).perp_dot(load.position - m.segment_start).abs();
+    for e in recorder.timeline.events.iter_mut().filter(|e| e.open) {
+        e.last_step = step;
+        if outside {
+            e.last_outside = Some(step);
+        }
+        e.max_speed_error_m_s = e.max_speed_error_m_s.max(speed_error);
+        e.max_lateral_offset_m = e.max_lateral_offset_m.max(offset);
+    }
+}
+
+/// Updates the supervisor's metrics.
+pub fn record_supervisor(
+    clock: Res<SimClock>,
+    mut recorder: ResMut<Recorder>,
+    load: Single<&LoadState, With<Load>>,
+    supervisors: Query<&Supervisor>,
+) {
+    let Ok(s) = supervisors.single() else {
+        return;
+    };
+    let p = load.position;
+    let recorder = &mut *recorder;
+    let m = recorder.timeline.supervisor.get_or_insert_with(|| {
+        let mut polyline = vec![p];
+        polyline.extend(&s.points);
+        SupervisorMetrics {
+            waypoints: s.points.iter().map(|w| [w.x, w.y]).collect(),
+            reached_at_s: vec![None; s.points.len()],
+            polyline,
+            ..SupervisorMetrics::default()
+        }
+    });
+    let d = distance_to_polyline(p, &m.polyline);
+    m.max_cross_track_m = m.max_cross_track_m.max(d);
+    m.sum_squares += d * d;
+    m.samples += 1;
+    m.rms_cross_track_m = (m.sum_squares / m.samples as f64).sqrt();
+    if let Some(next) = m.reached_at_s.iter().position(|r| r.is_none())
+        && (p - s.points[next]).length() <= s.tolerance
+    {
+        m.reached_at_s[next] = Some(clock.time());
+    }
+    m.last_reached = m.reached_at_s.last().is_some_and(|r| r.is_some());
+    m.last_broadcast = s.last.map(|(t, c)| [t, c.speed, crate::sim::telemetry::degrees(c.direction)]);
+    // Its broadcasts in events.csv, when they differ from the one logged last.
+    if let Some((t, c)) = s.last
+        && t == clock.time()
+        && m.logged != Some((c.speed, c.direction))
+    {
+        m.logged = Some((c.speed, c.direction));
+        let d = step_decimals(clock.dt);
+        if let Some(out) = recorder.output.as_mut() {
+            out.write_events(|w| {
+                writeln!(
+                    w,
+                    "{t:.d$},Supervisor,,\"speed {} m/s, direction {} deg\"",
+                    c.speed,
+                    crate::sim::telemetry::degrees(c.direction)
+                )
+            });
+        }
+    }
+}
