@@ -356,7 +356,7 @@ proptest! {
                 let touched = sim.summary().contacts > 0;
                 let light = !touched
                     && (scene.robot_kind() == RobotKind::PointMass
-                        || cotransport::sim::physics::joint_mass_ratio(&scene) <= 2.0);
+                        || cotransport::sim::robot::joint_mass_ratio(&scene) <= 2.0);
                 prop_assert!(!(light && e.reason.contains("kinetic energy")), "{e}\n{text}");
             }
         }

@@ -118,7 +118,7 @@ fn a_moment_ratio_of_39_holds_and_59_does_not() {
     // stopped at step 7 at 240.
     let base = small_bodied_pheenos();
     let scene = cotransport::run::sweep::apply(&base, "robots", 160.0).unwrap();
-    let ratio = cotransport::sim::physics::joint_mass_ratio(&scene);
+    let ratio = cotransport::sim::robot::joint_mass_ratio(&scene);
     assert!((ratio - 39.3).abs() < 0.1 && cotransport::sim::physics::joint_pgs_iterations(ratio) == 64, "{ratio}");
     let mut sim = Simulation::new(&scene);
     let (gap, err) = run(&mut sim, 2_000);

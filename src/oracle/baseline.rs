@@ -408,7 +408,7 @@ impl BareDiffDrive {
                     dt: scene.sim.dt as f32,
                     num_solver_iterations: 4,
                     num_internal_pgs_iterations: crate::sim::physics::joint_pgs_iterations(
-                        crate::sim::physics::joint_mass_ratio(scene),
+                        crate::sim::robot::joint_mass_ratio(scene),
                     ),
                     ..Default::default()
                 },

@@ -1,7 +1,7 @@
 //! Building an App from a scene and stepping it: the one place where the plugins are put
 //! together, used alike by the CLI, the tests and the benchmarks.
 
-use crate::CotransportPlugins;
+use super::plugins::CotransportPlugins;
 use crate::scene::{ActiveScene, Scene};
 use crate::sim::physics::{Load, LoadState, SimFailure};
 use crate::sim::schedule::{SimClock, SimStep, StepMode, StepPart};
@@ -159,7 +159,10 @@ impl Simulation {
 
     /// A simulation that streams its rows under `dir` (created if needed).
     pub fn with_output(scene: &Scene, dir: &Path) -> Result<Simulation, OutputError> {
-        let output = OutputDir::create(dir, &crate::sim::telemetry::robots_header(scene))?;
+        let output = OutputDir::create(
+            dir,
+            &crate::sim::telemetry::robots_header(scene.robot_kind(), scene.controller.law().state_columns()),
+        )?;
         Ok(Simulation::from_app(build_app(scene, Some(output)), scene))
     }
 

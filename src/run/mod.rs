@@ -4,5 +4,6 @@
 
 pub mod app;
 pub mod compare;
+pub mod plugins;
 pub mod sweep;
 pub mod trials;

@@ -8,17 +8,15 @@
 //! are in degrees where the field name ends in `_deg`).
 
 pub mod generate;
-mod mass;
-mod shape;
 mod spawn;
 mod validate;
 
-pub use crate::sim::control::leader_follower::Role;
+// The domains' own spec types, gathered here under the names a scene file's reader knows.
 pub use crate::sim::control::registry::{CompareSpec, ControllerSpec};
-pub use mass::TeamMass;
-pub use shape::{Polygon, ShapeProperties};
+pub use crate::sim::physics::{LoadSpec, Polygon, PoseSpec, ShapeProperties, ShapeSpec};
+pub use crate::sim::robot::{DiffDriveSpec, RobotKind, RobotSpec, Role, Team, TeamMass};
+pub use crate::sim::spec::{FieldError, ranges};
 pub use spawn::{ActiveScene, SceneEntity, ScenePlugin, active_scene, spawn_scene};
-pub use validate::{FieldError, ranges};
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -122,163 +120,6 @@ pub struct TargetSpec {
     pub direction_deg: f64,
 }
 
-/// The payload: a rigid body held above the ground (no friction).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LoadSpec {
-    /// Outline in the load frame B, whose origin is the load's centre of gravity.
-    pub shape: ShapeSpec,
-    /// Mass `m_o`, kg.
-    pub mass: f64,
-    /// Moment of inertia about the CG `I_o`, kg m². When omitted, that of a uniform
-    /// plate of the shape (which then must have its centroid at the origin).
-    #[serde(default)]
-    pub inertia: Option<f64>,
-    /// Initial pose of the load frame in the world.
-    #[serde(default)]
-    pub pose: PoseSpec,
-    /// Viscous drag: a force `-linear v` at the load's CG (N s/m) and a torque `-angular w`
-    /// (N m s). Omitted: none (the paper's load is held above the ground).
-    #[serde(default)]
-    pub drag: Option<crate::sim::physics::LoadDrag>,
-}
-
-/// An outline in the load frame, m.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub enum ShapeSpec {
-    /// A simple polygon, vertices in order (either winding), m.
-    Polygon(Vec<(f64, f64)>),
-    /// A rectangle centred on the origin: full width along x and height along y, m.
-    Box(f64, f64),
-    /// A disc centred on the origin: radius, m.
-    Circle(f64),
-}
-
-/// A planar pose.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PoseSpec {
-    /// m
-    #[serde(default)]
-    pub x: f64,
-    /// m
-    #[serde(default)]
-    pub y: f64,
-    /// Orientation, degrees counter-clockwise.
-    #[serde(default)]
-    pub theta_deg: f64,
-}
-
-/// One robot of the team.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RobotSpec {
-    /// What kind of robot this is.
-    pub kind: RobotKind,
-    /// Where it grasps the load: its attachment point `r_i^B` in the load frame, m.
-    pub attach: (f64, f64),
-    /// Mass `m_i`, kg.
-    pub mass: f64,
-    /// `PointMass` only (required): largest force it can apply, N (the command's norm is
-    /// clamped to it).
-    #[serde(default)]
-    pub max_force: Option<f64>,
-    /// `DiffDrive` only: initial heading, degrees counter-clockwise from the world x axis
-    /// (default: the load's orientation).
-    #[serde(default)]
-    pub heading_deg: Option<f64>,
-    /// `DiffDrive` only: its wheels, body and arm (default: a Pheeno, see [`DiffDriveSpec`]).
-    #[serde(default)]
-    pub drive: Option<DiffDriveSpec>,
-    /// Its role in a `LeaderFollower` team (default `Leader`; other laws ignore it).
-    #[serde(default)]
-    pub role: Role,
-    /// `PointMass` only: the radius of its body, a disc at its attachment point that collides
-    /// with the arena and the other robots, m (default none: a point, as in the paper). A
-    /// `DiffDrive` robot is always a disc of its `drive.body_radius`.
-    #[serde(default)]
-    pub radius: Option<f64>,
-}
-
-impl RobotSpec {
-    /// The largest force of a point-mass robot, N (validation requires it of every
-    /// point-mass robot; 0 for a robot without one: it cannot push).
-    pub fn max_force_n(&self) -> f64 {
-        self.max_force.unwrap_or(0.0)
-    }
-}
-
-/// The robot kinds.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum RobotKind {
-    /// A point mass rigidly attached to the load (paper Sec. III), applying a planar force
-    /// at its attachment point.
-    PointMass,
-    /// A differential-drive robot with an arm (the paper's Pheeno, Sec. VI-B): its own body
-    /// on two driven wheels, holding the load with a gripper at the end of an arm that yaws
-    /// about the robot's centre.
-    DiffDrive,
-}
-
-impl RobotKind {
-    /// The name used in scene files and outputs.
-    pub fn name(self) -> &'static str {
-        match self {
-            RobotKind::PointMass => "PointMass",
-            RobotKind::DiffDrive => "DiffDrive",
-        }
-    }
-}
-
-/// A differential-drive robot's wheels, body and arm. Every field has a default, those of a
-/// Pheeno-sized robot: its 12.7 cm round body, 3.2 cm wheels about 10 cm apart and a
-/// gripper about 10 cm ahead of its centre follow the Pheeno's published size (Wilson et
-/// al., "Pheeno, a versatile swarm robotic research and education platform", IEEE RA-L
-/// 2016); the wheel inertia, damping, motor torque and tyre friction are assumptions of this
-/// project, chosen to give a wheel time constant near 0.1 s, a top speed near 0.3 m/s and a
-/// motor too weak to spin its wheels on the ground.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DiffDriveSpec {
-    /// Radius of the round body, m.
-    pub body_radius: f64,
-    /// Yaw inertia of the body about its centre, kg m² (default: a uniform disc, `m R^2 / 2`).
-    pub inertia: Option<f64>,
-    /// Wheel radius `r`, m.
-    pub wheel_radius: f64,
-    /// Distance between the wheels' contact points `L`, m.
-    pub track_width: f64,
-    /// Inertia of one wheel with its gearing, seen at the wheel `I_w`, kg m².
-    pub wheel_inertia: f64,
-    /// Viscous damping of one wheel `K`, N m s/rad.
-    pub damping: f64,
-    /// Largest motor torque on one wheel, N m.
-    pub max_torque: f64,
-    /// Tyre friction coefficient `mu`.
-    pub friction: f64,
-    /// Distance from the robot's centre to its gripper, m.
-    pub arm_length: f64,
-    /// Whether the arm yaws freely about the robot's centre (`false`: a rigid, no-yaw arm).
-    pub arm_yaw: bool,
-}
-
-impl Default for DiffDriveSpec {
-    fn default() -> Self {
-        DiffDriveSpec {
-            body_radius: 0.0635,
-            inertia: None,
-            wheel_radius: 0.016,
-            track_width: 0.1,
-            wheel_inertia: 2e-6,
-            damping: 5e-4,
-            max_torque: 0.01,
-            friction: 0.8,
-            arm_length: 0.1,
-            arm_yaw: true,
-        }
-    }
-}
-
 /// Why a scene could not be used. Its `Display` is one line per problem.
 #[derive(Debug)]
 pub enum SceneError {
@@ -311,6 +152,23 @@ impl fmt::Display for SceneError {
 }
 
 impl std::error::Error for SceneError {}
+
+impl<'a> From<&'a Scene> for crate::sim::control::registry::LawContext<'a> {
+    fn from(scene: &'a Scene) -> Self {
+        crate::sim::control::registry::LawContext {
+            team: scene.team(),
+            target_speed: scene.target.speed,
+            own: &scene.controller,
+            compare: scene.compare.as_ref(),
+        }
+    }
+}
+
+impl<'a> From<&'a Scene> for Team<'a> {
+    fn from(scene: &'a Scene) -> Team<'a> {
+        scene.team()
+    }
+}
 
 impl Scene {
     /// Parses and validates a scene from RON text; `path` names it in errors.
@@ -390,23 +248,24 @@ impl Scene {
         ((self.sim.record_interval / self.sim.dt).round() as u64).max(1)
     }
 
-    /// The load's outline as a polygon in the load frame (circles are given 64 sides for
-    /// drawing and collision; their mass properties stay those of the exact disc).
+    /// The load's outline as a polygon in the load frame (see [`LoadSpec::polygon`]).
     pub fn load_polygon(&self) -> Polygon {
-        Polygon::from_shape(&self.load.shape)
+        self.load.polygon()
     }
 
-    /// The load's moment of inertia about its CG, kg m²: the given one, or that of a
-    /// uniform plate of its shape.
+    /// The load's moment of inertia about its CG, kg m² (see [`LoadSpec::inertia`]).
     pub fn load_inertia(&self) -> f64 {
-        self.load.inertia.unwrap_or_else(|| {
-            ShapeProperties::of(&self.load.shape).polar_moment_about_centroid_per_kg * self.load.mass
-        })
+        self.load.inertia()
+    }
+
+    /// The team on its load, as the domains read it.
+    pub fn team(&self) -> Team<'_> {
+        Team { load: &self.load, robots: &self.robots }
     }
 
     /// The team's kind (validation makes every robot the same kind).
     pub fn robot_kind(&self) -> RobotKind {
-        self.robots.first().map(|r| r.kind).unwrap_or(RobotKind::PointMass)
+        self.team().kind()
     }
 
     /// Whether a run of the scene draws random numbers (so that runs with other seeds

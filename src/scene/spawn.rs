@@ -5,6 +5,7 @@ use super::{RobotKind, Scene, ShapeSpec, TeamMass};
 use crate::sim::control::heading_speed::MotorServo;
 use crate::sim::control::{BroadcastCommand, ControlLaw, ForceCommand, ForceLimit, SlidingVariables, TransportTarget};
 use crate::sim::events::{CarriedMass, Timeline};
+pub use crate::sim::experiment::SceneEntity;
 use crate::sim::physics::energy::{BodyMass, EnergyProbe};
 use crate::sim::physics::{ExternalDisturbance, Load, LoadFrame, LoadState, LoadWrench, WorldOrigin};
 use crate::sim::robot::{
@@ -30,10 +31,6 @@ pub struct ActiveScene(pub Scene);
 pub fn active_scene(app: &App) -> Option<&Scene> {
     app.world().get_resource::<ActiveScene>().map(|s| &s.0)
 }
-
-/// Marks every entity a scene spawned (to despawn them on reset).
-#[derive(Component, Debug, Clone, Copy, Default)]
-pub struct SceneEntity;
 
 /// Spawns the [`ActiveScene`] at start-up.
 pub struct ScenePlugin;
@@ -162,7 +159,7 @@ fn spawn_point_mass_team(
             (ForceCommand::default(), SlidingVariables::default(), Actuator::default()),
             crate::sim::arena::SceneName(format!("robots[{index}]")),
         ));
-        crate::sim::radio::equip(&mut robot, scene, index);
+        crate::sim::radio::equip(&mut robot, &radio_setup(scene), index);
         law.equip(&mut robot, spec);
         if let Some(radius) = spec.radius {
             // Its disc: a collider of the load's compound body (a child of the load entity)
@@ -251,7 +248,7 @@ fn spawn_diff_drive_team(
         if let Some(sensors) = sensors {
             robot.insert(sensors);
         }
-        crate::sim::radio::equip(&mut robot, scene, index);
+        crate::sim::radio::equip(&mut robot, &radio_setup(scene), index);
         law.equip(&mut robot, spec);
     }
 }
@@ -270,4 +267,16 @@ fn load_collider(scene: &Scene, offset: DVec2) -> Collider {
         let edges: Vec<[u32; 2]> = (0..n).map(|i| [i, (i + 1) % n]).collect();
         Collider::convex_decomposition(&vertices, &edges)
     })
+}
+
+/// The bearing and radio parts of a scene's robots are made from.
+fn radio_setup(scene: &Scene) -> crate::sim::radio::RadioSetup<'_> {
+    crate::sim::radio::RadioSetup {
+        bearing: scene.bearing.as_ref(),
+        radio: scene.radio.as_ref(),
+        consensus: scene.consensus,
+        seed: scene.sim.seed,
+        dt: scene.sim.dt,
+        phi: scene.direction_rad(),
+    }
 }

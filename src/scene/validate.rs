@@ -2,7 +2,7 @@
 //! reports every problem, each naming its field path and the offending value.
 
 use super::{ControllerSpec, Polygon, RobotKind, Role, Scene, ShapeProperties, ShapeSpec};
-use std::fmt;
+pub use crate::sim::spec::{Check, FieldError, ranges, round_sig};
 
 /// How far outside the load's outline an attachment point may lie and still count as on
 /// it, m (1 mm: a grasp on the edge, given with a few digits).
@@ -12,138 +12,12 @@ pub const ATTACH_TOLERANCE_M: f64 = 1e-3;
 /// from it, m.
 pub const CENTROID_TOLERANCE_M: f64 = 1e-6;
 
-/// One problem in a scene: the field's path (`robots[3].mass`) and what is wrong.
-#[derive(Clone, Debug, PartialEq)]
-pub struct FieldError {
-    /// Path of the field, as written in the file: `load.shape`, `robots[3].mass`.
-    pub path: String,
-    /// What is wrong, with the value found.
-    pub message: String,
-}
-
-impl fmt::Display for FieldError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.path, self.message)
-    }
-}
-
-/// The accepted range of every value that reaches rapier (f32), parry or a control law: each
-/// wide enough for any physical experiment and narrow enough that the products the
-/// simulation forms stay finite in f32 (rapier) and meaningful (a heading of 1e308 degrees
-/// is not a heading). `(lowest, highest, unit)`; the README's scene section lists them.
-pub mod ranges {
-    /// `sim.dt`, s.
-    pub const DT: (f64, f64, &str) = (1e-6, 0.1, "s");
-    /// `sim.duration`, s.
-    pub const DURATION: (f64, f64, &str) = (1e-6, 1e7, "s");
-    /// Steps a run may take (`duration / dt`).
-    pub const MAX_STEPS: f64 = 1e11;
-    /// `sim.world_radius`, m.
-    pub const WORLD_RADIUS: (f64, f64, &str) = (1e-3, 1e7, "m");
-    /// Speeds (`target.speed`), m/s.
-    pub const SPEED: (f64, f64, &str) = (0.0, 100.0, "m/s");
-    /// Angles in degrees (directions, headings, orientations): ten turns either way.
-    pub const ANGLE_DEG: (f64, f64, &str) = (-3600.0, 3600.0, "deg");
-    /// Positions (`load.pose`), m.
-    pub const POSITION: (f64, f64, &str) = (-1e6, 1e6, "m");
-    /// Sizes of the load's outline (radius, sides), m; its coordinates lie within +- the top.
-    pub const SHAPE: (f64, f64, &str) = (1e-3, 1e3, "m");
-    /// Masses (load and robots), kg.
-    pub const MASS: (f64, f64, &str) = (1e-6, 1e6, "kg");
-    /// Moments of inertia, kg m².
-    pub const INERTIA: (f64, f64, &str) = (1e-12, 1e12, "kg m^2");
-    /// Forces (`max_force`), N, and the point-mass gains `k1`, `k2`, N.
-    pub const FORCE: (f64, f64, &str) = (1e-9, 1e6, "N");
-    /// Boundary layers of speeds, m/s.
-    pub const LAYER_SPEED: (f64, f64, &str) = (1e-9, 1e3, "m/s");
-    /// Boundary layer of a heading, rad.
-    pub const LAYER_ANGLE: (f64, f64, &str) = (1e-9, 10.0, "rad");
-    /// Differential-drive gains (torques N m, or accelerations m/s²) and limits.
-    pub const DRIVE_GAIN: (f64, f64, &str) = (1e-9, 1e4, "N m (or m/s^2)");
-    /// A robot's body, wheel and track sizes, m.
-    pub const ROBOT_SIZE: (f64, f64, &str) = (1e-3, 10.0, "m");
-    /// Arm length, m.
-    pub const ARM: (f64, f64, &str) = (0.0, 100.0, "m");
-    /// A wheel's inertia, kg m².
-    pub const WHEEL_INERTIA: (f64, f64, &str) = (1e-12, 1e3, "kg m^2");
-    /// A wheel's damping, N m s/rad.
-    pub const DAMPING: (f64, f64, &str) = (1e-9, 1e3, "N m s/rad");
-    /// Motor torque, N m.
-    pub const TORQUE: (f64, f64, &str) = (1e-9, 1e4, "N m");
-    /// Tyre friction coefficient.
-    pub const FRICTION: (f64, f64, &str) = (1e-3, 10.0, "");
-    /// Robots in a team.
-    pub const MAX_ROBOTS: usize = 100_000;
-    /// Vertices of a polygon.
-    pub const MAX_VERTICES: usize = 10_000;
-    /// Encoder counts per revolution.
-    pub const COUNTS: (f64, f64, &str) = (1.0, 1e9, "counts");
-    /// Compass errors (noise, bias, disturbance), deg.
-    pub const COMPASS_DEG: (f64, f64, &str) = (0.0, 180.0, "deg");
-    /// Compass random walk, deg per sqrt(s).
-    pub const WALK: (f64, f64, &str) = (0.0, 1e3, "deg/sqrt(s)");
-    /// Accelerometer errors, m/s².
-    pub const ACCEL: (f64, f64, &str) = (0.0, 1e4, "m/s^2");
-    /// Time constants and periods, s.
-    pub const TIME: (f64, f64, &str) = (1e-4, 1e7, "s");
-}
-
-struct Check(Vec<FieldError>);
-
-type Range = (f64, f64, &'static str);
-
-/// A number as a message shows it: scientific when huge or tiny (`1e308`, `1e-9`).
-fn num(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && (v.abs() >= 1e6 || v.abs() < 1e-4) { format!("{v:e}") } else { format!("{v}") }
-}
-
-fn with_unit(v: f64, unit: &str) -> String {
-    if unit.is_empty() { num(v) } else { format!("{} {unit}", num(v)) }
-}
-
-impl Check {
-    fn fail(&mut self, path: impl Into<String>, message: impl Into<String>) {
-        self.0.push(FieldError { path: path.into(), message: message.into() });
-    }
-    fn positive(&mut self, path: impl Into<String>, v: f64) {
-        if !(v.is_finite() && v > 0.0) {
-            self.fail(path, format!("must be > 0, got {v}"));
-        }
-    }
-    /// Within `range` (non-finite values and those outside are errors).
-    fn within(&mut self, path: impl Into<String>, v: f64, (lo, hi, unit): Range) {
-        if !v.is_finite() {
-            self.fail(path, format!("must be a finite number, got {v}"));
-        } else if v < lo || v > hi {
-            self.fail(path, format!("must be between {} and {}, got {}", num(lo), with_unit(hi, unit), num(v)));
-        }
-    }
-    /// `> 0` and within `range` (its lower end the smallest meaningful value).
-    fn positive_within(&mut self, path: impl Into<String>, v: f64, range: Range) {
-        let path = path.into();
-        if !(v.is_finite() && v > 0.0) {
-            self.fail(path, format!("must be > 0, got {v}"));
-        } else {
-            self.within(path, v, range);
-        }
-    }
-    /// `>= 0` and within `range`.
-    fn non_negative_within(&mut self, path: impl Into<String>, v: f64, range: Range) {
-        let path = path.into();
-        if !(v.is_finite() && v >= 0.0) {
-            self.fail(path, format!("must be >= 0, got {v}"));
-        } else {
-            self.within(path, v, range);
-        }
-    }
-}
-
 /// Every problem of the scene (empty when it is valid) for a run of its `sim.duration`, or
 /// of `steps` steps (`--steps`: its events may then fall after the run's end, which does not
 /// apply them and says so).
 pub fn validate(scene: &Scene, steps: Option<u64>) -> Vec<FieldError> {
     use ranges::*;
-    let mut c = Check(Vec::new());
+    let mut c = Check::default();
     // The name is printed in messages and file names: one line of text.
     if scene.name.is_empty() || scene.name.chars().any(|ch| ch.is_control()) || scene.name.len() > 200 {
         c.fail("name", format!("must be one line of 1 to 200 characters, got {:?}", scene.name));
@@ -298,7 +172,7 @@ pub fn validate(scene: &Scene, steps: Option<u64>) -> Vec<FieldError> {
         if sensors.noise && hz.is_finite() && hz > 0.0 && s.dt.is_finite() && s.dt > 0.0 {
             // The encoders are read every whole number of steps: a rate between two would
             // silently run at another one (and the motor servo is tuned to the rate).
-            let steps = crate::sim::sensors::noise::encoder_steps(hz, s.dt);
+            let steps = crate::sim::spec::period_steps(hz, s.dt);
             if steps < 1.0 - 1e-9 {
                 c.fail(
                     "sensors.encoder_hz",
@@ -524,17 +398,6 @@ fn validate_arena(c: &mut Check, scene: &Scene, outline: Option<&Polygon>) {
     }
 }
 
-/// A period in whole steps: `hz` must give `1 / (hz dt)` within 1e-6 of a whole number >= 1.
-fn whole_steps(c: &mut Check, path: &str, hz: f64, dt: f64) {
-    c.positive_within(path, hz, (1e-6, 1e6, "Hz"));
-    if hz.is_finite() && hz > 0.0 && dt.is_finite() && dt > 0.0 {
-        let steps = 1.0 / (hz * dt);
-        if steps < 1.0 - 1e-9 || (steps - steps.round()).abs() > 1e-6 * steps {
-            c.fail(path, format!("must make its period a whole number (at least 1) of sim.dt = {dt} s steps, got {hz} Hz ({steps:.3} steps)"));
-        }
-    }
-}
-
 /// The bearing sensors, the radio and the consensus.
 fn validate_radio(c: &mut Check, scene: &Scene) {
     use ranges::*;
@@ -544,7 +407,7 @@ fn validate_radio(c: &mut Check, scene: &Scene) {
         c.non_negative_within("bearing.bias_deg", b.bias_deg, COMPASS_DEG);
         c.non_negative_within("bearing.noise_deg", b.noise_deg, COMPASS_DEG);
         if let Some(hz) = b.hz {
-            whole_steps(c, "bearing.hz", hz, dt);
+            c.whole_steps("bearing.hz", hz, dt);
         }
         if matches!(scene.controller, ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. }) {
             c.fail(
@@ -563,7 +426,7 @@ fn validate_radio(c: &mut Check, scene: &Scene) {
         _ => {}
     }
     if let Some(r) = &scene.radio {
-        whole_steps(c, "radio.rate_hz", r.rate_hz, dt);
+        c.whole_steps("radio.rate_hz", r.rate_hz, dt);
         c.within("radio.loss", r.loss, (0.0, 0.99, ""));
         if r.delay_steps > 1_000_000 {
             c.fail("radio.delay_steps", format!("at most 1000000, got {}", r.delay_steps));
@@ -625,7 +488,7 @@ fn validate_controller(c: &mut Check, scene: &Scene, path: &str, spec: &Controll
             Bound::Within(lo, hi) => c.within(at, p.value, (lo, hi, p.unit)),
         }
     }
-    for (p, message) in law.check(scene) {
+    for (p, message) in law.check(scene.team()) {
         c.fail(format!("{path}.{p}"), message);
     }
     if law.kind() != kind && !scene.robots.is_empty() {
@@ -763,7 +626,7 @@ fn validate_timeline(c: &mut Check, scene: &Scene, outline: Option<&Polygon>, st
         if !(rate_hz.is_finite() && *rate_hz > 0.0) {
             c.fail("supervisor.rate_hz", format!("must be > 0, got {rate_hz}"));
         } else if dt.is_finite() && dt > 0.0 {
-            let steps = crate::sim::supervisor::period_steps(*rate_hz, dt);
+            let steps = crate::sim::spec::period_steps(*rate_hz, dt);
             if steps < 1.0 - 1e-9 || (steps - steps.round()).abs() > 1e-6 * steps {
                 c.fail(
                     "supervisor.rate_hz",
@@ -868,10 +731,4 @@ fn polygon_quality(c: &mut Check, v: &[(f64, f64)]) {
     } else if p.self_intersects() {
         c.fail("load.shape", "polygon edges cross each other (it must be simple)");
     }
-}
-
-/// A value to 6 significant digits, for suggestions in messages.
-fn round_sig(v: f64) -> f64 {
-    let scale = 10f64.powi(5 - v.abs().log10().floor() as i32);
-    (v * scale).round() / scale
 }

@@ -3,15 +3,17 @@
 //! load's body) are the ground; `robot` (the kinds and their actuators), `sensors`, `control`
 //! (the laws) stand on them; `events`, `supervisor`, `radio` and `arena` act on the team from
 //! outside; `telemetry` records it all. A domain imports only the ones below it, and none
-//! imports the scene files that describe an experiment (`crate::scene` gathers and spawns).
+//! imports the scene files that describe an experiment (the scene module gathers and spawns).
 
 pub mod arena;
 pub mod control;
 pub mod events;
+pub mod experiment;
 pub mod physics;
 pub mod radio;
 pub mod robot;
 pub mod schedule;
 pub mod sensors;
+pub mod spec;
 pub mod supervisor;
 pub mod telemetry;

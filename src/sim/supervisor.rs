@@ -53,12 +53,6 @@ impl SupervisorSpec {
     }
 }
 
-/// Steps between two looks at `rate_hz` with step `dt` (s); validation requires a whole
-/// number.
-pub fn period_steps(rate_hz: f64, dt: f64) -> f64 {
-    1.0 / (rate_hz * dt)
-}
-
 /// The supervisor: its waypoints, where it is on them, and the positions it has seen.
 #[derive(Component, Debug, Clone, PartialEq)]
 pub struct Supervisor {
@@ -88,7 +82,7 @@ impl Supervisor {
             points: points.iter().map(|&(x, y)| DVec2::new(x, y)).collect(),
             speed: *speed,
             tolerance: *tolerance,
-            every: period_steps(*rate_hz, dt).round().max(1.0) as u64,
+            every: crate::sim::spec::whole_period_steps(*rate_hz, dt),
             latency: (latency_s / dt).round() as u64,
             current: 0,
             seen: VecDeque::new(),
@@ -113,12 +107,22 @@ impl Supervisor {
     }
 }
 
-/// Runs the supervisor in [`SimSystems::Supervise`].
-pub struct SupervisorPlugin;
+/// Runs the supervisor in [`SimSystems::Supervise`] (`enabled: false` for an experiment
+/// without one: a system costs a step a few hundred instructions even with nothing to do).
+pub struct SupervisorPlugin {
+    /// Whether to schedule it.
+    pub enabled: bool,
+}
+
+impl Default for SupervisorPlugin {
+    fn default() -> Self {
+        SupervisorPlugin { enabled: true }
+    }
+}
 
 impl Plugin for SupervisorPlugin {
     fn build(&self, app: &mut App) {
-        if crate::scene::active_scene(app).is_some_and(|s| s.supervisor.is_none()) {
+        if !self.enabled {
             return;
         }
         app.add_systems(SimStep, supervise.in_set(SimSystems::Supervise));

@@ -2,7 +2,7 @@
 //! target direction, the load's outline and heading, each robot's force arrow, the trails,
 //! and a push on the load.
 
-use super::window::{Drag, Host, VizState, WorldCamera};
+use super::state::{Drag, Host, VizState, WorldCamera};
 use crate::sim::control::{ForceCommand, ForceLimit};
 use crate::sim::robot::{Actuator, Attachment, DiffDrive, Robot, RobotKinematics, WheelTorques};
 use bevy::math::DVec2;
@@ -230,6 +230,6 @@ pub fn draw_world(
             .single(world)
             .map(|d| d.force)
             .unwrap_or_default();
-        gizmos.arrow_2d(p.as_vec2(), (p + d / super::window::PUSH_N_PER_M).as_vec2(), PUSH);
+        gizmos.arrow_2d(p.as_vec2(), (p + d / super::state::PUSH_N_PER_M).as_vec2(), PUSH);
     }
 }

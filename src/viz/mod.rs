@@ -13,10 +13,14 @@ mod draw;
 #[cfg(feature = "window")]
 mod panel;
 #[cfg(feature = "window")]
+mod state;
+#[cfg(feature = "window")]
 mod window;
 
 #[cfg(feature = "window")]
-pub use window::{SmokeTest, WindowOptions, run_window};
+pub use state::{SmokeTest, WindowOptions};
+#[cfg(feature = "window")]
+pub use window::run_window;
 
 /// Whether a display is available for a window (an X11 or Wayland session).
 pub fn display_available() -> bool {

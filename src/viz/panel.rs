@@ -2,7 +2,7 @@
 //! actuators, live plots, saving, and the frame time and real-time factor.
 
 use super::draw::Palette;
-use super::window::{Host, VizState, WorldCamera};
+use super::state::{Host, VizState, WorldCamera};
 use crate::scene::ControllerSpec;
 use crate::sim::robot::{Actuator, ActuatorState, Robot};
 use crate::sim::sensors::NoisySensors;
@@ -166,7 +166,7 @@ fn contents(ui: &mut egui::Ui, host: &mut super::host::SimHost, state: &mut VizS
 /// Returns the law picked, if another was (the window restarts the run with it).
 pub(super) fn broadcast_editor(
     ui: &mut egui::Ui,
-    b: &mut super::window::Broadcast,
+    b: &mut super::state::Broadcast,
     scene: &crate::scene::Scene,
 ) -> Option<ControllerSpec> {
     use crate::sim::control::Bound;
@@ -353,7 +353,7 @@ fn plots(ui: &mut egui::Ui, host: &super::host::SimHost, state: &VizState, palet
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::viz::window::Broadcast;
+    use crate::viz::state::Broadcast;
 
     #[test]
     fn the_editor_shows_the_scenes_values_as_they_are() {

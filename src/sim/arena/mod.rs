@@ -30,14 +30,12 @@
 //! (`crate::sim::physics`), about a centimetre over 120 s; arena runs are not matched to the exact
 //! reference.
 
-use crate::sim::physics::WorldOrigin;
-use crate::sim::schedule::SimClock;
-use crate::sim::telemetry::Recorder;
+use crate::sim::physics::{PhysicsSystems, WorldAnchor, WorldOrigin};
+use crate::sim::schedule::SimStep;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 use bevy_rapier2d::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::io::Write;
 
 /// `arena: (...)`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -256,10 +254,6 @@ pub const ROBOT_GROUP: Group = Group::GROUP_2;
 /// The world's (walls and obstacles).
 pub const WORLD_GROUP: Group = Group::GROUP_3;
 
-/// Marks the arena's fixed bodies (their position in the world, m).
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
-pub struct WorldAnchor(pub DVec2);
-
 /// Present when something can touch something (an arena, or robots with bodies): the
 /// contacts are then recorded.
 #[derive(Resource, Debug, Clone, Copy, Default)]
@@ -282,6 +276,8 @@ pub struct ContactMetrics {
     touching: Vec<(Entity, Entity)>,
     /// Where they touched at the last step, world frame, m (the window flashes them).
     pub last_points: Vec<DVec2>,
+    /// The pairs touching at the last step.
+    pub rows: Vec<ContactRow>,
 }
 
 /// Header of `contacts.csv` (a pair is in contact when one of its points touches or pushes,
@@ -321,7 +317,7 @@ pub fn spawn_arena(commands: &mut Commands, origin: &WorldOrigin, arena: &ArenaS
         let n = v.len() as u32;
         let edges: Vec<[u32; 2]> = (0..n).map(|i| [i, (i + 1) % n]).collect();
         commands.spawn((
-            (crate::scene::SceneEntity, SceneName("walls".into()), WorldAnchor(DVec2::ZERO)),
+            (crate::sim::experiment::SceneEntity, SceneName("walls".into()), WorldAnchor(DVec2::ZERO)),
             (RigidBody::Fixed, at(DVec2::ZERO), Collider::polyline(v, Some(edges)), groups, material),
         ));
     }
@@ -342,22 +338,33 @@ pub fn spawn_arena(commands: &mut Commands, origin: &WorldOrigin, arena: &ArenaS
             }
         };
         commands.spawn((
-            (crate::scene::SceneEntity, SceneName(format!("obstacles[{i}]")), WorldAnchor(centre)),
+            (crate::sim::experiment::SceneEntity, SceneName(format!("obstacles[{i}]")), WorldAnchor(centre)),
             (RigidBody::Fixed, at(centre), collider, groups, material),
         ));
     }
 }
 
-/// Records the step's contacts, right after rapier's step: the metrics every step,
-/// `contacts.csv` rows at the record interval (one per touching pair).
-pub fn record_contacts(
+/// One touching pair of the step: the two colliders' entities (rapier's order), its total
+/// normal impulse (N s) and a contact point (world frame, m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactRow {
+    /// The first collider's entity.
+    pub a: Entity,
+    /// The second's.
+    pub b: Entity,
+    /// Normal impulse over the step, N s.
+    pub impulse_n_s: f64,
+    /// A contact point, world frame, m.
+    pub point: DVec2,
+}
+
+/// Reads the step's contacts from rapier, right after its step, into [`ContactMetrics`]: the
+/// metrics and the pairs touching now (telemetry writes `contacts.csv` from them).
+pub fn observe_contacts(
     contacting: Option<Res<Contacting>>,
-    clock: Res<SimClock>,
     origin: Res<WorldOrigin>,
     context: ReadRapierContext,
-    names: Query<&SceneName>,
     mut metrics: ResMut<ContactMetrics>,
-    mut recorder: ResMut<Recorder>,
 ) {
     let (Some(_), Ok(context)) = (contacting, context.single()) else { return };
     let mut touching = Vec::new();
@@ -390,39 +397,20 @@ pub fn record_contacts(
             metrics.contacts += 1;
         }
         touching.push(key);
-        rows.push((a, b, impulse, point.unwrap_or_default()));
+        rows.push(ContactRow { a, b, impulse_n_s: impulse, point: point.unwrap_or_default() });
     }
     metrics.touching = touching;
-    metrics.last_points = rows.iter().map(|r| r.3).collect();
-    // The state after this step is that of t_{k+1}.
-    let step = clock.step + 1;
-    if !step.is_multiple_of(recorder.record_every) || rows.is_empty() {
-        return;
-    }
-    let name = |e: Entity| names.get(e).map(|n| n.0.clone()).unwrap_or_else(|_| "?".into());
-    let t = step as f64 * clock.dt;
-    if let Some(out) = recorder.output.as_mut() {
-        out.write_contacts(|w| {
-            for (a, b, impulse, p) in &rows {
-                // The pair in the order of its names (rapier's order follows its handles).
-                let (mut na, mut nb) = (name(*a), name(*b));
-                if nb < na {
-                    std::mem::swap(&mut na, &mut nb);
-                }
-                writeln!(w, "{t:.6},{na},{nb},{impulse:.9e},{:.6},{:.6}", p.x, p.y)?;
-            }
-            Ok(())
-        });
-    }
+    metrics.last_points = rows.iter().map(|r| r.point).collect();
+    metrics.rows = rows;
 }
 
-/// The arena's state: its contacts (its systems run in the physics plugin, around rapier's
-/// step).
+/// The arena's state: its contacts, read in [`PhysicsSystems::Contacts`], right after
+/// rapier's step.
 pub struct ArenaPlugin;
 
 impl Plugin for ArenaPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<ContactMetrics>();
+        app.init_resource::<ContactMetrics>().add_systems(SimStep, observe_contacts.in_set(PhysicsSystems::Contacts));
     }
 }
 

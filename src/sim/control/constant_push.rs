@@ -2,9 +2,11 @@
 //! whatever it measures. It shows why feedback is needed: on a team whose forces do not act
 //! through the load's CG the load turns, and with it the direction the pushes move it.
 
-use super::registry::{Bound, ControlLaw, LawParam};
-use super::{ForceCommand, ForceLimit, SlidingVariables, TransportTarget};
-use crate::scene::{RobotKind, RobotSpec};
+use super::command::TransportTarget;
+use super::law::{Bound, ControlLaw, LawParam};
+use super::sliding_mode::SlidingVariables;
+use crate::sim::robot::{ForceCommand, ForceLimit};
+use crate::sim::robot::{RobotKind, RobotSpec};
 use crate::sim::schedule::{SimStep, SimSystems};
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
@@ -64,10 +66,10 @@ impl ControlLaw for ConstantPushGains {
         RobotKind::PointMass
     }
     fn band(&self) -> [f64; 2] {
-        super::registry::default_band(RobotKind::PointMass)
+        super::law::default_band(RobotKind::PointMass)
     }
     fn params(&self) -> Vec<LawParam> {
-        use crate::scene::ranges::FORCE;
+        use crate::sim::spec::ranges::FORCE;
         vec![LawParam::new("force", self.force, "N", Bound::NonNegative(0.0, FORCE.1))]
     }
     fn install(&self, app: &mut App) {

@@ -5,12 +5,12 @@
 //! proves its system reads only one robot's own components ([`super::access`]).
 //!
 //! The law's system runs in [`crate::sim::schedule::SimSystems::Control`]; a point-mass law
-//! writes each robot's [`super::ForceCommand`] (world frame, N: the force limit is applied by
-//! the law, as the built-in ones do, e.g. with [`super::clamp_norm`]), a differential-drive
+//! writes each robot's `ForceCommand` (world frame, N: the force limit is applied by
+//! the law, as the built-in ones do, e.g. with `clamp_norm`), a differential-drive
 //! law its [`crate::sim::robot::WheelTorques`] (N m).
 
-use super::registry::{Bound, ControlLaw, LawParam};
-use crate::scene::{RobotKind, RobotSpec, Scene};
+use super::law::{Bound, ControlLaw, LawParam};
+use crate::sim::robot::{RobotKind, RobotSpec, Team};
 use bevy::prelude::*;
 use std::collections::BTreeMap;
 use std::sync::{Arc, OnceLock, RwLock};
@@ -90,8 +90,11 @@ impl ControlLaw for CustomLaw {
     fn kind(&self) -> RobotKind {
         lookup(&self.name).map(|c| c.kind()).unwrap_or(RobotKind::PointMass)
     }
+    fn can_lead(&self) -> bool {
+        false
+    }
     fn band(&self) -> [f64; 2] {
-        super::registry::default_band(self.kind())
+        super::law::default_band(self.kind())
     }
     fn params(&self) -> Vec<LawParam> {
         self.params
@@ -105,7 +108,7 @@ impl ControlLaw for CustomLaw {
             })
             .collect()
     }
-    fn check(&self, _scene: &Scene) -> Vec<(String, String)> {
+    fn check(&self, _team: Team<'_>) -> Vec<(String, String)> {
         match lookup(&self.name) {
             None => {
                 let names = registered_names();

@@ -21,11 +21,12 @@
 //! The robot's heading and speed come from its [`StateEstimate`]: ideal readings, or the
 //! complementary filter over noisy sensors ([`crate::sim::sensors::noise`]).
 
-use super::registry::{Bound, ControlLaw, LawParam};
-use super::{SlidingVariables, TransportTarget, sliding_mode::sat};
-use crate::scene::{RobotKind, RobotSpec};
+use super::command::TransportTarget;
+use super::law::{Bound, ControlLaw, LawParam};
+use super::sliding_mode::{SlidingVariables, sat};
 use crate::sim::physics::wrap_angle;
 use crate::sim::robot::wheels::WheelSpeeds;
+use crate::sim::robot::{RobotKind, RobotSpec};
 use crate::sim::robot::{WheelTorques, diff_drive::DiffDrive};
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
 use crate::sim::sensors::{StateEstimate, WheelEncoders};
@@ -206,7 +207,7 @@ impl ControlLaw for HeadingSpeedGains {
         [self.eps_h, self.eps_v]
     }
     fn params(&self) -> Vec<LawParam> {
-        use crate::scene::ranges::{DRIVE_GAIN, LAYER_ANGLE, LAYER_SPEED};
+        use crate::sim::spec::ranges::{DRIVE_GAIN, LAYER_ANGLE, LAYER_SPEED};
         let gain = Bound::Positive(DRIVE_GAIN.0, DRIVE_GAIN.1);
         let unit = if self.accel_limit.is_some() { "m/s^2" } else { "N m" };
         let mut p = vec![

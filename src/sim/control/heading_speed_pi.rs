@@ -10,11 +10,12 @@
 //! `z_{k+1} = z_k + s_k dt`, except at a step where the unclamped wheel command exceeds the
 //! limit (conditional integration); the command at step `k` uses `z_k`.
 
+use super::command::{LawState, TransportTarget};
 use super::heading_speed::{MotorServo, scale_into, servo_torques, sliding_variables};
+use super::law::{Bound, ControlLaw, LawParam};
 use super::pi::PiIntegral;
-use super::registry::{Bound, ControlLaw, LawParam};
-use super::{LawState, SlidingVariables, TransportTarget};
-use crate::scene::{RobotKind, RobotSpec};
+use super::sliding_mode::SlidingVariables;
+use crate::sim::robot::{RobotKind, RobotSpec};
 use crate::sim::robot::{WheelTorques, diff_drive::DiffDrive};
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
 use crate::sim::sensors::{StateEstimate, WheelEncoders};
@@ -113,7 +114,7 @@ impl ControlLaw for HeadingSpeedPiGains {
         RobotKind::DiffDrive
     }
     fn band(&self) -> [f64; 2] {
-        super::registry::default_band(RobotKind::DiffDrive)
+        super::law::default_band(RobotKind::DiffDrive)
     }
     fn params(&self) -> Vec<LawParam> {
         let p = Bound::Positive(1e-9, 1e6);

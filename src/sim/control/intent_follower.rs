@@ -45,20 +45,21 @@
 //! `LeaderFollower`, with its own runaway (one leader of six: `leader_follower.ron` runs at
 //! twice `v_des`).
 
-use super::registry::{Bound, ControlLaw, ControllerSpec, LawParam};
+use super::command::{LawState, TransportTarget};
+use super::law::{Bound, ControlLaw, LawParam};
+use super::sliding_mode::SlidingVariables;
 use super::sliding_mode::{SlidingModeGains, sliding_mode_force};
-use super::{ForceCommand, ForceLimit, LawState, SlidingVariables, TransportTarget};
-use crate::scene::{RobotKind, RobotSpec, Role, Scene};
+use crate::sim::robot::{ForceCommand, ForceLimit};
+use crate::sim::robot::{RobotKind, RobotSpec, Role, Team};
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 
 /// The intent-inferring team: the leaders' law and the followers' estimator and law.
-#[derive(Debug, Clone, PartialEq)]
 pub struct IntentFollowerGains {
     /// The leaders' law.
-    pub leader: ControllerSpec,
+    pub leader: Box<dyn ControlLaw>,
     /// The followers' estimator and law.
     pub follower: IntentGains,
 }
@@ -165,11 +166,14 @@ impl ControlLaw for IntentFollowerGains {
     fn kind(&self) -> RobotKind {
         RobotKind::PointMass
     }
+    fn can_lead(&self) -> bool {
+        false
+    }
     fn band(&self) -> [f64; 2] {
-        self.leader.law().band()
+        self.leader.band()
     }
     fn params(&self) -> Vec<LawParam> {
-        use crate::scene::ranges::{FORCE, LAYER_SPEED, SPEED};
+        use crate::sim::spec::ranges::{FORCE, LAYER_SPEED, SPEED};
         let f = &self.follower;
         let mut params = vec![
             LawParam::new("k", f.k, "N", Bound::Positive(FORCE.0, FORCE.1)),
@@ -179,15 +183,15 @@ impl ControlLaw for IntentFollowerGains {
             LawParam::new("force", f.force, "N", Bound::NonNegative(0.0, FORCE.1)),
             LawParam::new("v_min", f.v_min, "m/s", Bound::NonNegative(0.0, SPEED.1)),
         ];
-        params.extend(super::leader_follower::leader_params(&self.leader));
+        params.extend(super::leader_follower::leader_params(self.leader.as_ref()));
         params
     }
-    fn check(&self, scene: &Scene) -> Vec<(String, String)> {
-        let mut errors = super::leader_follower::check_leader(&self.leader, scene);
+    fn check(&self, team: Team<'_>) -> Vec<(String, String)> {
+        let mut errors = super::leader_follower::check_leader(self.leader.as_ref(), team);
         // The guard against runaway (module docs): n_f (k / eps)(tau - 1/gamma) < M.
         let f = &self.follower;
-        let followers = scene.robots.iter().filter(|r| r.role == Role::Follower).count() as f64;
-        let mass = scene.load.mass + scene.robots.iter().map(|r| r.mass).sum::<f64>();
+        let followers = team.robots.iter().filter(|r| r.role == Role::Follower).count() as f64;
+        let mass = team.load.mass + team.robots.iter().map(|r| r.mass).sum::<f64>();
         if f.eps > 0.0 && f.gamma > 0.0 && followers > 0.0 {
             let pull = followers * f.k / f.eps * (f.tau - 1.0 / f.gamma);
             if pull >= mass {
@@ -201,22 +205,22 @@ impl ControlLaw for IntentFollowerGains {
                 ));
             }
             // Turning: sum_f (k / eps)(tau - 1/gamma) |r_f - c|^2 < I_c.
-            let team = crate::scene::TeamMass::of(scene);
-            let arms: f64 = scene
+            let masses = team.mass();
+            let arms: f64 = team
                 .robots
                 .iter()
                 .filter(|r| r.role == Role::Follower)
-                .map(|r| (DVec2::new(r.attach.0, r.attach.1) - team.cg).length_squared())
+                .map(|r| (DVec2::new(r.attach.0, r.attach.1) - masses.cg).length_squared())
                 .sum();
             let turn = f.k / f.eps * (f.tau - 1.0 / f.gamma) * arms;
-            if pull < mass && turn >= team.inertia {
+            if pull < mass && turn >= masses.inertia {
                 errors.push((
                     "tau".into(),
                     format!(
                         "{} s lets the followers chase their own turning: sum_f (k / eps)(tau - 1/gamma) |r_f - c|^2 = {turn:.4} kg m^2 >= the team's {:.4} kg m^2; take tau < {:.6} s",
                         f.tau,
-                        team.inertia,
-                        1.0 / f.gamma + team.inertia * f.eps / (f.k * arms)
+                        masses.inertia,
+                        1.0 / f.gamma + masses.inertia * f.eps / (f.k * arms)
                     ),
                 ));
             }
@@ -228,13 +232,13 @@ impl ControlLaw for IntentFollowerGains {
         &["w_speed", "w_direction"]
     }
     fn install(&self, app: &mut App) {
-        self.leader.law().install(app);
+        self.leader.install(app);
         app.add_plugins(IntentFollowerPlugin);
     }
     fn equip(&self, robot: &mut EntityCommands, spec: &RobotSpec) {
         match spec.role {
             Role::Leader => {
-                self.leader.law().equip(robot, spec);
+                self.leader.equip(robot, spec);
                 robot.insert(LawState::default());
             }
             Role::Follower => {
@@ -249,7 +253,7 @@ impl ControlLaw for IntentFollowerGains {
         }
     }
     fn retune(&self, world: &mut World) {
-        self.leader.law().retune(world);
+        self.leader.retune(world);
         for mut g in world.query::<&mut IntentGains>().iter_mut(world) {
             *g = self.follower;
         }

@@ -8,31 +8,19 @@
 //! start the motion and steer; the followers amplify whatever motion they feel. Followers
 //! compute no sliding variables (their `s1`, `s2` stay 0 in `robots.csv`).
 
-use super::registry::{Bound, ControlLaw, ControllerSpec, LawParam};
-use super::{ForceCommand, ForceLimit, TransportTarget};
-use crate::scene::{RobotKind, RobotSpec, Scene};
+use super::command::TransportTarget;
+use super::law::{Bound, ControlLaw, LawParam};
+use crate::sim::robot::{ForceCommand, ForceLimit};
+use crate::sim::robot::{RobotKind, RobotSpec, Role, Team};
 use crate::sim::schedule::{SimStep, SimSystems};
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
-use serde::{Deserialize, Serialize};
-
-/// What a robot is in a leader–follower team (a robot field, `role`, default `Leader`; other
-/// laws ignore it).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Role {
-    /// Knows the command and runs the leaders' law.
-    #[default]
-    Leader,
-    /// Knows nothing of the command; pushes along its own velocity.
-    Follower,
-}
 
 /// The leader–follower law: the leaders' law and the followers' push.
-#[derive(Debug, Clone, PartialEq)]
 pub struct LeaderFollowerGains {
     /// The leaders' law.
-    pub leader: ControllerSpec,
+    pub leader: Box<dyn ControlLaw>,
     /// A follower's push, N.
     pub force: f64,
     /// A follower pushes only when its measured speed exceeds this, m/s.
@@ -82,8 +70,8 @@ pub fn follower_control(mut robots: Query<(&VelocitySensor, &FollowerGains, &For
 
 /// The leaders' law's parameters, their paths under `leader.` (for a law whose leaders run
 /// another law: `LeaderFollower`, `IntentFollower`).
-pub fn leader_params(leader: &ControllerSpec) -> Vec<LawParam> {
-    let mut params = leader.law().params();
+pub fn leader_params(leader: &dyn ControlLaw) -> Vec<LawParam> {
+    let mut params = leader.params();
     for p in &mut params {
         p.path = format!("leader.{}", p.path);
     }
@@ -92,19 +80,16 @@ pub fn leader_params(leader: &ControllerSpec) -> Vec<LawParam> {
 
 /// The rules of a leaders' law: a built-in point-mass law (its own rules too), and at least
 /// one robot with `role: Leader`.
-pub fn check_leader(leader: &ControllerSpec, scene: &Scene) -> Vec<(String, String)> {
+pub fn check_leader(leader: &dyn ControlLaw, team: Team<'_>) -> Vec<(String, String)> {
     let mut errors = Vec::new();
-    if matches!(
-        leader,
-        ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. } | ControllerSpec::Custom { .. }
-    ) {
-        errors.push(("leader".into(), format!("must be a built-in point-mass law, got {}", leader.variant())));
-    } else if leader.law().kind() != RobotKind::PointMass {
-        errors.push(("leader".into(), format!("{} drives DiffDrive robots, not point masses", leader.variant())));
+    if !leader.can_lead() {
+        errors.push(("leader".into(), format!("must be a built-in point-mass law, got {}", leader.name())));
+    } else if leader.kind() != RobotKind::PointMass {
+        errors.push(("leader".into(), format!("{} drives DiffDrive robots, not point masses", leader.name())));
     } else {
-        errors.extend(leader.law().check(scene).into_iter().map(|(p, m)| (format!("leader.{p}"), m)));
+        errors.extend(leader.check(team).into_iter().map(|(p, m)| (format!("leader.{p}"), m)));
     }
-    if !scene.robots.iter().any(|r| r.role == Role::Leader) {
+    if !team.robots.iter().any(|r| r.role == Role::Leader) {
         errors.push(("leader".into(), "no robot has role: Leader (the team would never move)".into()));
     }
     errors
@@ -117,39 +102,45 @@ impl ControlLaw for LeaderFollowerGains {
     fn kind(&self) -> RobotKind {
         RobotKind::PointMass
     }
+    fn can_lead(&self) -> bool {
+        false
+    }
     fn band(&self) -> [f64; 2] {
-        self.leader.law().band()
+        self.leader.band()
     }
     fn params(&self) -> Vec<LawParam> {
-        use crate::scene::ranges::{FORCE, SPEED};
+        use crate::sim::spec::ranges::{FORCE, SPEED};
         let mut params = vec![
             LawParam::new("force", self.force, "N", Bound::NonNegative(0.0, FORCE.1)),
             LawParam::new("v_min", self.v_min, "m/s", Bound::NonNegative(0.0, SPEED.1)),
         ];
-        params.extend(leader_params(&self.leader));
+        params.extend(leader_params(self.leader.as_ref()));
         params
     }
-    fn check(&self, scene: &Scene) -> Vec<(String, String)> {
-        check_leader(&self.leader, scene)
+    fn check(&self, team: Team<'_>) -> Vec<(String, String)> {
+        check_leader(self.leader.as_ref(), team)
     }
     fn state_columns(&self) -> &'static [&'static str] {
-        self.leader.law().state_columns()
+        self.leader.state_columns()
     }
     fn install(&self, app: &mut App) {
-        self.leader.law().install(app);
+        self.leader.install(app);
         app.add_plugins(FollowerPlugin);
     }
     fn equip(&self, robot: &mut EntityCommands, spec: &RobotSpec) {
         match spec.role {
-            Role::Leader => self.leader.law().equip(robot, spec),
+            Role::Leader => self.leader.equip(robot, spec),
             Role::Follower => {
                 robot.remove::<TransportTarget>();
-                robot.insert((FollowerGains { force: self.force, v_min: self.v_min }, super::LawState::default()));
+                robot.insert((
+                    FollowerGains { force: self.force, v_min: self.v_min },
+                    super::command::LawState::default(),
+                ));
             }
         }
     }
     fn retune(&self, world: &mut World) {
-        self.leader.law().retune(world);
+        self.leader.retune(world);
         for mut g in world.query::<&mut FollowerGains>().iter_mut(world) {
             *g = FollowerGains { force: self.force, v_min: self.v_min };
         }

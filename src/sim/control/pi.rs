@@ -12,9 +12,11 @@
 //! steady speed error is zero where a P law (or the sliding-mode law's boundary layer)
 //! leaves one.
 
-use super::registry::{Bound, ControlLaw, LawParam};
-use super::{ForceCommand, ForceLimit, LawState, SlidingVariables, TransportTarget, clamp_norm, to_world};
-use crate::scene::{RobotKind, RobotSpec};
+use super::command::{LawState, TransportTarget, clamp_norm, to_world};
+use super::law::{Bound, ControlLaw, LawParam};
+use super::sliding_mode::SlidingVariables;
+use crate::sim::robot::{ForceCommand, ForceLimit};
+use crate::sim::robot::{RobotKind, RobotSpec};
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
@@ -126,7 +128,7 @@ impl ControlLaw for PiGains {
         RobotKind::PointMass
     }
     fn band(&self) -> [f64; 2] {
-        super::registry::default_band(RobotKind::PointMass)
+        super::law::default_band(RobotKind::PointMass)
     }
     fn params(&self) -> Vec<LawParam> {
         vec![

@@ -5,9 +5,11 @@
 //! `N` robots give `N kp (v_des - v) = linear v`, so `v = v_des N kp / (N kp + linear)` and the
 //! error is `v_des - v = v_des linear / (N kp + linear)` (while no robot saturates).
 
-use super::registry::{Bound, ControlLaw, LawParam};
-use super::{ForceCommand, ForceLimit, SlidingVariables, TransportTarget, clamp_norm, to_world};
-use crate::scene::{RobotKind, RobotSpec};
+use super::command::{TransportTarget, clamp_norm, to_world};
+use super::law::{Bound, ControlLaw, LawParam};
+use super::sliding_mode::SlidingVariables;
+use crate::sim::robot::{ForceCommand, ForceLimit};
+use crate::sim::robot::{RobotKind, RobotSpec};
 use crate::sim::schedule::{SimStep, SimSystems};
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
@@ -78,7 +80,7 @@ impl ControlLaw for ProportionalGains {
         RobotKind::PointMass
     }
     fn band(&self) -> [f64; 2] {
-        super::registry::default_band(RobotKind::PointMass)
+        super::law::default_band(RobotKind::PointMass)
     }
     fn params(&self) -> Vec<LawParam> {
         vec![LawParam::new("kp", self.kp, "N/(m/s)", Bound::Positive(1e-9, 1e9))]

@@ -15,12 +15,13 @@
 //! A researcher's own law needs no change here: see [`super::custom`].
 
 use super::intent_follower::{IntentFollowerGains, IntentGains};
+pub use super::law::{Bound, CONVERGENCE_BAND, ControlLaw, LawParam, default_band};
 use super::{
     constant_push::ConstantPushGains, custom::CustomLaw, heading_speed::HeadingSpeedGains,
     heading_speed_pi::HeadingSpeedPiGains, leader_follower::LeaderFollowerGains, pi::PiGains,
     proportional::ProportionalGains, sliding_mode::SlidingModeGains,
 };
-use crate::scene::{RobotKind, RobotSpec, Scene};
+use crate::sim::robot::{RobotSpec, Team};
 use bevy::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -134,89 +135,6 @@ pub enum ControllerSpec {
     },
 }
 
-/// How a law's parameter may range (validation, the window's sliders).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Bound {
-    /// `> 0` and within `(lo, hi)`.
-    Positive(f64, f64),
-    /// `>= 0` and within `(lo, hi)`.
-    NonNegative(f64, f64),
-    /// Any finite value within `(lo, hi)`.
-    Within(f64, f64),
-}
-
-/// One number a law declares: what sweeps set, validation checks and the window's panel
-/// shows as a slider.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LawParam {
-    /// Its short name (`kp`): the sweep's `--set kp=...` and the panel's label.
-    pub name: String,
-    /// Its path inside `controller` as the scene writes it (`kp`, `leader.k1`,
-    /// `params.gain`): validation messages say `controller.<path>`.
-    pub path: String,
-    /// Its value, in `unit`.
-    pub value: f64,
-    /// Its unit.
-    pub unit: &'static str,
-    /// Its accepted range.
-    pub bound: Bound,
-}
-
-impl LawParam {
-    /// A parameter at the top of the law's fields.
-    pub fn new(name: &str, value: f64, unit: &'static str, bound: Bound) -> LawParam {
-        LawParam { name: name.into(), path: name.into(), value, unit, bound }
-    }
-}
-
-/// What a law declares about itself: enough for the rest of the program to run it without
-/// knowing it.
-pub trait ControlLaw: Send + Sync {
-    /// The name the scene writes (`PI`).
-    fn name(&self) -> String;
-    /// The robot kind it drives.
-    fn kind(&self) -> RobotKind;
-    /// The names of the two variables it drives to zero, as `robots.csv` heads them and the
-    /// plots label them, with units.
-    fn variables(&self) -> [(&'static str, &'static str); 2] {
-        match self.kind() {
-            RobotKind::PointMass => [("s1", "m/s"), ("s2", "m/s")],
-            RobotKind::DiffDrive => [("s_h", "rad"), ("s_v", "m/s")],
-        }
-    }
-    /// The band around zero within which a robot counts as converged, per variable: the
-    /// boundary layers of a sliding-mode law, [`CONVERGENCE_BAND`] for a law without any.
-    fn band(&self) -> [f64; 2];
-    /// Its numbers, with their ranges.
-    fn params(&self) -> Vec<LawParam>;
-    /// Rules beyond the ranges of its numbers: `(path inside controller, message)`.
-    fn check(&self, _scene: &Scene) -> Vec<(String, String)> {
-        Vec::new()
-    }
-    /// Extra columns of `robots.csv` it fills from [`super::LawState`] (at most two).
-    fn state_columns(&self) -> &'static [&'static str] {
-        &[]
-    }
-    /// Schedules its systems (in [`crate::sim::schedule::SimSystems::Control`]).
-    fn install(&self, app: &mut App);
-    /// Gives a robot the components its system reads (its gains, its state).
-    fn equip(&self, robot: &mut EntityCommands, spec: &RobotSpec);
-    /// Puts its (changed) gains into every robot that runs it (the window's live sliders).
-    fn retune(&self, world: &mut World);
-}
-
-/// The convergence band of laws without boundary layers: the paper's `eps = 0.01 m/s` on
-/// each point-mass variable; `(0.05 rad, 0.01 m/s)` for `(s_H, s_V)`.
-pub const CONVERGENCE_BAND: [[f64; 2]; 2] = [[0.01, 0.01], [0.05, 0.01]];
-
-/// The band of a kind (see [`CONVERGENCE_BAND`]).
-pub fn default_band(kind: RobotKind) -> [f64; 2] {
-    match kind {
-        RobotKind::PointMass => CONVERGENCE_BAND[0],
-        RobotKind::DiffDrive => CONVERGENCE_BAND[1],
-    }
-}
-
 impl ControllerSpec {
     /// The law this spec describes.
     pub fn law(&self) -> Box<dyn ControlLaw> {
@@ -226,11 +144,11 @@ impl ControllerSpec {
             &ControllerSpec::Proportional { kp } => Box::new(ProportionalGains { kp }),
             &ControllerSpec::ConstantPush { force } => Box::new(ConstantPushGains { force }),
             ControllerSpec::LeaderFollower { leader, force, v_min } => {
-                Box::new(LeaderFollowerGains { leader: (**leader).clone(), force: *force, v_min: *v_min })
+                Box::new(LeaderFollowerGains { leader: leader.law(), force: *force, v_min: *v_min })
             }
             ControllerSpec::IntentFollower { leader, k, eps, gamma, tau, force, v_min } => {
                 Box::new(IntentFollowerGains {
-                    leader: (**leader).clone(),
+                    leader: leader.law(),
                     follower: IntentGains { k: *k, eps: *eps, gamma: *gamma, tau: *tau, force: *force, v_min: *v_min },
                 })
             }
@@ -309,17 +227,19 @@ impl ControllerSpec {
         self.law().band()
     }
 
-    /// The controller `key` for `scene`: the scene's own when it runs that law, else the
-    /// scene's `compare` entry, else the law's default for the scene (see
-    /// [`CompareSpec`]). Custom laws are found by their registered name, with no params.
-    pub fn for_key(key: &str, scene: &Scene) -> Result<ControllerSpec, String> {
-        if scene.controller.key() == key {
-            return Ok(scene.controller.clone());
+    /// The controller `key` for an experiment (a scene gives its own, `for_key(key,
+    /// &scene)`): its own law when it runs that one, else its `compare` entry, else the law's
+    /// default for the team (see [`CompareSpec`]). Custom laws are found by their registered
+    /// name, with no params.
+    pub fn for_key<'a>(key: &str, at: impl Into<LawContext<'a>>) -> Result<ControllerSpec, String> {
+        let at = at.into();
+        if at.own.key() == key {
+            return Ok(at.own.clone());
         }
-        if let Some(spec) = scene.compare.as_ref().and_then(|c| c.get(key)) {
+        if let Some(spec) = at.compare.and_then(|c| c.get(key)) {
             return Ok(spec);
         }
-        if let Some(spec) = defaults(key, scene) {
+        if let Some(spec) = defaults(key, at) {
             return Ok(spec);
         }
         if super::custom::registered(key) {
@@ -328,6 +248,10 @@ impl ControllerSpec {
         Err(format!("unknown controller '{key}' (known: {})", known_keys().join(", ")))
     }
 }
+
+/// The paper's force limit of a robot (Sec. VI-A), N: the point-mass defaults' `f` for a team
+/// that gives none.
+pub const PAPER_MAX_FORCE_N: f64 = 0.1;
 
 /// `SlidingMode` -> `sliding_mode`, `PI` -> `pi`, `HeadingSpeedPI` -> `heading_speed_pi`.
 fn snake(name: &str) -> String {
@@ -519,9 +443,26 @@ impl CompareSpec {
     }
 }
 
-/// The default gains of a built-in law for a scene (the README's "Controllers" states them):
+/// What the choice of a law's gains reads of an experiment: its team on its load, the target
+/// speed `v_des` (m/s), the law it runs, its `compare` entries.
+#[derive(Clone, Copy, Debug)]
+pub struct LawContext<'a> {
+    /// The team and its load.
+    pub team: Team<'a>,
+    /// `v_des`, m/s.
+    pub target_speed: f64,
+    /// The law the experiment runs.
+    pub own: &'a ControllerSpec,
+    /// Its `compare: (...)` gains, if any.
+    pub compare: Option<&'a CompareSpec>,
+}
+
+/// The default gains of a built-in law for an experiment (the README's "Controllers" states
+/// them):
 /// - `sliding_mode`: the paper's `k1 = k2 = 4 f` (`f` the smallest `max_force`: full force
-///   outside `eps / 4`), `eps1 = eps2 = 0.01 m/s`.
+///   outside `eps / 4`; a team with no force limit, a differential-drive one, takes the
+///   paper's 0.1 N: a point-mass law's gains for it only serve to be refused by validation),
+///   `eps1 = eps2 = 0.01 m/s`.
 /// - `proportional`: `kp = f / 0.01 m/s` (full force at the paper's boundary layer).
 /// - `pi`: that `kp` and `ki = N kp^2 / (4 M)`, the team (N robots, M kg with the load)
 ///   critically damped along the target: `M s'' + N kp s' + N ki s = 0`.
@@ -534,17 +475,19 @@ impl CompareSpec {
 ///   `k_V = 0.09 N m`, `eps_bH = 0.01 rad`, `eps_bV = v_des`); PI: `kp_h = k_H / eps_bH`,
 ///   `kp_v = k_V / eps_bV` (the sliding-mode law's slopes inside its layers), integral gains a
 ///   quarter of them per second, the same `accel_limit`.
-pub fn defaults(key: &str, scene: &Scene) -> Option<ControllerSpec> {
-    let n = scene.robots.len().max(1) as f64;
-    let f = scene.robots.iter().map(RobotSpec::max_force_n).fold(f64::INFINITY, f64::min);
-    let f = if f.is_finite() && f > 0.0 { f } else { 0.1 };
-    let mass = scene.load.mass + scene.robots.iter().map(|r| r.mass).sum::<f64>();
+pub fn defaults<'a>(key: &str, at: impl Into<LawContext<'a>>) -> Option<ControllerSpec> {
+    let at = at.into();
+    let robots = at.team.robots;
+    let n = robots.len().max(1) as f64;
+    let f = robots.iter().map(RobotSpec::max_force_n).fold(f64::INFINITY, f64::min);
+    let f = if f.is_finite() && f > 0.0 { f } else { PAPER_MAX_FORCE_N };
+    let mass = at.team.load.mass + robots.iter().map(|r| r.mass).sum::<f64>();
     let eps = 0.01;
     let sliding = ControllerSpec::SlidingMode { k1: 4.0 * f, k2: 4.0 * f, eps1: eps, eps2: eps };
     let kp = f / eps;
-    let v_des = scene.target.speed.max(1e-3);
-    let heading = match scene.controller {
-        ControllerSpec::HeadingSpeed { .. } => scene.controller.clone(),
+    let v_des = at.target_speed.max(1e-3);
+    let heading = match at.own {
+        ControllerSpec::HeadingSpeed { .. } => at.own.clone(),
         _ => ControllerSpec::HeadingSpeed { k_h: 0.03, k_v: 0.09, eps_h: 0.01, eps_v: v_des, accel_limit: None },
     };
     Some(match key {
@@ -552,7 +495,7 @@ pub fn defaults(key: &str, scene: &Scene) -> Option<ControllerSpec> {
         "proportional" => ControllerSpec::Proportional { kp },
         "pi" => ControllerSpec::PI { kp, ki: n * kp * kp / (4.0 * mass) },
         "constant_push" => ControllerSpec::ConstantPush {
-            force: scene.load.drag.map(|d| d.linear * scene.target.speed / n).filter(|&x| x > 0.0).unwrap_or(f / 2.0),
+            force: at.team.load.drag.map(|d| d.linear * at.target_speed / n).filter(|&x| x > 0.0).unwrap_or(f / 2.0),
         },
         "leader_follower" => {
             ControllerSpec::LeaderFollower { leader: Box::new(sliding.clone()), force: f / 2.0, v_min: v_des / 5.0 }
@@ -592,10 +535,13 @@ mod tests {
         assert_eq!(snake("SlidingMode"), "sliding_mode");
         assert_eq!(snake("PI"), "pi");
         assert_eq!(snake("HeadingSpeedPI"), "heading_speed_pi");
-        let scene = crate::scene::Scene::embedded_default();
+        let (load, robots) = crate::sim::robot::spec::fixtures::paper();
+        let own = ControllerSpec::SlidingMode { k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01 };
+        let at =
+            LawContext { team: Team { load: &load, robots: &robots }, target_speed: 0.1, own: &own, compare: None };
         for key in KEYS {
             // Every key has a default, a compare entry and names its own variant.
-            assert_eq!(defaults(key, &scene).unwrap().key(), key);
+            assert_eq!(defaults(key, at).unwrap().key(), key);
             let all = CompareSpec {
                 sliding_mode: Some(SlidingModeFields { k1: 1.0, k2: 1.0, eps1: 1.0, eps2: 1.0 }),
                 pi: Some(PiFields { kp: 1.0, ki: 1.0 }),

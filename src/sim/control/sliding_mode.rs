@@ -14,9 +14,10 @@
 //! for). With the paper's `k = 0.4 N` and `0.1 N` limit, the limit is what binds until
 //! `|s| < eps / 4`.
 
-use super::registry::{Bound, ControlLaw, LawParam};
-use super::{ForceCommand, ForceLimit, TargetFrame, TransportTarget, clamp_norm};
-use crate::scene::{RobotKind, RobotSpec};
+use super::command::{TargetFrame, TransportTarget, clamp_norm};
+use super::law::{Bound, ControlLaw, LawParam};
+use crate::sim::robot::{ForceCommand, ForceLimit};
+use crate::sim::robot::{RobotKind, RobotSpec};
 use crate::sim::schedule::{SimStep, SimSystems};
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
@@ -153,7 +154,7 @@ impl ControlLaw for SlidingModeGains {
         [self.eps1, self.eps2]
     }
     fn params(&self) -> Vec<LawParam> {
-        use crate::scene::ranges::{FORCE, LAYER_SPEED};
+        use crate::sim::spec::ranges::{FORCE, LAYER_SPEED};
         vec![
             LawParam::new("k1", self.k1, "N", Bound::Positive(FORCE.0, FORCE.1)),
             LawParam::new("k2", self.k2, "N", Bound::Positive(FORCE.0, FORCE.1)),

@@ -225,13 +225,23 @@ impl CarriedMass {
     }
 }
 
-/// Applies the timeline in [`SimSystems::Events`].
-pub struct EventsPlugin;
+/// Applies the timeline in [`SimSystems::Events`] (`enabled: false` for an experiment with
+/// no events: its systems are left out).
+pub struct EventsPlugin {
+    /// Whether to schedule the timeline's systems.
+    pub enabled: bool,
+}
+
+impl Default for EventsPlugin {
+    fn default() -> Self {
+        EventsPlugin { enabled: true }
+    }
+}
 
 impl Plugin for EventsPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<Timeline>();
-        if crate::scene::active_scene(app).is_some_and(|s| s.events.is_empty()) {
+        if !self.enabled {
             return;
         }
         app.add_systems(SimStep, apply_events.in_set(SimSystems::Events)).add_systems(

@@ -34,6 +34,11 @@
 //!   fifth of its step, every step, in the same direction: about 11 mm after 120 s.
 
 pub mod energy;
+pub mod load;
+pub mod shape;
+
+pub use load::{LoadSpec, PoseSpec};
+pub use shape::{Polygon, ShapeProperties, ShapeSpec};
 
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
 use bevy::math::DVec2;
@@ -169,29 +174,9 @@ pub fn joint_pgs_iterations(ratio: f64) -> usize {
     if ratio <= 2.0 { 1 } else { (2.0 * ratio).ceil().min(64.0) as usize }
 }
 
-/// The ratio [`joint_pgs_iterations`] needs for a team of separate robot bodies: the larger
-/// of the robots' mass over the load's and their moment `sum m_i |r_i|^2 (+ J_i)` about the
-/// load's CG over its inertia, `r_i` the robot's centre (its arm's pivot) in the load frame;
-/// a rigid arm (`arm_yaw: false`) turns the robot with the load, so its own yaw inertia `J_i`
-/// counts too (a property test found a 1 mm robot of 2e10 kg m^2 on a rigid arm, its joint
-/// never converging at one iteration).
-pub fn joint_mass_ratio(scene: &crate::scene::Scene) -> f64 {
-    let mass: f64 = scene.robots.iter().map(|r| r.mass).sum();
-    let moment: f64 = scene
-        .robots
-        .iter()
-        .map(|r| {
-            let layout = crate::sim::robot::DriveLayout::of(scene, r);
-            let own = if layout.drive.arm_yaw { 0.0 } else { layout.base.inertia };
-            r.mass * layout.centre.length_squared() + own
-        })
-        .sum();
-    (mass / scene.load.mass).max(moment / scene.load_inertia())
-}
-
 /// Creates the rapier bodies, colliders and joints of the entities spawned: bevy_rapier's
 /// synchronisation set (transform propagation, then bodies, colliders, joints), run once by
-/// [`crate::run::app::build_app`] after the scene is spawned. Nothing spawns or removes a body
+/// the app builder after the scene is spawned. Nothing spawns or removes a body
 /// after that, so [`SimStep`] does not carry these systems.
 #[derive(bevy::ecs::schedule::ScheduleLabel, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct BuildBodies;
@@ -246,20 +231,47 @@ impl Plugin for PhysicsPlugin {
         .insert_resource(WorldBounds { radius: self.world_radius })
         .add_systems(SimStep, start_load_wrench.before(apply_load_wrench).in_set(SimSystems::Actuate))
         .add_systems(SimStep, apply_load_wrench.in_set(SimSystems::Actuate))
-        .add_systems(
+        .configure_sets(
             SimStep,
             (
-                energy::probe_bodies,
-                step_bodies,
-                crate::sim::arena::record_contacts,
-                write_back_bodies,
-                energy::check_energy,
+                PhysicsSystems::Probe,
+                PhysicsSystems::Step,
+                PhysicsSystems::Contacts,
+                PhysicsSystems::WriteBack,
+                PhysicsSystems::Check,
             )
                 .chain()
                 .in_set(SimSystems::Physics),
-        );
+        )
+        .add_systems(SimStep, energy::probe_bodies.in_set(PhysicsSystems::Probe))
+        .add_systems(SimStep, step_bodies.in_set(PhysicsSystems::Step))
+        .add_systems(SimStep, write_back_bodies.in_set(PhysicsSystems::WriteBack))
+        .add_systems(SimStep, energy::check_energy.in_set(PhysicsSystems::Check));
     }
 }
+
+/// The stages of [`SimSystems::Physics`], in order: the energy budget's look before the step,
+/// rapier's step, the contacts read from it (the arena's), the bodies written back (and the
+/// floating origin moved), the energy budget's check. Other domains put their systems in these
+/// sets or order against them, never against a function of this module.
+#[derive(bevy::ecs::schedule::SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PhysicsSystems {
+    /// Each body's velocity and applied wrench before the step.
+    Probe,
+    /// rapier's step.
+    Step,
+    /// The contacts of the step, read before the origin moves.
+    Contacts,
+    /// Bodies' poses and velocities back into their components.
+    WriteBack,
+    /// The energy budget's check, the failures of the step.
+    Check,
+}
+
+/// Marks a fixed body placed in the world (an arena's wall or obstacle), at its world
+/// position, m: with such bodies the floating origin stays put (see [`write_back_bodies`]).
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct WorldAnchor(pub DVec2);
 
 type LoadWrenchStart<'a> =
     (&'a LoadState, &'a LoadFrame, &'a ExternalDisturbance, Option<&'a LoadDrag>, &'a mut LoadWrench);
@@ -304,7 +316,7 @@ type RapierWorld<'a> = (
 /// The step: rapier's pipeline with the context's integration parameters (`dt` fixed at
 /// start-up, one substep) and no gravity, as bevy_rapier's `step_simulation` calls it in
 /// `TimestepMode::Fixed`, without collision events (nothing reads them: contacts are read
-/// from the narrow phase by [`crate::sim::arena::record_contacts`]) or physics hooks.
+/// from the narrow phase by the arena, in [`PhysicsSystems::Contacts`]) or physics hooks.
 pub fn step_bodies(
     mut world: Query<RapierWorld>,
     velocities: Query<(&RapierRigidBodyHandle, &Velocity), Changed<Velocity>>,
@@ -367,7 +379,7 @@ pub fn write_back_bodies(
     mut sets: Query<&mut RapierRigidBodySet>,
     mut bodies: Query<(&RapierRigidBodyHandle, &mut Transform, &mut Velocity), With<RigidBody>>,
     load: Single<(Entity, &RapierRigidBodyHandle, &LoadFrame, &mut LoadState), With<Load>>,
-    anchors: Query<(), With<crate::sim::arena::WorldAnchor>>,
+    anchors: Query<(), With<WorldAnchor>>,
     mut origin: ResMut<WorldOrigin>,
     (clock, bounds, mut failure): (Res<SimClock>, Res<WorldBounds>, ResMut<SimFailure>),
 ) {

@@ -153,11 +153,6 @@ const BEARING_STREAM: u64 = 0xB0A2_1A6E;
 /// Salt of the medium's stream.
 const RADIO_STREAM: u64 = 0x2AD1_0000;
 
-/// Steps in a period of `hz` at step `dt` (validation makes it whole; at least 1).
-pub fn period_steps(hz: f64, dt: f64) -> u64 {
-    ((1.0 / (hz * dt)).round() as u64).max(1)
-}
-
 impl BearingSensor {
     /// Robot `index`'s sensor in a run seeded `seed`: its bias drawn first from its stream.
     pub fn new(spec: &BearingSpec, seed: u64, index: usize, dt: f64) -> BearingSensor {
@@ -166,7 +161,7 @@ impl BearingSensor {
         BearingSensor {
             bias,
             noise: spec.noise_deg.to_radians(),
-            period: spec.hz.map(|hz| period_steps(hz, dt)).unwrap_or(1),
+            period: spec.hz.map(|hz| crate::sim::spec::whole_period_steps(hz, dt)).unwrap_or(1),
             reading: 0.0,
             rng,
         }
@@ -184,7 +179,7 @@ impl Radio {
     /// The medium of a run seeded `seed`.
     pub fn new(spec: &RadioSpec, seed: u64, dt: f64) -> Radio {
         Radio {
-            period: period_steps(spec.rate_hz, dt),
+            period: crate::sim::spec::whole_period_steps(spec.rate_hz, dt),
             spec: spec.clone(),
             in_flight: VecDeque::new(),
             counts: MessageCounts::default(),
@@ -323,13 +318,22 @@ pub fn steer_by_own_direction(mut robots: Query<(&OwnDirection, &mut TransportTa
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct RadioSystems;
 
-/// Schedules the bearing, the medium and the consensus in [`SimSystems::Sense`] (for a scene
-/// whose robots have bearings).
-pub struct RadioPlugin;
+/// Schedules the bearing, the medium and the consensus in [`SimSystems::Sense`]
+/// (`enabled: false` for an experiment whose robots have no bearings).
+pub struct RadioPlugin {
+    /// Whether to schedule them.
+    pub enabled: bool,
+}
+
+impl Default for RadioPlugin {
+    fn default() -> Self {
+        RadioPlugin { enabled: true }
+    }
+}
 
 impl Plugin for RadioPlugin {
     fn build(&self, app: &mut App) {
-        if crate::scene::active_scene(app).is_some_and(|s| s.bearing.is_none()) {
+        if !self.enabled {
             return;
         }
         // Not in the final observation of a run (which repeats the last state): the radio's
@@ -349,16 +353,35 @@ impl Plugin for RadioPlugin {
     }
 }
 
+/// What a robot's bearing and radio parts are made from: an experiment's bearing sensors,
+/// radio and consensus (each optional), its seed, its step (s) and the target direction
+/// `phi` (rad).
+#[derive(Debug, Clone, Copy)]
+pub struct RadioSetup<'a> {
+    /// The robots' bearing sensors (none: every robot is told `phi`).
+    pub bearing: Option<&'a BearingSpec>,
+    /// The radio.
+    pub radio: Option<&'a RadioSpec>,
+    /// The consensus over it.
+    pub consensus: Option<ConsensusGains>,
+    /// The run's seed.
+    pub seed: u64,
+    /// Step, s.
+    pub dt: f64,
+    /// The target direction, rad.
+    pub phi: f64,
+}
+
 /// Gives robot `index` its bearing sensor, estimate and (with consensus) radio parts.
-pub fn equip(robot: &mut EntityCommands, scene: &crate::scene::Scene, index: usize) {
-    let Some(bearing) = &scene.bearing else { return };
+pub fn equip(robot: &mut EntityCommands, setup: &RadioSetup<'_>, index: usize) {
+    let Some(bearing) = setup.bearing else { return };
     // Started from a first reading of the scene's direction: x_i = (cos m_i, sin m_i).
-    let mut sensor = BearingSensor::new(bearing, scene.sim.seed, index, scene.sim.dt);
-    let m = sensor.sample(scene.direction_rad());
+    let mut sensor = BearingSensor::new(bearing, setup.seed, index, setup.dt);
+    let m = sensor.sample(setup.phi);
     let own = OwnDirection { x: DVec2::from_angle(m), phi: wrap_angle(m) };
     robot.insert((sensor, own));
-    if let (Some(gains), Some(radio)) = (scene.consensus, &scene.radio) {
-        let period = RadioPeriod(period_steps(radio.rate_hz, scene.sim.dt));
+    if let (Some(gains), Some(radio)) = (setup.consensus, setup.radio) {
+        let period = RadioPeriod(crate::sim::spec::whole_period_steps(radio.rate_hz, setup.dt));
         robot.insert((gains, period, RadioTx(own.x), Inbox::default()));
     }
 }

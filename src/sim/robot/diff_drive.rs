@@ -4,8 +4,8 @@
 //! is a revolute joint at the robot's centre, so the robot turns under the load; with
 //! `arm_yaw: false` the joint is fixed.
 
-use super::Actuator;
 use super::wheels::{BodyVelocity, WheelBase, WheelSpeeds};
+use super::{Actuator, Team};
 use crate::sim::physics::yaw_of;
 use crate::sim::schedule::{SimStep, SimSystems};
 use bevy::math::DVec2;
@@ -39,19 +39,20 @@ pub struct DriveLayout {
     /// load's.
     pub base: WheelBase,
     /// The scene's drive parameters (or their defaults).
-    pub drive: crate::scene::DiffDriveSpec,
+    pub drive: crate::sim::robot::DiffDriveSpec,
 }
 
 impl DriveLayout {
     /// The layout of `spec`, one of `scene`'s robots.
-    pub fn of(scene: &crate::scene::Scene, spec: &crate::scene::RobotSpec) -> DriveLayout {
-        let theta0 = scene.load.pose.theta_deg.to_radians();
-        let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
+    pub fn of<'a>(team: impl Into<Team<'a>>, spec: &crate::sim::robot::RobotSpec) -> DriveLayout {
+        let team = team.into();
+        let theta0 = team.load.pose.theta_deg.to_radians();
+        let p0 = DVec2::new(team.load.pose.x, team.load.pose.y);
         let d = spec.drive.unwrap_or_default();
         let heading = spec.heading_deg.map(f64::to_radians).unwrap_or(theta0);
         let grip = DVec2::new(spec.attach.0, spec.attach.1);
         let centre = grip - DVec2::from_angle(heading - theta0) * d.arm_length;
-        let share = scene.load.mass / scene.robots.len() as f64;
+        let share = team.load.mass / team.robots.len() as f64;
         let base = WheelBase {
             mass: spec.mass,
             inertia: d.inertia.unwrap_or(0.5 * spec.mass * d.body_radius * d.body_radius),
@@ -147,4 +148,25 @@ pub fn apply_wheel_contact(clock: Res<crate::sim::schedule::SimClock>, mut robot
         *external = ExternalForce { force: c.force.as_vec2(), torque: c.torque as f32 };
         *tyres = TyreState { slip: tyres.slip, sliding: c.sliding, force: c.force, lateral_drift: c.lateral_drift };
     }
+}
+
+/// The ratio `physics::joint_pgs_iterations` needs for a team of separate robot bodies: the larger
+/// of the robots' mass over the load's and their moment `sum m_i |r_i|^2 (+ J_i)` about the
+/// load's CG over its inertia, `r_i` the robot's centre (its arm's pivot) in the load frame;
+/// a rigid arm (`arm_yaw: false`) turns the robot with the load, so its own yaw inertia `J_i`
+/// counts too (a property test found a 1 mm robot of 2e10 kg m^2 on a rigid arm, its joint
+/// never converging at one iteration).
+pub fn joint_mass_ratio<'a>(team: impl Into<Team<'a>>) -> f64 {
+    let team = team.into();
+    let mass: f64 = team.robots.iter().map(|r| r.mass).sum();
+    let moment: f64 = team
+        .robots
+        .iter()
+        .map(|r| {
+            let layout = DriveLayout::of(team, r);
+            let own = if layout.drive.arm_yaw { 0.0 } else { layout.base.inertia };
+            r.mass * layout.centre.length_squared() + own
+        })
+        .sum();
+    (mass / team.load.mass).max(moment / team.load.inertia())
 }

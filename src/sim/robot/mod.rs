@@ -2,15 +2,30 @@
 //! actuation (how its command becomes a force on the bodies).
 
 pub mod diff_drive;
+mod mass;
 pub mod point_mass;
+pub mod spec;
 pub mod wheels;
 
-use crate::scene::RobotKind;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 
-pub use diff_drive::{ArmPivot, DiffDrive, DiffDrivePlugin, DriveLayout, TyreState, WheelTorques, Wheels};
+pub use diff_drive::{
+    ArmPivot, DiffDrive, DiffDrivePlugin, DriveLayout, TyreState, WheelTorques, Wheels, joint_mass_ratio,
+};
+pub use mass::TeamMass;
 pub use point_mass::{PointMass, PointMassPlugin};
+pub use spec::{DiffDriveSpec, RobotKind, RobotSpec, Role, Team};
+
+/// A point-mass robot's actuator limit: the largest force it can apply, N (its law clamps its
+/// command to it).
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct ForceLimit(pub f64);
+
+/// The force a point-mass robot commands at its attachment point, world frame, N: what its
+/// law writes and its actuator applies.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct ForceCommand(pub DVec2);
 
 /// A robot of the team: its index in the scene (`robots[i]`) and its kind.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]

@@ -3,8 +3,7 @@
 //! load's compound body (see [`crate::sim::physics`]); here their commands are added to the
 //! body's force and torque.
 
-use super::{Actuator, Attachment};
-use crate::sim::control::ForceCommand;
+use super::{Actuator, Attachment, ForceCommand};
 use crate::sim::physics::{Load, LoadState, LoadWrench, apply_load_wrench, start_load_wrench};
 use crate::sim::schedule::{SimStep, SimSystems};
 use bevy::math::DVec2;

@@ -6,8 +6,8 @@
 
 pub mod noise;
 
-use crate::scene::RobotKind;
 use crate::sim::physics::{Load, LoadState, WorldOrigin, wrap_angle, yaw_of};
+use crate::sim::robot::RobotKind;
 use crate::sim::robot::wheels::{BodyVelocity, WheelSpeeds};
 use crate::sim::robot::{Attachment, DiffDrive, PointMass, RobotKinematics, TyreState, Wheels};
 use crate::sim::schedule::{SimStep, SimSystems};

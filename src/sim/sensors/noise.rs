@@ -148,11 +148,6 @@ impl ComplementaryFilter {
     }
 }
 
-/// Steps per encoder sample at `hz` with step `dt` (s); validation requires a whole number.
-pub fn encoder_steps(hz: f64, dt: f64) -> f64 {
-    1.0 / (hz * dt)
-}
-
 /// One robot's sensors: their state and random stream.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SensorSuite {
@@ -204,7 +199,7 @@ impl SensorSuite {
             angle: [0.0; 2],
             counts: [0.0; 2],
             held: [0.0; 2],
-            sample_every: encoder_steps(spec.encoder_hz, dt).round().max(1.0) as u64,
+            sample_every: crate::sim::spec::whole_period_steps(spec.encoder_hz, dt),
             since_sample: 0,
             dt,
             last_forward: 0.0,

@@ -76,15 +76,16 @@ pub const ROBOTS_HEADER: &str = "t,robot,x,y,vx,vy,heading,s1,s2,ux,uy";
 pub const DIFF_DRIVE_ROBOTS_HEADER: &str =
     "t,robot,x,y,vx,vy,heading,s_h,s_v,omega_r,omega_l,tau_r,tau_l,slip_r,slip_l,est_heading,est_speed";
 
-/// The `robots.csv` header of a scene: its kind's columns, then the columns its law declares
-/// ([`crate::sim::control::ControlLaw::state_columns`], e.g. a PI law's integrals `z1,z2`).
-pub fn robots_header(scene: &crate::scene::Scene) -> String {
-    let mut header = match scene.robot_kind() {
-        crate::scene::RobotKind::PointMass => ROBOTS_HEADER,
-        crate::scene::RobotKind::DiffDrive => DIFF_DRIVE_ROBOTS_HEADER,
+/// The `robots.csv` header of a team of `kind` under a law with these `state_columns` (its
+/// kind's columns, then the ones the law declares,
+/// [`crate::sim::control::ControlLaw::state_columns`], e.g. a PI law's integrals `z1,z2`).
+pub fn robots_header(kind: crate::sim::robot::RobotKind, state_columns: &[&str]) -> String {
+    let mut header = match kind {
+        crate::sim::robot::RobotKind::PointMass => ROBOTS_HEADER,
+        crate::sim::robot::RobotKind::DiffDrive => DIFF_DRIVE_ROBOTS_HEADER,
     }
     .to_string();
-    for column in scene.controller.law().state_columns() {
+    for column in state_columns {
         header.push(',');
         header.push_str(column);
     }
@@ -380,15 +381,28 @@ impl Recorder {
     }
 }
 
-/// Records metrics and rows in [`SimSystems::Record`].
-pub struct TelemetryPlugin;
+/// Records metrics and rows in [`SimSystems::Record`] (the timeline's and the supervisor's
+/// only when the experiment has them).
+pub struct TelemetryPlugin {
+    /// Whether the experiment has events.
+    pub events: bool,
+    /// Whether it has a supervisor.
+    pub supervisor: bool,
+}
+
+impl Default for TelemetryPlugin {
+    fn default() -> Self {
+        TelemetryPlugin { events: true, supervisor: true }
+    }
+}
 
 impl Plugin for TelemetryPlugin {
     fn build(&self, app: &mut App) {
-        let scene = crate::scene::active_scene(app);
-        let events = scene.is_none_or(|s| !s.events.is_empty());
-        let supervisor = scene.is_none_or(|s| s.supervisor.is_some());
-        app.add_systems(SimStep, record.in_set(SimSystems::Record));
+        let (events, supervisor) = (self.events, self.supervisor);
+        app.add_systems(SimStep, record.in_set(SimSystems::Record)).add_systems(
+            SimStep,
+            record_contacts.after(crate::sim::physics::PhysicsSystems::Check).in_set(SimSystems::Physics),
+        );
         if events {
             app.add_systems(SimStep, record_events.after(record).in_set(SimSystems::Record));
         }
@@ -590,6 +604,37 @@ pub fn record(
     });
 }
 
+/// Writes the step's touching pairs (as the arena read them after rapier's step) into
+/// `contacts.csv` at the record interval: one row per pair, its two entities by their scene
+/// names in name order (rapier's order follows its handles).
+pub fn record_contacts(
+    contacting: Option<Res<crate::sim::arena::Contacting>>,
+    clock: Res<SimClock>,
+    names: Query<&crate::sim::arena::SceneName>,
+    metrics: Res<crate::sim::arena::ContactMetrics>,
+    mut recorder: ResMut<Recorder>,
+) {
+    // The state after this step is that of t_{k+1}.
+    let step = clock.step + 1;
+    if contacting.is_none() || !step.is_multiple_of(recorder.record_every) || metrics.rows.is_empty() {
+        return;
+    }
+    let name = |e: Entity| names.get(e).map(|n| n.0.clone()).unwrap_or_else(|_| "?".into());
+    let t = step as f64 * clock.dt;
+    if let Some(out) = recorder.output.as_mut() {
+        out.write_contacts(|w| {
+            for row in &metrics.rows {
+                let (mut na, mut nb) = (name(row.a), name(row.b));
+                if nb < na {
+                    std::mem::swap(&mut na, &mut nb);
+                }
+                writeln!(w, "{t:.6},{na},{nb},{:.9e},{:.6},{:.6}", row.impulse_n_s, row.point.x, row.point.y)?;
+            }
+            Ok(())
+        });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -620,7 +665,7 @@ mod tests {
         // A differential-drive robot whose controller believes it is on target (its sliding
         // variables, from its estimate, are zero) while its true heading is 0.1 rad off phi:
         // not converged. With the true heading on phi it is.
-        use crate::scene::RobotKind;
+        use crate::sim::robot::RobotKind;
         use bevy::ecs::system::RunSystemOnce;
         let command = TransportTarget { speed: 0.1, direction: 0.3 };
         for (offset, converges) in [(0.1, false), (0.0, true)] {

@@ -1,8 +1,19 @@
 //! Plane geometry of the load's outline: area, centroid and second moment of a simple
 //! polygon (shoelace formulas), point containment with a tolerance, simplicity checks.
 
-use super::ShapeSpec;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+
+/// An outline in the load frame, m.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ShapeSpec {
+    /// A simple polygon, vertices in order (either winding), m.
+    Polygon(Vec<(f64, f64)>),
+    /// A rectangle centred on the origin: full width along x and height along y, m.
+    Box(f64, f64),
+    /// A disc centred on the origin: radius, m.
+    Circle(f64),
+}
 
 /// Sides given to a circle when it has to be drawn or collided as a polygon.
 const CIRCLE_SIDES: usize = 64;

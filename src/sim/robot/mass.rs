@@ -1,6 +1,6 @@
 //! The mass properties of a scene's rigid team, computed once for the whole simulation:
 //! the physics (the compound rapier body), the stability analysis and the bare rapier loop
-//! all read them from here. The exact reference (`crate::oracle::reference`) keeps its own
+//! all read them from here. The exact reference (the oracle module's) keeps its own
 //! implementation on purpose, so that a mistake here cannot cancel out in the tests.
 //!
 //! Point-mass robots are rigidly attached (eq. 3): with them the load forms one rigid body
@@ -9,7 +9,7 @@
 //! `I_c = I_o + m_o |c|^2 + sum m_i |r_i - c|^2`. A differential-drive team's robots are bodies
 //! of their own: the load's body is the load alone (`M = m_o`, `c = 0`, `I_c = I_o`).
 
-use super::{RobotKind, Scene};
+use super::{RobotKind, Team};
 use bevy::math::DVec2;
 
 /// Mass properties of the load with its rigidly attached robots.
@@ -36,13 +36,15 @@ pub struct TeamMass {
 }
 
 impl TeamMass {
-    /// The mass properties of a (validated) scene.
-    pub fn of(scene: &Scene) -> TeamMass {
-        let load_mass = scene.load.mass;
-        let load_inertia = scene.load_inertia();
-        let attach: Vec<DVec2> = scene.robots.iter().map(|r| DVec2::new(r.attach.0, r.attach.1)).collect();
-        let carried = scene.robot_kind() == RobotKind::PointMass;
-        let masses: Vec<f64> = scene.robots.iter().map(|r| if carried { r.mass } else { 0.0 }).collect();
+    /// The mass properties of a (validated) team on its load (a scene gives its own,
+    /// `TeamMass::of(&scene)`).
+    pub fn of<'a>(team: impl Into<Team<'a>>) -> TeamMass {
+        let team = team.into();
+        let load_mass = team.load.mass;
+        let load_inertia = team.load.inertia();
+        let attach: Vec<DVec2> = team.robots.iter().map(|r| DVec2::new(r.attach.0, r.attach.1)).collect();
+        let carried = team.kind() == RobotKind::PointMass;
+        let masses: Vec<f64> = team.robots.iter().map(|r| if carried { r.mass } else { 0.0 }).collect();
         let robots_mass: f64 = masses.iter().sum();
         let mass = load_mass + robots_mass;
         let cg = masses.iter().zip(&attach).map(|(m, a)| *m * *a).sum::<DVec2>() / mass;
@@ -66,8 +68,8 @@ mod tests {
 
     #[test]
     fn the_robots_term_and_the_load_term_add_up_to_the_composite_inertia() {
-        let scene = Scene::embedded_default();
-        let m = TeamMass::of(&scene);
+        let (load, robots) = super::super::spec::fixtures::paper();
+        let m = TeamMass::of(Team { load: &load, robots: &robots });
         assert!((m.mass - 1.5).abs() < 1e-15);
         // Parallel axis: the load about c plus the robots' term about their own centre
         // moved to c gives I_c.

@@ -1,0 +1,205 @@
+//! The robots' spec: what each robot of a team is (its kind, its grip on the load, its mass,
+//! its body and drive, its role), scene syntax `robots: [...]`, and its validation.
+
+use crate::sim::physics::load::LoadSpec;
+use bevy::math::DVec2;
+use serde::{Deserialize, Serialize};
+
+/// A team on its load: what the laws' checks and defaults, the mass properties and the start
+/// checks read of a scene (not the whole scene).
+#[derive(Clone, Copy, Debug)]
+pub struct Team<'a> {
+    /// The load the team holds.
+    pub load: &'a LoadSpec,
+    /// The robots, in index order.
+    pub robots: &'a [RobotSpec],
+}
+
+impl Team<'_> {
+    /// The team's kind (validation makes every robot the same kind; a team of none counts as
+    /// point masses).
+    pub fn kind(&self) -> RobotKind {
+        self.robots.first().map(|r| r.kind).unwrap_or(RobotKind::PointMass)
+    }
+
+    /// The mass properties of the load with its rigidly attached robots.
+    pub fn mass(&self) -> super::TeamMass {
+        super::TeamMass::of(*self)
+    }
+
+    /// Every robot's body at the start: its centre in the world (m) and its radius (m;
+    /// `None`: a point). A point mass sits at its grip; a differential-drive robot's centre is
+    /// `arm_length` behind its grip along its heading.
+    pub fn discs(&self) -> Vec<(DVec2, Option<f64>)> {
+        let theta = self.load.pose.theta_deg.to_radians();
+        let p0 = DVec2::new(self.load.pose.x, self.load.pose.y);
+        self.robots
+            .iter()
+            .map(|s| {
+                let grip = p0 + DVec2::from_angle(theta).rotate(DVec2::new(s.attach.0, s.attach.1));
+                match s.kind {
+                    RobotKind::PointMass => (grip, s.radius),
+                    RobotKind::DiffDrive => {
+                        let d = s.drive.unwrap_or_default();
+                        let heading = s.heading_deg.map(f64::to_radians).unwrap_or(theta);
+                        (grip - DVec2::from_angle(heading) * d.arm_length, Some(d.body_radius))
+                    }
+                }
+            })
+            .collect()
+    }
+}
+
+/// One robot of the team.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// What kind of robot this is.
+    pub kind: RobotKind,
+    /// Where it grasps the load: its attachment point `r_i^B` in the load frame, m.
+    pub attach: (f64, f64),
+    /// Mass `m_i`, kg.
+    pub mass: f64,
+    /// `PointMass` only (required): largest force it can apply, N (the command's norm is
+    /// clamped to it).
+    #[serde(default)]
+    pub max_force: Option<f64>,
+    /// `DiffDrive` only: initial heading, degrees counter-clockwise from the world x axis
+    /// (default: the load's orientation).
+    #[serde(default)]
+    pub heading_deg: Option<f64>,
+    /// `DiffDrive` only: its wheels, body and arm (default: a Pheeno, see [`DiffDriveSpec`]).
+    #[serde(default)]
+    pub drive: Option<DiffDriveSpec>,
+    /// Its role in a `LeaderFollower` team (default `Leader`; other laws ignore it).
+    #[serde(default)]
+    pub role: Role,
+    /// `PointMass` only: the radius of its body, a disc at its attachment point that collides
+    /// with the arena and the other robots, m (default none: a point, as in the paper). A
+    /// `DiffDrive` robot is always a disc of its `drive.body_radius`.
+    #[serde(default)]
+    pub radius: Option<f64>,
+}
+
+impl RobotSpec {
+    /// The largest force of a point-mass robot, N (validation requires it of every
+    /// point-mass robot; 0 for a robot without one: it cannot push).
+    pub fn max_force_n(&self) -> f64 {
+        self.max_force.unwrap_or(0.0)
+    }
+}
+
+/// The robot kinds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum RobotKind {
+    /// A point mass rigidly attached to the load (paper Sec. III), applying a planar force
+    /// at its attachment point.
+    PointMass,
+    /// A differential-drive robot with an arm (the paper's Pheeno, Sec. VI-B): its own body
+    /// on two driven wheels, holding the load with a gripper at the end of an arm that yaws
+    /// about the robot's centre.
+    DiffDrive,
+}
+
+impl RobotKind {
+    /// The name used in scene files and outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            RobotKind::PointMass => "PointMass",
+            RobotKind::DiffDrive => "DiffDrive",
+        }
+    }
+}
+
+/// A differential-drive robot's wheels, body and arm. Every field has a default, those of a
+/// Pheeno-sized robot: its 12.7 cm round body, 3.2 cm wheels about 10 cm apart and a
+/// gripper about 10 cm ahead of its centre follow the Pheeno's published size (Wilson et
+/// al., "Pheeno, a versatile swarm robotic research and education platform", IEEE RA-L
+/// 2016); the wheel inertia, damping, motor torque and tyre friction are assumptions of this
+/// project, chosen to give a wheel time constant near 0.1 s, a top speed near 0.3 m/s and a
+/// motor too weak to spin its wheels on the ground.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DiffDriveSpec {
+    /// Radius of the round body, m.
+    pub body_radius: f64,
+    /// Yaw inertia of the body about its centre, kg m² (default: a uniform disc, `m R^2 / 2`).
+    pub inertia: Option<f64>,
+    /// Wheel radius `r`, m.
+    pub wheel_radius: f64,
+    /// Distance between the wheels' contact points `L`, m.
+    pub track_width: f64,
+    /// Inertia of one wheel with its gearing, seen at the wheel `I_w`, kg m².
+    pub wheel_inertia: f64,
+    /// Viscous damping of one wheel `K`, N m s/rad.
+    pub damping: f64,
+    /// Largest motor torque on one wheel, N m.
+    pub max_torque: f64,
+    /// Tyre friction coefficient `mu`.
+    pub friction: f64,
+    /// Distance from the robot's centre to its gripper, m.
+    pub arm_length: f64,
+    /// Whether the arm yaws freely about the robot's centre (`false`: a rigid, no-yaw arm).
+    pub arm_yaw: bool,
+}
+
+impl Default for DiffDriveSpec {
+    fn default() -> Self {
+        DiffDriveSpec {
+            body_radius: 0.0635,
+            inertia: None,
+            wheel_radius: 0.016,
+            track_width: 0.1,
+            wheel_inertia: 2e-6,
+            damping: 5e-4,
+            max_torque: 0.01,
+            friction: 0.8,
+            arm_length: 0.1,
+            arm_yaw: true,
+        }
+    }
+}
+
+/// What a robot is in a leader–follower team (a robot field, `role`, default `Leader`; a law
+/// that reads no roles refuses a `Follower`: see `ControllerSpec::reads_roles`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Role {
+    /// Knows the command and runs the leaders' law.
+    #[default]
+    Leader,
+    /// Knows nothing of the command; pushes along its own velocity.
+    Follower,
+}
+
+/// Test fixtures of the domains below the scene files.
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use super::*;
+    use crate::sim::physics::{PoseSpec, ShapeSpec};
+
+    /// The paper's point-mass team (Sec. VI-A) on its load, as `scenes/paper_point_mass.ron`
+    /// gives it.
+    pub fn paper() -> (LoadSpec, Vec<RobotSpec>) {
+        let load = LoadSpec {
+            shape: ShapeSpec::Polygon(vec![(-0.9, -0.6), (1.1, -0.5), (1.0, 0.4), (0.2, 0.9), (-0.8, 0.6)]),
+            mass: 1.0,
+            inertia: Some(0.33),
+            pose: PoseSpec::default(),
+            drag: None,
+        };
+        let robots = [(0.9, -0.3), (0.45, 0.6), (-0.6, 0.45), (-0.75, -0.4), (0.15, -0.5)]
+            .into_iter()
+            .map(|attach| RobotSpec {
+                kind: RobotKind::PointMass,
+                attach,
+                mass: 0.1,
+                max_force: Some(0.1),
+                heading_deg: None,
+                drive: None,
+                role: Role::Leader,
+                radius: None,
+            })
+            .collect();
+        (load, robots)
+    }
+}
