@@ -270,7 +270,7 @@ fn load_collider(scene: &Scene, offset: DVec2) -> Collider {
 }
 
 /// The bearing and radio parts of a scene's robots are made from.
-fn radio_setup(scene: &Scene) -> crate::sim::radio::RadioSetup<'_> {
+pub(super) fn radio_setup(scene: &Scene) -> crate::sim::radio::RadioSetup<'_> {
     crate::sim::radio::RadioSetup {
         bearing: scene.bearing.as_ref(),
         radio: scene.radio.as_ref(),

@@ -13,6 +13,7 @@
 use crate::sim::control::{BroadcastCommand, TransportTarget};
 use crate::sim::physics::{Load, LoadState};
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
+use crate::sim::spec::Check;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -176,6 +177,37 @@ pub fn distance_to_polyline(p: DVec2, line: &[DVec2]) -> f64 {
                 (p - (a + ab * t)).length()
             })
             .fold(f64::INFINITY, f64::min),
+    }
+}
+
+/// Checks `supervisor: (...)` for a scene stepped at `dt` (s) for `duration` (s): waypoints
+/// given and within range, a positive speed and tolerance, a rate whose period is a whole
+/// number of steps, a latency of whole steps within the scene's duration.
+pub fn validate(c: &mut Check, spec: Option<&SupervisorSpec>, dt: f64, duration: f64) {
+    use crate::sim::spec::ranges::*;
+    if let Some(SupervisorSpec::Waypoints { points, speed, tolerance, rate_hz, latency_s }) = spec {
+        if points.is_empty() {
+            c.fail("supervisor.points", "must list at least one waypoint, got none");
+        }
+        for (k, &(x, y)) in points.iter().enumerate() {
+            c.within(format!("supervisor.points[{k}].0"), x, POSITION);
+            c.within(format!("supervisor.points[{k}].1"), y, POSITION);
+        }
+        c.positive_within("supervisor.speed", *speed, SPEED);
+        c.positive_within("supervisor.tolerance", *tolerance, (1e-6, 1e6, "m"));
+        c.whole_steps("supervisor.rate_hz", *rate_hz, dt);
+        if !(latency_s.is_finite() && *latency_s >= 0.0) {
+            c.fail("supervisor.latency_s", format!("must be >= 0, got {latency_s}"));
+        } else if dt.is_finite() && dt > 0.0 {
+            let steps = latency_s / dt;
+            // (Against the scene's own duration: a shorter `--steps` run just sees less.)
+            if (steps - steps.round()).abs() > 1e-6 * steps.max(1.0) || *latency_s > duration {
+                c.fail(
+                    "supervisor.latency_s",
+                    format!("must be a whole number of sim.dt = {dt} s steps within the run, got {latency_s} s"),
+                );
+            }
+        }
     }
 }
 

@@ -30,8 +30,10 @@
 //! (`crate::sim::physics`), about a centimetre over 120 s; arena runs are not matched to the exact
 //! reference.
 
-use crate::sim::physics::{PhysicsSystems, WorldAnchor, WorldOrigin};
+use crate::sim::physics::{PhysicsSystems, Polygon, ShapeSpec, WorldAnchor, WorldOrigin};
+use crate::sim::robot::Team;
 use crate::sim::schedule::SimStep;
+use crate::sim::spec::Check;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 use bevy_rapier2d::prelude::*;
@@ -411,6 +413,142 @@ pub struct ArenaPlugin;
 impl Plugin for ArenaPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<ContactMetrics>().add_systems(SimStep, observe_contacts.in_set(PhysicsSystems::Contacts));
+    }
+}
+
+/// The walls and obstacles, and the load at its start clear of them.
+pub fn validate(c: &mut Check, arena: Option<&ArenaSpec>, team: Team<'_>, outline: Option<&Polygon>) {
+    use crate::sim::spec::ranges::*;
+    use bevy::math::DVec2;
+    let Some(arena) = arena else { return };
+    c.non_negative_within("arena.friction", arena.friction, (0.0, 10.0, ""));
+    c.within("arena.restitution", arena.restitution, (0.0, 1.0, ""));
+    let polygon_ok = |c: &mut Check, path: &str, v: &[(f64, f64)]| {
+        if v.len() < 3 {
+            c.fail(path, format!("needs at least 3 vertices, got {}", v.len()));
+            return false;
+        }
+        let mut ok = true;
+        for (k, &(x, y)) in v.iter().enumerate() {
+            if !(x.is_finite() && y.is_finite() && x.abs() <= POSITION.1 && y.abs() <= POSITION.1) {
+                c.fail(format!("{path}[{k}]"), format!("must be finite and within {} m, got ({x}, {y})", POSITION.1));
+                ok = false;
+            }
+        }
+        ok
+    };
+    let walls = match &arena.walls {
+        Some(WallsSpec::Box(w, h)) => {
+            c.positive_within("arena.walls.0", *w, POSITION);
+            c.positive_within("arena.walls.1", *h, POSITION);
+            (w.is_finite() && h.is_finite() && *w > 0.0 && *h > 0.0)
+                .then(|| arena.walls.as_ref().expect("some").vertices())
+        }
+        Some(WallsSpec::Polygon(v)) => {
+            polygon_ok(c, "arena.walls", v).then(|| arena.walls.as_ref().expect("some").vertices())
+        }
+        None => None,
+    };
+    let mut obstacles = Vec::new();
+    for (i, o) in arena.obstacles.iter().enumerate() {
+        let p = format!("arena.obstacles[{i}]");
+        let ok = match o {
+            ObstacleSpec::Circle { center, radius } => {
+                c.within(format!("{p}.center.0"), center.0, POSITION);
+                c.within(format!("{p}.center.1"), center.1, POSITION);
+                c.positive_within(format!("{p}.radius"), *radius, SHAPE);
+                center.0.is_finite() && center.1.is_finite() && radius.is_finite() && *radius > 0.0
+            }
+            ObstacleSpec::Box { center, size, angle_deg } => {
+                c.within(format!("{p}.center.0"), center.0, POSITION);
+                c.within(format!("{p}.center.1"), center.1, POSITION);
+                c.positive_within(format!("{p}.size.0"), size.0, SHAPE);
+                c.positive_within(format!("{p}.size.1"), size.1, SHAPE);
+                c.within(format!("{p}.angle_deg"), *angle_deg, ANGLE_DEG);
+                [center.0, center.1, size.0, size.1, *angle_deg].iter().all(|v| v.is_finite())
+                    && size.0 > 0.0
+                    && size.1 > 0.0
+            }
+            ObstacleSpec::Polygon(v) => {
+                let ok = polygon_ok(c, &p, v);
+                // rapier's collider is the convex hull: the outline must be it.
+                let n = v.len();
+                let turns: Vec<f64> = (0..n)
+                    .map(|k| {
+                        let (a, b, q) = (v[k], v[(k + 1) % n], v[(k + 2) % n]);
+                        (b.0 - a.0) * (q.1 - b.1) - (b.1 - a.1) * (q.0 - b.0)
+                    })
+                    .collect();
+                let convex = turns.iter().all(|t| *t > 1e-12) || turns.iter().all(|t| *t < -1e-12);
+                if ok && !convex {
+                    c.fail(
+                        p.clone(),
+                        "must be convex, with no three vertices in a line (its collider is the convex hull)",
+                    );
+                }
+                ok && convex
+            }
+        };
+        if ok {
+            obstacles.push((i, o));
+        }
+    }
+    // Every robot's body at its start inside the walls and clear of every obstacle: its
+    // centre's distance to the outline against its radius (inside an obstacle the depth adds):
+    // a disc against a shape, exact.
+    let edge_distance = |v: &[DVec2], p: DVec2| nearest_on_outline(v, p).1;
+    for (i, (centre, radius)) in team.discs().into_iter().enumerate() {
+        let r = radius.unwrap_or(0.0);
+        if let Some(w) = &walls {
+            let d = edge_distance(w, centre);
+            let beyond = if inside_polygon(w, centre) { r - d } else { r + d };
+            if beyond > 0.0 {
+                c.fail(format!("robots[{i}]"), format!("its body starts beyond the walls, by {beyond:.4} m"));
+            }
+        }
+        let Some(radius) = radius else { continue };
+        for &(k, o) in &obstacles {
+            let depth = match o {
+                ObstacleSpec::Circle { center, radius: r } => {
+                    r + radius - (centre - DVec2::new(center.0, center.1)).length()
+                }
+                _ => {
+                    let d = edge_distance(&o.vertices(), centre);
+                    if o.contains(centre) { radius + d } else { radius - d }
+                }
+            };
+            if depth > 0.0 {
+                c.fail(format!("robots[{i}]"), format!("its body starts on arena.obstacles[{k}], by {depth:.4} m"));
+            }
+        }
+    }
+    // The load's outline at its starting pose: inside the walls, clear of every obstacle,
+    // shape against shape (an edge crossing counts, not only a vertex inside the other).
+    let Some(outline) = outline else { return };
+    let theta = team.load.pose.theta_deg.to_radians();
+    let p0 = DVec2::new(team.load.pose.x, team.load.pose.y);
+    // As its collider is: a disc is a ball, not the 64-gon inscribed in it.
+    let load = match team.load.shape {
+        ShapeSpec::Circle(r) => Region::Disc(p0, r),
+        _ => Region::Polygon(
+            outline.vertices.iter().map(|&[x, y]| p0 + DVec2::from_angle(theta).rotate(DVec2::new(x, y))).collect(),
+        ),
+    };
+    if let Some(w) = &walls
+        && let Some(v) = load.escape(w)
+    {
+        c.fail(
+            "arena.walls",
+            format!("the load's outline at its start reaches outside them, at ({:.4}, {:.4}) m", v.x, v.y),
+        );
+    }
+    for (i, o) in obstacles {
+        if let Some(v) = load.overlap(&o.region()) {
+            c.fail(
+                format!("arena.obstacles[{i}]"),
+                format!("overlaps the load at its start, at ({:.4}, {:.4}) m", v.x, v.y),
+            );
+        }
     }
 }
 

@@ -21,7 +21,8 @@ use super::{
     heading_speed_pi::HeadingSpeedPiGains, leader_follower::LeaderFollowerGains, pi::PiGains,
     proportional::ProportionalGains, sliding_mode::SlidingModeGains,
 };
-use crate::sim::robot::{RobotSpec, Team};
+use crate::sim::robot::{RobotKind, RobotSpec, Team};
+use crate::sim::spec::Check;
 use bevy::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -524,6 +525,25 @@ pub fn defaults<'a>(key: &str, at: impl Into<LawContext<'a>>) -> Option<Controll
         }
         _ => return None,
     })
+}
+
+/// A controller's numbers within their ranges, its own rules, and its kind the team's.
+pub fn validate(c: &mut Check, team: Team<'_>, path: &str, spec: &ControllerSpec, kind: RobotKind) {
+    let law = spec.law();
+    for p in law.params() {
+        let at = format!("{path}.{}", p.path);
+        match p.bound {
+            Bound::Positive(lo, hi) => c.positive_within(at, p.value, (lo, hi, p.unit)),
+            Bound::NonNegative(lo, hi) => c.non_negative_within(at, p.value, (lo, hi, p.unit)),
+            Bound::Within(lo, hi) => c.within(at, p.value, (lo, hi, p.unit)),
+        }
+    }
+    for (p, message) in law.check(team) {
+        c.fail(format!("{path}.{p}"), message);
+    }
+    if law.kind() != kind && !team.robots.is_empty() {
+        c.fail(path, format!("{} drives {} robots; this team is {}", law.name(), law.kind().name(), kind.name()));
+    }
 }
 
 #[cfg(test)]

@@ -21,11 +21,15 @@
 //!   on (0 removes it).
 
 use crate::sim::control::{BroadcastCommand, TransportTarget};
+use crate::sim::physics::Polygon;
 use crate::sim::physics::energy::{BodyMass, EnergyBudget};
+use crate::sim::physics::load::ATTACH_TOLERANCE_M;
 use crate::sim::physics::{Load, LoadFrame, LoadState, LoadWrench, apply_load_wrench, start_load_wrench};
 use crate::sim::robot::{Actuator, ActuatorState, Robot};
+use crate::sim::robot::{RobotKind, Role, RolesReader, Team};
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
 use crate::sim::sensors::CompassBias;
+use crate::sim::spec::Check;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 use bevy_rapier2d::prelude::{AdditionalMassProperties, MassProperties, Velocity};
@@ -356,5 +360,121 @@ pub fn apply_pushes(
     let rotation = DVec2::from_angle(state.theta);
     for push in timeline.pushes.iter().filter(|p| p.from <= k) {
         wrench.add_at(push.force, rotation.rotate(push.point + frame.cg_in_body));
+    }
+}
+
+/// The run the events are checked against: its step (s), its length in steps, and whether
+/// that length was given (`--steps`) or is the scene's own duration.
+#[derive(Debug, Clone, Copy)]
+pub struct RunLength {
+    /// Step, s.
+    pub dt: f64,
+    /// Steps the run takes.
+    pub steps: u64,
+    /// The length was given with the run (`--steps`), not the scene's duration.
+    pub given: bool,
+}
+
+/// Checks `events: [...]` of a team under `law`, on a load with this outline (when usable),
+/// for the run `run`: robot indices in range, times within the run (none at or after its end
+/// when it is the scene's own duration: with `--steps` a later event is announced instead),
+/// values within their ranges, points on the load, `SetTarget`s that reach a robot,
+/// `SensorBias` for differential-drive teams.
+pub fn validate(
+    c: &mut Check,
+    events: &[TimedEvent],
+    team: Team<'_>,
+    law: RolesReader<'_>,
+    outline: Option<&Polygon>,
+    run: RunLength,
+) {
+    use crate::sim::spec::ranges::*;
+    let (dt, run_steps, steps_given) = (run.dt, run.steps, run.given);
+    let n = team.robots.len();
+    for (i, e) in events.iter().enumerate() {
+        let p = |f: &str| format!("events[{i}].{f}");
+        if !e.at.is_finite() {
+            c.fail(p("at"), format!("must be a finite number, got {}", e.at));
+        } else if e.at < 0.0 {
+            c.fail(p("at"), format!("must be >= 0 s, got {}", e.at));
+        } else if e.at > DURATION.1 {
+            c.fail(p("at"), format!("must be at most {} s, got {}", DURATION.1, e.at));
+        } else if !steps_given && dt > 0.0 && run_steps > 0 && event_step(e.at, dt) >= run_steps {
+            // It would take effect at step N (the final state, which no step advances from)
+            // or after: the run ends first.
+            let end = run_steps as f64 * dt;
+            c.fail(
+                p("at"),
+                format!(
+                    "{} s falls at or after the run's end ({run_steps} steps of {dt} s = sim.duration {end} s; it would take effect at step {}, the first with k dt >= at - dt/2): give a time before {} s, or a longer duration",
+                    e.at,
+                    event_step(e.at, dt),
+                    end - dt / 2.0
+                ),
+            );
+        }
+        if let Some(r) = e.event.robot()
+            && r >= n
+        {
+            c.fail(p("event.robot"), format!("{r} is out of range ({n} robots)"));
+        }
+        let point = |c: &mut Check, (x, y): (f64, f64)| {
+            if !(x.is_finite() && y.is_finite()) {
+                c.fail(p("event.point"), format!("must be finite, got ({x}, {y})"));
+            } else if let Some(poly) = outline
+                && !crate::sim::physics::load::inside(team.load, poly, (x, y))
+            {
+                c.fail(
+                    p("event.point"),
+                    format!("({x}, {y}) m lies outside the load's shape (by more than {ATTACH_TOLERANCE_M} m)"),
+                );
+            }
+        };
+        match e.event {
+            EventSpec::SetTarget { speed, direction_deg, ref robots } => {
+                c.non_negative_within(p("event.speed"), speed, SPEED);
+                c.within(p("event.direction_deg"), direction_deg, ANGLE_DEG);
+                // It becomes the command the run is measured against: it must reach a robot.
+                if robots.as_ref().is_some_and(|r| r.is_empty()) {
+                    c.fail(
+                        p("event.robots"),
+                        "names no robot: the command would reach none, yet the run would be measured against it",
+                    );
+                }
+                for (k, &r) in robots.iter().flatten().enumerate() {
+                    if r >= n {
+                        c.fail(p(&format!("event.robots[{k}]")), format!("{r} is out of range ({n} robots)"));
+                    } else if law.reads_roles && team.robots[r].role == Role::Follower {
+                        c.fail(
+                            p(&format!("event.robots[{k}]")),
+                            format!(
+                                "robot {r} is a Follower: under {} it has no receiver, the command cannot reach it",
+                                law.variant
+                            ),
+                        );
+                    }
+                }
+            }
+            EventSpec::Push { force, point: at, duration } => {
+                c.within(p("event.force.0"), force.0, (-FORCE.1, FORCE.1, "N"));
+                c.within(p("event.force.1"), force.1, (-FORCE.1, FORCE.1, "N"));
+                point(c, at);
+                c.positive_within(p("event.duration"), duration, DURATION);
+            }
+            EventSpec::AddMass { mass, point: at } => {
+                c.positive_within(p("event.mass"), mass, MASS);
+                point(c, at);
+            }
+            EventSpec::SensorBias { heading_deg, .. } => {
+                if team.kind() != RobotKind::DiffDrive {
+                    c.fail(
+                        p("event"),
+                        format!("SensorBias biases a DiffDrive robot's compass; this is a {} team", team.kind().name()),
+                    );
+                }
+                c.within(p("event.heading_deg"), heading_deg, (-COMPASS_DEG.1, COMPASS_DEG.1, "deg"));
+            }
+            EventSpec::FailRobot { .. } | EventSpec::StuckRobot { .. } | EventSpec::RecoverRobot { .. } => {}
+        }
     }
 }

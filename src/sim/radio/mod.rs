@@ -38,8 +38,10 @@
 use crate::sim::control::{BroadcastCommand, TransportTarget};
 use crate::sim::physics::wrap_angle;
 use crate::sim::robot::{Robot, RobotKinematics};
+use crate::sim::robot::{RolesReader, Team};
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
 use crate::sim::sensors::noise::SplitMix64;
+use crate::sim::spec::Check;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -397,6 +399,84 @@ pub fn disagreement(directions: impl IntoIterator<Item = f64>, phi: f64) -> f64 
         hi = hi.max(d);
     }
     if hi >= lo { hi - lo } else { 0.0 }
+}
+
+/// The bearing sensors, the radio and the consensus.
+pub fn validate(c: &mut Check, team: Team<'_>, law: RolesReader<'_>, setup: &RadioSetup<'_>) {
+    use crate::sim::spec::ranges::*;
+    let n = team.robots.len();
+    let dt = setup.dt;
+    if let Some(b) = setup.bearing {
+        c.non_negative_within("bearing.bias_deg", b.bias_deg, COMPASS_DEG);
+        c.non_negative_within("bearing.noise_deg", b.noise_deg, COMPASS_DEG);
+        if let Some(hz) = b.hz {
+            c.whole_steps("bearing.hz", hz, dt);
+        }
+        if law.reads_roles {
+            c.fail(
+                "bearing",
+                format!(
+                    "a {} team's followers have no command to steer by: give bearings to teams whose every robot runs the law",
+                    law.variant
+                ),
+            );
+        }
+    }
+    match (setup.radio, setup.consensus, setup.bearing) {
+        (Some(_), None, _) => c.fail("radio", "nothing to send without consensus"),
+        (None, Some(_), _) => c.fail("consensus", "needs a radio"),
+        (_, Some(_), None) => c.fail("consensus", "needs bearing (each robot's own measurement to agree on)"),
+        _ => {}
+    }
+    if let Some(r) = setup.radio {
+        c.whole_steps("radio.rate_hz", r.rate_hz, dt);
+        c.within("radio.loss", r.loss, (0.0, 0.99, ""));
+        if r.delay_steps > 1_000_000 {
+            c.fail("radio.delay_steps", format!("at most 1000000, got {}", r.delay_steps));
+        }
+        match (&r.graph, r.range_m) {
+            (Some(_), Some(_)) => c.fail("radio", "give range_m or graph, not both"),
+            (None, None) => c.fail("radio", "give range_m (m) or graph (links by robot index)"),
+            (None, Some(range)) => c.positive_within("radio.range_m", range, POSITION),
+            (Some(edges), None) => {
+                for (k, &(a, b)) in edges.iter().enumerate() {
+                    if a >= n || b >= n {
+                        c.fail(
+                            format!("radio.graph[{k}]"),
+                            format!("({a}, {b}): a robot index is out of range ({n} robots)"),
+                        );
+                    } else if a == b {
+                        c.fail(format!("radio.graph[{k}]"), format!("({a}, {b}) links a robot to itself"));
+                    }
+                }
+            }
+        }
+    }
+    if let (Some(g), Some(r)) = (setup.consensus, setup.radio) {
+        c.positive_within("consensus.eps", g.eps, (1e-9, 1.0, ""));
+        c.within("consensus.beta", g.beta, (0.0, 0.999, ""));
+        // Stability (see crate::sim::radio): eps d_i + beta < 1 for every robot's degree d_i, on the
+        // graph of the starting positions.
+        // Where the medium measures the robots: a point mass at its grip, a differential-drive
+        // robot at its centre, `arm_length` behind its grip along its heading.
+        let positions: Vec<bevy::math::DVec2> = team.discs().into_iter().map(|d| d.0).collect();
+        let valid_graph = r.graph.iter().flatten().all(|&(a, b)| a < n && b < n);
+        if valid_graph && g.eps.is_finite() && g.beta.is_finite() {
+            let degree = crate::sim::radio::neighbours(r, &positions).iter().map(Vec::len).max().unwrap_or(0);
+            if g.eps * degree as f64 + g.beta >= 1.0 {
+                c.fail(
+                    "consensus.eps",
+                    format!(
+                        "eps max_degree + beta must be < 1 for the update to stay a convex combination (stable): {} x {degree} + {} = {}; take eps < {}",
+                        g.eps,
+                        g.beta,
+                        g.eps * degree as f64 + g.beta,
+                        (1.0 - g.beta) / degree.max(1) as f64
+                    ),
+                );
+            }
+        }
+    }
 }
 
 #[cfg(test)]

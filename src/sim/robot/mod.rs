@@ -15,7 +15,7 @@ pub use diff_drive::{
 };
 pub use mass::TeamMass;
 pub use point_mass::{PointMass, PointMassPlugin};
-pub use spec::{DiffDriveSpec, RobotKind, RobotSpec, Role, Team};
+pub use spec::{DiffDriveSpec, RobotKind, RobotSpec, Role, RolesReader, Team};
 
 /// A point-mass robot's actuator limit: the largest force it can apply, N (its law clamps its
 /// command to it).

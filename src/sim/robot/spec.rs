@@ -1,7 +1,9 @@
 //! The robots' spec: what each robot of a team is (its kind, its grip on the load, its mass,
 //! its body and drive, its role), scene syntax `robots: [...]`, and its validation.
 
-use crate::sim::physics::load::LoadSpec;
+use crate::sim::physics::Polygon;
+use crate::sim::physics::load::{ATTACH_TOLERANCE_M, LoadSpec};
+use crate::sim::spec::{Check, ranges};
 use bevy::math::DVec2;
 use serde::{Deserialize, Serialize};
 
@@ -169,6 +171,135 @@ pub enum Role {
     Leader,
     /// Knows nothing of the command; pushes along its own velocity.
     Follower,
+}
+
+/// What the robots' checks need to know of the law they run: whether it reads roles, and
+/// its name in the scene.
+#[derive(Debug, Clone, Copy)]
+pub struct RolesReader<'a> {
+    /// Whether the law reads `role`.
+    pub reads_roles: bool,
+    /// Its variant as the scene writes it (`SlidingMode`).
+    pub variant: &'a str,
+}
+
+/// Checks `robots: [...]` on the load (its outline, when usable, for the attachment points):
+/// the team's size, each robot's kind (one for the team), mass, force limit or drive, body,
+/// role (`law` must read roles for a `Follower`) and grip.
+pub fn validate(c: &mut Check, team: Team<'_>, outline: Option<&Polygon>, law: RolesReader<'_>) {
+    use ranges::*;
+    if team.robots.is_empty() {
+        c.fail("robots", "must list at least one robot, got none");
+    }
+    if team.robots.len() > MAX_ROBOTS {
+        c.fail("robots", format!("at most {MAX_ROBOTS} robots, got {}", team.robots.len()));
+    }
+    let kind = team.kind();
+    for (i, r) in team.robots.iter().enumerate() {
+        c.positive_within(format!("robots[{i}].mass"), r.mass, MASS);
+        if r.kind != kind {
+            c.fail(
+                format!("robots[{i}].kind"),
+                format!("every robot of a team is of one kind (robots[0] is {}), got {}", kind.name(), r.kind.name()),
+            );
+        }
+        if let Some(radius) = r.radius {
+            if r.kind == RobotKind::PointMass {
+                c.positive_within(format!("robots[{i}].radius"), radius, ROBOT_SIZE);
+            } else {
+                c.fail(format!("robots[{i}].radius"), "a DiffDrive robot's body is its drive.body_radius");
+            }
+        }
+        match r.kind {
+            RobotKind::PointMass => {
+                match r.max_force {
+                    Some(f) => c.positive_within(format!("robots[{i}].max_force"), f, FORCE),
+                    None => c.fail(format!("robots[{i}].max_force"), "required for a PointMass robot"),
+                }
+                if r.heading_deg.is_some() {
+                    c.fail(format!("robots[{i}].heading_deg"), "only a DiffDrive robot has a heading of its own");
+                }
+                if r.drive.is_some() {
+                    c.fail(format!("robots[{i}].drive"), "only a DiffDrive robot has a drive");
+                }
+            }
+            RobotKind::DiffDrive => {
+                if r.max_force.is_some() {
+                    c.fail(
+                        format!("robots[{i}].max_force"),
+                        "not used by a DiffDrive robot (its limit is drive.max_torque)",
+                    );
+                }
+                if let Some(h) = r.heading_deg {
+                    c.within(format!("robots[{i}].heading_deg"), h, ANGLE_DEG);
+                }
+                let d = r.drive.unwrap_or_default();
+                let p = |f: &str| format!("robots[{i}].drive.{f}");
+                c.positive_within(p("body_radius"), d.body_radius, ROBOT_SIZE);
+                if let Some(j) = d.inertia {
+                    c.positive_within(p("inertia"), j, INERTIA);
+                }
+                c.positive_within(p("wheel_radius"), d.wheel_radius, ROBOT_SIZE);
+                c.positive_within(p("track_width"), d.track_width, ROBOT_SIZE);
+                c.positive_within(p("wheel_inertia"), d.wheel_inertia, WHEEL_INERTIA);
+                c.positive_within(p("damping"), d.damping, DAMPING);
+                c.positive_within(p("max_torque"), d.max_torque, TORQUE);
+                c.positive_within(p("friction"), d.friction, FRICTION);
+                c.non_negative_within(p("arm_length"), d.arm_length, ARM);
+            }
+        }
+        if r.role == Role::Follower && !law.reads_roles {
+            c.fail(
+                format!("robots[{i}].role"),
+                format!(
+                    "Follower is read only by the LeaderFollower and IntentFollower laws (and custom laws that say they read roles); under {} every robot runs the law (remove the role, or run a leader-follower law)",
+                    law.variant
+                ),
+            );
+        }
+        let (x, y) = r.attach;
+        if !(x.is_finite() && y.is_finite()) {
+            c.fail(format!("robots[{i}].attach"), format!("must be finite, got ({x}, {y})"));
+        } else if let Some(poly) = outline {
+            let inside = crate::sim::physics::load::inside(team.load, poly, (x, y));
+            if !inside {
+                c.fail(
+                    format!("robots[{i}].attach"),
+                    format!("({x}, {y}) m lies outside the load's shape (by more than {ATTACH_TOLERANCE_M} m)"),
+                );
+            }
+        }
+    }
+}
+
+/// No two robots' bodies overlap at the start (pairs found by a sweep along x).
+pub fn validate_overlaps(c: &mut Check, team: Team<'_>) {
+    let discs = team.discs();
+    if discs.iter().any(|(p, r)| !(p.is_finite() && r.is_none_or(|r| r.is_finite() && r > 0.0))) {
+        return;
+    }
+    let widest = discs.iter().filter_map(|d| d.1).fold(0.0, f64::max);
+    let mut order: Vec<usize> = (0..discs.len()).filter(|&i| discs[i].1.is_some()).collect();
+    order.sort_by(|&a, &b| discs[a].0.x.total_cmp(&discs[b].0.x));
+    let mut reported = 0;
+    for (k, &a) in order.iter().enumerate() {
+        let (pa, ra) = (discs[a].0, discs[a].1.unwrap_or(0.0));
+        for &b in &order[k + 1..] {
+            let (pb, rb) = (discs[b].0, discs[b].1.unwrap_or(0.0));
+            if pb.x - pa.x > ra + widest {
+                break;
+            }
+            let overlap = ra + rb - (pa - pb).length();
+            if overlap > 0.0 && reported < 10 {
+                let (i, j) = (a.min(b), a.max(b));
+                c.fail(
+                    format!("robots[{j}]"),
+                    format!("its body overlaps robots[{i}]'s by {overlap:.4} m at the start"),
+                );
+                reported += 1;
+            }
+        }
+    }
 }
 
 /// Test fixtures of the domains below the scene files.
