@@ -263,6 +263,51 @@ impl SensorSuite {
     }
 }
 
+/// Checks `sensors: (...)` for a team of `kind` stepped at `dt` (s): differential-drive teams
+/// only, every value within its range, the encoders' rate a whole number of steps when noisy.
+pub fn validate(c: &mut crate::sim::spec::Check, sensors: &SensorSpec, kind: crate::sim::robot::RobotKind, dt: f64) {
+    use crate::sim::robot::RobotKind;
+    use crate::sim::spec::{ranges::*, round_sig};
+    if kind != RobotKind::DiffDrive {
+        c.fail("sensors", format!("noisy sensors are modelled for DiffDrive teams only, got a {} team", kind.name()));
+    }
+    c.positive_within("sensors.counts_per_rev", sensors.counts_per_rev, COUNTS);
+    c.positive_within("sensors.encoder_hz", sensors.encoder_hz, (1.0 / TIME.1, 1e6, "Hz"));
+    let hz = sensors.encoder_hz;
+    // (Ideal readings, `noise: false`, read the encoders every step: no rate to check.)
+    if sensors.noise && hz.is_finite() && hz > 0.0 && dt.is_finite() && dt > 0.0 {
+        // The encoders are read every whole number of steps: a rate between two would
+        // silently run at another one (and the motor servo is tuned to the rate).
+        let steps = crate::sim::spec::period_steps(hz, dt);
+        if steps < 1.0 - 1e-9 {
+            c.fail(
+                "sensors.encoder_hz",
+                format!("must be at most 1 / sim.dt = {} Hz (one sample a step), got {hz}", 1.0 / dt),
+            );
+        } else if (steps - steps.round()).abs() > 1e-6 * steps {
+            let (lo, hi) = (steps.floor().max(1.0), steps.ceil());
+            c.fail(
+                "sensors.encoder_hz",
+                format!(
+                    "must make its period a whole number of sim.dt = {} s steps, got {hz} Hz ({steps:.3} steps; {} Hz or {} Hz would do)",
+                    dt,
+                    round_sig(1.0 / (hi * dt)),
+                    round_sig(1.0 / (lo * dt))
+                ),
+            );
+        }
+    }
+    c.non_negative_within("sensors.compass_noise_deg", sensors.compass_noise_deg, COMPASS_DEG);
+    c.within("sensors.compass_bias_deg", sensors.compass_bias_deg, (-COMPASS_DEG.1, COMPASS_DEG.1, "deg"));
+    c.non_negative_within("sensors.compass_walk_deg_per_sqrt_s", sensors.compass_walk_deg_per_sqrt_s, WALK);
+    c.non_negative_within("sensors.compass_disturbance_deg", sensors.compass_disturbance_deg, COMPASS_DEG);
+    c.positive_within("sensors.compass_disturbance_period_s", sensors.compass_disturbance_period_s, TIME);
+    c.non_negative_within("sensors.accel_noise", sensors.accel_noise, ACCEL);
+    c.within("sensors.accel_bias", sensors.accel_bias, (-ACCEL.1, ACCEL.1, "m/s^2"));
+    c.positive_within("sensors.tau_heading_s", sensors.tau_heading_s, TIME);
+    c.positive_within("sensors.tau_speed_s", sensors.tau_speed_s, TIME);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -408,49 +453,4 @@ mod tests {
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / xs.len() as f64;
         assert!(mean.abs() < 0.03 && (var - 1.0).abs() < 0.05, "mean {mean}, var {var}");
     }
-}
-
-/// Checks `sensors: (...)` for a team of `kind` stepped at `dt` (s): differential-drive teams
-/// only, every value within its range, the encoders' rate a whole number of steps when noisy.
-pub fn validate(c: &mut crate::sim::spec::Check, sensors: &SensorSpec, kind: crate::sim::robot::RobotKind, dt: f64) {
-    use crate::sim::robot::RobotKind;
-    use crate::sim::spec::{ranges::*, round_sig};
-    if kind != RobotKind::DiffDrive {
-        c.fail("sensors", format!("noisy sensors are modelled for DiffDrive teams only, got a {} team", kind.name()));
-    }
-    c.positive_within("sensors.counts_per_rev", sensors.counts_per_rev, COUNTS);
-    c.positive_within("sensors.encoder_hz", sensors.encoder_hz, (1.0 / TIME.1, 1e6, "Hz"));
-    let hz = sensors.encoder_hz;
-    // (Ideal readings, `noise: false`, read the encoders every step: no rate to check.)
-    if sensors.noise && hz.is_finite() && hz > 0.0 && dt.is_finite() && dt > 0.0 {
-        // The encoders are read every whole number of steps: a rate between two would
-        // silently run at another one (and the motor servo is tuned to the rate).
-        let steps = crate::sim::spec::period_steps(hz, dt);
-        if steps < 1.0 - 1e-9 {
-            c.fail(
-                "sensors.encoder_hz",
-                format!("must be at most 1 / sim.dt = {} Hz (one sample a step), got {hz}", 1.0 / dt),
-            );
-        } else if (steps - steps.round()).abs() > 1e-6 * steps {
-            let (lo, hi) = (steps.floor().max(1.0), steps.ceil());
-            c.fail(
-                "sensors.encoder_hz",
-                format!(
-                    "must make its period a whole number of sim.dt = {} s steps, got {hz} Hz ({steps:.3} steps; {} Hz or {} Hz would do)",
-                    dt,
-                    round_sig(1.0 / (hi * dt)),
-                    round_sig(1.0 / (lo * dt))
-                ),
-            );
-        }
-    }
-    c.non_negative_within("sensors.compass_noise_deg", sensors.compass_noise_deg, COMPASS_DEG);
-    c.within("sensors.compass_bias_deg", sensors.compass_bias_deg, (-COMPASS_DEG.1, COMPASS_DEG.1, "deg"));
-    c.non_negative_within("sensors.compass_walk_deg_per_sqrt_s", sensors.compass_walk_deg_per_sqrt_s, WALK);
-    c.non_negative_within("sensors.compass_disturbance_deg", sensors.compass_disturbance_deg, COMPASS_DEG);
-    c.positive_within("sensors.compass_disturbance_period_s", sensors.compass_disturbance_period_s, TIME);
-    c.non_negative_within("sensors.accel_noise", sensors.accel_noise, ACCEL);
-    c.within("sensors.accel_bias", sensors.accel_bias, (-ACCEL.1, ACCEL.1, "m/s^2"));
-    c.positive_within("sensors.tau_heading_s", sensors.tau_heading_s, TIME);
-    c.positive_within("sensors.tau_speed_s", sensors.tau_speed_s, TIME);
 }
