@@ -452,6 +452,16 @@ fn scene_syntax_and_errors_of_the_laws() {
         errors("controller: Custom(name: \"nobody\", params: {\"gain\": 1.0})"),
         "t.ron: invalid scene (1 error): controller.name: no controller is registered as \"nobody\" (registered: none)"
     );
+    // On a differential-drive team too: an unregistered law drives no kind, so the name is the
+    // one error (before: a second one, "Custom(nobody) drives PointMass robots").
+    let pheeno = std::fs::read_to_string(format!("{}/scenes/paper_pheeno.ron", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let start = pheeno.find("controller: HeadingSpeed").unwrap();
+    let end = start + pheeno[start..].find("),").unwrap() + 1;
+    let nobody = format!("{}controller: Custom(name: \"nobody\"){}", &pheeno[..start], &pheeno[end..]);
+    assert_eq!(
+        Scene::from_ron_str(&nobody, "t.ron").unwrap_err().to_string(),
+        "t.ron: invalid scene (1 error): controller.name: no controller is registered as \"nobody\" (registered: none)"
+    );
     let followers = base
         .replace(sm, "controller: LeaderFollower(leader: PI(kp: 3.0, ki: 4.0), force: 0.05, v_min: 0.02)")
         .replace("max_force: 0.1)", "max_force: 0.1, role: Follower)");

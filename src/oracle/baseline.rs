@@ -279,11 +279,6 @@ impl BareLoop {
         self.origin + rb.translation().as_dvec2() + rotation.rotate(self.load_cg)
     }
 
-    /// The load's orientation (wrapped), rad.
-    pub fn load_theta(&self) -> f64 {
-        self.world.bodies[self.load].rotation().angle() as f64
-    }
-
     /// The load CG's speed, m/s.
     pub fn load_speed(&self) -> f64 {
         let rb = &self.world.bodies[self.load];

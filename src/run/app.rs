@@ -114,6 +114,8 @@ pub struct Simulation {
     scene: Scene,
     wall_s: f64,
     interrupted: Option<i32>,
+    /// The steps [`Self::run_with_progress`] was asked to reach, counted from the start.
+    asked: Option<u64>,
     /// [`Self::sense`] has run the first half of the step in progress.
     mid_step: bool,
     /// [`Self::observe_final`] has run: [`Self::finish`] does not observe again.
@@ -147,6 +149,7 @@ impl Simulation {
             scene: scene.clone(),
             wall_s: 0.0,
             interrupted: None,
+            asked: None,
             mid_step: false,
             observed: false,
         }
@@ -270,6 +273,7 @@ impl Simulation {
     /// Advances `n` fixed steps, calling `progress(done)` now and then (every 1% or so), and
     /// stopping at a step boundary when an interrupt ([`crate::lifecycle::interrupt`]) arrives.
     pub fn run_with_progress(&mut self, n: u64, mut progress: impl FnMut(u64)) -> Result<RunStatus, SimError> {
+        self.asked = Some(self.steps() + n);
         let start = Instant::now();
         let every = (n / 100).max(1);
         let mut result = Ok(RunStatus::Complete);
@@ -337,9 +341,10 @@ impl Simulation {
         Summary {
             status: if self.interrupted.is_some() { "interrupted" } else { "complete" },
             completed_steps: steps,
+            // (What a run was asked for; what it ran when it was asked for less, stepped on.)
+            steps: self.asked.unwrap_or(steps).max(steps),
             scene: self.scene.name.clone(),
             robots: self.scene.robots.len(),
-            steps,
             dt,
             simulated_s,
             target_speed_m_s: m.command.speed,

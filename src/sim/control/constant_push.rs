@@ -7,7 +7,7 @@ use super::law::{Bound, ControlLaw, LawParam};
 use super::sliding_mode::SlidingVariables;
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec};
-use crate::sim::schedule::{SimStep, SimSystems};
+use crate::sim::schedule::SimStep;
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
@@ -36,7 +36,7 @@ pub struct ConstantPushPlugin;
 
 impl Plugin for ConstantPushPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, constant_push_control.in_set(SimSystems::Control));
+        app.add_systems(SimStep, constant_push_control.in_set(super::law::ControlSystems::Laws));
     }
 }
 

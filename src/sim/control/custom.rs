@@ -90,6 +90,9 @@ impl ControlLaw for CustomLaw {
     fn kind(&self) -> RobotKind {
         lookup(&self.name).map(|c| c.kind()).unwrap_or(RobotKind::PointMass)
     }
+    fn kind_known(&self) -> bool {
+        registered(&self.name)
+    }
     fn can_lead(&self) -> bool {
         false
     }

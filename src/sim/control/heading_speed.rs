@@ -28,7 +28,7 @@ use crate::sim::physics::wrap_angle;
 use crate::sim::robot::wheels::WheelSpeeds;
 use crate::sim::robot::{RobotKind, RobotSpec};
 use crate::sim::robot::{WheelTorques, diff_drive::DiffDrive};
-use crate::sim::schedule::{SimClock, SimStep, SimSystems};
+use crate::sim::schedule::{SimClock, SimStep};
 use crate::sim::sensors::{StateEstimate, WheelEncoders};
 use bevy::prelude::*;
 
@@ -167,7 +167,7 @@ pub struct HeadingSpeedPlugin;
 
 impl Plugin for HeadingSpeedPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, heading_speed_control.in_set(SimSystems::Control));
+        app.add_systems(SimStep, heading_speed_control.in_set(super::law::ControlSystems::Laws));
     }
 }
 

@@ -17,7 +17,7 @@ use super::pi::PiIntegral;
 use super::sliding_mode::SlidingVariables;
 use crate::sim::robot::{RobotKind, RobotSpec};
 use crate::sim::robot::{WheelTorques, diff_drive::DiffDrive};
-use crate::sim::schedule::{SimClock, SimStep, SimSystems};
+use crate::sim::schedule::{SimClock, SimStep};
 use crate::sim::sensors::{StateEstimate, WheelEncoders};
 use bevy::math::DVec2;
 use bevy::prelude::*;
@@ -74,7 +74,7 @@ pub struct HeadingSpeedPiPlugin;
 
 impl Plugin for HeadingSpeedPiPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, heading_speed_pi_control.in_set(SimSystems::Control));
+        app.add_systems(SimStep, heading_speed_pi_control.in_set(super::law::ControlSystems::Laws));
     }
 }
 

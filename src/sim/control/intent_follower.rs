@@ -51,7 +51,7 @@ use super::sliding_mode::SlidingVariables;
 use super::sliding_mode::{SlidingModeGains, sliding_mode_force};
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec, Role, Team};
-use crate::sim::schedule::{SimClock, SimStep, SimSystems};
+use crate::sim::schedule::{SimClock, SimStep};
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
@@ -130,7 +130,7 @@ pub struct IntentFollowerPlugin;
 
 impl Plugin for IntentFollowerPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, intent_follower_control.in_set(SimSystems::Control));
+        app.add_systems(SimStep, intent_follower_control.in_set(super::law::ControlSystems::Followers));
     }
 }
 

@@ -49,6 +49,12 @@ pub trait ControlLaw: Send + Sync {
     fn name(&self) -> String;
     /// The robot kind it drives.
     fn kind(&self) -> RobotKind;
+    /// Whether [`Self::kind`] is known: a custom law's name may be one nobody registered, and
+    /// then it drives no kind (validation says so by the name alone; its `kind` answers
+    /// `PointMass` only so that the question has an answer).
+    fn kind_known(&self) -> bool {
+        true
+    }
     /// The names of the two variables it drives to zero, as `robots.csv` heads them and the
     /// plots label them, with units.
     fn variables(&self) -> [(&'static str, &'static str); 2] {
@@ -94,4 +100,15 @@ pub fn default_band(kind: RobotKind) -> [f64; 2] {
         RobotKind::PointMass => CONVERGENCE_BAND[0],
         RobotKind::DiffDrive => CONVERGENCE_BAND[1],
     }
+}
+
+/// The stages of [`crate::sim::schedule::SimSystems::Control`]: every law's robots (the
+/// leaders of a leader–follower team), then a leader–follower law's followers. The two write
+/// the same component on different robots; the order only makes that plain to the scheduler.
+#[derive(bevy::ecs::schedule::SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ControlSystems {
+    /// A law's robots.
+    Laws,
+    /// The followers of a leader–follower law.
+    Followers,
 }

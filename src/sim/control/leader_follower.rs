@@ -12,7 +12,7 @@ use super::command::TransportTarget;
 use super::law::{Bound, ControlLaw, LawParam};
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec, Role, Team};
-use crate::sim::schedule::{SimStep, SimSystems};
+use crate::sim::schedule::SimStep;
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
@@ -56,7 +56,7 @@ pub struct FollowerPlugin;
 
 impl Plugin for FollowerPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, follower_control.in_set(SimSystems::Control));
+        app.add_systems(SimStep, follower_control.in_set(super::law::ControlSystems::Followers));
     }
 }
 

@@ -39,7 +39,12 @@ pub struct ControlPlugin {
 
 impl Plugin for ControlPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<Addressees>().add_systems(SimStep, deliver_broadcast.in_set(SimSystems::Broadcast));
+        app.init_resource::<Addressees>()
+            .add_systems(SimStep, deliver_broadcast.in_set(SimSystems::Broadcast))
+            .configure_sets(
+                SimStep,
+                (law::ControlSystems::Laws, law::ControlSystems::Followers).chain().in_set(SimSystems::Control),
+            );
         self.controller.law().install(app);
     }
 }

@@ -17,7 +17,7 @@ use super::law::{Bound, ControlLaw, LawParam};
 use super::sliding_mode::SlidingVariables;
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec};
-use crate::sim::schedule::{SimClock, SimStep, SimSystems};
+use crate::sim::schedule::{SimClock, SimStep};
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
@@ -89,7 +89,7 @@ pub struct PiPlugin;
 
 impl Plugin for PiPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, pi_control.in_set(SimSystems::Control));
+        app.add_systems(SimStep, pi_control.in_set(super::law::ControlSystems::Laws));
     }
 }
 

@@ -10,7 +10,7 @@ use super::law::{Bound, ControlLaw, LawParam};
 use super::sliding_mode::SlidingVariables;
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec};
-use crate::sim::schedule::{SimStep, SimSystems};
+use crate::sim::schedule::SimStep;
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
@@ -49,7 +49,7 @@ pub struct ProportionalPlugin;
 
 impl Plugin for ProportionalPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, proportional_control.in_set(SimSystems::Control));
+        app.add_systems(SimStep, proportional_control.in_set(super::law::ControlSystems::Laws));
     }
 }
 

@@ -541,7 +541,7 @@ pub fn validate(c: &mut Check, team: Team<'_>, path: &str, spec: &ControllerSpec
     for (p, message) in law.check(team) {
         c.fail(format!("{path}.{p}"), message);
     }
-    if law.kind() != kind && !team.robots.is_empty() {
+    if law.kind_known() && law.kind() != kind && !team.robots.is_empty() {
         c.fail(path, format!("{} drives {} robots; this team is {}", law.name(), law.kind().name(), kind.name()));
     }
 }

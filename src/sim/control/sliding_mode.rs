@@ -18,7 +18,7 @@ use super::command::{TargetFrame, TransportTarget, clamp_norm};
 use super::law::{Bound, ControlLaw, LawParam};
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec};
-use crate::sim::schedule::{SimStep, SimSystems};
+use crate::sim::schedule::SimStep;
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
@@ -118,7 +118,7 @@ pub struct SlidingModePlugin;
 
 impl Plugin for SlidingModePlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, sliding_mode_control.in_set(SimSystems::Control));
+        app.add_systems(SimStep, sliding_mode_control.in_set(super::law::ControlSystems::Laws));
     }
 }
 

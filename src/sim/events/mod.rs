@@ -24,7 +24,7 @@ use crate::sim::control::{BroadcastCommand, TransportTarget};
 use crate::sim::physics::Polygon;
 use crate::sim::physics::energy::{BodyMass, EnergyBudget};
 use crate::sim::physics::load::ATTACH_TOLERANCE_M;
-use crate::sim::physics::{Load, LoadFrame, LoadState, LoadWrench, apply_load_wrench, start_load_wrench};
+use crate::sim::physics::{Load, LoadFrame, LoadState, LoadWrench};
 use crate::sim::robot::{Actuator, ActuatorState, Robot};
 use crate::sim::robot::{RobotKind, Role, RolesReader, Team};
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
@@ -248,10 +248,8 @@ impl Plugin for EventsPlugin {
         if !self.enabled {
             return;
         }
-        app.add_systems(SimStep, apply_events.in_set(SimSystems::Events)).add_systems(
-            SimStep,
-            apply_pushes.after(start_load_wrench).before(apply_load_wrench).in_set(SimSystems::Actuate),
-        );
+        app.add_systems(SimStep, apply_events.in_set(SimSystems::Events))
+            .add_systems(SimStep, apply_pushes.in_set(crate::sim::physics::ActuateSystems::Outside));
     }
 }
 

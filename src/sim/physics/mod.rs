@@ -229,8 +229,14 @@ impl Plugin for PhysicsPlugin {
         .init_resource::<SimFailure>()
         .init_resource::<energy::EnergyBudget>()
         .insert_resource(WorldBounds { radius: self.world_radius })
-        .add_systems(SimStep, start_load_wrench.before(apply_load_wrench).in_set(SimSystems::Actuate))
-        .add_systems(SimStep, apply_load_wrench.in_set(SimSystems::Actuate))
+        .configure_sets(
+            SimStep,
+            (ActuateSystems::StartWrench, ActuateSystems::Robots, ActuateSystems::Outside, ActuateSystems::ApplyWrench)
+                .chain()
+                .in_set(SimSystems::Actuate),
+        )
+        .add_systems(SimStep, start_load_wrench.in_set(ActuateSystems::StartWrench))
+        .add_systems(SimStep, apply_load_wrench.in_set(ActuateSystems::ApplyWrench))
         .configure_sets(
             SimStep,
             (
@@ -248,6 +254,22 @@ impl Plugin for PhysicsPlugin {
         .add_systems(SimStep, write_back_bodies.in_set(PhysicsSystems::WriteBack))
         .add_systems(SimStep, energy::check_energy.in_set(PhysicsSystems::Check));
     }
+}
+
+/// The stages of [`SimSystems::Actuate`], in order: the load's wrench starts (the outside
+/// disturbance, the drag), the robots add theirs (point masses' forces, differential-drive
+/// robots' tyres), the timeline's pushes add theirs, the wrench goes to rapier. The sum's order
+/// is fixed, so a run is the same bit for bit whatever the scheduler prefers.
+#[derive(bevy::ecs::schedule::SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ActuateSystems {
+    /// [`start_load_wrench`].
+    StartWrench,
+    /// The robots' actuators.
+    Robots,
+    /// Forces from outside the team (pushes).
+    Outside,
+    /// [`apply_load_wrench`].
+    ApplyWrench,
 }
 
 /// The stages of [`SimSystems::Physics`], in order: the energy budget's look before the step,

@@ -351,7 +351,13 @@ impl Plugin for RadioPlugin {
                 .chain()
                 .in_set(RadioSystems),
         )
-        .configure_sets(SimStep, RadioSystems.in_set(SimSystems::Sense).run_if(crate::sim::schedule::advancing));
+        .configure_sets(
+            SimStep,
+            RadioSystems
+                .in_set(SimSystems::Sense)
+                .after(crate::sim::sensors::SensorSystems)
+                .run_if(crate::sim::schedule::advancing),
+        );
     }
 }
 

@@ -7,7 +7,7 @@
 use super::wheels::{BodyVelocity, WheelBase, WheelSpeeds};
 use super::{Actuator, Team};
 use crate::sim::physics::yaw_of;
-use crate::sim::schedule::{SimStep, SimSystems};
+use crate::sim::schedule::SimStep;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 use bevy_rapier2d::prelude::{ExternalForce, Velocity};
@@ -120,7 +120,7 @@ pub struct DiffDrivePlugin;
 
 impl Plugin for DiffDrivePlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, apply_wheel_contact.in_set(SimSystems::Actuate));
+        app.add_systems(SimStep, apply_wheel_contact.in_set(crate::sim::physics::ActuateSystems::Robots));
     }
 }
 

@@ -4,8 +4,8 @@
 //! body's force and torque.
 
 use super::{Actuator, Attachment, ForceCommand};
-use crate::sim::physics::{Load, LoadState, LoadWrench, apply_load_wrench, start_load_wrench};
-use crate::sim::schedule::{SimStep, SimSystems};
+use crate::sim::physics::{ActuateSystems, Load, LoadState, LoadWrench};
+use crate::sim::schedule::SimStep;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 
@@ -21,10 +21,7 @@ pub struct PointMassPlugin;
 
 impl Plugin for PointMassPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(
-            SimStep,
-            apply_point_mass_forces.after(start_load_wrench).before(apply_load_wrench).in_set(SimSystems::Actuate),
-        );
+        app.add_systems(SimStep, apply_point_mass_forces.in_set(ActuateSystems::Robots));
     }
 }
 

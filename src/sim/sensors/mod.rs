@@ -60,12 +60,18 @@ pub struct SensorPlugin {
 
 impl Plugin for SensorPlugin {
     fn build(&self, app: &mut App) {
+        app.configure_sets(SimStep, SensorSystems.in_set(SimSystems::Sense));
         match self.kind {
-            RobotKind::PointMass => app.add_systems(SimStep, sense_attached_robots.in_set(SimSystems::Sense)),
-            RobotKind::DiffDrive => app.add_systems(SimStep, sense_diff_drive.in_set(SimSystems::Sense)),
+            RobotKind::PointMass => app.add_systems(SimStep, sense_attached_robots.in_set(SensorSystems)),
+            RobotKind::DiffDrive => app.add_systems(SimStep, sense_diff_drive.in_set(SensorSystems)),
         };
     }
 }
+
+/// Every robot's own sensors written from the physical state, in [`SimSystems::Sense`]; what
+/// else senses (the bearings, the radio) comes after it.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct SensorSystems;
 
 /// A rigidly attached robot moves with the load's body: its velocity is
 /// `v_c + w x (R r_i)` and its heading the load's orientation (ideal sensors). Its true

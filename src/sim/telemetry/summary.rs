@@ -15,7 +15,9 @@ pub struct Summary {
     pub scene: String,
     /// Team size.
     pub robots: usize,
-    /// Steps simulated.
+    /// Steps the run was asked for (`--steps`, or the scene's duration): `completed_steps`
+    /// unless a signal cut the run short (a run stepped one step at a time, from Python,
+    /// asks for none: then the steps it ran).
     pub steps: u64,
     /// Step length, s.
     pub dt: f64,

@@ -342,19 +342,6 @@ impl Team {
             load_inertia: i_o,
         }
     }
-
-    /// `h_i*` in the target frame at load orientation `psi = theta - phi` (rad), angular
-    /// speed `omega` (rad/s) and the robots' forces `u*` (target frame, N), from the exact
-    /// rigid-body accelerations (26): `Xdd_i* - G_i* u_i*`, m/s².
-    pub fn h_star(&self, i: usize, psi: f64, omega: f64, forces: &[Vector2<f64>]) -> Vector2<f64> {
-        let r = rot(psi);
-        let q: Vec<Vector2<f64>> = self.arms.iter().map(|a| r * a).collect();
-        let total: Vector2<f64> = forces.iter().sum();
-        let torque: f64 = q.iter().zip(forces).map(|(q, u)| q.x * u.y - q.y * u.x).sum();
-        let alpha = torque / self.inertia;
-        let acc = total / self.mass + Vector2::new(-q[i].y, q[i].x) * alpha - q[i] * omega * omega;
-        acc - r * self.g[i] * r.transpose() * forces[i]
-    }
 }
 
 /// Maxima at one orientation: for each quantity, its value and the robot attaining it.
