@@ -650,12 +650,8 @@ impl Simulation {
     /// The columns of `robot_states()`.
     #[getter]
     fn robot_columns(&self) -> Vec<&'static str> {
-        let mut c = vec!["x", "y", "vx", "vy", "heading", "s1", "s2"];
-        c.extend(match self.kind {
-            RobotKind::PointMass => ["fx", "fy"],
-            RobotKind::DiffDrive => ["tau_r", "tau_l"],
-        });
-        c
+        // `robots.csv`'s names for the same quantities.
+        cotransport::sim::telemetry::robot_state_columns(self.kind).to_vec()
     }
 
     /// The robots' true states, an `(N, 9)` float64 array, row `i` robot `i`: position (m),

@@ -211,7 +211,7 @@ def test_a_python_law_drives_a_differential_drive_team_within_its_torque_limit()
     sim = cotransport.Simulation(scene, controller=lambda obs: np.tile(asked, (len(obs), 1)))
     sim.step(200)
     torques = sim.robot_states()[:, 7:9]
-    assert sim.robot_columns[7:] == ["tau_r", "tau_l"]
+    assert sim.robot_columns[5:] == ["s_h", "s_v", "tau_r", "tau_l"]  # robots.csv's names
     # Right wheel as asked (half the limit), left clamped to -max_torque: a turn.
     assert np.allclose(torques[:, 0], 0.5 * limits, rtol=1e-12) and np.allclose(torques[:, 1], -limits, rtol=1e-12)
     assert abs(sim.measurements()[0, 2] - scene.get("load.pose.theta_deg") * np.pi / 180) > 1e-3

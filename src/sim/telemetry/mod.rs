@@ -92,17 +92,51 @@ pub fn robots_header(kind: crate::sim::robot::RobotKind, state_columns: &[&str])
     header
 }
 
+/// The columns of one robot's state as `robots.csv` names them (and Python's
+/// `robot_states()` gives them): position, velocity, heading, the two sliding variables of
+/// the kind's law (`s1, s2` or `s_h, s_v`), its command (`ux, uy` in N, or `tau_r, tau_l` in
+/// N m).
+pub fn robot_state_columns(kind: crate::sim::robot::RobotKind) -> [&'static str; 9] {
+    match kind {
+        crate::sim::robot::RobotKind::PointMass => ["x", "y", "vx", "vy", "heading", "s1", "s2", "ux", "uy"],
+        crate::sim::robot::RobotKind::DiffDrive => ["x", "y", "vx", "vy", "heading", "s_h", "s_v", "tau_r", "tau_l"],
+    }
+}
+
 /// The team's internal force and effort from the robots' applied forces (world frame, N):
 /// `(sum_i |u_i| - |sum_i u_i|, sum_i |u_i|)`. The internal force is what the robots spend
 /// pushing against each other through the load: 0 when all push the same way, the whole
 /// effort when their forces cancel.
 pub fn internal_force(forces: impl IntoIterator<Item = DVec2>) -> (f64, f64) {
-    let (mut sum, mut effort) = (DVec2::ZERO, 0.0);
+    let mut team = TeamForces::default();
     for u in forces {
-        sum += u;
-        effort += u.length();
+        team.add(u);
     }
-    ((effort - sum.length()).max(0.0), effort)
+    (team.internal(), team.effort)
+}
+
+/// The team's forces of one step, added robot by robot (what [`internal_force`] computes and
+/// the recorder adds up, one piece of arithmetic for both).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TeamForces {
+    /// `sum_i u_i`, N.
+    pub sum: DVec2,
+    /// `sum_i |u_i|`, N.
+    pub effort: f64,
+}
+
+impl TeamForces {
+    /// Adds robot `i`'s applied force `u_i` (N).
+    #[inline]
+    pub fn add(&mut self, u: DVec2) {
+        self.sum += u;
+        self.effort += u.length();
+    }
+
+    /// The internal force `sum_i |u_i| - |sum_i u_i|`, N (never below 0: rounding).
+    pub fn internal(&self) -> f64 {
+        (self.effort - self.sum.length()).max(0.0)
+    }
 }
 
 /// Metrics of a run, updated at every observed step.
@@ -470,23 +504,20 @@ pub fn record(
     // One pass over the team: whether any robot is outside its layers, and the forces.
     let mut outside = false;
     let frame = TargetFrame::of(command.direction);
-    let (mut sum, mut effort) = (DVec2::ZERO, 0.0);
+    let mut forces = TeamForces::default();
     for row in &robots {
         let ((robot, truth, layers, ..), ..) = row;
         if !outside {
             let s = true_sliding_variables_in(robot.kind, truth, &command, &frame);
             outside = s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1];
         }
-        let u = applied_force(&row);
-        sum += u;
-        effort += u.length();
+        forces.add(applied_force(&row));
         m.layers = layers.0;
     }
     if outside {
         m.last_outside_layer = Some(step);
     }
-    // (As `internal_force` defines it.)
-    let internal = (effort - sum.length()).max(0.0);
+    let (internal, effort) = (forces.internal(), forces.effort);
     m.internal_sum_n += internal;
     m.effort_sum_n += effort;
     m.internal_max_n = m.internal_max_n.max(internal);
@@ -637,6 +668,19 @@ pub fn record_contacts(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_robots_state_columns_are_robots_csv_names() {
+        use crate::sim::robot::RobotKind;
+        for (kind, header) in [(RobotKind::PointMass, ROBOTS_HEADER), (RobotKind::DiffDrive, DIFF_DRIVE_ROBOTS_HEADER)]
+        {
+            let names: Vec<&str> = header.split(',').collect();
+            for c in robot_state_columns(kind) {
+                assert!(names.contains(&c), "{c} is not a robots.csv column of a {kind:?} team");
+            }
+        }
+        assert_eq!(robot_state_columns(RobotKind::DiffDrive)[5..7], ["s_h", "s_v"]);
+    }
+
     use super::*;
 
     #[test]
