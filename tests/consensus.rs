@@ -271,7 +271,7 @@ fn a_robots_consensus_reads_only_its_own_parts_and_the_medium_alone_carries_data
             o.x = DVec2::new(-1.0, 0.0);
         }
     }
-    world.resource_mut::<cotransport::sim::schedule::SimClock>().step = 300;
+    cotransport::sim::experiment::component_mut::<cotransport::sim::schedule::SimClock>(world).step = 300;
     world.run_system_once(consensus_update).unwrap();
     let after = own0(world);
     let inbox_pull: DVec2 = inbox0.0.iter().map(|x| *x - before.x).sum();

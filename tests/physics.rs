@@ -290,7 +290,7 @@ fn metrics_follow_the_command_in_force() {
     let mut sim = Simulation::with_output(&scene, &dir).unwrap();
     sim.run(5_000).unwrap();
     let turned = TransportTarget { speed: 0.05, direction: 120f64.to_radians() };
-    sim.app.world_mut().insert_resource(BroadcastCommand(turned));
+    *cotransport::sim::experiment::component_mut::<BroadcastCommand>(sim.app.world_mut()) = BroadcastCommand(turned);
     sim.run(15_000).unwrap();
     let world = sim.app.world_mut();
     let targets: Vec<TransportTarget> = world.query::<&TransportTarget>().iter(world).copied().collect();

@@ -28,7 +28,7 @@ fn run(sim: &mut Simulation, steps: u64) -> (f64, Option<String>) {
 fn arm_gap(sim: &mut Simulation) -> f64 {
     let load = sim.load_state();
     let world = sim.app.world_mut();
-    let origin = world.resource::<WorldOrigin>().offset;
+    let origin = cotransport::sim::experiment::component::<WorldOrigin>(world).offset;
     let mut q = world.query::<(&Transform, &ArmPivot)>();
     q.iter(world)
         .map(|(t, pivot)| (origin + t.translation.truncate().as_dvec2() - load.body_point_to_world(pivot.0)).length())

@@ -85,7 +85,7 @@ impl Env {
     /// Finishes the step begun with `commands` (unless failed), senses the next, reports.
     fn act(&mut self, commands: Vec<[f64; 2]>) -> Report {
         if self.failed.is_none() {
-            self.sim.app.world_mut().resource_mut::<PythonLaw>().pending = Some(commands);
+            cotransport::sim::experiment::component_mut::<PythonLaw>(self.sim.app.world_mut()).pending = Some(commands);
             self.failed = self.sim.act().err().map(|e| e.to_string());
         }
         self.report()
@@ -95,15 +95,17 @@ impl Env {
     /// and adds its rows.
     fn report(&mut self) -> Report {
         let world = self.sim.app.world();
-        let t = world.resource::<SimClock>().time();
+        let t = cotransport::sim::experiment::component::<SimClock>(world).time();
         let s = *self.load.single(world).expect("one load");
-        let c = world.resource::<cotransport::sim::control::BroadcastCommand>().0;
+        let c = cotransport::sim::experiment::component::<cotransport::sim::control::BroadcastCommand>(world).0;
         let mut report = Report {
             rows: Vec::new(),
             load: crate::load_row(t, &s),
-            internal_n: world.resource::<cotransport::sim::telemetry::Recorder>().metrics.last_internal_n,
+            internal_n: cotransport::sim::experiment::component::<cotransport::sim::telemetry::Recorder>(world)
+                .metrics
+                .last_internal_n,
             command: [c.speed, c.direction],
-            steps: world.resource::<SimClock>().step,
+            steps: cotransport::sim::experiment::component::<SimClock>(world).step,
             error: None,
         };
         if self.failed.is_none() {

@@ -195,7 +195,7 @@ impl Scene {
 /// A simulation's Python controller: the callable (none for an `"external"` team, whose
 /// commands come from `act`), the commands `act` gave for the step in progress, and the
 /// first error the callable raised.
-#[derive(Resource)]
+#[derive(Component)]
 struct PythonLaw {
     callback: Option<Py<PyAny>>,
     pending: Option<Vec<[f64; 2]>>,
@@ -208,7 +208,12 @@ impl PythonLaw {
     /// Gives `sim` (built with the Python law) its law: `callback`, or none for commands
     /// from `act`.
     fn install(sim: &mut RustSimulation, callback: Option<Py<PyAny>>) {
-        sim.app.world_mut().insert_resource(PythonLaw { callback, pending: None, error: None, order: Vec::new() });
+        let world = sim.app.world_mut();
+        let experiment = world
+            .query_filtered::<Entity, With<cotransport::sim::experiment::Experiment>>()
+            .single(world)
+            .expect("one experiment");
+        world.entity_mut(experiment).insert(PythonLaw { callback, pending: None, error: None, order: Vec::new() });
     }
 }
 
@@ -358,8 +363,8 @@ fn row_target(r: &[f64; 5]) -> Option<TransportTarget> {
 /// The Python law of a point-mass team: forces, clamped to each robot's limit; and, for
 /// telemetry, the paper's sliding variables (10) of the row it was given.
 fn point_mass_python(
-    clock: Res<SimClock>,
-    mut law: ResMut<PythonLaw>,
+    clock: Single<&SimClock>,
+    mut law: Single<&mut PythonLaw>,
     robots: Query<(Entity, Measured)>,
     mut commands: Query<(&ForceLimit, &mut ForceCommand, &mut SlidingVariables)>,
 ) {
@@ -378,8 +383,8 @@ fn point_mass_python(
 /// The Python law of a differential-drive team: wheel torques, each within `max_torque`;
 /// and, for telemetry, the heading and speed errors of the estimate it was given.
 fn diff_drive_python(
-    clock: Res<SimClock>,
-    mut law: ResMut<PythonLaw>,
+    clock: Single<&SimClock>,
+    mut law: Single<&mut PythonLaw>,
     robots: Query<(Entity, Measured)>,
     mut torques: Query<(&DiffDrive, &mut WheelTorques, &mut SlidingVariables)>,
 ) {
@@ -458,7 +463,7 @@ impl Simulation {
         if !self.python_law {
             return None;
         }
-        self.inner.as_mut()?.app.world_mut().resource_mut::<PythonLaw>().error.take()
+        cotransport::sim::experiment::component_mut::<PythonLaw>(self.inner.as_mut()?.app.world_mut()).error.take()
     }
 
     /// The outcome of a step (or part of one): the law's error first, then the simulation's;
@@ -613,7 +618,7 @@ impl Simulation {
             // Refused before the step: the simulation stays where sense() left it.
             return Err(non_finite_error("act()", robot, sim.steps(), c));
         }
-        sim.app.world_mut().resource_mut::<PythonLaw>().pending = Some(commands);
+        cotransport::sim::experiment::component_mut::<PythonLaw>(sim.app.world_mut()).pending = Some(commands);
         let start = std::time::Instant::now();
         let r = sim.act();
         sim.add_wall_time(start.elapsed().as_secs_f64());
@@ -629,7 +634,7 @@ impl Simulation {
     /// Simulated time, s.
     #[getter]
     fn time(&mut self) -> PyResult<f64> {
-        Ok(self.sim()?.app.world().resource::<SimClock>().time())
+        Ok(cotransport::sim::experiment::component::<SimClock>(self.sim()?.app.world()).time())
     }
 
     /// Steps completed.
@@ -642,7 +647,7 @@ impl Simulation {
     /// `omega` (rad/s).
     fn load_state(&mut self) -> PyResult<std::collections::BTreeMap<&'static str, f64>> {
         let sim = self.sim()?;
-        let t = sim.app.world().resource::<SimClock>().time();
+        let t = cotransport::sim::experiment::component::<SimClock>(sim.app.world()).time();
         let row = load_row(t, &sim.load_state());
         Ok(LOAD_COLUMNS.into_iter().zip(row).collect())
     }
@@ -725,12 +730,17 @@ impl Simulation {
     /// The internal force of the forces the team applied in the last step, N (`load.csv`'s
     /// `internal_force`: the robots' applied force norms summed, less the norm of their sum).
     fn internal_force(&mut self) -> PyResult<f64> {
-        Ok(self.sim()?.app.world().resource::<cotransport::sim::telemetry::Recorder>().metrics.last_internal_n)
+        Ok(cotransport::sim::experiment::component::<cotransport::sim::telemetry::Recorder>(self.sim()?.app.world())
+            .metrics
+            .last_internal_n)
     }
 
     /// The command in force, `(v_des, phi)` (m/s, rad): the environment's broadcast.
     fn command(&mut self) -> PyResult<(f64, f64)> {
-        let c = self.sim()?.app.world().resource::<cotransport::sim::control::BroadcastCommand>().0;
+        let c = cotransport::sim::experiment::component::<cotransport::sim::control::BroadcastCommand>(
+            self.sim()?.app.world(),
+        )
+        .0;
         Ok((c.speed, c.direction))
     }
 
@@ -766,7 +776,7 @@ impl Simulation {
             let sim = self.sim().map_err(|_| PyRuntimeError::new_err("this simulation is already finished"))?;
             if external {
                 let n = sim.scene().robots.len();
-                let mut law = sim.app.world_mut().resource_mut::<PythonLaw>();
+                let mut law = cotransport::sim::experiment::component_mut::<PythonLaw>(sim.app.world_mut());
                 match controller {
                     Some(f) => law.callback = Some(f),
                     None => law.pending = Some(vec![[0.0; 2]; n]),

@@ -24,14 +24,17 @@ pub fn build_app_with(scene: &Scene, output: Option<OutputDir>, plugins: Cotrans
     let mut recorder = Recorder::new(scene.record_every_steps(), scene.sim.dt, output);
     recorder.state_columns = scene.controller.law().state_columns().len();
     recorder.bearings = scene.bearing.is_some();
-    app.add_plugins(MinimalPlugins)
-        .insert_resource(ActiveScene(scene.clone()))
-        .insert_resource(recorder)
-        .add_plugins(plugins);
+    app.add_plugins(MinimalPlugins).add_plugins(plugins);
+    // The experiment: its scene and recorder, and (required by the plugins) the rest of its
+    // per-run state.
+    app.world_mut().spawn((crate::sim::experiment::Experiment, ActiveScene(scene.clone()), recorder));
     app.finish();
     app.cleanup();
-    // Runs the start-up schedules: the rapier context, then the scene's entities.
+    // Runs the start-up schedules: the rapier context, then the scene's entities; their
+    // bodies, then the arena's (after them: see `spawn_arena_of`).
     app.update();
+    app.world_mut().run_schedule(crate::sim::physics::BuildBodies);
+    crate::scene::spawn_arena_of(app.world_mut());
     app.world_mut().run_schedule(crate::sim::physics::BuildBodies);
     app
 }
@@ -181,7 +184,7 @@ impl Simulation {
 
     /// Steps completed.
     pub fn steps(&self) -> u64 {
-        self.app.world().resource::<SimClock>().step
+        crate::sim::experiment::component::<SimClock>(self.app.world()).step
     }
 
     /// The load's current state.
@@ -245,7 +248,7 @@ impl Simulation {
         if let Some(mut p) = world.get_resource_mut::<StepPart>() {
             *p = part;
         }
-        let step = world.resource::<SimClock>().step;
+        let step = crate::sim::experiment::component::<SimClock>(world).step;
         crate::lifecycle::set_step(step);
         let schedule = &mut self.step_schedule;
         // A schedule outside `Schedules` is not reached by the world's periodic clamp of old
@@ -262,7 +265,7 @@ impl Simulation {
                 internal: true,
             });
         }
-        match &world.resource::<SimFailure>().first {
+        match &crate::sim::experiment::component::<SimFailure>(world).first {
             None => Ok(()),
             Some((step, entity, reason)) => {
                 Err(SimError { step: *step, entity: entity.clone(), reason: reason.clone(), internal: false })
@@ -299,7 +302,7 @@ impl Simulation {
     /// the command line's hidden `--inject-panic K`).
     pub fn inject_panic_at(&mut self, k: u64) {
         self.step_schedule.add_systems(
-            (move |clock: Res<SimClock>| {
+            (move |clock: Single<&SimClock>| {
                 if clock.step == k {
                     panic!("injected panic at step {k}");
                 }
@@ -327,11 +330,13 @@ impl Simulation {
     /// The run's figures so far (up to the last observed state).
     pub fn summary(&self) -> Summary {
         let world = self.app.world();
-        let steps = world.resource::<SimClock>().step;
-        let m = &world.resource::<Recorder>().metrics;
+        let steps = crate::sim::experiment::component::<SimClock>(world).step;
+        let m = &crate::sim::experiment::component::<Recorder>(world).metrics;
         let dt = self.scene.sim.dt;
         let (along, across) = m.final_speed_along_across();
-        let contacts = world.get_resource::<crate::sim::arena::ContactMetrics>().cloned().unwrap_or_default();
+        let contacts = crate::sim::experiment::try_component::<crate::sim::arena::ContactMetrics>(world)
+            .cloned()
+            .unwrap_or_default();
         let counts = world
             .try_query::<&crate::sim::radio::Radio>()
             .and_then(|mut q| q.iter(world).next().map(|r| r.counts))
@@ -359,7 +364,8 @@ impl Simulation {
             settled_since_s: m.settled_since_s(),
             max_lateral_drift_m: m.max_lateral_drift_m,
             max_rotation_rad: m.max_rotation_rad,
-            max_energy_excess: world.resource::<crate::sim::physics::energy::EnergyBudget>().worst_excess_of_tolerance,
+            max_energy_excess: crate::sim::experiment::component::<crate::sim::physics::energy::EnergyBudget>(world)
+                .worst_excess_of_tolerance,
             final_speed_along_m_s: along,
             final_speed_across_m_s: across,
             mean_internal_force_n: m.mean_internal_force_n(),
@@ -375,15 +381,16 @@ impl Simulation {
             contacts: contacts.contacts,
             max_contact_impulse_n_s: contacts.max_impulse_n_s,
             max_penetration_m: contacts.max_penetration_m,
-            colliders: world.contains_resource::<crate::sim::arena::Contacting>(),
+            colliders: crate::sim::experiment::try_component::<crate::sim::arena::Contacting>(world).is_some(),
             radio: self.scene.radio.clone().filter(|_| self.scene.consensus.is_some()),
-            events: world.resource::<Recorder>().timeline.finished(dt),
-            events_not_reached: world.get_resource::<crate::sim::events::Timeline>().map_or_else(Vec::new, |t| {
-                let mut left: Vec<usize> = t.events[t.next..].iter().map(|e| e.1).collect();
-                left.sort_unstable();
-                left
-            }),
-            supervisor: world.resource::<Recorder>().timeline.supervisor.clone(),
+            events: crate::sim::experiment::component::<Recorder>(world).timeline.finished(dt),
+            events_not_reached: crate::sim::experiment::try_component::<crate::sim::events::Timeline>(world)
+                .map_or_else(Vec::new, |t| {
+                    let mut left: Vec<usize> = t.events[t.next..].iter().map(|e| e.1).collect();
+                    left.sort_unstable();
+                    left
+                }),
+            supervisor: crate::sim::experiment::component::<Recorder>(world).timeline.supervisor.clone(),
             wall_s,
             steps_per_s: if wall_s > 0.0 { steps as f64 / wall_s } else { 0.0 },
             real_time_factor: if wall_s > 0.0 { simulated_s / wall_s } else { 0.0 },
@@ -425,7 +432,7 @@ impl Simulation {
     pub fn finish(mut self) -> Result<Summary, RunError> {
         self.observe_final();
         let summary = self.summary();
-        let mut recorder = self.app.world_mut().remove_resource::<Recorder>().expect("the recorder exists");
+        let mut recorder = crate::sim::experiment::take::<Recorder>(self.app.world_mut()).expect("the recorder exists");
         if let Some(out) = recorder.output.take() {
             out.commit(&summary.to_json()).map_err(RunError::Output)?;
         }
@@ -436,7 +443,7 @@ impl Simulation {
     /// run goes on. Needs a simulation made [`Self::with_output`].
     pub fn snapshot(&mut self, dest: &Path) -> Result<Summary, OutputError> {
         let summary = self.summary();
-        let mut recorder = self.app.world_mut().resource_mut::<Recorder>();
+        let mut recorder = crate::sim::experiment::component_mut::<Recorder>(self.app.world_mut());
         match recorder.output.as_mut() {
             Some(out) => out.snapshot(dest, &summary.to_json()).map(|_| summary),
             None => Err(OutputError {
@@ -454,7 +461,7 @@ impl Simulation {
 
     /// Abandons the run, removing any partial output.
     pub fn abort(mut self) {
-        if let Some(mut recorder) = self.app.world_mut().remove_resource::<Recorder>()
+        if let Some(mut recorder) = crate::sim::experiment::take::<Recorder>(self.app.world_mut())
             && let Some(out) = recorder.output.take()
         {
             out.abort();

@@ -5,7 +5,7 @@ use super::{RobotKind, Scene, ShapeSpec, TeamMass};
 use crate::sim::control::heading_speed::MotorServo;
 use crate::sim::control::{BroadcastCommand, ControlLaw, ForceCommand, ForceLimit, SlidingVariables, TransportTarget};
 use crate::sim::events::{CarriedMass, Timeline};
-pub use crate::sim::experiment::SceneEntity;
+use crate::sim::experiment::InExperiment;
 use crate::sim::physics::energy::{BodyMass, EnergyProbe};
 use crate::sim::physics::{ExternalDisturbance, Load, LoadFrame, LoadState, LoadWrench, WorldOrigin};
 use crate::sim::robot::{
@@ -20,17 +20,8 @@ use bevy::prelude::*;
 use bevy_rapier2d::prelude::*;
 
 /// The scene the app runs.
-#[derive(Resource, Debug, Clone)]
+#[derive(Component, Debug, Clone)]
 pub struct ActiveScene(pub Scene);
-
-/// The scene an app is being built for, when [`crate::run::app::build_app`] builds it: plugins
-/// leave out the systems a scene has nothing for (no timeline, no supervisor, no bearings, no
-/// contact to record), since every system costs a step a few hundred instructions even when
-/// its queries are empty. Without an [`ActiveScene`] (an app put together by hand) a plugin
-/// schedules all its systems.
-pub fn active_scene(app: &App) -> Option<&Scene> {
-    app.world().get_resource::<ActiveScene>().map(|s| &s.0)
-}
 
 /// Spawns the [`ActiveScene`] at start-up.
 pub struct ScenePlugin;
@@ -41,13 +32,15 @@ impl Plugin for ScenePlugin {
     }
 }
 
-fn spawn_active_scene(mut commands: Commands, scene: Res<ActiveScene>, mut origin: ResMut<WorldOrigin>) {
-    spawn_scene(&mut commands, &mut origin, &scene.0);
+fn spawn_active_scene(mut commands: Commands, experiment: Single<(Entity, &ActiveScene, &mut WorldOrigin)>) {
+    let (entity, scene, mut origin) = experiment.into_inner();
+    spawn_scene(&mut commands, entity, &mut origin, &scene.0);
 }
 
-/// Spawns the load and the robots of a (validated) scene, and puts the world origin at the
-/// load body's initial position.
-pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Scene) {
+/// Spawns the load and the robots of a (validated) scene into `experiment` (each entity
+/// [`InExperiment`], the experiment given its command, timeline and contact flag), and puts
+/// the world origin at the load body's initial position.
+pub fn spawn_scene(commands: &mut Commands, experiment: Entity, origin: &mut WorldOrigin, scene: &Scene) {
     let load = &scene.load;
     // Point masses are part of the load's body; differential-drive robots are bodies of their
     // own (then the body is the load alone: `c = 0`).
@@ -63,7 +56,7 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
     let carried = CarriedMass { mass: mass.robots_mass, com: mass.robots_com, inertia: mass.robots_inertia };
     let load_entity = commands
         .spawn((
-            (Load, SceneEntity, RigidBody::Dynamic, Sleeping::disabled()),
+            (Load, InExperiment(experiment), RigidBody::Dynamic, Sleeping::disabled()),
             Transform::from_rotation(Quat::from_rotation_z(theta0 as f32)),
             Velocity::zero(),
             ExternalForce::default(),
@@ -99,43 +92,56 @@ pub fn spawn_scene(commands: &mut Commands, origin: &mut WorldOrigin, scene: &Sc
         crate::sim::arena::material(scene.arena.as_ref()),
     ));
     if scene.arena.is_some() || scene.robots.iter().any(|r| r.kind == RobotKind::DiffDrive || r.radius.is_some()) {
-        commands.insert_resource(crate::sim::arena::Contacting);
+        commands.entity(experiment).insert(crate::sim::arena::Contacting);
     }
 
     let target = TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() };
-    commands.insert_resource(BroadcastCommand(target));
-    commands.insert_resource(Timeline::new(&scene.events, scene.sim.dt));
+    commands.entity(experiment).insert((BroadcastCommand(target), Timeline::new(&scene.events, scene.sim.dt)));
     if let Some(spec) = &scene.supervisor {
-        commands.spawn((SceneEntity, Supervisor::new(spec, scene.sim.dt)));
+        commands.spawn((InExperiment(experiment), Supervisor::new(spec, scene.sim.dt)));
     }
     if let (Some(spec), Some(_)) = (&scene.radio, &scene.consensus) {
-        commands.spawn((SceneEntity, crate::sim::radio::Radio::new(spec, scene.sim.seed, scene.sim.dt)));
+        commands.spawn((InExperiment(experiment), crate::sim::radio::Radio::new(spec, scene.sim.seed, scene.sim.dt)));
     }
     // The kind makes the robot (body, sensors, actuator, receiver); the law equips it with
     // what its own system reads.
     let law = scene.controller.law();
     let layers = BoundaryLayers(law.band());
     if scene.robot_kind() == RobotKind::DiffDrive {
-        spawn_diff_drive_team(commands, scene, load_entity, origin, target, layers, law.as_ref());
+        spawn_diff_drive_team(commands, experiment, scene, load_entity, origin, target, layers, law.as_ref());
     } else {
-        spawn_point_mass_team(commands, scene, load_entity, &mass, target, layers, law.as_ref());
+        spawn_point_mass_team(commands, experiment, scene, load_entity, &mass, target, layers, law.as_ref());
     }
-    // The arena last. rapier orders a contact pair's colliders by their handles, made in the
-    // order of bevy's archetypes, and a pair taken the other way round (ball against polygon,
-    // not polygon against ball) rounds differently in f32. A point mass's disc, a child of
-    // the load, moves the load into a new archetype (with `Children`): spawned before the
-    // arena, the load's collider still comes before every wall and obstacle, so a disc that
-    // touches nothing changes nothing (it turned post_hit's load-post pair round, and the
-    // contact grew the rounding to a millimetre: penetration 4.43e-5 m against 5.66e-5 m).
-    if let Some(arena) = &scene.arena {
-        crate::sim::arena::spawn_arena(commands, origin, arena);
+    // The arena comes after the team's colliders exist: see [`spawn_arena_of`].
+}
+
+/// Spawns the experiment's walls and obstacles, once the team's bodies and colliders are in
+/// rapier (the app builder runs the body building again after it). rapier orders a contact
+/// pair's colliders by their handles, and a pair taken the other way round (ball against
+/// polygon, not polygon against ball) rounds otherwise in f32, which a contact grows to a
+/// millimetre. Handles were given in the order of Bevy's tables, which anything can shift (a
+/// point mass's disc did: post_hit's penetration went from 5.66e-5 to 4.43e-5 m with a disc
+/// far from anything): made in two passes, every wall and obstacle comes after the load and
+/// the robots, whatever the tables.
+pub fn spawn_arena_of(world: &mut World) {
+    let mut experiments = world.query::<(Entity, &ActiveScene, &WorldOrigin)>();
+    let arenas: Vec<(Entity, crate::sim::arena::ArenaSpec, WorldOrigin)> = experiments
+        .iter(world)
+        .filter_map(|(e, scene, origin)| scene.0.arena.clone().map(|a| (e, a, *origin)))
+        .collect();
+    let mut commands = world.commands();
+    for (experiment, arena, origin) in &arenas {
+        crate::sim::arena::spawn_arena(&mut commands, *experiment, origin, arena);
     }
+    world.flush();
 }
 
 /// Point masses: parts of the load's body (their masses are in its [`CarriedMass`]), each
 /// with its sensors and actuator, and its disc when it has a `radius`.
+#[allow(clippy::too_many_arguments)]
 fn spawn_point_mass_team(
     commands: &mut Commands,
+    experiment: Entity,
     scene: &Scene,
     load_entity: Entity,
     mass: &TeamMass,
@@ -149,7 +155,7 @@ fn spawn_point_mass_team(
         let a = DVec2::new(spec.attach.0, spec.attach.1);
         let position = p0 + DVec2::from_angle(theta0).rotate(a);
         let mut robot = commands.spawn((
-            (SceneEntity, Robot { index, kind: spec.kind }, PointMass { mass_kg: spec.mass }),
+            (InExperiment(experiment), Robot { index, kind: spec.kind }, PointMass { mass_kg: spec.mass }),
             (
                 Attachment { in_load: a, in_body: *arm },
                 RobotKinematics { position, velocity: DVec2::ZERO, heading: theta0 },
@@ -171,7 +177,7 @@ fn spawn_point_mass_team(
             // properties, its ball offset inside its shape.
             let massless = MassProperties { local_center_of_mass: Vec2::ZERO, mass: 0.0, principal_inertia: 0.0 };
             commands.spawn((
-                (SceneEntity, crate::sim::arena::SceneName(format!("robots[{index}]"))),
+                (InExperiment(experiment), crate::sim::arena::SceneName(format!("robots[{index}]"))),
                 Transform::IDENTITY,
                 (
                     Collider::compound(vec![(arm.as_vec2(), 0.0, Collider::ball(radius as f32))]),
@@ -187,8 +193,10 @@ fn spawn_point_mass_team(
 /// Differential-drive robots: each its own body, its centre `arm_length` behind its
 /// gripper along its initial heading, joined to the load by a revolute joint there (the
 /// arm's yaw servo) or a fixed one (`arm_yaw: false`).
+#[allow(clippy::too_many_arguments)]
 fn spawn_diff_drive_team(
     commands: &mut Commands,
+    experiment: Entity,
     scene: &Scene,
     load: Entity,
     origin: &WorldOrigin,
@@ -214,7 +222,7 @@ fn spawn_diff_drive_team(
         };
         let mut robot = commands.spawn((
             (
-                SceneEntity,
+                InExperiment(experiment),
                 Robot { index, kind: spec.kind },
                 Attachment { in_load: grip, in_body: grip },
                 ArmPivot(centre),

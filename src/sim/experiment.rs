@@ -1,8 +1,55 @@
-//! What belongs to one experiment: every entity a scene spawns carries [`SceneEntity`], so
-//! that a run can be taken down (the window's reset) without touching anything else.
+//! One experiment and what belongs to it. Its per-run state (the clock, the command in force,
+//! the timeline, the recorder, the energy budget, the contacts, the floating origin, the
+//! failure seen) lives as components on its [`Experiment`] entity, not in process-wide
+//! resources; its load, robots, arena, supervisor and radio carry [`InExperiment`]. A domain's
+//! plugin asks for its per-experiment components with
+//! `app.register_required_components::<Experiment, T>()`, so that spawning an experiment gives
+//! it all of them.
+//!
+//! One world holds one experiment today; nothing per-run is global, so that several can sit
+//! side by side.
 
 use bevy::prelude::*;
 
-/// Marks every entity a scene spawned (to despawn them on reset).
+/// The entity of one experiment: its per-run state is on it (see the module docs).
 #[derive(Component, Debug, Clone, Copy, Default)]
-pub struct SceneEntity;
+pub struct Experiment;
+
+/// The experiment an entity belongs to (its load, robots, walls, obstacles, supervisor,
+/// radio).
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct InExperiment(pub Entity);
+
+/// The experiment's `T` (the world's one experiment), if it has one.
+pub fn try_component<T: Component>(world: &World) -> Option<&T> {
+    let mut query = world.try_query_filtered::<&T, With<Experiment>>()?;
+    query.iter(world).next()
+}
+
+/// The experiment's `T`.
+///
+/// # Panics
+/// When the world holds no experiment with a `T` (a bug: every experiment has the components
+/// its plugins require).
+pub fn component<T: Component>(world: &World) -> &T {
+    try_component(world).unwrap_or_else(|| panic!("the experiment has no {}", std::any::type_name::<T>()))
+}
+
+/// The experiment's `T`, to change.
+///
+/// # Panics
+/// As [`component`].
+pub fn component_mut<T: Component<Mutability = bevy::ecs::component::Mutable>>(world: &mut World) -> Mut<'_, T> {
+    let entity = world
+        .query_filtered::<Entity, (With<T>, With<Experiment>)>()
+        .iter(world)
+        .next()
+        .unwrap_or_else(|| panic!("the experiment has no {}", std::any::type_name::<T>()));
+    world.get_mut::<T>(entity).expect("just found")
+}
+
+/// Takes `T` off the experiment (its recorder, when the run ends).
+pub fn take<T: Component>(world: &mut World) -> Option<T> {
+    let entity = world.query_filtered::<Entity, (With<T>, With<Experiment>)>().iter(world).next()?;
+    world.entity_mut(entity).take::<T>()
+}

@@ -97,7 +97,7 @@ pub fn split(schedule: &mut Schedule, world: &mut World) {
 }
 
 /// Simulated time, counted in whole steps.
-#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct SimClock {
     /// Completed steps.
     pub step: u64,
@@ -125,7 +125,7 @@ pub fn advancing(mode: Res<StepMode>) -> bool {
     mode.advance
 }
 
-fn tick(mut clock: ResMut<SimClock>) {
+fn tick(mut clock: Single<&mut SimClock>) {
     clock.step += 1;
 }
 
@@ -137,8 +137,12 @@ pub struct SchedulePlugin {
 
 impl Plugin for SchedulePlugin {
     fn build(&self, app: &mut App) {
+        let dt = self.dt;
         app.init_schedule(SimStep)
-            .insert_resource(SimClock { step: 0, dt: self.dt })
+            // Each experiment's clock, from this plugin's step, as it is spawned.
+            .add_observer(move |add: On<Add, crate::sim::experiment::Experiment>, mut commands: Commands| {
+                commands.entity(add.entity).insert(SimClock { step: 0, dt });
+            })
             .insert_resource(StepMode { advance: true })
             .configure_sets(
                 SimStep,

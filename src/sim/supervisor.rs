@@ -133,11 +133,11 @@ impl Plugin for SupervisorPlugin {
 /// The supervisor's look: it reads the load's position (it is an outside observer, not a
 /// robot) and writes the broadcast command.
 pub fn supervise(
-    clock: Res<SimClock>,
+    clock: Single<&SimClock>,
     load: Single<&LoadState, With<Load>>,
     mut supervisors: Query<&mut Supervisor>,
-    mut command: ResMut<BroadcastCommand>,
-    mut to: ResMut<crate::sim::control::Addressees>,
+    mut command: Single<&mut BroadcastCommand>,
+    mut to: Single<&mut crate::sim::control::Addressees>,
 ) {
     for mut s in &mut supervisors {
         s.seen.push_back(load.position);
@@ -223,14 +223,17 @@ mod tests {
         let spec =
             SupervisorSpec::Waypoints { points: vec![(1000.0, 0.0)], speed: 0.1, tolerance: 0.01, rate_hz, latency_s };
         let mut world = World::new();
-        world.insert_resource(SimClock { step: 0, dt: 0.01 });
-        world.insert_resource(BroadcastCommand(TransportTarget { speed: 0.0, direction: 0.0 }));
-        world.init_resource::<crate::sim::control::Addressees>();
+        world.spawn((
+            crate::sim::experiment::Experiment,
+            SimClock { step: 0, dt: 0.01 },
+            BroadcastCommand(TransportTarget { speed: 0.0, direction: 0.0 }),
+            crate::sim::control::Addressees::default(),
+        ));
         world.spawn((Load, LoadState::default()));
         world.spawn(Supervisor::new(&spec, 0.01));
         let mut looks = Vec::new();
         for k in 0..steps {
-            world.resource_mut::<SimClock>().step = k;
+            crate::sim::experiment::component_mut::<SimClock>(&mut world).step = k;
             let mut q = world.query_filtered::<&mut LoadState, With<Load>>();
             q.single_mut(&mut world).unwrap().position = DVec2::new(0.0, k as f64);
             world.run_system_once(supervise).unwrap();

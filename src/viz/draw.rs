@@ -198,7 +198,7 @@ pub fn draw_world(
         }
     }
     // Where something touched at the last step: a red ring.
-    if let Some(contacts) = world.get_resource::<crate::sim::arena::ContactMetrics>() {
+    if let Some(contacts) = crate::sim::experiment::try_component::<crate::sim::arena::ContactMetrics>(world) {
         for p in &contacts.last_points {
             gizmos.circle_2d(p.as_vec2(), 0.04, CONTACT);
         }

@@ -61,7 +61,7 @@ impl SimHost {
         let stream_dir = std::env::temp_dir().join(format!("cotransport-window-{}-{run}", std::process::id()));
         crate::lifecycle::set_context(&scene.name);
         let mut sim = Simulation::with_output(scene, &stream_dir)?;
-        sim.app.world_mut().resource_mut::<Recorder>().samples = Some(Samples::default());
+        crate::sim::experiment::component_mut::<Recorder>(sim.app.world_mut()).samples = Some(Samples::default());
         Ok(SimHost { sim, scene_path, failure: None, stream_dir })
     }
 
@@ -101,7 +101,10 @@ impl SimHost {
 
     /// The series sampled so far (each sample is the state at its time, as a recorded row).
     pub fn samples(&self) -> &Samples {
-        self.sim.world().resource::<Recorder>().samples.as_ref().expect("a window's run samples its series")
+        crate::sim::experiment::component::<Recorder>(self.sim.world())
+            .samples
+            .as_ref()
+            .expect("a window's run samples its series")
     }
 
     /// The load's current state.

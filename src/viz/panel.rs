@@ -265,7 +265,7 @@ fn timeline(ui: &mut egui::Ui, host: &super::host::SimHost) {
     let scene = host.sim.scene();
     let world = host.sim.world();
     if !scene.events.is_empty() {
-        let timeline = world.resource::<crate::sim::events::Timeline>();
+        let timeline = crate::sim::experiment::component::<crate::sim::events::Timeline>(world);
         ui.label("Timeline (the scene's events):");
         for (k, (step, _, e)) in timeline.events.iter().enumerate() {
             let mark = if k < timeline.next {
@@ -300,7 +300,7 @@ fn timeline(ui: &mut egui::Ui, host: &super::host::SimHost) {
 /// The event times of the scene, s (for the plots' vertical lines).
 fn event_times(host: &super::host::SimHost) -> Vec<(f64, String)> {
     let scene = host.sim.scene();
-    let timeline = host.sim.world().resource::<crate::sim::events::Timeline>();
+    let timeline = crate::sim::experiment::component::<crate::sim::events::Timeline>(host.sim.world());
     timeline.events.iter().map(|(step, _, e)| (*step as f64 * scene.sim.dt, e.event.name().to_string())).collect()
 }
 

@@ -382,10 +382,11 @@ fn mouse(
 fn broadcast_to_robots(host: &mut SimHost, b: &Broadcast, applied: &mut ControllerSpec) {
     let world = host.sim.app.world_mut();
     let command = BroadcastCommand(TransportTarget { speed: b.speed, direction: b.direction_deg.to_radians() });
-    if *world.resource::<BroadcastCommand>() != command {
-        world.insert_resource(command);
+    if *crate::sim::experiment::component::<BroadcastCommand>(world) != command {
+        *crate::sim::experiment::component_mut::<BroadcastCommand>(world) = command;
         // The panel broadcasts: to every robot.
-        world.insert_resource(crate::sim::control::Addressees(None));
+        *crate::sim::experiment::component_mut::<crate::sim::control::Addressees>(world) =
+            crate::sim::control::Addressees(None);
     }
     if *applied == b.controller || b.controller.variant() != applied.variant() {
         return;
@@ -411,7 +412,7 @@ fn drive(mut host: NonSendMut<Host>, mut state: ResMut<VizState>, time: Res<Time
     }
     // The command in force may have been changed by the run itself (a SetTarget event, the
     // supervisor): the panel then shows it, rather than sending its old values back.
-    let current = host.0.sim.world().resource::<BroadcastCommand>().0;
+    let current = crate::sim::experiment::component::<BroadcastCommand>(host.0.sim.world()).0;
     if state.last_command.is_some_and(|c| c != current) {
         state.broadcast.speed = current.speed;
         state.broadcast.direction_deg = crate::sim::telemetry::degrees(current.direction);
@@ -420,7 +421,7 @@ fn drive(mut host: NonSendMut<Host>, mut state: ResMut<VizState>, time: Res<Time
     let mut applied = state.applied_controller.clone();
     broadcast_to_robots(&mut host.0, &broadcast, &mut applied);
     state.applied_controller = applied;
-    state.last_command = Some(host.0.sim.world().resource::<BroadcastCommand>().0);
+    state.last_command = Some(crate::sim::experiment::component::<BroadcastCommand>(host.0.sim.world()).0);
     let dt = host.0.sim.scene().sim.dt;
     let steps = if state.step_once {
         state.step_once = false;

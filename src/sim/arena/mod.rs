@@ -258,7 +258,7 @@ pub const WORLD_GROUP: Group = Group::GROUP_3;
 
 /// Present when something can touch something (an arena, or robots with bodies): the
 /// contacts are then recorded.
-#[derive(Resource, Debug, Clone, Copy, Default)]
+#[derive(Component, Debug, Clone, Copy, Default)]
 pub struct Contacting;
 
 /// What an entity is called in `contacts.csv`: `load`, `walls`, `obstacles[2]`.
@@ -266,7 +266,7 @@ pub struct Contacting;
 pub struct SceneName(pub String);
 
 /// The run's contacts so far.
-#[derive(Resource, Debug, Clone, Default, PartialEq)]
+#[derive(Component, Debug, Clone, Default, PartialEq)]
 pub struct ContactMetrics {
     /// Contacts begun (a pair touching at a step where it did not at the step before).
     pub contacts: u64,
@@ -307,7 +307,7 @@ pub fn material(arena: Option<&ArenaSpec>) -> (Friction, Restitution) {
 }
 
 /// Spawns the arena's walls and obstacles (world-fixed bodies in the world group).
-pub fn spawn_arena(commands: &mut Commands, origin: &WorldOrigin, arena: &ArenaSpec) {
+pub fn spawn_arena(commands: &mut Commands, experiment: Entity, origin: &WorldOrigin, arena: &ArenaSpec) {
     let groups = CollisionGroups::new(WORLD_GROUP, LOAD_GROUP.union(ROBOT_GROUP));
     let material = (
         Friction { coefficient: arena.friction as f32, combine_rule: CoefficientCombineRule::Min },
@@ -319,7 +319,7 @@ pub fn spawn_arena(commands: &mut Commands, origin: &WorldOrigin, arena: &ArenaS
         let n = v.len() as u32;
         let edges: Vec<[u32; 2]> = (0..n).map(|i| [i, (i + 1) % n]).collect();
         commands.spawn((
-            (crate::sim::experiment::SceneEntity, SceneName("walls".into()), WorldAnchor(DVec2::ZERO)),
+            (crate::sim::experiment::InExperiment(experiment), SceneName("walls".into()), WorldAnchor(DVec2::ZERO)),
             (RigidBody::Fixed, at(DVec2::ZERO), Collider::polyline(v, Some(edges)), groups, material),
         ));
     }
@@ -340,7 +340,11 @@ pub fn spawn_arena(commands: &mut Commands, origin: &WorldOrigin, arena: &ArenaS
             }
         };
         commands.spawn((
-            (crate::sim::experiment::SceneEntity, SceneName(format!("obstacles[{i}]")), WorldAnchor(centre)),
+            (
+                crate::sim::experiment::InExperiment(experiment),
+                SceneName(format!("obstacles[{i}]")),
+                WorldAnchor(centre),
+            ),
             (RigidBody::Fixed, at(centre), collider, groups, material),
         ));
     }
@@ -363,10 +367,10 @@ pub struct ContactRow {
 /// Reads the step's contacts from rapier, right after its step, into [`ContactMetrics`]: the
 /// metrics and the pairs touching now (telemetry writes `contacts.csv` from them).
 pub fn observe_contacts(
-    contacting: Option<Res<Contacting>>,
-    origin: Res<WorldOrigin>,
+    contacting: Option<Single<&Contacting>>,
+    origin: Single<&WorldOrigin>,
     context: ReadRapierContext,
-    mut metrics: ResMut<ContactMetrics>,
+    mut metrics: Single<&mut ContactMetrics>,
 ) {
     let (Some(_), Ok(context)) = (contacting, context.single()) else { return };
     let mut touching = Vec::new();
@@ -412,7 +416,8 @@ pub struct ArenaPlugin;
 
 impl Plugin for ArenaPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<ContactMetrics>().add_systems(SimStep, observe_contacts.in_set(PhysicsSystems::Contacts));
+        app.register_required_components::<crate::sim::experiment::Experiment, ContactMetrics>()
+            .add_systems(SimStep, observe_contacts.in_set(PhysicsSystems::Contacts));
     }
 }
 

@@ -20,20 +20,20 @@ pub struct TransportTarget {
 /// belongs to the environment (a resource), not to any robot: [`deliver_broadcast`] puts it
 /// into every robot's own [`TransportTarget`] (its receiver) when it changes, and telemetry
 /// measures the run against it. The scene sets it; the window's panel changes it.
-#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct BroadcastCommand(pub TransportTarget);
 
 /// Who the last command was addressed to: every robot with a receiver (`None`), or these
 /// robots' only (a `SetTarget` event's `robots`).
-#[derive(Resource, Debug, Clone, PartialEq, Default)]
+#[derive(Component, Debug, Clone, PartialEq, Default)]
 pub struct Addressees(pub Option<Vec<usize>>);
 
 /// Copies the command in force into its addressees' receivers when it changed (a test of
 /// the resource's change tick here, not a run condition: a condition is a system of its own,
 /// evaluated every step).
 pub fn deliver_broadcast(
-    command: Res<BroadcastCommand>,
-    to: Res<Addressees>,
+    command: Single<Ref<BroadcastCommand>>,
+    to: Single<&Addressees>,
     mut robots: Query<(&Robot, &mut TransportTarget)>,
 ) {
     if !command.is_changed() {

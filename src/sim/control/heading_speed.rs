@@ -185,7 +185,7 @@ type HeadingSpeedData<'a> = (
 /// Each differential-drive robot's controller: its own estimate, encoders, target, gains,
 /// wheels and motor driver, its own torques. No load, no other robot; the clock's step length
 /// is the only shared input (the controller's sample period).
-pub fn heading_speed_control(clock: Res<SimClock>, mut robots: Query<HeadingSpeedData>) {
+pub fn heading_speed_control(clock: Single<&SimClock>, mut robots: Query<HeadingSpeedData>) {
     for (estimate, encoders, target, gains, drive, mut torques, mut s, mut servo) in &mut robots {
         let out = match gains.accel_limit {
             None => heading_speed_torques(*estimate, target, gains, drive.max_torque),

@@ -85,7 +85,7 @@ type Data<'a> = (
 
 /// Each differential-drive robot's PI controller: its own estimate, encoders, target, gains,
 /// wheels, integral and motor driver; its own torques. The clock is the only shared input.
-pub fn heading_speed_pi_control(clock: Res<SimClock>, mut robots: Query<Data>) {
+pub fn heading_speed_pi_control(clock: Single<&SimClock>, mut robots: Query<Data>) {
     for ((estimate, encoders, target, gains, drive), (mut integral, mut servo, mut torques, mut s, mut state)) in
         &mut robots
     {

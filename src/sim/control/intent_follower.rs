@@ -137,7 +137,7 @@ impl Plugin for IntentFollowerPlugin {
 /// Each follower: its own velocity sensor, gains, limit and estimate; its own command. No
 /// target (it has no receiver), no other robot; the clock is the only shared input.
 pub fn intent_follower_control(
-    clock: Res<SimClock>,
+    clock: Single<&SimClock>,
     mut robots: Query<(
         &VelocitySensor,
         &IntentGains,

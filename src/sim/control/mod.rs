@@ -39,7 +39,7 @@ pub struct ControlPlugin {
 
 impl Plugin for ControlPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<Addressees>()
+        app.register_required_components::<crate::sim::experiment::Experiment, Addressees>()
             .add_systems(SimStep, deliver_broadcast.in_set(SimSystems::Broadcast))
             .configure_sets(
                 SimStep,

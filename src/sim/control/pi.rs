@@ -106,7 +106,7 @@ type PiData<'a> = (
 
 /// Each robot's PI controller: its own velocity sensor, target, gains, limit and integral;
 /// its own command. The clock (the step number and `dt`) is the only shared input.
-pub fn pi_control(clock: Res<SimClock>, mut robots: Query<PiData>) {
+pub fn pi_control(clock: Single<&SimClock>, mut robots: Query<PiData>) {
     for (velocity, target, gains, limit, mut integral, mut command, mut s, mut state) in &mut robots {
         let z = match integral.used {
             Some((k, z)) if k == clock.step => z,

@@ -176,7 +176,7 @@ pub struct AppliedEvent {
 }
 
 /// The scene's timeline, in the order events take effect (ties in scene order).
-#[derive(Resource, Debug, Clone, Default)]
+#[derive(Component, Debug, Clone, Default)]
 pub struct Timeline {
     /// `(step, index in the scene, the event)`, sorted.
     pub events: Vec<(u64, usize, TimedEvent)>,
@@ -244,7 +244,7 @@ impl Default for EventsPlugin {
 
 impl Plugin for EventsPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<Timeline>();
+        app.register_required_components::<crate::sim::experiment::Experiment, Timeline>();
         if !self.enabled {
             return;
         }
@@ -264,15 +264,15 @@ type LoadBody<'a> = (
 
 /// Applies the events that take effect at this step.
 pub fn apply_events(
-    clock: Res<SimClock>,
-    mut timeline: ResMut<Timeline>,
-    mut command: ResMut<BroadcastCommand>,
-    mut addressees: ResMut<crate::sim::control::Addressees>,
-    mut budget: ResMut<EnergyBudget>,
+    clock: Single<&SimClock>,
+    mut timeline: Single<&mut Timeline>,
+    mut command: Single<&mut BroadcastCommand>,
+    mut addressees: Single<&mut crate::sim::control::Addressees>,
+    mut budget: Single<&mut EnergyBudget>,
     mut robots: Query<(&Robot, &mut Actuator, Option<&mut CompassBias>)>,
     mut load: Query<LoadBody, With<Load>>,
 ) {
-    let timeline = &mut *timeline;
+    let timeline = &mut **timeline;
     timeline.applied.clear();
     while let Some((step, index, TimedEvent { at, event })) = timeline.events.get(timeline.next).cloned() {
         if step > clock.step {
@@ -345,8 +345,8 @@ fn add_mass(body: LoadBody, m: f64, p: DVec2, budget: &mut EnergyBudget) {
 
 /// Adds every push in progress to the load's wrench.
 pub fn apply_pushes(
-    clock: Res<SimClock>,
-    mut timeline: ResMut<Timeline>,
+    clock: Single<&SimClock>,
+    mut timeline: Single<&mut Timeline>,
     load: Single<(&LoadState, &LoadFrame, &mut LoadWrench), With<Load>>,
 ) {
     let k = clock.step;

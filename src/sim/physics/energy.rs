@@ -69,7 +69,7 @@ pub struct EnergyProbe {
 }
 
 /// The run's energy account.
-#[derive(Resource, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct EnergyBudget {
     /// Kinetic energy at the start, J.
     pub initial_j: f64,
@@ -120,10 +120,10 @@ pub fn probe_bodies(mut bodies: Query<(&Velocity, &ExternalForce, &mut EnergyPro
 
 /// After rapier's step: the work done, the kinetic energy, and the check.
 pub fn check_energy(
-    clock: Res<SimClock>,
-    mut budget: ResMut<EnergyBudget>,
+    clock: Single<&SimClock>,
+    mut budget: Single<&mut EnergyBudget>,
     bodies: Query<(&Velocity, &BodyMass, &EnergyProbe)>,
-    mut failure: ResMut<SimFailure>,
+    mut failure: Single<&mut SimFailure>,
 ) {
     let dt = clock.dt;
     let (mut before, mut after, mut work, mut total_mass) = (0.0, 0.0, 0.0, 0.0);
@@ -134,7 +134,7 @@ pub fn check_energy(
         after += kinetic(mass, v1, w1);
         work += probe.force.dot(probe.velocity + v1) * 0.5 * dt + probe.torque * (probe.omega + w1) * 0.5 * dt;
     }
-    let b = &mut *budget;
+    let b = &mut **budget;
     if !b.started {
         b.started = true;
         b.initial_j = before;

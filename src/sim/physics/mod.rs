@@ -40,6 +40,7 @@ pub mod shape;
 pub use load::{LoadSpec, PoseSpec};
 pub use shape::{Polygon, ShapeProperties, ShapeSpec};
 
+use crate::sim::experiment::Experiment;
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
 use bevy::math::DVec2;
 use bevy::prelude::*;
@@ -137,21 +138,21 @@ pub struct ExternalDisturbance {
 }
 
 /// The world position of the physics world's origin, m: true position = origin + rapier's.
-#[derive(Resource, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct WorldOrigin {
     /// m
     pub offset: DVec2,
 }
 
 /// Set when a step produced a non-finite or out-of-bounds state: the run must stop.
-#[derive(Resource, Debug, Clone, PartialEq, Default)]
+#[derive(Component, Debug, Clone, PartialEq, Default)]
 pub struct SimFailure {
     /// The first failure: (step, entity named as in the scene, what happened).
     pub first: Option<(u64, String, String)>,
 }
 
 /// Bounds beyond which a body is taken to have blown up.
-#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct WorldBounds {
     /// m
     pub radius: f64,
@@ -197,6 +198,7 @@ pub struct PhysicsPlugin {
 
 impl Plugin for PhysicsPlugin {
     fn build(&self, app: &mut App) {
+        let radius = self.world_radius;
         let integration_parameters = bevy_rapier2d::rapier::dynamics::IntegrationParameters {
             dt: self.dt as f32,
             // A lone compound body has no contact and no joint: solver iterations would only
@@ -225,10 +227,13 @@ impl Plugin for PhysicsPlugin {
         )
         .init_schedule(BuildBodies)
         .add_systems(BuildBodies, RapierPhysicsPlugin::<NoUserData>::get_systems(PhysicsSet::SyncBackend))
-        .init_resource::<WorldOrigin>()
-        .init_resource::<SimFailure>()
-        .init_resource::<energy::EnergyBudget>()
-        .insert_resource(WorldBounds { radius: self.world_radius })
+        .register_required_components::<Experiment, WorldOrigin>()
+        .register_required_components::<Experiment, SimFailure>()
+        .register_required_components::<Experiment, energy::EnergyBudget>()
+        // (A value of this plugin's: given to each experiment as it is spawned.)
+        .add_observer(move |add: On<Add, Experiment>, mut commands: Commands| {
+            commands.entity(add.entity).insert(WorldBounds { radius });
+        })
         .configure_sets(
             SimStep,
             (ActuateSystems::StartWrench, ActuateSystems::Robots, ActuateSystems::Outside, ActuateSystems::ApplyWrench)
@@ -402,8 +407,8 @@ pub fn write_back_bodies(
     mut bodies: Query<(&RapierRigidBodyHandle, &mut Transform, &mut Velocity), With<RigidBody>>,
     load: Single<(Entity, &RapierRigidBodyHandle, &LoadFrame, &mut LoadState), With<Load>>,
     anchors: Query<(), With<WorldAnchor>>,
-    mut origin: ResMut<WorldOrigin>,
-    (clock, bounds, mut failure): (Res<SimClock>, Res<WorldBounds>, ResMut<SimFailure>),
+    mut origin: Single<&mut WorldOrigin>,
+    (clock, bounds, mut failure): (Single<&SimClock>, Single<&WorldBounds>, Single<&mut SimFailure>),
 ) {
     let Ok(mut set) = sets.single_mut() else { return };
     let (load_entity, load_handle, frame, mut state) = load.into_inner();

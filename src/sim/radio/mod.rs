@@ -221,7 +221,11 @@ pub fn neighbours(spec: &RadioSpec, positions: &[DVec2]) -> Vec<Vec<usize>> {
 
 /// Samples every robot's bearing sensor (at its rate) from the true direction, the command
 /// in force.
-pub fn sense_bearing(clock: Res<SimClock>, command: Res<BroadcastCommand>, mut robots: Query<&mut BearingSensor>) {
+pub fn sense_bearing(
+    clock: Single<&SimClock>,
+    command: Single<&BroadcastCommand>,
+    mut robots: Query<&mut BearingSensor>,
+) {
     for mut sensor in &mut robots {
         if clock.step.is_multiple_of(sensor.period) {
             sensor.sample(command.0.direction);
@@ -233,7 +237,7 @@ pub fn sense_bearing(clock: Res<SimClock>, command: Res<BroadcastCommand>, mut r
 /// (each copy lost with probability `loss`, delivered `delay_steps` later); every step it
 /// delivers what is due. The only system that moves data between robots.
 pub fn radio_medium(
-    clock: Res<SimClock>,
+    clock: Single<&SimClock>,
     mut radio: Single<&mut Radio>,
     mut robots: Query<(&Robot, &RobotKinematics, &RadioTx, &mut Inbox)>,
 ) {
@@ -276,7 +280,7 @@ pub fn radio_medium(
 /// sensor, gains and inbox; writes only its own estimate and transmitter. The clock (step and
 /// radio period) is the only shared input.
 pub fn consensus_update(
-    clock: Res<SimClock>,
+    clock: Single<&SimClock>,
     mut robots: Query<(&BearingSensor, &ConsensusGains, &RadioPeriod, &mut Inbox, &mut OwnDirection, &mut RadioTx)>,
 ) {
     for (sensor, gains, period, mut inbox, mut own, mut tx) in &mut robots {

@@ -138,7 +138,7 @@ type WheelContactData<'a> = (
 /// Motor torques and the ground's reaction: advances each robot's wheel speeds and puts the
 /// ground's force and torque on its body for rapier's step. A failed actuator applies no
 /// torque (its wheels still roll); a stuck one its last healthy torques.
-pub fn apply_wheel_contact(clock: Res<crate::sim::schedule::SimClock>, mut robots: Query<WheelContactData>) {
+pub fn apply_wheel_contact(clock: Single<&crate::sim::schedule::SimClock>, mut robots: Query<WheelContactData>) {
     let dt = clock.dt;
     for (drive, transform, velocity, torques, mut actuator, mut wheels, mut external, mut tyres) in &mut robots {
         let tau = actuator.actuate([torques.right, torques.left]);

@@ -114,8 +114,8 @@ pub fn body_kinematics(origin: DVec2, transform: &Transform, velocity: &Velocity
 /// pose is kept for telemetry.
 #[allow(clippy::type_complexity)]
 pub fn sense_diff_drive(
-    origin: Res<WorldOrigin>,
-    clock: Res<crate::sim::schedule::SimClock>,
+    origin: Single<&WorldOrigin>,
+    clock: Single<&crate::sim::schedule::SimClock>,
     mut robots: Query<(
         (&Transform, &Velocity, &Wheels, &DiffDrive),
         (&mut WheelEncoders, &mut HeadingSensor, &mut VelocitySensor, &mut StateEstimate),

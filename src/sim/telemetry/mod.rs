@@ -372,7 +372,7 @@ impl Samples {
 }
 
 /// The recorder: metrics always, rows when an output directory was given.
-#[derive(Resource)]
+#[derive(Component)]
 pub struct Recorder {
     /// Steps between recorded rows.
     pub record_every: u64,
@@ -479,9 +479,9 @@ fn applied_force(row: &RobotRow) -> DVec2 {
 
 /// Updates the metrics with the state at `t_k` and, every `record_every` steps, writes it.
 pub fn record(
-    clock: Res<SimClock>,
-    command: Res<BroadcastCommand>,
-    mut recorder: ResMut<Recorder>,
+    clock: Single<&SimClock>,
+    command: Single<&BroadcastCommand>,
+    mut recorder: Single<&mut Recorder>,
     load: Single<&LoadState, With<Load>>,
     robots: Query<RobotRow>,
     indices: Query<(Entity, &Robot)>,
@@ -489,7 +489,7 @@ pub fn record(
     let state: LoadState = **load;
     let command = command.0;
     let step = clock.step;
-    let recorder = &mut *recorder;
+    let recorder = &mut **recorder;
     let m = &mut recorder.metrics;
     let (_, theta0) = *m.start.get_or_insert((state.position, state.theta));
     if step == 0 || m.command != command {
@@ -639,11 +639,11 @@ pub fn record(
 /// `contacts.csv` at the record interval: one row per pair, its two entities by their scene
 /// names in name order (rapier's order follows its handles).
 pub fn record_contacts(
-    contacting: Option<Res<crate::sim::arena::Contacting>>,
-    clock: Res<SimClock>,
+    contacting: Option<Single<&crate::sim::arena::Contacting>>,
+    clock: Single<&SimClock>,
     names: Query<&crate::sim::arena::SceneName>,
-    metrics: Res<crate::sim::arena::ContactMetrics>,
-    mut recorder: ResMut<Recorder>,
+    metrics: Single<&crate::sim::arena::ContactMetrics>,
+    mut recorder: Single<&mut Recorder>,
 ) {
     // The state after this step is that of t_{k+1}.
     let step = clock.step + 1;
@@ -714,9 +714,12 @@ mod tests {
         let command = TransportTarget { speed: 0.1, direction: 0.3 };
         for (offset, converges) in [(0.1, false), (0.0, true)] {
             let mut world = World::new();
-            world.insert_resource(SimClock { step: 0, dt: 1e-3 });
-            world.insert_resource(BroadcastCommand(command));
-            world.insert_resource(Recorder::new(10, 1e-3, None));
+            world.spawn((
+                crate::sim::experiment::Experiment,
+                SimClock { step: 0, dt: 1e-3 },
+                BroadcastCommand(command),
+                Recorder::new(10, 1e-3, None),
+            ));
             world.spawn((Load, LoadState { velocity: DVec2::from_angle(0.3) * 0.1, ..LoadState::default() }));
             let heading = 0.3 + offset;
             world.spawn((
@@ -728,9 +731,9 @@ mod tests {
             ));
             for _ in 0..1500 {
                 world.run_system_once(record).unwrap();
-                world.resource_mut::<SimClock>().step += 1;
+                crate::sim::experiment::component_mut::<SimClock>(&mut world).step += 1;
             }
-            let m = &world.resource::<Recorder>().metrics;
+            let m = &crate::sim::experiment::component::<Recorder>(&world).metrics;
             assert_eq!(m.converged_at_s().is_some(), converges, "true heading {offset} rad off phi");
         }
     }

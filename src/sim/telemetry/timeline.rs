@@ -123,16 +123,16 @@ type EventRobot<'a> = (&'a Robot, &'a RobotKinematics, &'a BoundaryLayers, &'a A
 
 /// Writes `events.csv`'s rows and updates the metrics after each event.
 pub fn record_events(
-    clock: Res<SimClock>,
-    timeline: Res<Timeline>,
-    command: Res<BroadcastCommand>,
-    mut recorder: ResMut<Recorder>,
+    clock: Single<&SimClock>,
+    timeline: Single<&Timeline>,
+    command: Single<&BroadcastCommand>,
+    mut recorder: Single<&mut Recorder>,
     load: Single<&LoadState, With<Load>>,
     robots: Query<EventRobot>,
 ) {
     let step = clock.step;
     let dt = clock.dt;
-    let recorder = &mut *recorder;
+    let recorder = &mut **recorder;
     // Only those applied at this very step: the final observation repeats the last step's
     // state without applying events, and must not record them again.
     let applied: Vec<_> = timeline.applied.iter().filter(|a| a.step == step).collect();
@@ -193,8 +193,8 @@ pub fn record_events(
 
 /// Updates the supervisor's metrics.
 pub fn record_supervisor(
-    clock: Res<SimClock>,
-    mut recorder: ResMut<Recorder>,
+    clock: Single<&SimClock>,
+    mut recorder: Single<&mut Recorder>,
     load: Single<&LoadState, With<Load>>,
     supervisors: Query<&Supervisor>,
 ) {
@@ -202,7 +202,7 @@ pub fn record_supervisor(
         return;
     };
     let p = load.position;
-    let recorder = &mut *recorder;
+    let recorder = &mut **recorder;
     let m = recorder.timeline.supervisor.get_or_insert_with(|| {
         let mut polyline = vec![p];
         polyline.extend(&s.points);
