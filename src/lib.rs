@@ -7,7 +7,7 @@
 //!
 //! Built on Bevy's ECS (robots, the load and sensors are entities; one plugin per domain)
 //! and rapier (the load and its attached robots as one rigid body). The paper it implements
-//! is restated, with its equation numbers, in `shared/paper/NOTES.md`.
+//! is restated, with its equation numbers, in `docs/paper.md`.
 //!
 //! One step of the fixed schedule [`schedule::SimStep`]:
 //! `Events -> Supervise -> Broadcast -> Sense -> Control -> Record -> Actuate -> Physics -> Advance`.

@@ -47,11 +47,7 @@ struct CompareArgs {
     /// Scene file (RON); the embedded default scene when omitted.
     #[arg(long, value_name = "FILE")]
     scene: Option<PathBuf>,
-    /// The controllers, comma-separated: sliding_mode, pi, proportional, constant_push,
-    /// leader_follower, intent_follower (point masses), heading_speed, heading_speed_pi
-    /// (differential drive).
-    /// Gains: the scene's own law, its `compare: (...)` entry, or the law's default.
-    #[arg(long, value_name = "KEYS", value_delimiter = ',', required = true)]
+    #[arg(long, value_name = "KEYS", value_delimiter = ',', required = true, help = controllers_help())]
     controllers: Vec<String>,
     /// Output directory.
     #[arg(long, value_name = "DIR")]
@@ -618,4 +614,17 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
             ),
         )),
     }
+}
+
+/// `compare --controllers`'s help: the registry's keys, by the kind each drives.
+fn controllers_help() -> String {
+    use cotransport::sim::control::registry::{KEYS, defaults};
+    let scene = cotransport::scene::Scene::embedded_default();
+    let kind = |k: &str| defaults(k, &scene).map(|s| s.law().kind().name());
+    let of = |name: &str| KEYS.iter().filter(|k| kind(k) == Some(name)).copied().collect::<Vec<_>>().join(", ");
+    format!(
+        "The controllers, comma-separated: {} (point masses), {} (differential drive), or a registered custom law's name. Gains: the scene's own law, its `compare: (...)` entry, or the law's default",
+        of("PointMass"),
+        of("DiffDrive")
+    )
 }

@@ -246,7 +246,10 @@ fn envelope_excess(scene: &Scene, g0: f64, b: [f64; 2]) -> ([f64; 2], cotranspor
         v.sort_by_key(|x| x.0);
         v.into_iter().map(|x| x.1).collect()
     };
-    let ControllerSpec::SlidingMode { eps1, eps2, .. } = scene.controller else { unreachable!() };
+    let ControllerSpec::SlidingMode(cotransport::sim::control::SlidingModeGains { eps1, eps2, .. }) = scene.controller
+    else {
+        unreachable!()
+    };
     let mut excess = [f64::NEG_INFINITY; 2];
     sim.step().unwrap();
     let initial = read(&mut sim);
@@ -282,7 +285,12 @@ fn a_lone_robot_at_the_cg_reaches_its_layer_exactly_when_52_says() {
     assert!((a.g0_per_kg - 1.0 / 1.1).abs() < 1e-12, "g0 = 1 / (m_i + m_o): {}", a.g0_per_kg);
     let estimate = a.verdict.minimal_gains_reaching_time_estimate_s;
     assert!((estimate - 0.1 / (a.g0_per_kg * b)).abs() < 1e-9, "(52): |s1(0)| / (g0 b) = {estimate} s");
-    scene.controller = ControllerSpec::SlidingMode { k1: k[0], k2: k[1], eps1: 0.01, eps2: 0.01 };
+    scene.controller = ControllerSpec::SlidingMode(cotransport::sim::control::SlidingModeGains {
+        k1: k[0],
+        k2: k[1],
+        eps1: 0.01,
+        eps2: 0.01,
+    });
     scene.robots[0].max_force = Some(k[0].hypot(k[1]));
     scene.sim.duration = 4.0;
     let mut sim = Simulation::new(&scene);
@@ -319,8 +327,17 @@ fn proposed_gains_never_let_s_rise_above_the_envelope_of_52() {
             continue;
         };
         with_gains += 1;
-        let ControllerSpec::SlidingMode { eps1, eps2, .. } = scene.controller else { unreachable!() };
-        scene.controller = ControllerSpec::SlidingMode { k1: gains[0], k2: gains[1], eps1, eps2 };
+        let ControllerSpec::SlidingMode(cotransport::sim::control::SlidingModeGains { eps1, eps2, .. }) =
+            scene.controller
+        else {
+            unreachable!()
+        };
+        scene.controller = ControllerSpec::SlidingMode(cotransport::sim::control::SlidingModeGains {
+            k1: gains[0],
+            k2: gains[1],
+            eps1,
+            eps2,
+        });
         // A force limit that allows them.
         for r in &mut scene.robots {
             r.max_force = Some(gains[0].hypot(gains[1]) * (1.0 + 1e-9));

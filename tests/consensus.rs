@@ -362,12 +362,31 @@ fn intent_followers_converge_to_the_leaders_command_and_help_turn() {
     // (no force) and force-amplifying ones: the README's 2-leader, 1 kg row (0.54, 9.0, 0.68 and
     // 1.03 s), each to 0.02 s (the settling test looks at every step; two 1 ms steps of margin
     // would do, a tenth of the smallest gap between two of them is taken).
-    let ControllerSpec::IntentFollower { leader, .. } = scene.controller.clone() else { unreachable!() };
-    let passive = followers(&scene, ControllerSpec::LeaderFollower { leader: leader.clone(), force: 0.0, v_min: 0.02 });
-    let amplify =
-        followers(&scene, ControllerSpec::LeaderFollower { leader: leader.clone(), force: 0.06, v_min: 0.02 });
+    let ControllerSpec::IntentFollower(cotransport::sim::control::IntentFollowerSpec { leader, .. }) =
+        scene.controller.clone()
+    else {
+        unreachable!()
+    };
+    let passive = followers(
+        &scene,
+        ControllerSpec::LeaderFollower(cotransport::sim::control::LeaderFollowerSpec {
+            leader: leader.clone(),
+            force: 0.0,
+            v_min: 0.02,
+        }),
+    );
+    let amplify = followers(
+        &scene,
+        ControllerSpec::LeaderFollower(cotransport::sim::control::LeaderFollowerSpec {
+            leader: leader.clone(),
+            force: 0.06,
+            v_min: 0.02,
+        }),
+    );
     let mut plain = scene.clone();
-    if let ControllerSpec::IntentFollower { tau, .. } = &mut plain.controller {
+    if let ControllerSpec::IntentFollower(cotransport::sim::control::IntentFollowerSpec { tau, .. }) =
+        &mut plain.controller
+    {
         *tau = 0.0;
     }
     let plain = valid(&plain);
@@ -391,7 +410,9 @@ fn the_runaway_condition_is_a_validation_error() {
     let scene = common::scene("intent_followers.ron");
     let at = |tau: f64| {
         let mut s = scene.clone();
-        if let ControllerSpec::IntentFollower { tau: t, .. } = &mut s.controller {
+        if let ControllerSpec::IntentFollower(cotransport::sim::control::IntentFollowerSpec { tau: t, .. }) =
+            &mut s.controller
+        {
             *t = tau;
         }
         Scene::from_ron_str(&s.to_ron(), "t.ron")
@@ -414,7 +435,9 @@ fn the_runaway_condition_is_a_validation_error() {
     // load ends heading 29.6 deg off the command, the team fighting itself with 0.33 N of
     // internal force. Within the guard it holds the leaders' 0.09836 m/s along the command.
     let mut past = scene.clone();
-    if let ControllerSpec::IntentFollower { tau, .. } = &mut past.controller {
+    if let ControllerSpec::IntentFollower(cotransport::sim::control::IntentFollowerSpec { tau, .. }) =
+        &mut past.controller
+    {
         *tau = 3.0;
     }
     past.events.clear();

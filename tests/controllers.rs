@@ -41,8 +41,11 @@ fn under_drag_pi_has_no_steady_error_and_p_and_the_layer_leave_the_predicted_one
     let scene = dragged();
     let (n, linear, v_des) = (5.0, 3.0, 0.1);
     let sm = run(&scene, 30_000);
-    let p = run(&with(&scene, ControllerSpec::Proportional { kp: 4.0 }), 30_000);
-    let pi = run(&with(&scene, ControllerSpec::PI { kp: 3.0, ki: 4.0 }), 30_000);
+    let p = run(
+        &with(&scene, ControllerSpec::Proportional(cotransport::sim::control::ProportionalGains { kp: 4.0 })),
+        30_000,
+    );
+    let pi = run(&with(&scene, ControllerSpec::PI(cotransport::sim::control::PiGains { kp: 3.0, ki: 4.0 })), 30_000);
     let error = |s: &cotransport::sim::telemetry::Summary| v_des - s.final_speed_along_m_s;
     let predicted = |g: f64| v_des * linear / (n * g + linear);
     println!(
@@ -77,9 +80,17 @@ fn every_point_mass_law_matches_the_exact_reference_over_30_s() {
     let lf = common::scene("leader_follower.ron");
     let cases = [
         ("sliding_mode", scene.clone(), 1e-6),
-        ("pi", with(&scene, ControllerSpec::PI { kp: 3.0, ki: 4.0 }), 1e-6),
-        ("proportional", with(&scene, ControllerSpec::Proportional { kp: 4.0 }), 1e-5),
-        ("constant_push", with(&scene, ControllerSpec::ConstantPush { force: 0.06 }), 3e-5),
+        ("pi", with(&scene, ControllerSpec::PI(cotransport::sim::control::PiGains { kp: 3.0, ki: 4.0 })), 1e-6),
+        (
+            "proportional",
+            with(&scene, ControllerSpec::Proportional(cotransport::sim::control::ProportionalGains { kp: 4.0 })),
+            1e-5,
+        ),
+        (
+            "constant_push",
+            with(&scene, ControllerSpec::ConstantPush(cotransport::sim::control::ConstantPushGains { force: 0.06 })),
+            3e-5,
+        ),
         ("leader_follower", lf, 1e-5),
     ];
     for (name, s, bound) in cases {
@@ -97,7 +108,10 @@ fn the_open_loop_push_turns_an_asymmetric_team() {
     // with angular acceleration tau / I_c (from the scene's mass properties), so
     // theta(t) = tau t^2 / (2 I_c) while it has hardly turned; the sliding-mode team holds
     // its orientation (max rotation 2e-4 rad, Fig. 5).
-    let scene = with(&common::scene("paper_point_mass.ron"), ControllerSpec::ConstantPush { force: 0.1 });
+    let scene = with(
+        &common::scene("paper_point_mass.ron"),
+        ControllerSpec::ConstantPush(cotransport::sim::control::ConstantPushGains { force: 0.1 }),
+    );
     let m = cotransport::scene::TeamMass::of(&scene);
     let phi = scene.direction_rad();
     let f = bevy::math::DVec2::from_angle(phi) * 0.1;
@@ -154,7 +168,9 @@ fn a_leader_follower_team_needs_two_leaders_of_six_against_four_followers() {
     // alone hold -2 (k1 / eps1) s1 = linear (0.1 + s1), s1 = -0.1 / 61, and nobody pushes
     // against anybody.
     let mut idle = two.clone();
-    if let ControllerSpec::LeaderFollower { v_min, .. } = &mut idle.controller {
+    if let ControllerSpec::LeaderFollower(cotransport::sim::control::LeaderFollowerSpec { v_min, .. }) =
+        &mut idle.controller
+    {
         *v_min = 1.0;
     }
     let s0 = run(&idle, 30_000);
@@ -178,7 +194,7 @@ fn conditional_integration_holds_the_integral_while_the_actuators_saturate() {
     // drops back to 0.1 m/s: a wound-up integral (10 s of s = -0.4 m/s would be z = -4 m, 16 N
     // at ki = 4) would push the load far past it; held, the team comes back within its layer.
     let mut scene = dragged();
-    scene.controller = ControllerSpec::PI { kp: 3.0, ki: 4.0 };
+    scene.controller = ControllerSpec::PI(cotransport::sim::control::PiGains { kp: 3.0, ki: 4.0 });
     scene.events = vec![
         TimedEvent { at: 5.0, event: EventSpec::SetTarget { speed: 0.5, direction_deg: 30.0, robots: None } },
         TimedEvent { at: 15.0, event: EventSpec::SetTarget { speed: 0.1, direction_deg: 30.0, robots: None } },
@@ -228,7 +244,10 @@ fn the_internal_force_is_what_the_robots_spend_against_each_other() {
     // In a run: five open-loop pushes of 0.1 N along phi. Robot 0 sticks at 1 s (holding its
     // push along 30 deg) and at 2 s the command turns to 210 deg: the other four push
     // 0.4 N the other way, so internal = 0.5 - |0.4 - 0.1| = 0.2 N and effort 0.5 N exactly.
-    let mut scene = with(&common::scene("paper_point_mass.ron"), ControllerSpec::ConstantPush { force: 0.1 });
+    let mut scene = with(
+        &common::scene("paper_point_mass.ron"),
+        ControllerSpec::ConstantPush(cotransport::sim::control::ConstantPushGains { force: 0.1 }),
+    );
     scene.events = vec![
         TimedEvent { at: 1.0, event: EventSpec::StuckRobot { robot: 0 } },
         TimedEvent { at: 2.0, event: EventSpec::SetTarget { speed: 0.1, direction_deg: 210.0, robots: None } },
@@ -266,17 +285,21 @@ fn every_controller_system_reads_only_its_robots_own_components() {
     };
     let clock = |w: &mut World| vec![w.component_id::<SimClock>().unwrap()];
     check(&point, "sliding_mode", &|w| check_decentralized(w, sliding_mode::sliding_mode_control, &[]));
-    let pi_scene = with(&point, ControllerSpec::PI { kp: 3.0, ki: 4.0 });
+    let pi_scene = with(&point, ControllerSpec::PI(cotransport::sim::control::PiGains { kp: 3.0, ki: 4.0 }));
     check(&pi_scene, "pi", &|w| {
         let shared = clock(w);
         check_decentralized(w, pi::pi_control, &shared)
     });
-    check(&with(&point, ControllerSpec::Proportional { kp: 4.0 }), "proportional", &|w| {
-        check_decentralized(w, proportional::proportional_control, &[])
-    });
-    check(&with(&point, ControllerSpec::ConstantPush { force: 0.1 }), "constant_push", &|w| {
-        check_decentralized(w, constant_push::constant_push_control, &[])
-    });
+    check(
+        &with(&point, ControllerSpec::Proportional(cotransport::sim::control::ProportionalGains { kp: 4.0 })),
+        "proportional",
+        &|w| check_decentralized(w, proportional::proportional_control, &[]),
+    );
+    check(
+        &with(&point, ControllerSpec::ConstantPush(cotransport::sim::control::ConstantPushGains { force: 0.1 })),
+        "constant_push",
+        &|w| check_decentralized(w, constant_push::constant_push_control, &[]),
+    );
     check(&common::scene("leader_follower.ron"), "follower", &|w| {
         check_decentralized(w, leader_follower::follower_control, &[])
     });
@@ -290,7 +313,13 @@ fn every_controller_system_reads_only_its_robots_own_components() {
     });
     let hpi = with(
         &pheeno,
-        ControllerSpec::HeadingSpeedPI { kp_h: 3.0, ki_h: 0.75, kp_v: 0.9, ki_v: 0.2, accel_limit: None },
+        ControllerSpec::HeadingSpeedPI(cotransport::sim::control::HeadingSpeedPiGains {
+            kp_h: 3.0,
+            ki_h: 0.75,
+            kp_v: 0.9,
+            ki_v: 0.2,
+            accel_limit: None,
+        }),
     );
     check(&hpi, "heading_speed_pi", &|w| {
         let shared = clock(w);
@@ -419,9 +448,18 @@ fn scene_syntax_and_errors_of_the_laws() {
     let sm = "controller: SlidingMode(k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01)";
     let parse = |controller: &str| Scene::from_ron_str(&base.replace(sm, controller), "t.ron");
     for (text, spec) in [
-        ("controller: PI(kp: 3.0, ki: 4.0)", ControllerSpec::PI { kp: 3.0, ki: 4.0 }),
-        ("controller: Proportional(kp: 4.0)", ControllerSpec::Proportional { kp: 4.0 }),
-        ("controller: ConstantPush(force: 0.1)", ControllerSpec::ConstantPush { force: 0.1 }),
+        (
+            "controller: PI(kp: 3.0, ki: 4.0)",
+            ControllerSpec::PI(cotransport::sim::control::PiGains { kp: 3.0, ki: 4.0 }),
+        ),
+        (
+            "controller: Proportional(kp: 4.0)",
+            ControllerSpec::Proportional(cotransport::sim::control::ProportionalGains { kp: 4.0 }),
+        ),
+        (
+            "controller: ConstantPush(force: 0.1)",
+            ControllerSpec::ConstantPush(cotransport::sim::control::ConstantPushGains { force: 0.1 }),
+        ),
     ] {
         let scene = parse(text).unwrap();
         assert_eq!(scene.controller, spec);
@@ -432,7 +470,10 @@ fn scene_syntax_and_errors_of_the_laws() {
         "controller: LeaderFollower(leader: SlidingMode(k1: 0.3, k2: 0.3, eps1: 0.01, eps2: 0.01), force: 0.05, v_min: 0.02)",
     )
     .unwrap();
-    assert!(matches!(lf.controller, ControllerSpec::LeaderFollower { force: 0.05, .. }));
+    assert!(matches!(
+        lf.controller,
+        ControllerSpec::LeaderFollower(cotransport::sim::control::LeaderFollowerSpec { force: 0.05, .. })
+    ));
     let errors = |controller: &str| parse(controller).unwrap_err().to_string();
     assert_eq!(
         errors("controller: PI(kp: -3.0, ki: 4.0)"),
@@ -522,13 +563,20 @@ fn perturb_all_but<M>(sim: &mut Simulation, i: usize, system: impl IntoSystem<()
 fn perturbing_every_other_robot_leaves_each_laws_command_unchanged() {
     use cotransport::sim::control::{constant_push, leader_follower, pi, proportional};
     let point = dragged();
-    let mut sim = Simulation::new(&with(&point, ControllerSpec::PI { kp: 3.0, ki: 4.0 }));
+    let mut sim =
+        Simulation::new(&with(&point, ControllerSpec::PI(cotransport::sim::control::PiGains { kp: 3.0, ki: 4.0 })));
     sim.run(150).unwrap();
     assert_eq!(perturb_all_but(&mut sim, 2, pi::pi_control), 4);
-    let mut sim = Simulation::new(&with(&point, ControllerSpec::Proportional { kp: 4.0 }));
+    let mut sim = Simulation::new(&with(
+        &point,
+        ControllerSpec::Proportional(cotransport::sim::control::ProportionalGains { kp: 4.0 }),
+    ));
     sim.run(150).unwrap();
     assert_eq!(perturb_all_but(&mut sim, 2, proportional::proportional_control), 4);
-    let mut sim = Simulation::new(&with(&point, ControllerSpec::ConstantPush { force: 0.06 }));
+    let mut sim = Simulation::new(&with(
+        &point,
+        ControllerSpec::ConstantPush(cotransport::sim::control::ConstantPushGains { force: 0.06 }),
+    ));
     sim.run(150).unwrap();
     assert_eq!(perturb_all_but(&mut sim, 2, constant_push::constant_push_control), 4);
     // Robot 2 of leader_follower.ron is a follower; the other three followers' commands change.

@@ -165,13 +165,13 @@ fn perturbing_every_other_pheeno_leaves_each_differential_drive_laws_torques_unc
     sim.run(300).unwrap();
     assert_eq!(perturb_diff_drive_but(&mut sim, 2, heading_speed_control), 4);
     let mut pi = scene.clone();
-    pi.set_controller(ControllerSpec::HeadingSpeedPI {
+    pi.set_controller(ControllerSpec::HeadingSpeedPI(cotransport::sim::control::HeadingSpeedPiGains {
         kp_h: 3.0,
         ki_h: 0.75,
         kp_v: 0.9,
         ki_v: 0.225,
         accel_limit: None,
-    });
+    }));
     let pi = Scene::from_ron_str(&pi.to_ron(), "pi").unwrap();
     let mut sim = Simulation::new(&pi);
     sim.run(300).unwrap();
@@ -226,4 +226,64 @@ fn perturbing_every_other_robot_leaves_an_intent_followers_command_unchanged() {
     assert_eq!(after[i], before[i], "follower {i}'s command depends on its own data only");
     let changed = followers.iter().filter(|&&k| k != i && after[k].1 != before[k].1).count();
     assert_eq!(changed, followers.len() - 1, "the perturbation changes every other follower's command");
+}
+
+/// Component types a law's `system` touches that some entity other than a robot carries (the
+/// load, the experiment, a resource, a wall), less the clock (the sample period and step
+/// number: the only shared input a law may read).
+fn shared_access(world: &mut World, mut system: bevy::ecs::system::BoxedSystem) -> Vec<String> {
+    let access = system.initialize(world);
+    let combined = access.combined_access();
+    let touched: BTreeSet<ComponentId> = combined.try_reads_and_writes().expect("bounded access").into_iter().collect();
+    let written: BTreeSet<ComponentId> = combined.try_writes().expect("bounded access").into_iter().collect();
+    let robot = world.component_id::<Robot>().expect("registered");
+    let clock = world.component_id::<cotransport::sim::schedule::SimClock>().expect("registered");
+    let mut shared = Vec::new();
+    for id in touched {
+        let elsewhere = world.archetypes().iter().any(|a| !a.is_empty() && a.contains(id) && !a.contains(robot));
+        if (elsewhere && id != clock) || (id == clock && written.contains(&id)) {
+            shared.push(world.components().get_info(id).map_or(format!("{id:?}"), |c| c.name().to_string()));
+        }
+    }
+    shared
+}
+
+#[test]
+fn every_registered_laws_systems_touch_only_their_robots_own_components() {
+    use cotransport::scene::{ControllerSpec, Scene};
+    use cotransport::sim::control::registry::KEYS;
+    use cotransport::sim::robot::RobotKind;
+    let point_mass = common::scene("paper_point_mass.ron");
+    let pheeno = common::scene("paper_pheeno.ron");
+    let with_roles = common::scene("intent_followers.ron");
+    for key in KEYS {
+        let spec = ControllerSpec::for_key(key, &point_mass).unwrap();
+        let mut scene = match (spec.law().kind(), spec.reads_roles()) {
+            (RobotKind::DiffDrive, _) => pheeno.clone(),
+            (_, true) => with_roles.clone(),
+            _ => point_mass.clone(),
+        };
+        let spec = ControllerSpec::for_key(key, &scene).unwrap();
+        scene.set_controller(spec.clone());
+        let scene = Scene::from_ron_str(&scene.to_ron(), key).unwrap_or_else(|e| panic!("{key}: {e}"));
+        let mut sim = Simulation::new(&scene);
+        sim.run(10).unwrap();
+        let systems = spec.law().systems();
+        assert!(!systems.is_empty(), "{key} declares its systems");
+        for (_, system) in systems {
+            let name = system.name().to_string();
+            assert_eq!(shared_access(sim.app.world_mut(), system), Vec::<String>::new(), "{key}: {name}");
+        }
+    }
+    // The check sees a law that reads the load, or the command in force, or writes the clock.
+    let mut sim = Simulation::new(&point_mass);
+    let reads_load = |robots: Query<&mut ForceCommand>, load: Query<&LoadState>| {
+        let _ = (robots, load);
+    };
+    let reads_broadcast = |_: Query<&mut ForceCommand>, _: Single<&cotransport::sim::control::BroadcastCommand>| {};
+    let writes_clock = |_: Single<&mut cotransport::sim::schedule::SimClock>| {};
+    let world = sim.app.world_mut();
+    assert_eq!(shared_access(world, Box::new(IntoSystem::into_system(reads_load))).len(), 1);
+    assert_eq!(shared_access(world, Box::new(IntoSystem::into_system(reads_broadcast))).len(), 1);
+    assert_eq!(shared_access(world, Box::new(IntoSystem::into_system(writes_clock))).len(), 1);
 }

@@ -291,9 +291,15 @@ fn base_scene() -> impl Strategy<Value = Scene> {
                 kept
             };
             let controller = if diff_drive {
-                ControllerSpec::HeadingSpeed { k_h, k_v, eps_h: eh, eps_v: e2, accel_limit: accel }
+                ControllerSpec::HeadingSpeed(cotransport::sim::control::HeadingSpeedGains {
+                    k_h,
+                    k_v,
+                    eps_h: eh,
+                    eps_v: e2,
+                    accel_limit: accel,
+                })
             } else {
-                ControllerSpec::SlidingMode { k1, k2, eps1: e1, eps2: e2 }
+                ControllerSpec::SlidingMode(cotransport::sim::control::SlidingModeGains { k1, k2, eps1: e1, eps2: e2 })
             };
             Scene {
                 name: "property".into(),

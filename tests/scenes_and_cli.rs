@@ -606,10 +606,13 @@ fn an_encoder_rate_between_whole_steps_is_an_error() {
 
 #[test]
 fn the_readme_documents_the_files_as_they_are_written() {
-    let readme = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    // docs/output-files.md has the run's files, docs/figures-and-sweeps.md the sweep's.
+    let docs = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("docs");
+    let files = std::fs::read_to_string(docs.join("output-files.md")).unwrap();
+    let readme = files.clone() + &std::fs::read_to_string(docs.join("figures-and-sweeps.md")).unwrap();
     use cotransport::sim::telemetry::{DIFF_DRIVE_ROBOTS_HEADER, LOAD_HEADER, ROBOTS_HEADER};
     for header in [LOAD_HEADER, ROBOTS_HEADER, DIFF_DRIVE_ROBOTS_HEADER] {
-        assert!(readme.contains(&format!("`{header}`")), "README lacks the header `{header}`");
+        assert!(files.contains(&format!("`{header}`")), "docs/output-files.md lacks the header `{header}`");
     }
     let sweep = format!("`point,<param>...,{}`", cotransport::run::sweep::METRIC_COLUMNS.join(","));
     assert!(readme.contains(&sweep), "README lacks the sweep.csv header {sweep}");

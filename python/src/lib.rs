@@ -49,7 +49,10 @@ fn law_name(kind: RobotKind) -> &'static str {
 fn use_python_law(scene: &mut RustScene) {
     // (A Python law reads no roles: every robot gets the command, as the scene's robots all
     // become leaders.)
-    scene.set_controller(ControllerSpec::Custom { name: law_name(scene.robot_kind()).into(), params: Params::new() });
+    scene.set_controller(ControllerSpec::Custom(cotransport::sim::control::CustomLaw {
+        name: law_name(scene.robot_kind()).into(),
+        params: Params::new(),
+    }));
 }
 
 /// The columns of a load's row ([`load_row`]).
@@ -553,7 +556,7 @@ impl Simulation {
         let python_law = controller.is_some() || external;
         if python_law {
             use_python_law(&mut scene);
-        } else if let ControllerSpec::Custom { name, .. } = &scene.controller
+        } else if let ControllerSpec::Custom(cotransport::sim::control::CustomLaw { name, .. }) = &scene.controller
             && (name == "python" || name == "python_diff_drive")
         {
             return Err(PyValueError::new_err(format!(

@@ -564,7 +564,7 @@ def test_under_a_python_law_every_robot_has_the_broadcast_target_whatever_its_ro
 
 
 def test_the_readme_python_examples_run(tmp_path, monkeypatch):
-    # Every ```python block of the README, in order, in one namespace (a later block uses what
+    # Every ```python block of the README and docs/python.md, in order, in one namespace (a later block uses what
     # an earlier one made), from a folder with the repository's scenes; figures off screen.
     import re
 
@@ -572,11 +572,15 @@ def test_the_readme_python_examples_run(tmp_path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.chdir(tmp_path)
     (tmp_path / "scenes").symlink_to(SCENES)
-    text = (ROOT / "README.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
-    assert len(blocks) >= 4
+    # The README's example, then docs/python.md's, in order.
+    blocks = [
+        (name, block)
+        for name in ("README.md", "docs/python.md")
+        for block in re.findall(r"```python\n(.*?)```", (ROOT / name).read_text(), flags=re.S)
+    ]
+    assert [name for name, _ in blocks].count("README.md") == 1 and len(blocks) >= 4
     namespace = {}
-    for block in blocks:
-        exec(compile(block, "README.md", "exec"), namespace)
+    for name, block in blocks:
+        exec(compile(block, name, "exec"), namespace)
     assert (tmp_path / "runs" / "py" / "summary.json").exists()
     assert (tmp_path / "runs" / "trials" / "trials.csv").exists()

@@ -126,7 +126,10 @@ impl BareLoop {
     /// Whether the bare loop can run `scene`: a point-mass team with the sliding-mode law.
     pub fn supports(scene: &Scene) -> Result<(), String> {
         match (&scene.controller, scene.robot_kind()) {
-            (ControllerSpec::SlidingMode { .. }, crate::scene::RobotKind::PointMass) => Ok(()),
+            (
+                ControllerSpec::SlidingMode(crate::sim::control::SlidingModeGains { .. }),
+                crate::scene::RobotKind::PointMass,
+            ) => Ok(()),
             (c, kind) => Err(format!(
                 "the bare rapier loop runs point-mass teams with the SlidingMode law; this scene is a {} team running {}",
                 kind.name(),
@@ -207,7 +210,9 @@ impl BareLoop {
                 }
             }
         }
-        let ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } = scene.controller else {
+        let ControllerSpec::SlidingMode(crate::sim::control::SlidingModeGains { k1, k2, eps1, eps2 }) =
+            scene.controller
+        else {
             unreachable!("checked by supports")
         };
         BareLoop {
@@ -322,7 +327,10 @@ impl BareDiffDrive {
     /// (no arena, events, drag, supervisor or bearings).
     pub fn supports(scene: &Scene) -> Result<(), String> {
         let ok = scene.robot_kind() == crate::scene::RobotKind::DiffDrive
-            && matches!(scene.controller, ControllerSpec::HeadingSpeed { accel_limit: None, .. })
+            && matches!(
+                scene.controller,
+                ControllerSpec::HeadingSpeed(crate::sim::control::HeadingSpeedGains { accel_limit: None, .. })
+            )
             && scene.sensors.is_none()
             && scene.arena.is_none()
             && scene.events.is_empty()
@@ -344,7 +352,14 @@ impl BareDiffDrive {
         if let Err(e) = Self::supports(scene) {
             panic!("{e}");
         }
-        let ControllerSpec::HeadingSpeed { k_h, k_v, eps_h, eps_v, accel_limit } = scene.controller else {
+        let ControllerSpec::HeadingSpeed(crate::sim::control::HeadingSpeedGains {
+            k_h,
+            k_v,
+            eps_h,
+            eps_v,
+            accel_limit,
+        }) = scene.controller
+        else {
             unreachable!("checked by supports")
         };
         let team = TeamMass::of(scene);

@@ -53,20 +53,30 @@ enum RefLaw {
 impl RefLaw {
     fn of(spec: &ControllerSpec) -> Result<RefLaw, String> {
         Ok(match *spec {
-            ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } => RefLaw::Sliding { k: [k1, k2], eps: [eps1, eps2] },
-            ControllerSpec::PI { kp, ki } => RefLaw::Pi { kp, ki },
-            ControllerSpec::Proportional { kp } => RefLaw::P { kp },
-            ControllerSpec::ConstantPush { force } => RefLaw::Push { force },
+            ControllerSpec::SlidingMode(crate::sim::control::SlidingModeGains { k1, k2, eps1, eps2 }) => {
+                RefLaw::Sliding { k: [k1, k2], eps: [eps1, eps2] }
+            }
+            ControllerSpec::PI(crate::sim::control::PiGains { kp, ki }) => RefLaw::Pi { kp, ki },
+            ControllerSpec::Proportional(crate::sim::control::ProportionalGains { kp }) => RefLaw::P { kp },
+            ControllerSpec::ConstantPush(crate::sim::control::ConstantPushGains { force }) => RefLaw::Push { force },
             _ => return Err(format!("the exact reference models point-mass laws, not {}", spec.variant())),
         })
     }
 
     fn follower_of(spec: &ControllerSpec) -> Option<RefLaw> {
         Some(match *spec {
-            ControllerSpec::LeaderFollower { force, v_min, .. } => RefLaw::Follower { force, v_min },
-            ControllerSpec::IntentFollower { k, eps, gamma, tau, force, v_min, .. } => {
-                RefLaw::Intent { k, eps, gamma, tau, force, v_min }
+            ControllerSpec::LeaderFollower(crate::sim::control::LeaderFollowerSpec { force, v_min, .. }) => {
+                RefLaw::Follower { force, v_min }
             }
+            ControllerSpec::IntentFollower(crate::sim::control::IntentFollowerSpec {
+                k,
+                eps,
+                gamma,
+                tau,
+                force,
+                v_min,
+                ..
+            }) => RefLaw::Intent { k, eps, gamma, tau, force, v_min },
             _ => return None,
         })
     }
@@ -258,7 +268,8 @@ impl Reference {
         let theta = scene.load.pose.theta_deg.to_radians();
         let p_load = Vector2::new(scene.load.pose.x, scene.load.pose.y);
         let laws = match &scene.controller {
-            spec @ (ControllerSpec::LeaderFollower { leader, .. } | ControllerSpec::IntentFollower { leader, .. }) => {
+            spec @ (ControllerSpec::LeaderFollower(crate::sim::control::LeaderFollowerSpec { leader, .. })
+            | ControllerSpec::IntentFollower(crate::sim::control::IntentFollowerSpec { leader, .. })) => {
                 let lead = RefLaw::of(leader)?;
                 let follow = RefLaw::follower_of(spec).expect("a follower law");
                 scene
@@ -270,7 +281,8 @@ impl Reference {
             spec => vec![(RefLaw::of(spec)?, Vector2::zeros()); scene.robots.len()],
         };
         let receivers: Vec<bool> = match &scene.controller {
-            ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. } => {
+            ControllerSpec::LeaderFollower(crate::sim::control::LeaderFollowerSpec { .. })
+            | ControllerSpec::IntentFollower(crate::sim::control::IntentFollowerSpec { .. }) => {
                 scene.robots.iter().map(|r| r.role == Role::Leader).collect()
             }
             _ => vec![true; scene.robots.len()],

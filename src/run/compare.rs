@@ -70,21 +70,12 @@ pub struct CompareRow {
 }
 
 /// The columns of `compare.csv` before the per-event recovery columns.
-pub const COMPARE_COLUMNS: [&str; 13] = [
-    "controller",
-    "status",
-    "runs",
-    "converged_at_s",
-    "settled_at_s",
-    "speed_error_along_m_s",
-    "speed_error_across_m_s",
-    "max_lateral_drift_m",
-    "max_rotation_rad",
-    "mean_internal_force_n",
-    "max_internal_force_n",
-    "mean_effort_n",
-    "gains",
-];
+pub static COMPARE_COLUMNS: std::sync::LazyLock<Vec<&'static str>> = std::sync::LazyLock::new(|| {
+    let mut columns = vec!["controller", "status", "runs"];
+    columns.extend(crate::sim::telemetry::metrics::compare().map(|m| m.name));
+    columns.push("gains");
+    columns
+});
 
 fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
     let v: Vec<f64> = values.collect();
@@ -113,22 +104,13 @@ impl CompareRow {
     /// The row's cells, with one recovery cell per event of `event_names`.
     pub fn cells(&self, events: usize) -> Vec<String> {
         let r = &self.runs;
-        let m = |f: fn(&Summary) -> f64| cell(mean(r.iter().map(f)));
         let mut cells = vec![
             self.controller.clone(),
             if self.error.is_some() { "failed".into() } else { "ok".into() },
             r.len().to_string(),
-            cell(mean_all(r.iter().map(|s| s.converged_at_s))),
-            cell(mean_all(r.iter().map(|s| s.settled_at_s))),
-            m(|s| s.final_speed_along_m_s - s.target_speed_m_s),
-            m(|s| s.final_speed_across_m_s),
-            m(|s| s.max_lateral_drift_m),
-            m(|s| s.max_rotation_rad),
-            m(|s| s.mean_internal_force_n),
-            m(|s| s.max_internal_force_n),
-            m(|s| s.mean_effort_n),
-            quote(&gains_text(&self.spec)),
         ];
+        cells.extend(crate::sim::telemetry::metrics::compare().map(|metric| cell(metric.mean(r))));
+        cells.push(quote(&gains_text(&self.spec)));
         for k in 0..events {
             cells.push(cell(mean_all(
                 r.iter().map(|s| s.events.get(k).and_then(|e| e.recovered_at_s.map(|t| t - e.time_s))),

@@ -36,7 +36,12 @@ pub fn grid_team(n: usize) -> Scene {
             drag: None,
         },
         robots,
-        controller: ControllerSpec::SlidingMode { k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01 },
+        controller: ControllerSpec::SlidingMode(crate::sim::control::SlidingModeGains {
+            k1: 0.4,
+            k2: 0.4,
+            eps1: 0.01,
+            eps2: 0.01,
+        }),
         sensors: None,
         events: Vec::new(),
         supervisor: None,

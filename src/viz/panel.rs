@@ -360,15 +360,27 @@ mod tests {
         // Values beyond any range the panel once had: 5 m/s, 720 deg, gains of 500, layers of
         // 1e-7. Drawing the editor (no input) must leave every one of them as it is.
         for controller in [
-            ControllerSpec::SlidingMode { k1: 500.0, k2: 250.0, eps1: 1e-7, eps2: 2e-7 },
-            ControllerSpec::HeadingSpeed { k_h: 500.0, k_v: 300.0, eps_h: 1e-7, eps_v: 3e-7, accel_limit: None },
+            ControllerSpec::SlidingMode(crate::sim::control::SlidingModeGains {
+                k1: 500.0,
+                k2: 250.0,
+                eps1: 1e-7,
+                eps2: 2e-7,
+            }),
+            ControllerSpec::HeadingSpeed(crate::sim::control::HeadingSpeedGains {
+                k_h: 500.0,
+                k_v: 300.0,
+                eps_h: 1e-7,
+                eps_v: 3e-7,
+                accel_limit: None,
+            }),
         ] {
-            let scene = if matches!(controller, ControllerSpec::SlidingMode { .. }) {
-                crate::scene::Scene::embedded_default()
-            } else {
-                crate::scene::Scene::from_ron_str(include_str!("../../scenes/paper_pheeno.ron"), "paper_pheeno")
-                    .unwrap()
-            };
+            let scene =
+                if matches!(controller, ControllerSpec::SlidingMode(crate::sim::control::SlidingModeGains { .. })) {
+                    crate::scene::Scene::embedded_default()
+                } else {
+                    crate::scene::Scene::from_ron_str(include_str!("../../scenes/paper_pheeno.ron"), "paper_pheeno")
+                        .unwrap()
+                };
             let before = Broadcast { speed: 5.0, direction_deg: 720.0, controller };
             let mut shown = before.clone();
             let ctx = egui::Context::default();

@@ -107,7 +107,12 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
             drag: None,
         },
         robots,
-        controller: ControllerSpec::SlidingMode { k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01 },
+        controller: ControllerSpec::SlidingMode(cotransport::sim::control::SlidingModeGains {
+            k1: 0.4,
+            k2: 0.4,
+            eps1: 0.01,
+            eps2: 0.01,
+        }),
         sensors: None,
         events: Vec::new(),
         supervisor: None,

@@ -271,7 +271,7 @@ pub fn apply(scene: &Scene, name: &str, value: f64) -> Result<Scene, String> {
     }
     let law = scene.controller.law();
     let params = law.params();
-    let sliding = matches!(scene.controller, ControllerSpec::SlidingMode { .. });
+    let sliding = matches!(scene.controller, ControllerSpec::SlidingMode(crate::sim::control::SlidingModeGains { .. }));
     let paths: Vec<String> = match name {
         "controller" => {
             let key = usize::try_from(value as i64)
@@ -300,7 +300,8 @@ pub fn apply(scene: &Scene, name: &str, value: f64) -> Result<Scene, String> {
         "accel_limit"
             if matches!(
                 scene.controller,
-                ControllerSpec::HeadingSpeed { .. } | ControllerSpec::HeadingSpeedPI { .. }
+                ControllerSpec::HeadingSpeed(crate::sim::control::HeadingSpeedGains { .. })
+                    | ControllerSpec::HeadingSpeedPI(crate::sim::control::HeadingSpeedPiGains { .. })
             ) =>
         {
             vec!["controller.accel_limit".into()]
@@ -383,7 +384,11 @@ fn set_path(node: &mut Value, segments: &[&str], value: f64, path: &str) -> Resu
 /// A team of `n` copies of robot 0, evenly spaced along the load's outline (by arc length,
 /// the first half a spacing from the first vertex).
 fn resize_team(scene: &Scene, n: f64) -> Result<Scene, String> {
-    if matches!(scene.controller, ControllerSpec::LeaderFollower { .. } | ControllerSpec::IntentFollower { .. }) {
+    if matches!(
+        scene.controller,
+        ControllerSpec::LeaderFollower(crate::sim::control::LeaderFollowerSpec { .. })
+            | ControllerSpec::IntentFollower(crate::sim::control::IntentFollowerSpec { .. })
+    ) {
         return Err(format!(
             "robots: a {} team's roles cannot be made up by a resize; write the team (each robot's role) in the scene",
             scene.controller.variant()
@@ -517,7 +522,15 @@ mod tests {
     fn parameters_set_the_scene() {
         let scene = Scene::embedded_default();
         let s = apply(&scene, "k", 0.3).unwrap();
-        assert_eq!(s.controller, ControllerSpec::SlidingMode { k1: 0.3, k2: 0.3, eps1: 0.01, eps2: 0.01 });
+        assert_eq!(
+            s.controller,
+            ControllerSpec::SlidingMode(crate::sim::control::SlidingModeGains {
+                k1: 0.3,
+                k2: 0.3,
+                eps1: 0.01,
+                eps2: 0.01
+            })
+        );
         let s = apply(&scene, "max_force", 0.2).unwrap();
         assert!(s.robots.iter().all(|r| r.max_force == Some(0.2)));
         let s = apply(&scene, "load.pose.theta_deg", 15.0).unwrap();

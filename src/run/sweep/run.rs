@@ -14,20 +14,12 @@ use std::sync::mpsc;
 
 /// The columns after the parameters: the team size, whether the run finished, its metrics
 /// (SI units, as in `summary.json`) and the error of a failed run.
-pub const METRIC_COLUMNS: [&str; 12] = [
-    "team_size",
-    "status",
-    "converged_at_s",
-    "settled_at_s",
-    "final_speed_along_m_s",
-    "final_speed_across_m_s",
-    "max_lateral_drift_m",
-    "max_rotation_rad",
-    "mean_internal_force_n",
-    "agreed_at_s",
-    "final_disagreement_deg",
-    "error",
-];
+pub static METRIC_COLUMNS: std::sync::LazyLock<Vec<&'static str>> = std::sync::LazyLock::new(|| {
+    let mut columns = vec!["team_size", "status"];
+    columns.extend(crate::sim::telemetry::metrics::sweep().map(|m| m.name));
+    columns.push("error");
+    columns
+});
 
 /// The swept parameters' columns of a `sweep.csv` header.
 pub fn swept_columns(header: &[String]) -> Vec<String> {
@@ -195,19 +187,9 @@ fn run_point(grid: &Grid, scene: &Scene, p: usize, options: &SweepOptions) -> Op
     match summary {
         Ok(s) => {
             cells.push("ok".into());
-            cells.push(s.converged_at_s.map(cell).unwrap_or_default());
-            cells.push(s.settled_at_s.map(cell).unwrap_or_default());
-            for v in [
-                s.final_speed_along_m_s,
-                s.final_speed_across_m_s,
-                s.max_lateral_drift_m,
-                s.max_rotation_rad,
-                s.mean_internal_force_n,
-            ] {
-                cells.push(cell(v));
+            for metric in crate::sim::telemetry::metrics::sweep() {
+                cells.push(metric.of(&s).map(cell).unwrap_or_default());
             }
-            cells.push(s.agreed_at_s.map(cell).unwrap_or_default());
-            cells.push(cell(s.final_disagreement_deg));
             cells.push(String::new());
             Some((cells.join(","), true))
         }

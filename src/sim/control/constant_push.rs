@@ -3,17 +3,18 @@
 //! through the load's CG the load turns, and with it the direction the pushes move it.
 
 use super::command::TransportTarget;
-use super::law::{Bound, ControlLaw, LawParam};
+use super::law::{Bound, ControlLaw, Defaults, LawParam, LawSpec, LawSystems};
 use super::sliding_mode::SlidingVariables;
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec};
-use crate::sim::schedule::SimStep;
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 
 /// The push, the same for every robot of a team.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+/// The scene writes `ConstantPush(force: 0.05)`.
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ConstantPushGains {
     /// Force, N.
     pub force: f64,
@@ -29,15 +30,6 @@ pub struct ConstantPushGains {
 /// ```
 pub fn constant_push_force(target: &TransportTarget, force: f64, max_force: f64) -> DVec2 {
     DVec2::from_angle(target.direction) * force.min(max_force)
-}
-
-/// Runs the open-loop push for every robot that has one.
-pub struct ConstantPushPlugin;
-
-impl Plugin for ConstantPushPlugin {
-    fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, constant_push_control.in_set(super::law::ControlSystems::Laws));
-    }
 }
 
 /// Each robot's push: its own target, push and limit. Its velocity sensor is read only for
@@ -72,15 +64,25 @@ impl ControlLaw for ConstantPushGains {
         use crate::sim::spec::ranges::FORCE;
         vec![LawParam::new("force", self.force, "N", Bound::NonNegative(0.0, FORCE.1))]
     }
-    fn install(&self, app: &mut App) {
-        app.add_plugins(ConstantPushPlugin);
+    fn systems(&self) -> LawSystems {
+        super::law::one_system(constant_push_control)
     }
     fn equip(&self, robot: &mut EntityCommands, _spec: &RobotSpec) {
         robot.insert(*self);
     }
     fn retune(&self, world: &mut World) {
-        for mut g in world.query::<&mut ConstantPushGains>().iter_mut(world) {
-            *g = *self;
-        }
+        super::law::retune_all(world, *self);
+    }
+}
+
+impl LawSpec for ConstantPushGains {
+    fn law(&self) -> Box<dyn ControlLaw> {
+        Box::new(*self)
+    }
+    /// With drag, the force that holds `v_des` against it, `linear v_des / N`; without,
+    /// `f / 2`.
+    fn default_for(at: &Defaults<'_>) -> Self {
+        let force = at.team.load.drag.map(|d| d.linear * at.target_speed / at.robots()).filter(|&x| x > 0.0);
+        ConstantPushGains { force: force.unwrap_or(at.force_limit() / 2.0) }
     }
 }

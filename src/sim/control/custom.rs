@@ -9,7 +9,7 @@
 //! the law, as the built-in ones do, e.g. with `clamp_norm`), a differential-drive
 //! law its [`crate::sim::robot::WheelTorques`] (N m).
 
-use super::law::{Bound, ControlLaw, LawParam};
+use super::law::{Bound, ControlLaw, LawParam, LawSystems};
 use crate::sim::robot::{RobotKind, RobotSpec, Team};
 use bevy::prelude::*;
 use std::collections::BTreeMap;
@@ -74,12 +74,14 @@ fn lookup(name: &str) -> Option<Arc<dyn CustomController>> {
     registry().read().unwrap_or_else(|e| e.into_inner()).get(name).cloned()
 }
 
-/// A scene's `Custom` controller.
-#[derive(Debug, Clone, PartialEq)]
+/// A scene's `Custom` controller: `Custom(name: "my_law", params: {"gain": 0.2})`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CustomLaw {
-    /// The registered name.
+    /// The name it was registered under.
     pub name: String,
-    /// Its parameters.
+    /// Its parameters, by name.
+    #[serde(default)]
     pub params: Params,
 }
 
@@ -120,6 +122,11 @@ impl ControlLaw for CustomLaw {
             }
             Some(c) => c.check(&self.params).into_iter().map(|(p, m)| (format!("params.{p}"), m)).collect(),
         }
+    }
+    /// None declared: a registered law schedules its own ([`CustomController::build`]; its
+    /// file's test proves its access, as `examples/custom_controller.rs` does).
+    fn systems(&self) -> LawSystems {
+        Vec::new()
     }
     fn install(&self, app: &mut App) {
         if let Some(c) = lookup(&self.name) {

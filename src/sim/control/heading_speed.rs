@@ -22,18 +22,20 @@
 //! complementary filter over noisy sensors ([`crate::sim::sensors::noise`]).
 
 use super::command::TransportTarget;
-use super::law::{Bound, ControlLaw, LawParam};
+use super::law::{Bound, ControlLaw, Defaults, LawParam, LawSpec, LawSystems};
 use super::sliding_mode::{SlidingVariables, sat};
 use crate::sim::physics::wrap_angle;
 use crate::sim::robot::wheels::WheelSpeeds;
 use crate::sim::robot::{RobotKind, RobotSpec};
 use crate::sim::robot::{WheelTorques, diff_drive::DiffDrive};
-use crate::sim::schedule::{SimClock, SimStep};
+use crate::sim::schedule::SimClock;
 use crate::sim::sensors::{StateEstimate, WheelEncoders};
 use bevy::prelude::*;
 
 /// The heading and speed gains, the same for every robot of a team.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+/// The scene writes `HeadingSpeed(k_h: 0.03, k_v: 0.09, eps_h: 0.01, eps_v: 0.1)`.
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct HeadingSpeedGains {
     /// Heading gain `k_H`, N m.
     pub k_h: f64,
@@ -45,6 +47,7 @@ pub struct HeadingSpeedGains {
     pub eps_v: f64,
     /// `Some`: command wheel rim accelerations within this limit (m/s²), `k_h` and `k_v`
     /// being accelerations too.
+    #[serde(default)]
     pub accel_limit: Option<f64>,
 }
 
@@ -162,15 +165,6 @@ pub fn servo_torques(
     scale_into(torques, drive.max_torque)
 }
 
-/// Runs the law for every robot with heading and speed gains.
-pub struct HeadingSpeedPlugin;
-
-impl Plugin for HeadingSpeedPlugin {
-    fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, heading_speed_control.in_set(super::law::ControlSystems::Laws));
-    }
-}
-
 type HeadingSpeedData<'a> = (
     &'a StateEstimate,
     &'a WheelEncoders,
@@ -221,16 +215,32 @@ impl ControlLaw for HeadingSpeedGains {
         }
         p
     }
-    fn install(&self, app: &mut App) {
-        app.add_plugins(HeadingSpeedPlugin);
+    fn systems(&self) -> LawSystems {
+        super::law::one_system(heading_speed_control)
     }
     fn equip(&self, robot: &mut EntityCommands, _spec: &RobotSpec) {
         robot.insert(*self);
     }
     fn retune(&self, world: &mut World) {
-        for mut g in world.query::<&mut HeadingSpeedGains>().iter_mut(world) {
-            *g = *self;
-        }
+        super::law::retune_all(world, *self);
+    }
+}
+
+impl LawSpec for HeadingSpeedGains {
+    fn law(&self) -> Box<dyn ControlLaw> {
+        Box::new(*self)
+    }
+    /// The scene's own `HeadingSpeed` gains when it runs that law (torques or accelerations
+    /// alike), else the paper's Pheeno gains: `k_H = 0.03 N m`, `k_V = 0.09 N m`,
+    /// `eps_bH = 0.01 rad`, `eps_bV = v_des`.
+    fn default_for(at: &Defaults<'_>) -> Self {
+        at.own::<HeadingSpeedGains>().copied().unwrap_or(HeadingSpeedGains {
+            k_h: 0.03,
+            k_v: 0.09,
+            eps_h: 0.01,
+            eps_v: at.v_des(),
+            accel_limit: None,
+        })
     }
 }
 

@@ -11,19 +11,21 @@
 //! limit (conditional integration); the command at step `k` uses `z_k`.
 
 use super::command::{LawState, TransportTarget};
-use super::heading_speed::{MotorServo, scale_into, servo_torques, sliding_variables};
-use super::law::{Bound, ControlLaw, LawParam};
+use super::heading_speed::{HeadingSpeedGains, MotorServo, scale_into, servo_torques, sliding_variables};
+use super::law::{Bound, ControlLaw, Defaults, LawParam, LawSpec, LawSystems};
 use super::pi::PiIntegral;
 use super::sliding_mode::SlidingVariables;
 use crate::sim::robot::{RobotKind, RobotSpec};
 use crate::sim::robot::{WheelTorques, diff_drive::DiffDrive};
-use crate::sim::schedule::{SimClock, SimStep};
+use crate::sim::schedule::SimClock;
 use crate::sim::sensors::{StateEstimate, WheelEncoders};
 use bevy::math::DVec2;
 use bevy::prelude::*;
 
 /// The heading and speed PI gains, the same for every robot of a team.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+/// The scene writes `HeadingSpeedPI(kp_h: 3.0, ki_h: 0.75, kp_v: 0.9, ki_v: 0.225)`.
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct HeadingSpeedPiGains {
     /// Heading proportional gain, N m/rad (or m/s² per rad).
     pub kp_h: f64,
@@ -34,6 +36,7 @@ pub struct HeadingSpeedPiGains {
     /// Speed integral gain, N m/m.
     pub ki_v: f64,
     /// `Some`: rim acceleration commands within this limit, m/s².
+    #[serde(default)]
     pub accel_limit: Option<f64>,
 }
 
@@ -67,15 +70,6 @@ pub fn heading_speed_pi_command(
     let saturated = wheels[0].abs().max(wheels[1].abs()) > limit;
     let z_next = if saturated { z } else { z + DVec2::new(s.s1, s.s2) * dt };
     (s, scale_into(wheels, limit), z_next)
-}
-
-/// Runs the law for every robot with its gains.
-pub struct HeadingSpeedPiPlugin;
-
-impl Plugin for HeadingSpeedPiPlugin {
-    fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, heading_speed_pi_control.in_set(super::law::ControlSystems::Laws));
-    }
 }
 
 type Data<'a> = (
@@ -133,15 +127,32 @@ impl ControlLaw for HeadingSpeedPiGains {
     fn state_columns(&self) -> &'static [&'static str] {
         &["z_h", "z_v"]
     }
-    fn install(&self, app: &mut App) {
-        app.add_plugins(HeadingSpeedPiPlugin);
+    fn systems(&self) -> LawSystems {
+        super::law::one_system(heading_speed_pi_control)
     }
     fn equip(&self, robot: &mut EntityCommands, _spec: &RobotSpec) {
         robot.insert((*self, PiIntegral::default(), LawState::default()));
     }
     fn retune(&self, world: &mut World) {
-        for mut g in world.query::<&mut HeadingSpeedPiGains>().iter_mut(world) {
-            *g = *self;
+        super::law::retune_all(world, *self);
+    }
+}
+
+impl LawSpec for HeadingSpeedPiGains {
+    fn law(&self) -> Box<dyn ControlLaw> {
+        Box::new(*self)
+    }
+    /// From the `HeadingSpeed` default ([`HeadingSpeedGains`]'s): `kp_h = k_H / eps_bH`,
+    /// `kp_v = k_V / eps_bV` (the sliding-mode law's slopes inside its layers), integral gains
+    /// a quarter of them per second, the same `accel_limit`.
+    fn default_for(at: &Defaults<'_>) -> Self {
+        let h = <HeadingSpeedGains as LawSpec>::default_for(at);
+        HeadingSpeedPiGains {
+            kp_h: h.k_h / h.eps_h,
+            ki_h: 0.25 * h.k_h / h.eps_h,
+            kp_v: h.k_v / h.eps_v,
+            ki_v: 0.25 * h.k_v / h.eps_v,
+            accel_limit: h.accel_limit,
         }
     }
 }

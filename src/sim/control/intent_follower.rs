@@ -1,4 +1,4 @@
-//! Followers that infer the leaders' intent (the paper's second open direction, NOTES.md):
+//! Followers that infer the leaders' intent (the second open direction of the paper, `docs/paper.md`):
 //! robots with `role: Follower` know nothing of the command; each estimates the velocity the
 //! leaders are driving the load at from its own measured velocity, and runs the sliding-mode
 //! law toward its estimate. Leaders run the `leader` law as in [`super::leader_follower`].
@@ -46,15 +46,65 @@
 //! twice `v_des`).
 
 use super::command::{LawState, TransportTarget};
-use super::law::{Bound, ControlLaw, LawParam};
+use super::law::{AnyLaw, Bound, ControlLaw, ControlSystems, Defaults, LawParam, LawSpec, LawSystems};
 use super::sliding_mode::SlidingVariables;
 use super::sliding_mode::{SlidingModeGains, sliding_mode_force};
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec, Role, Team};
-use crate::sim::schedule::{SimClock, SimStep};
+use crate::sim::schedule::SimClock;
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
+
+/// The scene syntax, `IntentFollower(leader: SlidingMode(..), k: 0.1, eps: 0.01, gamma: 2.0,
+/// tau: 0.5, force: 0.1, v_min: 0.02)` (`L` is the registry's `ControllerSpec`; the
+/// followers' numbers are [`IntentGains`]'s).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntentFollowerSpec<L> {
+    /// The leaders' law (a point-mass law other than the leader–follower ones).
+    pub leader: Box<L>,
+    /// Followers' sliding-mode gain, N.
+    pub k: f64,
+    /// Followers' boundary layer, m/s.
+    pub eps: f64,
+    /// Adaptation rate of the estimate, 1/s.
+    pub gamma: f64,
+    /// Anticipation, s (default 0).
+    #[serde(default)]
+    pub tau: f64,
+    /// A follower's largest push, N.
+    pub force: f64,
+    /// Below this estimated speed a follower does not push, m/s.
+    pub v_min: f64,
+}
+
+impl<L: AnyLaw + From<SlidingModeGains>> LawSpec for IntentFollowerSpec<L> {
+    fn law(&self) -> Box<dyn ControlLaw> {
+        let &IntentFollowerSpec { k, eps, gamma, tau, force, v_min, .. } = self;
+        Box::new(IntentFollowerGains {
+            leader: self.leader.law(),
+            follower: IntentGains { k, eps, gamma, tau, force, v_min },
+        })
+    }
+    /// The `SlidingMode` default leading; followers with its gain `4 f` and layer
+    /// `0.01 m/s`, `gamma = 1/s`, `tau = 0`, pushing at most `f` above `v_des / 5`.
+    fn default_for(at: &Defaults<'_>) -> Self {
+        let f = at.force_limit();
+        IntentFollowerSpec {
+            leader: Box::new(SlidingModeGains::default_for(at).into()),
+            k: 4.0 * f,
+            eps: 0.01,
+            gamma: 1.0,
+            tau: 0.0,
+            force: f,
+            v_min: at.v_des() / 5.0,
+        }
+    }
+    fn reads_roles(&self) -> bool {
+        true
+    }
+}
 
 /// The intent-inferring team: the leaders' law and the followers' estimator and law.
 pub struct IntentFollowerGains {
@@ -123,15 +173,6 @@ pub fn intent_step(
     let target = TransportTarget { speed, direction: w_next.y.atan2(w_next.x) };
     let gains = SlidingModeGains { k1: g.k, k2: g.k, eps1: g.eps, eps2: g.eps };
     (w_next, sliding_mode_force(v, &target, &gains, g.force.min(max_force)).force)
-}
-
-/// Runs the followers' estimator and law.
-pub struct IntentFollowerPlugin;
-
-impl Plugin for IntentFollowerPlugin {
-    fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, intent_follower_control.in_set(super::law::ControlSystems::Followers));
-    }
 }
 
 /// Each follower: its own velocity sensor, gains, limit and estimate; its own command. No
@@ -231,9 +272,10 @@ impl ControlLaw for IntentFollowerGains {
         // Followers: their estimate's speed (m/s) and direction (rad); leaders: their law's.
         &["w_speed", "w_direction"]
     }
-    fn install(&self, app: &mut App) {
-        self.leader.install(app);
-        app.add_plugins(IntentFollowerPlugin);
+    fn systems(&self) -> LawSystems {
+        let mut systems = self.leader.systems();
+        systems.push((ControlSystems::Followers, Box::new(IntoSystem::into_system(intent_follower_control))));
+        systems
     }
     fn equip(&self, robot: &mut EntityCommands, spec: &RobotSpec) {
         match spec.role {

@@ -9,13 +9,43 @@
 //! compute no sliding variables (their `s1`, `s2` stay 0 in `robots.csv`).
 
 use super::command::TransportTarget;
-use super::law::{Bound, ControlLaw, LawParam};
+use super::law::{AnyLaw, Bound, ControlLaw, ControlSystems, Defaults, LawParam, LawSpec, LawSystems};
+use super::sliding_mode::SlidingModeGains;
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec, Role, Team};
-use crate::sim::schedule::SimStep;
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
+
+/// The scene syntax, `LeaderFollower(leader: SlidingMode(..), force: 0.05, v_min: 0.02)`
+/// (`L` is the registry's `ControllerSpec`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LeaderFollowerSpec<L> {
+    /// The leaders' law (a point-mass law other than `LeaderFollower`).
+    pub leader: Box<L>,
+    /// A follower's push, N.
+    pub force: f64,
+    /// Below this measured speed a follower does not push, m/s.
+    pub v_min: f64,
+}
+
+impl<L: AnyLaw + From<SlidingModeGains>> LawSpec for LeaderFollowerSpec<L> {
+    fn law(&self) -> Box<dyn ControlLaw> {
+        Box::new(LeaderFollowerGains { leader: self.leader.law(), force: self.force, v_min: self.v_min })
+    }
+    /// The `SlidingMode` default leading, followers pushing `f / 2` above `v_des / 5`.
+    fn default_for(at: &Defaults<'_>) -> Self {
+        LeaderFollowerSpec {
+            leader: Box::new(SlidingModeGains::default_for(at).into()),
+            force: at.force_limit() / 2.0,
+            v_min: at.v_des() / 5.0,
+        }
+    }
+    fn reads_roles(&self) -> bool {
+        true
+    }
+}
 
 /// The leader–follower law: the leaders' law and the followers' push.
 pub struct LeaderFollowerGains {
@@ -49,15 +79,6 @@ pub struct FollowerGains {
 pub fn follower_force(velocity: DVec2, gains: &FollowerGains, max_force: f64) -> DVec2 {
     let speed = velocity.length();
     if speed > gains.v_min { velocity * (gains.force.min(max_force) / speed) } else { DVec2::ZERO }
-}
-
-/// Runs the followers' push.
-pub struct FollowerPlugin;
-
-impl Plugin for FollowerPlugin {
-    fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, follower_control.in_set(super::law::ControlSystems::Followers));
-    }
 }
 
 /// Each follower: its own velocity sensor, push and limit; its own command. No target, no
@@ -123,9 +144,10 @@ impl ControlLaw for LeaderFollowerGains {
     fn state_columns(&self) -> &'static [&'static str] {
         self.leader.state_columns()
     }
-    fn install(&self, app: &mut App) {
-        self.leader.install(app);
-        app.add_plugins(FollowerPlugin);
+    fn systems(&self) -> LawSystems {
+        let mut systems = self.leader.systems();
+        systems.push((ControlSystems::Followers, Box::new(IntoSystem::into_system(follower_control))));
+        systems
     }
     fn equip(&self, robot: &mut EntityCommands, spec: &RobotSpec) {
         match spec.role {

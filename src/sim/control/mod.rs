@@ -16,6 +16,7 @@ pub mod pi;
 pub mod proportional;
 pub mod registry;
 pub mod sliding_mode;
+pub mod syntax;
 pub mod truth;
 
 pub use crate::sim::robot::{ForceCommand, ForceLimit};
@@ -25,10 +26,17 @@ use bevy::prelude::*;
 pub use command::{
     Addressees, BroadcastCommand, LawState, TargetFrame, TransportTarget, clamp_norm, deliver_broadcast, to_world,
 };
-pub use heading_speed::{HeadingSpeedGains, HeadingSpeedPlugin, heading_speed_torques};
+pub use constant_push::ConstantPushGains;
+pub use custom::CustomLaw;
+pub use heading_speed::{HeadingSpeedGains, heading_speed_torques};
+pub use heading_speed_pi::HeadingSpeedPiGains;
+pub use intent_follower::IntentFollowerSpec;
 pub use law::{Bound, ControlLaw, LawParam};
+pub use leader_follower::LeaderFollowerSpec;
+pub use pi::PiGains;
+pub use proportional::ProportionalGains;
 pub use registry::{CompareSpec, ControllerSpec};
-pub use sliding_mode::{SlidingModeGains, SlidingModeOutput, SlidingModePlugin, SlidingVariables, sliding_mode_force};
+pub use sliding_mode::{SlidingModeGains, SlidingModeOutput, SlidingVariables, sliding_mode_force};
 pub use truth::{true_sliding_variables, true_sliding_variables_in};
 
 /// The team's controller: delivers the broadcast and schedules the scene's law.

@@ -13,17 +13,19 @@
 //! leaves one.
 
 use super::command::{LawState, TransportTarget, clamp_norm, to_world};
-use super::law::{Bound, ControlLaw, LawParam};
+use super::law::{Bound, ControlLaw, Defaults, LawParam, LawSpec, LawSystems};
 use super::sliding_mode::SlidingVariables;
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec};
-use crate::sim::schedule::{SimClock, SimStep};
+use crate::sim::schedule::SimClock;
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 
 /// The PI gains, the same for every robot of a team.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+/// The scene writes `PI(kp: 3.0, ki: 4.0)`.
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PiGains {
     /// Proportional gain, N/(m/s).
     pub kp: f64,
@@ -84,15 +86,6 @@ pub fn pi_force(
     PiOutput { s, force: clamp_norm(to_world(u_star, target.direction), max_force), z_next, saturated }
 }
 
-/// Runs the PI law for every robot that has PI gains.
-pub struct PiPlugin;
-
-impl Plugin for PiPlugin {
-    fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, pi_control.in_set(super::law::ControlSystems::Laws));
-    }
-}
-
 type PiData<'a> = (
     &'a VelocitySensor,
     &'a TransportTarget,
@@ -139,16 +132,26 @@ impl ControlLaw for PiGains {
     fn state_columns(&self) -> &'static [&'static str] {
         &["z1", "z2"]
     }
-    fn install(&self, app: &mut App) {
-        app.add_plugins(PiPlugin);
+    fn systems(&self) -> LawSystems {
+        super::law::one_system(pi_control)
     }
     fn equip(&self, robot: &mut EntityCommands, _spec: &RobotSpec) {
         robot.insert((*self, PiIntegral::default(), LawState::default()));
     }
     fn retune(&self, world: &mut World) {
-        for mut g in world.query::<&mut PiGains>().iter_mut(world) {
-            *g = *self;
-        }
+        super::law::retune_all(world, *self);
+    }
+}
+
+impl LawSpec for PiGains {
+    fn law(&self) -> Box<dyn ControlLaw> {
+        Box::new(*self)
+    }
+    /// The P law's `kp = f / 0.01 m/s` and `ki = N kp^2 / (4 M)`: the team (N robots, M kg
+    /// with the load) critically damped along the target, `M s'' + N kp s' + N ki s = 0`.
+    fn default_for(at: &Defaults<'_>) -> Self {
+        let kp = at.force_limit() / 0.01;
+        PiGains { kp, ki: at.robots() * kp * kp / (4.0 * at.mass()) }
     }
 }
 

@@ -6,17 +6,17 @@
 //! error is `v_des - v = v_des linear / (N kp + linear)` (while no robot saturates).
 
 use super::command::{TransportTarget, clamp_norm, to_world};
-use super::law::{Bound, ControlLaw, LawParam};
+use super::law::{Bound, ControlLaw, Defaults, LawParam, LawSpec, LawSystems};
 use super::sliding_mode::SlidingVariables;
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec};
-use crate::sim::schedule::SimStep;
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 
-/// The P gain, the same for every robot of a team.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+/// The P gain, the same for every robot of a team: `Proportional(kp: 4.0)`.
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ProportionalGains {
     /// Gain, N/(m/s).
     pub kp: f64,
@@ -42,15 +42,6 @@ pub fn proportional_force(
     let s = super::sliding_mode::sliding_variables(velocity, target);
     let u_star = -gains.kp * DVec2::new(s.s1, s.s2);
     (s, clamp_norm(to_world(u_star, target.direction), max_force))
-}
-
-/// Runs the P law for every robot that has its gain.
-pub struct ProportionalPlugin;
-
-impl Plugin for ProportionalPlugin {
-    fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, proportional_control.in_set(super::law::ControlSystems::Laws));
-    }
 }
 
 /// Each robot's P controller: its own velocity sensor, target, gain and limit; its own
@@ -85,15 +76,23 @@ impl ControlLaw for ProportionalGains {
     fn params(&self) -> Vec<LawParam> {
         vec![LawParam::new("kp", self.kp, "N/(m/s)", Bound::Positive(1e-9, 1e9))]
     }
-    fn install(&self, app: &mut App) {
-        app.add_plugins(ProportionalPlugin);
+    fn systems(&self) -> LawSystems {
+        super::law::one_system(proportional_control)
     }
     fn equip(&self, robot: &mut EntityCommands, _spec: &RobotSpec) {
         robot.insert(*self);
     }
     fn retune(&self, world: &mut World) {
-        for mut g in world.query::<&mut ProportionalGains>().iter_mut(world) {
-            *g = *self;
-        }
+        super::law::retune_all(world, *self);
+    }
+}
+
+impl LawSpec for ProportionalGains {
+    fn law(&self) -> Box<dyn ControlLaw> {
+        Box::new(*self)
+    }
+    /// `kp = f / 0.01 m/s`: full force at the paper's boundary layer.
+    fn default_for(at: &Defaults<'_>) -> Self {
+        ProportionalGains { kp: at.force_limit() / 0.01 }
     }
 }

@@ -15,16 +15,17 @@
 //! `|s| < eps / 4`.
 
 use super::command::{TargetFrame, TransportTarget, clamp_norm};
-use super::law::{Bound, ControlLaw, LawParam};
+use super::law::{Bound, ControlLaw, Defaults, LawParam, LawSpec, LawSystems};
 use crate::sim::robot::{ForceCommand, ForceLimit};
 use crate::sim::robot::{RobotKind, RobotSpec};
-use crate::sim::schedule::SimStep;
 use crate::sim::sensors::VelocitySensor;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 
-/// The controller's gains, the same for every robot of a team.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+/// The controller's gains, the same for every robot of a team; the scene writes them
+/// `SlidingMode(k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01)`.
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SlidingModeGains {
     /// Gain along the target direction `k1`, N.
     pub k1: f64,
@@ -113,15 +114,6 @@ pub fn sliding_mode_force_in(
     SlidingModeOutput { s, force: clamp_norm(frame.to_world.rotate(u_star), max_force) }
 }
 
-/// Runs the law for every robot that has sliding-mode gains.
-pub struct SlidingModePlugin;
-
-impl Plugin for SlidingModePlugin {
-    fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, sliding_mode_control.in_set(super::law::ControlSystems::Laws));
-    }
-}
-
 /// Each robot's controller. Its query is the decentralization: one robot's own velocity
 /// sensor, the target it was told, its gains and force limit, and its own outputs. No load,
 /// no other robot, no resource (a test checks this access set).
@@ -162,16 +154,26 @@ impl ControlLaw for SlidingModeGains {
             LawParam::new("eps2", self.eps2, "m/s", Bound::Positive(LAYER_SPEED.0, LAYER_SPEED.1)),
         ]
     }
-    fn install(&self, app: &mut App) {
-        app.add_plugins(SlidingModePlugin);
+    fn systems(&self) -> LawSystems {
+        super::law::one_system(sliding_mode_control)
     }
     fn equip(&self, robot: &mut EntityCommands, _spec: &RobotSpec) {
         robot.insert(*self);
     }
     fn retune(&self, world: &mut World) {
-        for mut g in world.query::<&mut SlidingModeGains>().iter_mut(world) {
-            *g = *self;
-        }
+        super::law::retune_all(world, *self);
+    }
+}
+
+impl LawSpec for SlidingModeGains {
+    fn law(&self) -> Box<dyn ControlLaw> {
+        Box::new(*self)
+    }
+    /// The paper's `k1 = k2 = 4 f` (`f` the team's smallest `max_force`, see
+    /// [`Defaults::force_limit`]: full force outside `eps / 4`), `eps1 = eps2 = 0.01 m/s`.
+    fn default_for(at: &Defaults<'_>) -> Self {
+        let f = at.force_limit();
+        SlidingModeGains { k1: 4.0 * f, k2: 4.0 * f, eps1: 0.01, eps2: 0.01 }
     }
 }
 

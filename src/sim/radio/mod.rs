@@ -1,4 +1,4 @@
-//! The paper's first open direction (NOTES.md, last paragraph): robots that each measure
+//! The paper's first open direction (`docs/paper.md`, its last section): robots that each measure
 //! their own bearing to the goal and agree on it over a radio, by average consensus.
 //!
 //! - **Bearing sensor** (each robot's own component, [`BearingSensor`]): `m_i = phi + b_i + w_i`,

@@ -27,7 +27,8 @@ mod output;
 mod summary;
 mod timeline;
 
-pub use output::{OutputDir, OutputError, claim, clear_figures, create_dir, earlier, remove_created};
+pub mod metrics;
+pub use output::{LOAD_HEADER, OutputDir, OutputError, claim, clear_figures, create_dir, earlier, remove_created};
 pub use summary::Summary;
 pub use timeline::{EVENTS_HEADER, EventMetrics, SupervisorMetrics, TimelineMetrics, record_events, record_supervisor};
 
@@ -53,14 +54,6 @@ pub const SETTLED_SPEED_FLOOR_M_S: f64 = 1e-3;
 /// ... and the heading of its velocity within this many degrees of `phi` (not checked when
 /// `v_des = 0`).
 pub const SETTLED_HEADING_DEG: f64 = 1.0;
-
-/// Header of `load.csv`: the load's own CG, orientation and their rates, the command in
-/// force (`v_des` m/s, `phi` rad), the team's internal force `sum_i |u_i| - |sum_i u_i|`
-/// and effort `sum_i |u_i|` (N; see [`internal_force`]), the disagreement of the robots'
-/// directions `max_ij |phi_i - phi_j|` (deg; 0 when every robot is told `phi`) and the
-/// heading error of the load's velocity against `phi` (deg) (SI units otherwise).
-pub const LOAD_HEADER: &str =
-    "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort,disagreement_deg,heading_error_deg";
 
 /// The team agrees when its directions' disagreement is below this, deg.
 pub const AGREED_DEG: f64 = 1.0;

@@ -1,11 +1,19 @@
 //! The output directory: CSV files streamed to temporary names, renamed into place with
 //! `summary.json` only when the run succeeds.
 
-use super::{EVENTS_HEADER, LOAD_HEADER};
+use super::timeline::EVENTS_HEADER;
 use std::fmt;
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+
+/// Header of `load.csv`: the load's own CG, orientation and their rates, the command in
+/// force (`v_des` m/s, `phi` rad), the team's internal force `sum_i |u_i| - |sum_i u_i|`
+/// and effort `sum_i |u_i|` (N; see `telemetry::internal_force`), the disagreement of the robots'
+/// directions `max_ij |phi_i - phi_j|` (deg; 0 when every robot is told `phi`) and the
+/// heading error of the load's velocity against `phi` (deg) (SI units otherwise).
+pub const LOAD_HEADER: &str =
+    "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort,disagreement_deg,heading_error_deg";
 
 /// A problem with the output directory or its files.
 #[derive(Debug)]
@@ -140,7 +148,7 @@ pub struct OutputDir {
 
 impl OutputDir {
     /// Creates the directory (and its parents) and the temporary CSV files; `robots_header`
-    /// is the team's `robots.csv` header ([`super::robots_header`]). A folder holding another
+    /// is the team's `robots.csv` header (`telemetry::robots_header`). A folder holding another
     /// kind of result (trials, a sweep, a comparison) is refused ([`claim`]); one of an
     /// earlier run is replaced when this one commits (its figures removed with it).
     pub fn create(dir: &Path, robots_header: &str) -> Result<OutputDir, OutputError> {

@@ -4,7 +4,7 @@ use serde::Serialize;
 use std::fmt;
 
 /// The figures of one run.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct Summary {
     /// `"complete"`, or `"interrupted"` when a signal stopped the run at a step boundary (its
     /// files then hold the run up to `completed_steps`).
@@ -104,13 +104,13 @@ pub struct Summary {
     pub radio: Option<crate::sim::radio::RadioSpec>,
     /// After each event of the timeline: its time, the team's recovery, the largest speed
     /// error and lateral offset until the next (see `crate::sim::telemetry::timeline`).
-    pub events: Vec<super::EventMetrics>,
+    pub events: Vec<super::timeline::EventMetrics>,
     /// The events (their indices in the scene's `events`) that had not taken effect when the
     /// run ended: it ended first (interrupted, or stepped from Python fewer steps than they
     /// need; a command-line run's events are checked against its steps). Empty otherwise.
     pub events_not_reached: Vec<usize>,
     /// The waypoint supervisor's metrics, when the scene has one.
-    pub supervisor: Option<super::SupervisorMetrics>,
+    pub supervisor: Option<super::timeline::SupervisorMetrics>,
     /// Wall-clock time of the stepping loop, s.
     pub wall_s: f64,
     /// Steps per wall-clock second.

@@ -466,7 +466,8 @@ pub fn analyze(scene: &Scene, options: &AnalysisOptions) -> Result<Analysis, Ana
             scene.robot_kind().name()
         )));
     }
-    let ControllerSpec::SlidingMode { k1, k2, eps1, eps2 } = scene.controller else {
+    let ControllerSpec::SlidingMode(crate::sim::control::SlidingModeGains { k1, k2, eps1, eps2 }) = scene.controller
+    else {
         return Err(AnalysisError(format!(
             "analyze covers the SlidingMode law of (19)-(20) only (Sec. V's analysis is of that law: PI, Proportional, ConstantPush, LeaderFollower and custom laws are not analysed); scene '{}' runs {}",
             scene.name,

@@ -593,12 +593,13 @@ fn trials_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     }])
 }
 
-/// The metrics a sweep's figures draw, with their axis labels.
-const SWEEP_METRICS: [(&str, &str); 3] = [
-    ("converged_at_s", "converged at (s)"),
-    ("settled_at_s", "settled at (s)"),
-    ("max_lateral_drift_m", "max lateral drift (m)"),
-];
+/// The metrics a sweep's figures draw (their axis labels are the metrics table's).
+const SWEEP_METRICS: [&str; 3] = ["converged_at_s", "settled_at_s", "max_lateral_drift_m"];
+
+/// A metric's name and label, from the metrics table.
+fn labelled(name: &'static str) -> (&'static str, &'static str) {
+    (name, crate::sim::telemetry::metrics::named(name).map_or(name, |m| m.label))
+}
 
 /// A swept parameter's axis label, with its unit when the name is a known one.
 fn param_label(name: &str) -> String {
@@ -660,7 +661,7 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     };
     let texts: Vec<Vec<&str>> = params.iter().map(|p| table.text(p)).collect();
     // Teams that agree on their direction (bearings and consensus) also get agreement times.
-    let mut metrics: Vec<(&str, &str)> = SWEEP_METRICS.to_vec();
+    let mut metrics: Vec<(&str, &str)> = SWEEP_METRICS.map(labelled).to_vec();
     if table.header.iter().any(|h| h == "agreed_at_s")
         && numeric("final_disagreement_deg")
             .iter()
@@ -668,7 +669,7 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
             .chain(numeric("agreed_at_s").iter().flatten())
             .any(|v| *v > 0.0)
     {
-        metrics.push(("agreed_at_s", "agreed within 1 deg at (s)"));
+        metrics.push(labelled("agreed_at_s"));
     }
     let mut figures = Vec::new();
     for (k, param) in params.iter().enumerate() {
