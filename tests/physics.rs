@@ -337,3 +337,22 @@ fn convergence_needs_its_dwell_before_the_end() {
     let long = summary(1372);
     assert_eq!((long.converged_at_s, long.inside_layers_since_s), (Some(0.272), Some(0.272)), "{long:?}");
 }
+
+#[test]
+fn the_bang_bang_law_matches_the_exact_rigid_body_while_it_chatters() {
+    // The paper's (19)–(20) with sgn: every robot at full force, its sign flipping about the
+    // manifold each step. The reference implements sgn itself.
+    let mut scene = common::scene("paper_point_mass.ron");
+    scene.set_controller(cotransport::scene::ControllerSpec::for_key("bang_bang", &scene).unwrap());
+    let e = reference_errors(&scene, 20_000);
+    println!("bang_bang vs reference over 20 s: {e:?}");
+    assert!(e.position < POSITION_BOUND_M, "{e:?}");
+    // Measured: 2.7e-6 m and 1.2e-7 rad once the offset is out; bounds with a 50 % margin.
+    assert!(e.position_corrected < 4.1e-6 && e.orientation_corrected < 1.8e-7, "{e:?}");
+    // It chatters: every robot pushes its full 0.1 N (k1 = k2 = f / sqrt 2) at every step, the
+    // team's effort 5 x 0.1 N (measured 0.5000 N), where the sliding-mode law's is 0.0075 N.
+    let mut sim = Simulation::new(&scene);
+    sim.run(20_000).unwrap();
+    let effort = sim.summary().mean_effort_n;
+    assert!((effort - 0.5).abs() < 1e-3, "mean effort {effort} N");
+}

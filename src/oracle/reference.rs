@@ -40,6 +40,8 @@ enum RefLaw {
     Pi { kp: f64, ki: f64 },
     /// `u* = -kp s`.
     P { kp: f64 },
+    /// `u* = (-k1 sgn s1, -k2 sgn s2)`, (19)–(20) without a boundary layer.
+    Sign { k: [f64; 2] },
     /// `min(force, limit)` along `phi`.
     Push { force: f64 },
     /// `min(force, limit)` along the robot's own velocity when `|v| > v_min`.
@@ -58,6 +60,9 @@ impl RefLaw {
             }
             ControllerSpec::PI(crate::sim::control::PiGains { kp, ki }) => RefLaw::Pi { kp, ki },
             ControllerSpec::Proportional(crate::sim::control::ProportionalGains { kp }) => RefLaw::P { kp },
+            ControllerSpec::BangBang(crate::sim::control::bang_bang::BangBangGains { k1, k2 }) => {
+                RefLaw::Sign { k: [k1, k2] }
+            }
             ControllerSpec::ConstantPush(crate::sim::control::ConstantPushGains { force }) => RefLaw::Push { force },
             _ => return Err(format!("the exact reference models point-mass laws, not {}", spec.variant())),
         })
@@ -109,6 +114,18 @@ impl RefLaw {
                 (clamp(world(u1, u2)), z_next)
             }
             RefLaw::P { kp } => (clamp(world(-kp * s1, -kp * s2)), z),
+            RefLaw::Sign { k } => {
+                let sgn = |x: f64| {
+                    if x > 0.0 {
+                        1.0
+                    } else if x < 0.0 {
+                        -1.0
+                    } else {
+                        0.0
+                    }
+                };
+                (clamp(world(-k[0] * sgn(s1), -k[1] * sgn(s2))), z)
+            }
             RefLaw::Push { force } => (Vector2::new(c, s) * force.min(limit), z),
             RefLaw::Follower { force, v_min } => {
                 let n = (v.x * v.x + v.y * v.y).sqrt();

@@ -4,6 +4,7 @@
 //! kind (what it is: sensors, body, actuation) is separate from its law (how it decides).
 
 pub mod access;
+pub mod bang_bang;
 pub mod command;
 pub mod constant_push;
 pub mod custom;

@@ -18,7 +18,7 @@ use super::law::{AnyLaw, Defaults, LawSpec};
 pub use super::law::{Bound, CONVERGENCE_BAND, ControlLaw, LawParam, PAPER_MAX_FORCE_N, default_band};
 use super::syntax::{AsStructVariant, Fields, VariantName};
 use super::{
-    constant_push, custom::CustomLaw, heading_speed, heading_speed_pi, intent_follower, leader_follower, pi,
+    bang_bang, constant_push, custom::CustomLaw, heading_speed, heading_speed_pi, intent_follower, leader_follower, pi,
     proportional, sliding_mode,
 };
 use crate::sim::robot::{RobotKind, Team};
@@ -184,6 +184,7 @@ laws! {
     HeadingSpeed => heading_speed::HeadingSpeedGains,
     HeadingSpeedPI => heading_speed_pi::HeadingSpeedPiGains,
     IntentFollower => intent_follower::IntentFollowerSpec<ControllerSpec>,
+    BangBang => bang_bang::BangBangGains,
 }
 
 impl AnyLaw for ControllerSpec {
