@@ -5,7 +5,8 @@
 //! its simulations' steps and senses the next, and the replies come back as `(E, N, ...)`
 //! arrays. The GIL is released while the workers run.
 
-use crate::{Measured, PythonLaw, Scene, by_index, row};
+use crate::law::{Measured, PythonLaw, by_index, row};
+use crate::scene::Scene;
 use bevy::prelude::*;
 use cotransport::run::app::Simulation as RustSimulation;
 use cotransport::scene::Scene as RustScene;
@@ -52,7 +53,7 @@ struct Worker {
 /// A simulation made to be driven from outside.
 fn external(scene: &RustScene) -> Result<RustSimulation, String> {
     let mut scene = scene.clone();
-    crate::use_python_law(&mut scene);
+    crate::law::use_python_law(&mut scene);
     let mut sim = RustSimulation::try_new(&scene).map_err(|e| e.to_string())?;
     PythonLaw::install(&mut sim, None);
     Ok(sim)
@@ -100,7 +101,7 @@ impl Env {
         let c = cotransport::sim::experiment::component::<cotransport::sim::control::BroadcastCommand>(world).0;
         let mut report = Report {
             rows: Vec::new(),
-            load: crate::load_row(t, &s),
+            load: crate::simulation::load_row(t, &s),
             internal_n: cotransport::sim::experiment::component::<cotransport::sim::telemetry::Recorder>(world)
                 .metrics
                 .last_internal_n,
@@ -189,7 +190,7 @@ impl Batch {
 fn gather(py: Python<'_>, workers: &[Worker], sent: &[bool]) -> Vec<Result<Vec<Report>, String>> {
     // SAFETY: channels and flags: nothing tied to the GIL.
     unsafe {
-        crate::detached(py, (workers, sent), |(workers, sent)| {
+        crate::simulation::detached(py, (workers, sent), |(workers, sent)| {
             let stopped = || Err("a batch worker stopped".to_string());
             workers
                 .iter()
@@ -221,7 +222,7 @@ impl Batch {
                 s.robots.len()
             )));
         }
-        let threads = crate::threads_or_cores(threads).clamp(1, scenes.len());
+        let threads = crate::simulation::threads_or_cores(threads).clamp(1, scenes.len());
         let mut workers = Vec::with_capacity(threads);
         let mut first = 0;
         for w in 0..threads {
@@ -280,9 +281,9 @@ impl Batch {
             (0..e).map(|k| (0..n).map(|i| [view[[k, i, 0]], view[[k, i, 1]]]).collect()).collect();
         // Refused before any simulation steps: a command must be finite.
         for (k, commands) in per_sim.iter().enumerate() {
-            if let Some((robot, c)) = crate::non_finite(commands) {
+            if let Some((robot, c)) = crate::law::non_finite(commands) {
                 let step = self.last.get(k).map_or(0, |r| r.steps);
-                return Err(crate::non_finite_error(&format!("act() (simulation {k})"), robot, step, c));
+                return Err(crate::law::non_finite_error(&format!("act() (simulation {k})"), robot, step, c));
             }
         }
         self.call(py, |w| Job::Act(per_sim[w.first..w.first + w.count].to_vec()))
