@@ -229,8 +229,8 @@ fn perturbing_every_other_robot_leaves_an_intent_followers_command_unchanged() {
 }
 
 /// Component types a law's `system` touches that some entity other than a robot carries (the
-/// load, the experiment, a resource, a wall), less the clock (the sample period and step
-/// number: the only shared input a law may read).
+/// load, the experiment, a resource, a wall) or that no robot carries, less the clock (the
+/// sample period and step number: the only shared input a law may read, never write).
 fn shared_access(world: &mut World, mut system: bevy::ecs::system::BoxedSystem) -> Vec<String> {
     let access = system.initialize(world);
     let combined = access.combined_access();
@@ -241,7 +241,8 @@ fn shared_access(world: &mut World, mut system: bevy::ecs::system::BoxedSystem) 
     let mut shared = Vec::new();
     for id in touched {
         let elsewhere = world.archetypes().iter().any(|a| !a.is_empty() && a.contains(id) && !a.contains(robot));
-        if (elsewhere && id != clock) || (id == clock && written.contains(&id)) {
+        let on_robots = world.archetypes().iter().any(|a| !a.is_empty() && a.contains(id) && a.contains(robot));
+        if (id != clock && (elsewhere || !on_robots)) || (id == clock && written.contains(&id)) {
             shared.push(world.components().get_info(id).map_or(format!("{id:?}"), |c| c.name().to_string()));
         }
     }
@@ -282,7 +283,14 @@ fn every_registered_laws_systems_touch_only_their_robots_own_components() {
     };
     let reads_broadcast = |_: Query<&mut ForceCommand>, _: Single<&cotransport::sim::control::BroadcastCommand>| {};
     let writes_clock = |_: Single<&mut cotransport::sim::schedule::SimClock>| {};
+    let reads_a_resource = |_: Query<&mut ForceCommand>, _: Res<Time>| {};
+    // A component no entity has (a law whose input nothing provides).
+    #[derive(Component)]
+    struct Nowhere;
+    let reads_nothing_provided = |_: Query<(&Nowhere, &mut ForceCommand)>| {};
     let world = sim.app.world_mut();
+    assert_eq!(shared_access(world, Box::new(IntoSystem::into_system(reads_a_resource))).len(), 1);
+    assert_eq!(shared_access(world, Box::new(IntoSystem::into_system(reads_nothing_provided))).len(), 1);
     assert_eq!(shared_access(world, Box::new(IntoSystem::into_system(reads_load))).len(), 1);
     assert_eq!(shared_access(world, Box::new(IntoSystem::into_system(reads_broadcast))).len(), 1);
     assert_eq!(shared_access(world, Box::new(IntoSystem::into_system(writes_clock))).len(), 1);

@@ -285,3 +285,45 @@ fn regions_are_found_between_their_markers_and_wall_clock_lines_are_not_compared
     assert_eq!(sig(0.7213, 2), "0.72");
     assert_eq!(sig(16.4, 3), "16.4");
 }
+
+/// The relative links and images of a Markdown text, outside its code blocks.
+fn links(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for (k, part) in text.split("```").enumerate() {
+        if k % 2 == 1 {
+            continue; // inside a code block
+        }
+        let mut rest = part;
+        while let Some(i) = rest.find("](") {
+            let tail = &rest[i + 2..];
+            let end = tail.find(|c: char| c == ')' || c.is_whitespace()).unwrap_or(tail.len());
+            let link = &tail[..end];
+            if !link.starts_with("http://") && !link.starts_with("https://") && !link.starts_with('#') {
+                out.push(link.split('#').next().unwrap_or(link).to_string());
+            }
+            rest = &tail[end..];
+        }
+    }
+    out
+}
+
+#[test]
+fn every_link_and_image_of_the_documentation_is_a_file_of_the_repository() {
+    let mut missing = Vec::new();
+    let mut count = 0;
+    for path in documents() {
+        let text = std::fs::read_to_string(&path).unwrap();
+        for link in links(&text) {
+            count += 1;
+            if !path.parent().unwrap().join(&link).exists() {
+                missing.push(format!("{}: {link}", path.strip_prefix(repo()).unwrap().display()));
+            }
+        }
+    }
+    assert!(count > 30, "the documentation's links: {count}");
+    assert!(missing.is_empty(), "links to nothing:\n{}", missing.join("\n"));
+    assert_eq!(
+        links("[a](docs/x.md) ![b](../assets/y.png#z) [c](https://e.org) ```\n[d](in/code)\n``` [e](#top)"),
+        ["docs/x.md", "../assets/y.png"]
+    );
+}

@@ -3,9 +3,8 @@
 //! files under `DIR/<controller>/` (with `--trials K`, `DIR/<controller>/trial_NNN/`, and the
 //! row the mean over the trials).
 //!
-//! A controller is named by its key (`sliding_mode`, `pi`, `proportional`, `constant_push`,
-//! `leader_follower`, `intent_follower`, `heading_speed`, `heading_speed_pi`, or a registered custom law's
-//! name). Its gains: the scene's own controller when it is that law, else the scene's
+//! A controller is named by its key (a registered law's module name: `sliding_mode`, `pi`, ...,
+//! see [`crate::sim::control::registry::KEYS`]; or a registered custom law's name). Its gains: the scene's own controller when it is that law, else the scene's
 //! `compare: (...)` entry, else the law's default for the scene
 //! ([`crate::sim::control::registry::defaults`]).
 

@@ -24,7 +24,7 @@ impl fmt::Display for FieldError {
 /// The accepted range of every value that reaches rapier (f32), parry or a control law: each
 /// wide enough for any physical experiment and narrow enough that the products the
 /// simulation forms stay finite in f32 (rapier) and meaningful (a heading of 1e308 degrees
-/// is not a heading). `(lowest, highest, unit)`; the README's scene section lists them.
+/// is not a heading). `(lowest, highest, unit)`; `docs/scenes.md` lists them.
 pub mod ranges {
     /// `sim.dt`, s.
     pub const DT: (f64, f64, &str) = (1e-6, 0.1, "s");

@@ -384,11 +384,7 @@ fn set_path(node: &mut Value, segments: &[&str], value: f64, path: &str) -> Resu
 /// A team of `n` copies of robot 0, evenly spaced along the load's outline (by arc length,
 /// the first half a spacing from the first vertex).
 fn resize_team(scene: &Scene, n: f64) -> Result<Scene, String> {
-    if matches!(
-        scene.controller,
-        ControllerSpec::LeaderFollower(crate::sim::control::LeaderFollowerSpec { .. })
-            | ControllerSpec::IntentFollower(crate::sim::control::IntentFollowerSpec { .. })
-    ) {
+    if scene.controller.reads_roles() {
         return Err(format!(
             "robots: a {} team's roles cannot be made up by a resize; write the team (each robot's role) in the scene",
             scene.controller.variant()

@@ -12,20 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 
-/// The columns after the parameters: the team size, whether the run finished, its metrics
-/// (SI units, as in `summary.json`) and the error of a failed run.
-pub static METRIC_COLUMNS: std::sync::LazyLock<Vec<&'static str>> = std::sync::LazyLock::new(|| {
-    let mut columns = vec!["team_size", "status"];
-    columns.extend(crate::sim::telemetry::metrics::sweep().map(|m| m.name));
-    columns.push("error");
-    columns
-});
-
-/// The swept parameters' columns of a `sweep.csv` header.
-pub fn swept_columns(header: &[String]) -> Vec<String> {
-    let end = header.iter().position(|h| h == METRIC_COLUMNS[0]).unwrap_or(header.len());
-    header.iter().take(end).skip(1).cloned().collect()
-}
+pub use crate::sim::telemetry::metrics::{METRIC_COLUMNS, swept_columns};
 
 fn header(grid: &Grid) -> String {
     let mut cols = vec!["point".to_string()];

@@ -23,7 +23,7 @@ pub const PAPER_MAX_FORCE_N: f64 = 0.1;
 
 /// A law's scene syntax: the struct its file declares (`PiGains`, serde's fields are the
 /// variant's: `PI(kp: 3.0, ki: 4.0)`), what it runs, and its defaults for an experiment.
-/// The registry's one line per law (`pi: PI(pi::PiGains)`) makes it a variant of the
+/// The registry's one line per law (`PI => pi::PiGains`) makes it a variant of the
 /// scene's `controller`, a field of `compare`, a key of sweeps and of `compare`.
 pub trait LawSpec: Sized {
     /// The law this spec describes.

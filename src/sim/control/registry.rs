@@ -14,13 +14,10 @@
 //!
 //! A researcher's own law needs no change here: see [`super::custom`].
 
+use super::custom::CustomLaw;
 use super::law::{AnyLaw, Defaults, LawSpec};
 pub use super::law::{Bound, CONVERGENCE_BAND, ControlLaw, LawParam, PAPER_MAX_FORCE_N, default_band};
 use super::syntax::{AsStructVariant, Fields, VariantName};
-use super::{
-    bang_bang, constant_push, custom::CustomLaw, heading_speed, heading_speed_pi, intent_follower, leader_follower, pi,
-    proportional, sliding_mode,
-};
 use crate::sim::robot::{RobotKind, Team};
 use crate::sim::spec::Check;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -37,7 +34,7 @@ macro_rules! laws {
         pub enum ControllerSpec {
             $(
                 #[doc = concat!("`", stringify!($variant), "(..)`: see [`super::", stringify!($module), "`].")]
-                $variant($module::$spec$(<$generic>)?),
+                $variant(super::$module::$spec$(<$generic>)?),
             )*
             /// `Custom(name: .., params: {..})`: a law registered by the program that runs the
             /// scene (see [`super::custom`]).
@@ -51,8 +48,8 @@ macro_rules! laws {
         pub const KEYS: &[&str] = &[$(stringify!($module)),*];
 
         $(
-            impl From<$module::$spec$(<$generic>)?> for ControllerSpec {
-                fn from(spec: $module::$spec$(<$generic>)?) -> ControllerSpec {
+            impl From<super::$module::$spec$(<$generic>)?> for ControllerSpec {
+                fn from(spec: super::$module::$spec$(<$generic>)?) -> ControllerSpec {
                     ControllerSpec::$variant(spec)
                 }
             }
@@ -130,7 +127,7 @@ macro_rules! laws {
                         $(
                             if name == stringify!($variant) {
                                 let expecting = concat!("ControllerSpec::", stringify!($variant));
-                                return fields.struct_variant(&[], Fields::<$module::$spec$(<$generic>)?>::of(expecting)).map(ControllerSpec::$variant);
+                                return fields.struct_variant(&[], Fields::<super::$module::$spec$(<$generic>)?>::of(expecting)).map(ControllerSpec::$variant);
                             }
                         )*
                         fields.struct_variant(&[], Fields::<CustomLaw>::of("ControllerSpec::Custom")).map(ControllerSpec::Custom)
@@ -148,7 +145,8 @@ macro_rules! laws {
         pub struct CompareSpec {
             $(
                 #[doc = concat!("`", stringify!($variant), "`'s fields.")]
-                pub $module: Option<$module::$spec$(<$generic>)?>,
+                #[serde(skip_serializing_if = "Option::is_none")]
+                pub $module: Option<super::$module::$spec$(<$generic>)?>,
             )*
         }
 
@@ -168,7 +166,7 @@ macro_rules! laws {
             let at = at.into();
             let at = Defaults { team: at.team, target_speed: at.target_speed, own: at.own.spec() };
             match key {
-                $(stringify!($module) => Some(ControllerSpec::$variant(<$module::$spec$(<$generic>)? as LawSpec>::default_for(&at))),)*
+                $(stringify!($module) => Some(ControllerSpec::$variant(<super::$module::$spec$(<$generic>)? as LawSpec>::default_for(&at))),)*
                 _ => None,
             }
         }
@@ -306,8 +304,12 @@ mod tests {
     #[test]
     fn every_key_has_a_default_a_compare_entry_and_names_its_own_variant() {
         let (load, robots) = crate::sim::robot::spec::fixtures::paper();
-        let own =
-            ControllerSpec::SlidingMode(sliding_mode::SlidingModeGains { k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01 });
+        let own = ControllerSpec::SlidingMode(super::super::sliding_mode::SlidingModeGains {
+            k1: 0.4,
+            k2: 0.4,
+            eps1: 0.01,
+            eps2: 0.01,
+        });
         let at = paper(&load, &robots, &own);
         assert_eq!(KEYS.len(), VARIANTS.len() - 1);
         for key in KEYS {
@@ -337,7 +339,7 @@ mod tests {
     fn the_scene_syntax_is_the_struct_variants_of_a_derived_enum() {
         let text = "PI(kp: 3.0, ki: 4.0)";
         let spec: ControllerSpec = ron::from_str(text).unwrap();
-        assert_eq!(spec, ControllerSpec::PI(pi::PiGains { kp: 3.0, ki: 4.0 }));
+        assert_eq!(spec, ControllerSpec::PI(super::super::pi::PiGains { kp: 3.0, ki: 4.0 }));
         assert_eq!(ron::to_string(&spec).unwrap(), text.replace(' ', ""));
         assert_eq!(serde_json::to_string(&spec).unwrap(), r#"{"PI":{"kp":3.0,"ki":4.0}}"#);
         let nested =

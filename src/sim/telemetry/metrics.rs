@@ -21,8 +21,10 @@ pub enum Read {
 pub struct Metric {
     /// Its name: the summary's key, the CSV files' column.
     pub name: &'static str,
-    /// Its label on a figure's axis and in tables, with its unit.
+    /// Its label on a figure's axis and in tables (without the unit).
     pub label: &'static str,
+    /// Its unit (SI, as `summary.json` has it).
+    pub unit: &'static str,
     /// How it is read.
     pub read: Read,
     /// Whether `sweep.csv` has it (a row per run).
@@ -32,6 +34,11 @@ pub struct Metric {
 }
 
 impl Metric {
+    /// Its axis label: `converged at (s)`.
+    pub fn axis(&self) -> String {
+        format!("{} ({})", self.label, self.unit)
+    }
+
     /// Its value for one run.
     pub fn of(&self, summary: &Summary) -> Option<f64> {
         match self.read {
@@ -47,45 +54,57 @@ impl Metric {
     }
 }
 
-const fn metric(name: &'static str, label: &'static str, read: Read, sweep: bool, compare: bool) -> Metric {
-    Metric { name, label, read, sweep, compare }
+const fn metric(
+    name: &'static str,
+    label_unit: (&'static str, &'static str),
+    read: Read,
+    sweep: bool,
+    compare: bool,
+) -> Metric {
+    Metric { name, label: label_unit.0, unit: label_unit.1, read, sweep, compare }
 }
 
 /// Every metric, in the order the tables show them.
 pub const METRICS: &[Metric] = &[
-    metric("converged_at_s", "converged at (s)", Read::Time(|s| s.converged_at_s), true, true),
-    metric("settled_at_s", "settled at (s)", Read::Time(|s| s.settled_at_s), true, true),
-    metric("final_speed_along_m_s", "final speed along (m/s)", Read::Value(|s| s.final_speed_along_m_s), true, false),
+    metric("converged_at_s", ("converged at", "s"), Read::Time(|s| s.converged_at_s), true, true),
+    metric("settled_at_s", ("settled at", "s"), Read::Time(|s| s.settled_at_s), true, true),
+    metric(
+        "final_speed_along_m_s",
+        ("final speed along", "m/s"),
+        Read::Value(|s| s.final_speed_along_m_s),
+        true,
+        false,
+    ),
     metric(
         "final_speed_across_m_s",
-        "final speed across (m/s)",
+        ("final speed across", "m/s"),
         Read::Value(|s| s.final_speed_across_m_s),
         true,
         false,
     ),
     metric(
         "speed_error_along_m_s",
-        "speed error along (m/s)",
+        ("speed error along", "m/s"),
         Read::Value(|s| s.final_speed_along_m_s - s.target_speed_m_s),
         false,
         true,
     ),
     metric(
         "speed_error_across_m_s",
-        "speed error across (m/s)",
+        ("speed error across", "m/s"),
         Read::Value(|s| s.final_speed_across_m_s),
         false,
         true,
     ),
-    metric("max_lateral_drift_m", "max lateral drift (m)", Read::Value(|s| s.max_lateral_drift_m), true, true),
-    metric("max_rotation_rad", "max rotation (rad)", Read::Value(|s| s.max_rotation_rad), true, true),
-    metric("mean_internal_force_n", "mean internal force (N)", Read::Value(|s| s.mean_internal_force_n), true, true),
-    metric("max_internal_force_n", "max internal force (N)", Read::Value(|s| s.max_internal_force_n), false, true),
-    metric("mean_effort_n", "mean effort (N)", Read::Value(|s| s.mean_effort_n), false, true),
-    metric("agreed_at_s", "agreed within 1 deg at (s)", Read::Time(|s| s.agreed_at_s), true, false),
+    metric("max_lateral_drift_m", ("max lateral drift", "m"), Read::Value(|s| s.max_lateral_drift_m), true, true),
+    metric("max_rotation_rad", ("max rotation", "rad"), Read::Value(|s| s.max_rotation_rad), true, true),
+    metric("mean_internal_force_n", ("mean internal force", "N"), Read::Value(|s| s.mean_internal_force_n), true, true),
+    metric("max_internal_force_n", ("max internal force", "N"), Read::Value(|s| s.max_internal_force_n), false, true),
+    metric("mean_effort_n", ("mean effort", "N"), Read::Value(|s| s.mean_effort_n), false, true),
+    metric("agreed_at_s", ("agreed within 1 deg at", "s"), Read::Time(|s| s.agreed_at_s), true, false),
     metric(
         "final_disagreement_deg",
-        "final disagreement (deg)",
+        ("final disagreement", "deg"),
         Read::Value(|s| s.final_disagreement_deg),
         true,
         false,
@@ -105,6 +124,21 @@ pub fn sweep() -> impl Iterator<Item = &'static Metric> {
 /// `compare.csv`'s metrics, in order.
 pub fn compare() -> impl Iterator<Item = &'static Metric> {
     METRICS.iter().filter(|m| m.compare)
+}
+
+/// The columns after the parameters: the team size, whether the run finished, its metrics
+/// (SI units, as in `summary.json`) and the error of a failed run.
+pub static METRIC_COLUMNS: std::sync::LazyLock<Vec<&'static str>> = std::sync::LazyLock::new(|| {
+    let mut columns = vec!["team_size", "status"];
+    columns.extend(sweep().map(|m| m.name));
+    columns.push("error");
+    columns
+});
+
+/// The swept parameters' columns of a `sweep.csv` header.
+pub fn swept_columns(header: &[String]) -> Vec<String> {
+    let end = header.iter().position(|h| h == METRIC_COLUMNS[0]).unwrap_or(header.len());
+    header.iter().take(end).skip(1).cloned().collect()
 }
 
 #[cfg(test)]

@@ -387,6 +387,9 @@ pub struct Recorder {
     /// index, whatever order the ECS stores the robots in (which follows the kinds of
     /// robots and laws, and the order of their components' creation).
     row_order: Vec<Entity>,
+    /// The team's applied forces of the step by robot index (summed in that order, whatever
+    /// the layout of Bevy's tables).
+    forces_by_index: Vec<Option<DVec2>>,
 }
 
 impl Recorder {
@@ -404,6 +407,7 @@ impl Recorder {
             bearings: false,
             time_decimals,
             row_order: Vec::new(),
+            forces_by_index: Vec::new(),
         }
     }
 }
@@ -483,6 +487,35 @@ pub fn record(
     let command = command.0;
     let step = clock.step;
     let recorder = &mut **recorder;
+    let row = update_metrics(recorder, step, state, command, &robots);
+    if !step.is_multiple_of(recorder.record_every) {
+        return;
+    }
+    sample(recorder, clock.time(), state, command, &robots);
+    write_rows(recorder, clock.time(), state, command, row, &robots, &indices);
+}
+
+/// The team's figures of one step that `load.csv` writes besides the load's state: the
+/// internal force and effort (N), the directions' disagreement and the load's heading error
+/// (deg).
+#[derive(Clone, Copy)]
+struct TeamRow {
+    internal: f64,
+    effort: f64,
+    disagreement: f64,
+    heading_error: f64,
+}
+
+/// The running metrics, with the state at `t_k`: one pass over the team.
+fn update_metrics(
+    recorder: &mut Recorder,
+    step: u64,
+    state: LoadState,
+    command: TransportTarget,
+    robots: &Query<RobotRow>,
+) -> TeamRow {
+    let bearings = recorder.bearings;
+    let by_index = &mut recorder.forces_by_index;
     let m = &mut recorder.metrics;
     let (_, theta0) = *m.start.get_or_insert((state.position, state.theta));
     if step == 0 || m.command != command {
@@ -497,15 +530,22 @@ pub fn record(
     // One pass over the team: whether any robot is outside its layers, and the forces.
     let mut outside = false;
     let frame = TargetFrame::of(command.direction);
-    let mut forces = TeamForces::default();
-    for row in &robots {
+    by_index.clear();
+    for row in robots {
         let ((robot, truth, layers, ..), ..) = row;
         if !outside {
             let s = true_sliding_variables_in(robot.kind, truth, &command, &frame);
             outside = s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1];
         }
-        forces.add(applied_force(&row));
+        if robot.index >= by_index.len() {
+            by_index.resize(robot.index + 1, None);
+        }
+        by_index[robot.index] = Some(applied_force(&row));
         m.layers = layers.0;
+    }
+    let mut forces = TeamForces::default();
+    for &u in by_index.iter().flatten() {
+        forces.add(u);
     }
     if outside {
         m.last_outside_layer = Some(step);
@@ -517,7 +557,7 @@ pub fn record(
     m.last_internal_n = internal;
     m.force_samples += 1;
     // Only robots with bearings of their own can disagree (the others are all told phi).
-    if recorder.bearings {
+    if bearings {
         let directions = robots.iter().filter_map(|row| row.0.5.map(|t| t.direction));
         m.disagreement_deg = crate::sim::radio::disagreement(directions, command.direction).to_degrees();
     }
@@ -534,9 +574,12 @@ pub fn record(
         m.last_unsettled = Some(step);
     }
 
-    if !step.is_multiple_of(recorder.record_every) {
-        return;
-    }
+    TeamRow { internal, effort, disagreement, heading_error }
+}
+
+/// The run's samples for its figures (kept in memory when it was asked to), every row.
+fn sample(recorder: &mut Recorder, t: f64, state: LoadState, command: TransportTarget, robots: &Query<RobotRow>) {
+    let m = &recorder.metrics;
     if let Some(samples) = recorder.samples.as_mut() {
         let mut sampled: Vec<(usize, DVec2, [f64; 2])> = robots
             .iter()
@@ -546,14 +589,25 @@ pub fn record(
             })
             .collect();
         sampled.sort_by_key(|r| r.0);
-        samples.push(clock.time(), &state, m.segment_start, command.direction, &sampled);
+        samples.push(t, &state, m.segment_start, command.direction, &sampled);
     }
+}
+
+/// `load.csv`'s and `robots.csv`'s rows at `t`, s.
+fn write_rows(
+    recorder: &mut Recorder,
+    t: f64,
+    s: LoadState,
+    command: TransportTarget,
+    row: TeamRow,
+    robots: &Query<RobotRow>,
+    indices: &Query<(Entity, &Robot)>,
+) {
+    let TeamRow { internal, effort, disagreement, heading_error } = row;
     let Some(out) = recorder.output.as_mut() else {
         return;
     };
-    let t = clock.time();
     let d = recorder.time_decimals;
-    let s = state;
     out.write_load(|w| {
         writeln!(
             w,

@@ -596,9 +596,9 @@ fn trials_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
 /// The metrics a sweep's figures draw (their axis labels are the metrics table's).
 const SWEEP_METRICS: [&str; 3] = ["converged_at_s", "settled_at_s", "max_lateral_drift_m"];
 
-/// A metric's name and label, from the metrics table.
-fn labelled(name: &'static str) -> (&'static str, &'static str) {
-    (name, crate::sim::telemetry::metrics::named(name).map_or(name, |m| m.label))
+/// A metric's name and axis label, from the metrics table.
+fn labelled(name: &'static str) -> (&'static str, String) {
+    (name, crate::sim::telemetry::metrics::named(name).map_or_else(|| name.to_string(), |m| m.axis()))
 }
 
 /// A swept parameter's axis label, with its unit when the name is a known one.
@@ -622,7 +622,7 @@ fn param_label(name: &str) -> String {
 fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     let path = dir.join("sweep.csv");
     let table = read_text_csv(&path)?;
-    let params = crate::run::sweep::swept_columns(&table.header);
+    let params = crate::sim::telemetry::metrics::swept_columns(&table.header);
     if params.is_empty() {
         return Err(err(format!("{}: no parameter columns", path.display())));
     }
@@ -661,7 +661,7 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     };
     let texts: Vec<Vec<&str>> = params.iter().map(|p| table.text(p)).collect();
     // Teams that agree on their direction (bearings and consensus) also get agreement times.
-    let mut metrics: Vec<(&str, &str)> = SWEEP_METRICS.map(labelled).to_vec();
+    let mut metrics: Vec<(&str, String)> = SWEEP_METRICS.map(labelled).to_vec();
     if table.header.iter().any(|h| h == "agreed_at_s")
         && numeric("final_disagreement_deg")
             .iter()
@@ -674,7 +674,7 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     let mut figures = Vec::new();
     for (k, param) in params.iter().enumerate() {
         let mut panels = Vec::new();
-        for &(metric, label) in &metrics {
+        for (metric, label) in &metrics {
             let values = numeric(metric);
             // One line per combination of the other parameters.
             let mut groups: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
@@ -734,7 +734,7 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         let (xs, ys) = (axis(&columns[0]), axis(&columns[1]));
         let maps = metrics
             .iter()
-            .map(|&(metric, label)| {
+            .map(|(metric, label)| {
                 let values = numeric(metric);
                 let mut grid = vec![vec![None; xs.len()]; ys.len()];
                 for row in 0..values.len() {
