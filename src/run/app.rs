@@ -123,6 +123,9 @@ pub struct Simulation {
     mid_step: bool,
     /// [`Self::observe_final`] has run: [`Self::finish`] does not observe again.
     observed: bool,
+    /// The experiment's entity: its per-run components are read from it directly (a query
+    /// made for each look-up cost a third of the paper team's step).
+    experiment: Entity,
 }
 
 impl Simulation {
@@ -146,7 +149,9 @@ impl Simulation {
     fn from_app(mut app: App, scene: &Scene) -> Simulation {
         let step_schedule =
             app.world_mut().resource_mut::<Schedules>().remove(SimStep).expect("the schedule plugin adds SimStep");
+        let experiment = crate::sim::experiment::the_experiment(app.world_mut());
         Simulation {
+            experiment,
             app,
             step_schedule,
             scene: scene.clone(),
@@ -184,7 +189,7 @@ impl Simulation {
 
     /// Steps completed.
     pub fn steps(&self) -> u64 {
-        crate::sim::experiment::component::<SimClock>(self.app.world()).step
+        self.app.world().get::<SimClock>(self.experiment).expect("the experiment's clock").step
     }
 
     /// The load's current state.
@@ -248,7 +253,7 @@ impl Simulation {
         if let Some(mut p) = world.get_resource_mut::<StepPart>() {
             *p = part;
         }
-        let step = crate::sim::experiment::component::<SimClock>(world).step;
+        let step = world.get::<SimClock>(self.experiment).expect("the experiment's clock").step;
         crate::lifecycle::set_step(step);
         let schedule = &mut self.step_schedule;
         // A schedule outside `Schedules` is not reached by the world's periodic clamp of old
@@ -265,7 +270,7 @@ impl Simulation {
                 internal: true,
             });
         }
-        match &crate::sim::experiment::component::<SimFailure>(world).first {
+        match &world.get::<SimFailure>(self.experiment).expect("the experiment's failure record").first {
             None => Ok(()),
             Some((step, entity, reason)) => {
                 Err(SimError { step: *step, entity: entity.clone(), reason: reason.clone(), internal: false })

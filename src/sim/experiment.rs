@@ -20,7 +20,16 @@ pub struct Experiment;
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct InExperiment(pub Entity);
 
-/// The experiment's `T` (the world's one experiment), if it has one.
+/// The world's one experiment.
+///
+/// # Panics
+/// When the world holds no experiment, or several.
+pub fn the_experiment(world: &mut World) -> Entity {
+    world.query_filtered::<Entity, With<Experiment>>().single(world).expect("one experiment")
+}
+
+/// The experiment's `T` (the world's one experiment), if it has one. It makes a query: for
+/// the look-ups of a step, keep the experiment's entity and read it with `World::get`.
 pub fn try_component<T: Component>(world: &World) -> Option<&T> {
     let mut query = world.try_query_filtered::<&T, With<Experiment>>()?;
     query.iter(world).next()

@@ -32,10 +32,11 @@ pub struct Addressees(pub Option<Vec<usize>>);
 /// the resource's change tick here, not a run condition: a condition is a system of its own,
 /// evaluated every step).
 pub fn deliver_broadcast(
-    command: Single<Ref<BroadcastCommand>>,
-    to: Single<&Addressees>,
+    experiment: Single<(Ref<BroadcastCommand>, &Addressees)>,
     mut robots: Query<(&Robot, &mut TransportTarget)>,
 ) {
+    // (One `Single` of the experiment's components: each `Single` costs a query's walk.)
+    let (command, to) = experiment.into_inner();
     if !command.is_changed() {
         return;
     }

@@ -120,11 +120,10 @@ pub fn probe_bodies(mut bodies: Query<(&Velocity, &ExternalForce, &mut EnergyPro
 
 /// After rapier's step: the work done, the kinetic energy, and the check.
 pub fn check_energy(
-    clock: Single<&SimClock>,
-    mut budget: Single<&mut EnergyBudget>,
+    experiment: Single<(&SimClock, &mut EnergyBudget, &mut SimFailure)>,
     bodies: Query<(&Velocity, &BodyMass, &EnergyProbe)>,
-    mut failure: Single<&mut SimFailure>,
 ) {
+    let (clock, mut budget, mut failure) = experiment.into_inner();
     let dt = clock.dt;
     let (mut before, mut after, mut work, mut total_mass) = (0.0, 0.0, 0.0, 0.0);
     for (v, mass, probe) in &bodies {
@@ -134,7 +133,7 @@ pub fn check_energy(
         after += kinetic(mass, v1, w1);
         work += probe.force.dot(probe.velocity + v1) * 0.5 * dt + probe.torque * (probe.omega + w1) * 0.5 * dt;
     }
-    let b = &mut **budget;
+    let b = &mut *budget;
     if !b.started {
         b.started = true;
         b.initial_j = before;

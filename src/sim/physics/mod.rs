@@ -230,7 +230,10 @@ impl Plugin for PhysicsPlugin {
         .register_required_components::<Experiment, WorldOrigin>()
         .register_required_components::<Experiment, SimFailure>()
         .register_required_components::<Experiment, energy::EnergyBudget>()
-        // (A value of this plugin's: given to each experiment as it is spawned.)
+        // (A value of this plugin's: given to each experiment as it is spawned. Required
+        // placeholders replaced in place would spare the experiment two table moves, about
+        // 280 instructions a step, but shift the order in which rapier's bodies are made:
+        // pheeno_50's energy figure moved in its last digit.)
         .add_observer(move |add: On<Add, Experiment>, mut commands: Commands| {
             commands.entity(add.entity).insert(WorldBounds { radius });
         })
@@ -407,9 +410,9 @@ pub fn write_back_bodies(
     mut bodies: Query<(&RapierRigidBodyHandle, &mut Transform, &mut Velocity), With<RigidBody>>,
     load: Single<(Entity, &RapierRigidBodyHandle, &LoadFrame, &mut LoadState), With<Load>>,
     anchors: Query<(), With<WorldAnchor>>,
-    mut origin: Single<&mut WorldOrigin>,
-    (clock, bounds, mut failure): (Single<&SimClock>, Single<&WorldBounds>, Single<&mut SimFailure>),
+    experiment: Single<(&mut WorldOrigin, &SimClock, &WorldBounds, &mut SimFailure)>,
 ) {
+    let (mut origin, clock, bounds, mut failure) = experiment.into_inner();
     let Ok(mut set) = sets.single_mut() else { return };
     let (load_entity, load_handle, frame, mut state) = load.into_inner();
     if anchors.is_empty()

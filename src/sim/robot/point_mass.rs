@@ -3,7 +3,7 @@
 //! load's compound body (see [`crate::sim::physics`]); here their commands are added to the
 //! body's force and torque.
 
-use super::{Actuator, Attachment, ForceCommand, Robot};
+use super::{Actuator, Attachment, ForceCommand};
 use crate::sim::physics::{ActuateSystems, Load, LoadState, LoadWrench};
 use crate::sim::schedule::SimStep;
 use bevy::math::DVec2;
@@ -28,27 +28,21 @@ impl Plugin for PointMassPlugin {
 /// Adds the robots' forces `u_i` (world frame) to the load body's wrench: the force and its
 /// torque about the body origin (the initial composite CG), `tau = sum (R r_i) x u_i`. A robot whose
 /// actuator has failed applies nothing; a stuck one its last healthy force.
+///
+/// The sum is taken in the order Bevy's tables hold the robots: the spawn order within a
+/// table, the tables in the order they were made (a leader–follower team's leaders and
+/// followers sit in two). Summing in index order instead cost 15 instructions a robot (+9 %
+/// on 1,000 robots, callgrind); the order is the same on every run of a scene.
 pub fn apply_point_mass_forces(
-    mut robots: Query<(&Robot, &Attachment, &ForceCommand, &mut Actuator), With<PointMass>>,
+    mut robots: Query<(&Attachment, &ForceCommand, &mut Actuator), With<PointMass>>,
     load: Single<(&LoadState, &mut LoadWrench), With<Load>>,
-    mut by_index: Local<Vec<Option<(DVec2, DVec2)>>>,
 ) {
     let (state, mut wrench) = load.into_inner();
     let rotation = DVec2::from_angle(state.theta);
-    // The wrench is summed in the robots' index order, not in the order Bevy stores them
-    // (which any component added to some robots changes): a team's f64 sum is the same
-    // whatever the layout of its tables.
-    by_index.clear();
-    for (robot, attachment, command, mut actuator) in &mut robots {
+    for (attachment, command, mut actuator) in &mut robots {
         let [x, y] = actuator.actuate([command.0.x, command.0.y]);
-        if robot.index >= by_index.len() {
-            by_index.resize(robot.index + 1, None);
-        }
         if actuator.state != crate::sim::robot::ActuatorState::Failed {
-            by_index[robot.index] = Some((DVec2::new(x, y), rotation.rotate(attachment.in_body)));
+            wrench.add_at(DVec2::new(x, y), rotation.rotate(attachment.in_body));
         }
-    }
-    for &(force, arm) in by_index.iter().flatten() {
-        wrench.add_at(force, arm);
     }
 }

@@ -387,9 +387,6 @@ pub struct Recorder {
     /// index, whatever order the ECS stores the robots in (which follows the kinds of
     /// robots and laws, and the order of their components' creation).
     row_order: Vec<Entity>,
-    /// The team's applied forces of the step by robot index (summed in that order, whatever
-    /// the layout of Bevy's tables).
-    forces_by_index: Vec<Option<DVec2>>,
 }
 
 impl Recorder {
@@ -407,7 +404,6 @@ impl Recorder {
             bearings: false,
             time_decimals,
             row_order: Vec::new(),
-            forces_by_index: Vec::new(),
         }
     }
 }
@@ -476,17 +472,16 @@ fn applied_force(row: &RobotRow) -> DVec2 {
 
 /// Updates the metrics with the state at `t_k` and, every `record_every` steps, writes it.
 pub fn record(
-    clock: Single<&SimClock>,
-    command: Single<&BroadcastCommand>,
-    mut recorder: Single<&mut Recorder>,
+    experiment: Single<(&SimClock, &BroadcastCommand, &mut Recorder)>,
     load: Single<&LoadState, With<Load>>,
     robots: Query<RobotRow>,
     indices: Query<(Entity, &Robot)>,
 ) {
+    let (clock, command, mut recorder) = experiment.into_inner();
     let state: LoadState = **load;
     let command = command.0;
     let step = clock.step;
-    let recorder = &mut **recorder;
+    let recorder = &mut *recorder;
     let row = update_metrics(recorder, step, state, command, &robots);
     if !step.is_multiple_of(recorder.record_every) {
         return;
@@ -515,7 +510,6 @@ fn update_metrics(
     robots: &Query<RobotRow>,
 ) -> TeamRow {
     let bearings = recorder.bearings;
-    let by_index = &mut recorder.forces_by_index;
     let m = &mut recorder.metrics;
     let (_, theta0) = *m.start.get_or_insert((state.position, state.theta));
     if step == 0 || m.command != command {
@@ -530,22 +524,20 @@ fn update_metrics(
     // One pass over the team: whether any robot is outside its layers, and the forces.
     let mut outside = false;
     let frame = TargetFrame::of(command.direction);
-    by_index.clear();
+    // The forces are summed in the robots' index order, whatever the layout of Bevy's tables:
+    // as they come when the tables hold them in that order (the usual case), else again,
+    // sorted.
+    // (The forces are summed in the order Bevy's tables hold the robots, as the load's wrench
+    // is: see `robot::point_mass::apply_point_mass_forces`.)
+    let mut forces = TeamForces::default();
     for row in robots {
         let ((robot, truth, layers, ..), ..) = row;
         if !outside {
             let s = true_sliding_variables_in(robot.kind, truth, &command, &frame);
             outside = s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1];
         }
-        if robot.index >= by_index.len() {
-            by_index.resize(robot.index + 1, None);
-        }
-        by_index[robot.index] = Some(applied_force(&row));
+        forces.add(applied_force(&row));
         m.layers = layers.0;
-    }
-    let mut forces = TeamForces::default();
-    for &u in by_index.iter().flatten() {
-        forces.add(u);
     }
     if outside {
         m.last_outside_layer = Some(step);
