@@ -332,74 +332,21 @@ impl Simulation {
         self.run_with_progress(n, |_| {})
     }
 
-    /// The run's figures so far (up to the last observed state).
+    /// The run's figures so far (up to the last observed state), as telemetry gathers them.
     pub fn summary(&self) -> Summary {
-        let world = self.app.world();
-        let steps = crate::sim::experiment::component::<SimClock>(world).step;
-        let m = &crate::sim::experiment::component::<Recorder>(world).metrics;
-        let dt = self.scene.sim.dt;
-        let (along, across) = m.final_speed_along_across();
-        let contacts = crate::sim::experiment::try_component::<crate::sim::arena::ContactMetrics>(world)
-            .cloned()
-            .unwrap_or_default();
-        let counts = world
-            .try_query::<&crate::sim::radio::Radio>()
-            .and_then(|mut q| q.iter(world).next().map(|r| r.counts))
-            .unwrap_or_default();
-        let simulated_s = steps as f64 * dt;
-        let wall_s = self.wall_s;
-        Summary {
+        let facts = crate::sim::telemetry::RunFacts {
             status: if self.interrupted.is_some() { "interrupted" } else { "complete" },
-            completed_steps: steps,
-            // (What a run was asked for; what it ran when it was asked for less, stepped on.)
-            steps: self.asked.unwrap_or(steps).max(steps),
+            asked: self.asked,
             scene: self.scene.name.clone(),
             robots: self.scene.robots.len(),
-            dt,
-            simulated_s,
-            target_speed_m_s: m.command.speed,
-            target_direction_deg: crate::sim::telemetry::degrees(m.command.direction),
+            dt: self.scene.sim.dt,
             controller: self.scene.controller.key(),
-            sliding_variables: self.scene.controller.law().variables().map(|v| v.0),
-            boundary_layers: m.layers,
-            dwell_s: crate::sim::telemetry::DWELL_S,
-            converged_at_s: m.converged_at_s(),
-            inside_layers_since_s: m.inside_layers_since_s(),
-            settled_at_s: m.settled_at_s(),
-            settled_since_s: m.settled_since_s(),
-            max_lateral_drift_m: m.max_lateral_drift_m,
-            max_rotation_rad: m.max_rotation_rad,
-            max_energy_excess: crate::sim::experiment::component::<crate::sim::physics::energy::EnergyBudget>(world)
-                .worst_excess_of_tolerance,
-            final_speed_along_m_s: along,
-            final_speed_across_m_s: across,
-            mean_internal_force_n: m.mean_internal_force_n(),
-            max_internal_force_n: m.internal_max_n,
-            mean_effort_n: m.mean_effort_n(),
-            final_disagreement_deg: m.disagreement_deg,
-            // Only robots with bearings of their own can disagree.
-            agreed_at_s: m.agreed_at_s().filter(|_| self.scene.bearing.is_some()),
-            heading_error_final_deg: m.heading_error_deg,
-            messages_sent: counts.sent,
-            messages_delivered: counts.delivered,
-            messages_lost: counts.lost,
-            contacts: contacts.contacts,
-            max_contact_impulse_n_s: contacts.max_impulse_n_s,
-            max_penetration_m: contacts.max_penetration_m,
-            colliders: crate::sim::experiment::try_component::<crate::sim::arena::Contacting>(world).is_some(),
+            variables: self.scene.controller.law().variables().map(|v| v.0),
+            bearings: self.scene.bearing.is_some(),
             radio: self.scene.radio.clone().filter(|_| self.scene.consensus.is_some()),
-            events: crate::sim::experiment::component::<Recorder>(world).timeline.finished(dt),
-            events_not_reached: crate::sim::experiment::try_component::<crate::sim::events::Timeline>(world)
-                .map_or_else(Vec::new, |t| {
-                    let mut left: Vec<usize> = t.events[t.next..].iter().map(|e| e.1).collect();
-                    left.sort_unstable();
-                    left
-                }),
-            supervisor: crate::sim::experiment::component::<Recorder>(world).timeline.supervisor.clone(),
-            wall_s,
-            steps_per_s: if wall_s > 0.0 { steps as f64 / wall_s } else { 0.0 },
-            real_time_factor: if wall_s > 0.0 { simulated_s / wall_s } else { 0.0 },
-        }
+            wall_s: self.wall_s,
+        };
+        crate::sim::telemetry::summarize(self.app.world(), self.experiment, facts)
     }
 
     /// Runs the observation half of a step (sense, control, record) without advancing; after

@@ -247,32 +247,47 @@ fn run_one(scene: &Scene, steps: u64, dir: &Path) -> Result<Summary, String> {
     }
 }
 
-/// The comparison as a table for people.
+/// The comparison as a table for people: a column per metric of `compare.csv` (the metrics
+/// table's labels; times in s, "never" when a trial never got there; the rest with their
+/// units).
 pub fn table(rows: &[CompareRow]) -> String {
-    let mut out = format!(
-        "{:<18} {:>10} {:>10} {:>12} {:>12} {:>10} {:>10} {:>10} {:>10}\n",
-        "controller", "converged", "settled", "err along", "err across", "drift", "rotation", "internal", "effort"
-    );
-    let time = |t: Option<f64>| t.map(|t| format!("{t:.3} s")).unwrap_or_else(|| "never".into());
+    use crate::sim::telemetry::metrics::{self, Read};
+    let metrics: Vec<_> = metrics::compare().collect();
+    let mut lines: Vec<Vec<String>> =
+        vec![std::iter::once("controller".to_string()).chain(metrics.iter().map(|m| m.label.to_string())).collect()];
+    let mut failures = Vec::new();
     for row in rows {
         if let Some(e) = &row.error {
-            out += &format!("{:<18} failed: {e}\n", row.controller);
+            failures.push(format!("{} failed: {e}", row.controller));
             continue;
         }
-        let r = &row.runs;
-        let m = |f: fn(&Summary) -> f64| mean(r.iter().map(f)).unwrap_or(f64::NAN);
-        out += &format!(
-            "{:<18} {:>10} {:>10} {:>10.2e} {:>12.2e} {:>8.2e} m {:>6.4} rad {:>8.4} N {:>8.4} N\n",
-            row.controller,
-            time(mean_all(r.iter().map(|s| s.converged_at_s))),
-            time(mean_all(r.iter().map(|s| s.settled_at_s))),
-            m(|s| s.final_speed_along_m_s - s.target_speed_m_s),
-            m(|s| s.final_speed_across_m_s),
-            m(|s| s.max_lateral_drift_m),
-            m(|s| s.max_rotation_rad),
-            m(|s| s.mean_internal_force_n),
-            m(|s| s.mean_effort_n),
-        );
+        let mut cells = vec![row.controller.clone()];
+        for m in &metrics {
+            cells.push(match (m.read, m.mean(&row.runs)) {
+                (Read::Time(_), Some(t)) => format!("{t:.3} s"),
+                (Read::Time(_), None) => "never".into(),
+                (Read::Value(_), Some(v)) => format!("{v:.3e} {}", m.unit),
+                (Read::Value(_), None) => String::new(),
+            });
+        }
+        lines.push(cells);
+    }
+    let widths: Vec<usize> =
+        (0..lines[0].len()).map(|k| lines.iter().map(|l| l[k].chars().count()).max().unwrap_or(0)).collect();
+    let mut out = String::new();
+    for line in &lines {
+        let cells: Vec<String> = line
+            .iter()
+            .zip(&widths)
+            .enumerate()
+            .map(|(k, (c, w))| if k == 0 { format!("{c:<w$}") } else { format!("{c:>w$}") })
+            .collect();
+        out += cells.join("  ").trim_end();
+        out += "\n";
+    }
+    for f in failures {
+        out += &f;
+        out += "\n";
     }
     out
 }

@@ -31,8 +31,9 @@ impl Plugin for PointMassPlugin {
 ///
 /// The sum is taken in the order Bevy's tables hold the robots: the spawn order within a
 /// table, the tables in the order they were made (a leader–follower team's leaders and
-/// followers sit in two). Summing in index order instead cost 15 instructions a robot (+9 %
-/// on 1,000 robots, callgrind); the order is the same on every run of a scene.
+/// followers sit in two). Summing the team in index order instead, here and in telemetry,
+/// cost +9 % a step on 1,000 robots (callgrind); the order is the same on every run of a
+/// scene.
 pub fn apply_point_mass_forces(
     mut robots: Query<(&Attachment, &ForceCommand, &mut Actuator), With<PointMass>>,
     load: Single<(&LoadState, &mut LoadWrench), With<Load>>,

@@ -1,8 +1,9 @@
 //! The table of a run's metrics, each entry once: its name (the key in `summary.json`, the
 //! column of `sweep.csv` and `compare.csv`), its unit, its label (the figures' axes), how it is
 //! read of a [`Summary`], and the tables that show it. `sweep.csv`'s and `compare.csv`'s
-//! columns, the sweep's figures and the compare table take their metrics from here, in the
-//! table's order: a new metric is one entry (and its field of [`Summary`]).
+//! columns, `compare`'s printed table and the sweep figures' labels take their metrics from
+//! here, in the table's order. (The summary's printed table and the trials' table still list
+//! theirs by hand.)
 
 use super::summary::Summary;
 

@@ -705,6 +705,104 @@ pub fn record_contacts(
     }
 }
 
+/// What a run's summary takes from its driver besides the experiment's components: the run's
+/// status, the steps it was asked for, the scene's name, team size, step and law, whether
+/// its robots have bearings of their own, its radio, the wall-clock time.
+#[derive(Debug, Clone)]
+pub struct RunFacts {
+    /// `"complete"` or `"interrupted"`.
+    pub status: &'static str,
+    /// The steps the run was asked for, if it was (a run stepped on from Python: none).
+    pub asked: Option<u64>,
+    /// The scene's name.
+    pub scene: String,
+    /// Team size.
+    pub robots: usize,
+    /// Step length, s.
+    pub dt: f64,
+    /// The law's key.
+    pub controller: String,
+    /// The law's two variables' names.
+    pub variables: [&'static str; 2],
+    /// Whether the robots measure bearings (only then can they disagree, and agree).
+    pub bearings: bool,
+    /// The radio the team's consensus runs over, if any.
+    pub radio: Option<crate::sim::radio::RadioSpec>,
+    /// Wall-clock time of the run so far, s.
+    pub wall_s: f64,
+}
+
+/// The summary of `experiment` up to its last observed state: telemetry's running metrics,
+/// with the energy budget's, the contacts', the radio's and the timeline's figures.
+pub fn summarize(world: &World, experiment: Entity, facts: RunFacts) -> Summary {
+    let of = world.entity(experiment);
+    let steps = of.get::<SimClock>().expect("the experiment's clock").step;
+    let recorder = of.get::<Recorder>().expect("the experiment's recorder");
+    let m = &recorder.metrics;
+    let dt = facts.dt;
+    let (along, across) = m.final_speed_along_across();
+    let contacts = of.get::<crate::sim::arena::ContactMetrics>().cloned().unwrap_or_default();
+    let counts = world
+        .try_query::<(&crate::sim::radio::Radio, &crate::sim::experiment::InExperiment)>()
+        .and_then(|mut q| q.iter(world).find(|(_, e)| e.0 == experiment).map(|(r, _)| r.counts))
+        .unwrap_or_default();
+    let simulated_s = steps as f64 * dt;
+    let wall_s = facts.wall_s;
+    Summary {
+        status: facts.status,
+        completed_steps: steps,
+        // (What a run was asked for; what it ran when it was asked for less, stepped on.)
+        steps: facts.asked.unwrap_or(steps).max(steps),
+        scene: facts.scene,
+        robots: facts.robots,
+        dt,
+        simulated_s,
+        target_speed_m_s: m.command.speed,
+        target_direction_deg: degrees(m.command.direction),
+        controller: facts.controller,
+        sliding_variables: facts.variables,
+        boundary_layers: m.layers,
+        dwell_s: DWELL_S,
+        converged_at_s: m.converged_at_s(),
+        inside_layers_since_s: m.inside_layers_since_s(),
+        settled_at_s: m.settled_at_s(),
+        settled_since_s: m.settled_since_s(),
+        max_lateral_drift_m: m.max_lateral_drift_m,
+        max_rotation_rad: m.max_rotation_rad,
+        max_energy_excess: of
+            .get::<crate::sim::physics::energy::EnergyBudget>()
+            .expect("the experiment's energy budget")
+            .worst_excess_of_tolerance,
+        final_speed_along_m_s: along,
+        final_speed_across_m_s: across,
+        mean_internal_force_n: m.mean_internal_force_n(),
+        max_internal_force_n: m.internal_max_n,
+        mean_effort_n: m.mean_effort_n(),
+        final_disagreement_deg: m.disagreement_deg,
+        // Only robots with bearings of their own can disagree.
+        agreed_at_s: m.agreed_at_s().filter(|_| facts.bearings),
+        heading_error_final_deg: m.heading_error_deg,
+        messages_sent: counts.sent,
+        messages_delivered: counts.delivered,
+        messages_lost: counts.lost,
+        contacts: contacts.contacts,
+        max_contact_impulse_n_s: contacts.max_impulse_n_s,
+        max_penetration_m: contacts.max_penetration_m,
+        colliders: of.contains::<crate::sim::arena::Contacting>(),
+        radio: facts.radio,
+        events: recorder.timeline.finished(dt),
+        events_not_reached: of.get::<crate::sim::events::Timeline>().map_or_else(Vec::new, |t| {
+            let mut left: Vec<usize> = t.events[t.next..].iter().map(|e| e.1).collect();
+            left.sort_unstable();
+            left
+        }),
+        supervisor: recorder.timeline.supervisor.clone(),
+        wall_s,
+        steps_per_s: if wall_s > 0.0 { steps as f64 / wall_s } else { 0.0 },
+        real_time_factor: if wall_s > 0.0 { simulated_s / wall_s } else { 0.0 },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
