@@ -29,7 +29,7 @@
 //! thousand times larger per kilogram could exceed it. A violation is
 //! a [`super::SimFailure`] naming the step, the energy and the budget.
 
-use super::SimFailure;
+use super::failure::SimFailure;
 use crate::sim::schedule::SimClock;
 use bevy::math::DVec2;
 use bevy::prelude::*;

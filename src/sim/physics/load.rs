@@ -6,6 +6,17 @@ use super::shape::{Polygon, ShapeProperties};
 use crate::sim::spec::{Check, ranges};
 use serde::{Deserialize, Serialize};
 
+/// Viscous drag on the load (scene field `load.drag`): a force `-linear v` at the load's own
+/// CG and a torque `-angular w`, evaluated every step.
+#[derive(bevy::prelude::Component, Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadDrag {
+    /// N s/m
+    pub linear: f64,
+    /// N m s
+    pub angular: f64,
+}
+
 /// The payload: a rigid body held above the ground (no friction).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -24,7 +35,7 @@ pub struct LoadSpec {
     /// Viscous drag: a force `-linear v` at the load's CG (N s/m) and a torque `-angular w`
     /// (N m s). Omitted: none (the paper's load is held above the ground).
     #[serde(default)]
-    pub drag: Option<super::LoadDrag>,
+    pub drag: Option<LoadDrag>,
 }
 
 /// A planar pose.

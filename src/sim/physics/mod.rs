@@ -34,10 +34,12 @@
 //!   fifth of its step, every step, in the same direction: about 11 mm after 120 s.
 
 pub mod energy;
+mod failure;
 pub mod load;
 pub mod shape;
 
-pub use load::{LoadSpec, PoseSpec};
+pub use failure::{SimFailure, WorldBounds};
+pub use load::{LoadDrag, LoadSpec, PoseSpec};
 pub use shape::{Polygon, ShapeProperties, ShapeSpec};
 
 use crate::sim::experiment::Experiment;
@@ -48,7 +50,6 @@ use bevy_rapier2d::plugin::context::{
     RapierContextColliders, RapierContextJoints, RapierContextSimulation, RapierRigidBodySet,
 };
 use bevy_rapier2d::prelude::*;
-use serde::{Deserialize, Serialize};
 
 /// Marks the payload entity.
 #[derive(Component, Debug, Clone, Copy, Default)]
@@ -64,17 +65,6 @@ pub struct LoadFrame {
     pub com_in_body: DVec2,
     /// The load's own mass `m_o`, kg.
     pub load_mass: f64,
-}
-
-/// Viscous drag on the load (scene field `load.drag`): a force `-linear v` at the load's own
-/// CG and a torque `-angular w`, evaluated every step.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LoadDrag {
-    /// N s/m
-    pub linear: f64,
-    /// N m s
-    pub angular: f64,
 }
 
 /// The load's state in the world frame, `f64`, written after every physics step.
@@ -142,20 +132,6 @@ pub struct ExternalDisturbance {
 pub struct WorldOrigin {
     /// m
     pub offset: DVec2,
-}
-
-/// Set when a step produced a non-finite or out-of-bounds state: the run must stop.
-#[derive(Component, Debug, Clone, PartialEq, Default)]
-pub struct SimFailure {
-    /// The first failure: (step, entity named as in the scene, what happened).
-    pub first: Option<(u64, String, String)>,
-}
-
-/// Bounds beyond which a body is taken to have blown up.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
-pub struct WorldBounds {
-    /// m
-    pub radius: f64,
 }
 
 /// Gauss–Seidel iterations the arm joints need: impulse joints that hold robots heavier

@@ -4,8 +4,9 @@
 //! is a revolute joint at the robot's centre, so the robot turns under the load; with
 //! `arm_yaw: false` the joint is fixed.
 
+use super::components::Actuator;
+use super::spec::Team;
 use super::wheels::{BodyVelocity, WheelBase, WheelSpeeds};
-use super::{Actuator, Team};
 use crate::sim::physics::yaw_of;
 use crate::sim::schedule::SimStep;
 use bevy::math::DVec2;
@@ -39,12 +40,12 @@ pub struct DriveLayout {
     /// load's.
     pub base: WheelBase,
     /// The scene's drive parameters (or their defaults).
-    pub drive: crate::sim::robot::DiffDriveSpec,
+    pub drive: super::spec::DiffDriveSpec,
 }
 
 impl DriveLayout {
     /// The layout of `spec`, one of `scene`'s robots.
-    pub fn of<'a>(team: impl Into<Team<'a>>, spec: &crate::sim::robot::RobotSpec) -> DriveLayout {
+    pub fn of<'a>(team: impl Into<Team<'a>>, spec: &super::spec::RobotSpec) -> DriveLayout {
         let team = team.into();
         let theta0 = team.load.pose.theta_deg.to_radians();
         let p0 = DVec2::new(team.load.pose.x, team.load.pose.y);

@@ -9,7 +9,7 @@
 //! `I_c = I_o + m_o |c|^2 + sum m_i |r_i - c|^2`. A differential-drive team's robots are bodies
 //! of their own: the load's body is the load alone (`M = m_o`, `c = 0`, `I_c = I_o`).
 
-use super::{RobotKind, Team};
+use super::spec::{RobotKind, Team};
 use bevy::math::DVec2;
 
 /// Mass properties of the load with its rigidly attached robots.
@@ -59,6 +59,13 @@ impl TeamMass {
             + load_mass * cg.length_squared()
             + masses.iter().zip(&arms).map(|(m, q)| m * q.length_squared()).sum::<f64>();
         TeamMass { load_mass, load_inertia, robots_mass, mass, cg, inertia, arms, robots_com, robots_inertia }
+    }
+}
+
+impl Team<'_> {
+    /// The mass properties of the load with its rigidly attached robots.
+    pub fn mass(&self) -> TeamMass {
+        TeamMass::of(*self)
     }
 }
 

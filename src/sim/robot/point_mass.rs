@@ -3,7 +3,7 @@
 //! load's compound body (see [`crate::sim::physics`]); here their commands are added to the
 //! body's force and torque.
 
-use super::{Actuator, Attachment, ForceCommand};
+use super::components::{Actuator, ActuatorState, Attachment, ForceCommand};
 use crate::sim::physics::{ActuateSystems, Load, LoadState, LoadWrench};
 use crate::sim::schedule::SimStep;
 use bevy::math::DVec2;
@@ -42,7 +42,7 @@ pub fn apply_point_mass_forces(
     let rotation = DVec2::from_angle(state.theta);
     for (attachment, command, mut actuator) in &mut robots {
         let [x, y] = actuator.actuate([command.0.x, command.0.y]);
-        if actuator.state != crate::sim::robot::ActuatorState::Failed {
+        if actuator.state != ActuatorState::Failed {
             wrench.add_at(DVec2::new(x, y), rotation.rotate(attachment.in_body));
         }
     }

@@ -24,11 +24,6 @@ impl Team<'_> {
         self.robots.first().map(|r| r.kind).unwrap_or(RobotKind::PointMass)
     }
 
-    /// The mass properties of the load with its rigidly attached robots.
-    pub fn mass(&self) -> super::TeamMass {
-        super::TeamMass::of(*self)
-    }
-
     /// Every robot's body at the start: its centre in the world (m) and its radius (m;
     /// `None`: a point). A point mass sits at its grip; a differential-drive robot's centre is
     /// `arm_length` behind its grip along its heading.
