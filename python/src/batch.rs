@@ -86,7 +86,7 @@ impl Env {
     /// Finishes the step begun with `commands` (unless failed), senses the next, reports.
     fn act(&mut self, commands: Vec<[f64; 2]>) -> Report {
         if self.failed.is_none() {
-            cotransport::sim::experiment::component_mut::<PythonLaw>(self.sim.app.world_mut()).pending = Some(commands);
+            self.sim.experiment_state_mut::<PythonLaw>().pending = Some(commands);
             self.failed = self.sim.act().err().map(|e| e.to_string());
         }
         self.report()
@@ -96,17 +96,15 @@ impl Env {
     /// and adds its rows.
     fn report(&mut self) -> Report {
         let world = self.sim.app.world();
-        let t = cotransport::sim::experiment::component::<SimClock>(world).time();
+        let clock = *self.sim.experiment_state::<SimClock>();
         let s = *self.load.single(world).expect("one load");
-        let c = cotransport::sim::experiment::component::<cotransport::sim::control::BroadcastCommand>(world).0;
+        let c = self.sim.experiment_state::<cotransport::sim::control::BroadcastCommand>().0;
         let mut report = Report {
             rows: Vec::new(),
-            load: crate::simulation::load_row(t, &s),
-            internal_n: cotransport::sim::experiment::component::<cotransport::sim::telemetry::Recorder>(world)
-                .metrics
-                .last_internal_n,
+            load: crate::simulation::load_row(clock.time(), &s),
+            internal_n: self.sim.experiment_state::<cotransport::sim::telemetry::Recorder>().metrics.last_internal_n,
             command: [c.speed, c.direction],
-            steps: cotransport::sim::experiment::component::<SimClock>(world).step,
+            steps: clock.step,
             error: None,
         };
         if self.failed.is_none() {

@@ -94,7 +94,7 @@ impl Simulation {
         if !self.python_law {
             return None;
         }
-        cotransport::sim::experiment::component_mut::<PythonLaw>(self.inner.as_mut()?.app.world_mut()).error.take()
+        self.inner.as_mut()?.experiment_state_mut::<PythonLaw>().error.take()
     }
 
     /// The outcome of a step (or part of one): the law's error first, then the simulation's;
@@ -249,7 +249,7 @@ impl Simulation {
             // Refused before the step: the simulation stays where sense() left it.
             return Err(non_finite_error("act()", robot, sim.steps(), c));
         }
-        cotransport::sim::experiment::component_mut::<PythonLaw>(sim.app.world_mut()).pending = Some(commands);
+        sim.experiment_state_mut::<PythonLaw>().pending = Some(commands);
         let start = std::time::Instant::now();
         let r = sim.act();
         sim.add_wall_time(start.elapsed().as_secs_f64());
@@ -265,7 +265,7 @@ impl Simulation {
     /// Simulated time, s.
     #[getter]
     fn time(&mut self) -> PyResult<f64> {
-        Ok(cotransport::sim::experiment::component::<SimClock>(self.sim()?.app.world()).time())
+        Ok(self.sim()?.experiment_state::<SimClock>().time())
     }
 
     /// Steps completed.
@@ -278,7 +278,7 @@ impl Simulation {
     /// `omega` (rad/s).
     fn load_state(&mut self) -> PyResult<std::collections::BTreeMap<&'static str, f64>> {
         let sim = self.sim()?;
-        let t = cotransport::sim::experiment::component::<SimClock>(sim.app.world()).time();
+        let t = sim.experiment_state::<SimClock>().time();
         let row = load_row(t, &sim.load_state());
         Ok(LOAD_COLUMNS.into_iter().zip(row).collect())
     }
@@ -361,17 +361,12 @@ impl Simulation {
     /// The internal force of the forces the team applied in the last step, N (`load.csv`'s
     /// `internal_force`: the robots' applied force norms summed, less the norm of their sum).
     fn internal_force(&mut self) -> PyResult<f64> {
-        Ok(cotransport::sim::experiment::component::<cotransport::sim::telemetry::Recorder>(self.sim()?.app.world())
-            .metrics
-            .last_internal_n)
+        Ok(self.sim()?.experiment_state::<cotransport::sim::telemetry::Recorder>().metrics.last_internal_n)
     }
 
     /// The command in force, `(v_des, phi)` (m/s, rad): the environment's broadcast.
     fn command(&mut self) -> PyResult<(f64, f64)> {
-        let c = cotransport::sim::experiment::component::<cotransport::sim::control::BroadcastCommand>(
-            self.sim()?.app.world(),
-        )
-        .0;
+        let c = self.sim()?.experiment_state::<cotransport::sim::control::BroadcastCommand>().0;
         Ok((c.speed, c.direction))
     }
 
@@ -407,7 +402,7 @@ impl Simulation {
             let sim = self.sim().map_err(|_| PyRuntimeError::new_err("this simulation is already finished"))?;
             if external {
                 let n = sim.scene().robots.len();
-                let mut law = cotransport::sim::experiment::component_mut::<PythonLaw>(sim.app.world_mut());
+                let mut law = sim.experiment_state_mut::<PythonLaw>();
                 match controller {
                     Some(f) => law.callback = Some(f),
                     None => law.pending = Some(vec![[0.0; 2]; n]),

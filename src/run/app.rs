@@ -187,9 +187,37 @@ impl Simulation {
         self.app.world()
     }
 
+    /// The experiment's entity (its per-run components are on it).
+    pub fn experiment(&self) -> Entity {
+        self.experiment
+    }
+
+    /// The experiment's `T`, read straight from its entity (a step's look-ups: no query is
+    /// made, as [`crate::sim::experiment::component`] makes one).
+    ///
+    /// # Panics
+    /// When the experiment has no `T` (its plugins give it every component they require).
+    pub fn experiment_state<T: Component>(&self) -> &T {
+        self.app
+            .world()
+            .get::<T>(self.experiment)
+            .unwrap_or_else(|| panic!("the experiment has no {}", std::any::type_name::<T>()))
+    }
+
+    /// The experiment's `T`, to change.
+    ///
+    /// # Panics
+    /// As [`Self::experiment_state`].
+    pub fn experiment_state_mut<T: Component<Mutability = bevy::ecs::component::Mutable>>(&mut self) -> Mut<'_, T> {
+        self.app
+            .world_mut()
+            .get_mut::<T>(self.experiment)
+            .unwrap_or_else(|| panic!("the experiment has no {}", std::any::type_name::<T>()))
+    }
+
     /// Steps completed.
     pub fn steps(&self) -> u64 {
-        self.app.world().get::<SimClock>(self.experiment).expect("the experiment's clock").step
+        self.experiment_state::<SimClock>().step
     }
 
     /// The load's current state.
@@ -384,7 +412,8 @@ impl Simulation {
     pub fn finish(mut self) -> Result<Summary, RunError> {
         self.observe_final();
         let summary = self.summary();
-        let mut recorder = crate::sim::experiment::take::<Recorder>(self.app.world_mut()).expect("the recorder exists");
+        let experiment = self.experiment;
+        let mut recorder = self.app.world_mut().entity_mut(experiment).take::<Recorder>().expect("the recorder exists");
         if let Some(out) = recorder.output.take() {
             out.commit(&summary.to_json()).map_err(RunError::Output)?;
         }
@@ -395,7 +424,7 @@ impl Simulation {
     /// run goes on. Needs a simulation made [`Self::with_output`].
     pub fn snapshot(&mut self, dest: &Path) -> Result<Summary, OutputError> {
         let summary = self.summary();
-        let mut recorder = crate::sim::experiment::component_mut::<Recorder>(self.app.world_mut());
+        let mut recorder = self.experiment_state_mut::<Recorder>();
         match recorder.output.as_mut() {
             Some(out) => out.snapshot(dest, &summary.to_json()).map(|_| summary),
             None => Err(OutputError {
@@ -413,7 +442,8 @@ impl Simulation {
 
     /// Abandons the run, removing any partial output.
     pub fn abort(mut self) {
-        if let Some(mut recorder) = crate::sim::experiment::take::<Recorder>(self.app.world_mut())
+        let experiment = self.experiment;
+        if let Some(mut recorder) = self.app.world_mut().entity_mut(experiment).take::<Recorder>()
             && let Some(out) = recorder.output.take()
         {
             out.abort();
