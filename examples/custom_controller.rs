@@ -1,5 +1,5 @@
-//! Your own controller, without touching the project: register it under a name, name it in a
-//! scene (`controller: Custom(name: "velocity_p", params: {"gain": 2.0, "feedforward": 0.0})`),
+//! Your own controller, without touching the project: offer it under a name to the scene's
+//! reader (`CustomLaws`, a value: nothing is registered process-wide), name it in a scene (`controller: Custom(name: "velocity_p", params: {"gain": 2.0, "feedforward": 0.0})`),
 //! and run the scene. This one is a velocity-error P law with a feedforward push,
 //! `u = gain (v_des d - v) + feedforward d` (`d` the unit vector along `phi`), clamped to
 //! the robot's `max_force` in norm.
@@ -15,7 +15,7 @@ use bevy::math::DVec2;
 use bevy::prelude::*;
 use cotransport::run::app::Simulation;
 use cotransport::scene::{RobotKind, Scene};
-use cotransport::sim::control::custom::{CustomController, Params, register_controller};
+use cotransport::sim::control::custom::{CustomController, CustomLaws, Params};
 use cotransport::sim::control::{ForceCommand, ForceLimit, TransportTarget, clamp_norm};
 use cotransport::sim::schedule::{SimStep, SimSystems};
 use cotransport::sim::sensors::VelocitySensor;
@@ -65,17 +65,21 @@ impl CustomController for VelocityP {
     }
 }
 
+/// The laws this program offers its scenes.
+fn laws() -> CustomLaws {
+    CustomLaws::new().with("velocity_p", VelocityP)
+}
+
 /// The paper's scene with this controller.
 fn scene(gain: f64) -> Scene {
     let text = cotransport::scene::DEFAULT_SCENE_RON.replace(
         "controller: SlidingMode(k1: 0.4, k2: 0.4, eps1: 0.01, eps2: 0.01)",
         &format!("controller: Custom(name: \"velocity_p\", params: {{\"gain\": {gain:?}, \"feedforward\": 0.0}})"),
     );
-    Scene::from_ron_str(&text, "paper_point_mass with velocity_p").unwrap_or_else(|e| panic!("{e}"))
+    Scene::parse(&text, "paper_point_mass with velocity_p", None, &laws()).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn main() {
-    register_controller("velocity_p", VelocityP);
     let seconds: f64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(20.0);
     let scene = scene(2.0);
     let mut sim = Simulation::new(&scene);
@@ -90,7 +94,6 @@ mod tests {
 
     #[test]
     fn its_system_reads_only_its_robots_own_components() {
-        register_controller("velocity_p", VelocityP);
         let mut sim = Simulation::new(&scene(2.0));
         let world = sim.app.world_mut();
         assert_eq!(check_decentralized(world, velocity_p_system(2.0, 0.0), &[]), Ok(()));
@@ -105,7 +108,6 @@ mod tests {
 
     #[test]
     fn it_carries_the_load_at_v_des() {
-        register_controller("velocity_p", VelocityP);
         // No drag: at v_des the P term vanishes and the load keeps it. 5 robots of gain 2 on
         // 1.5 kg: time constant 1.5 / 10 = 0.15 s once the limit lets go.
         let s = scene(2.0);
@@ -120,8 +122,19 @@ mod tests {
             "controller: Custom(name: \"velocity_p\", params: {\"gian\": 2.0})",
         );
         assert_eq!(
-            Scene::from_ron_str(&bad, "t.ron").unwrap_err().to_string(),
+            Scene::parse(&bad, "t.ron", None, &laws()).unwrap_err().to_string(),
             "t.ron: invalid scene (1 error): controller.params.gian: unknown parameter (velocity_p has gain and feedforward)"
+        );
+        // The laws are a value handed in: a reader not offered velocity_p refuses the scene,
+        // and says what it was offered.
+        assert_eq!(
+            Scene::from_ron_str(&bad, "t.ron").unwrap_err().to_string(),
+            "t.ron: invalid scene (1 error): controller.name: no controller is registered as \"velocity_p\" (registered: none)"
+        );
+        let other = CustomLaws::new().with("another", VelocityP);
+        assert_eq!(
+            Scene::parse(&bad, "t.ron", None, &other).unwrap_err().to_string(),
+            "t.ron: invalid scene (1 error): controller.name: no controller is registered as \"velocity_p\" (registered: another)"
         );
     }
 }

@@ -338,22 +338,24 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
     }
     if !cli.quiet {
         use cotransport::sim::telemetry::fixed;
-        println!("{:>6} {:>20} {:>12} {:>12} {:>12} {:>12}", "trial", "seed", "converged s", "speed m/s", "x m", "y m");
+        use cotransport::sim::telemetry::metrics::{Show, shown_in};
+        // The metrics the table of trials shows (the metrics table says which), then the
+        // load's final place.
+        let metrics: Vec<_> = shown_in(Show::Trials).collect();
+        let widths: Vec<usize> = metrics.iter().map(|m| m.axis().len().max(12)).collect();
+        let mut header = format!("{:>6} {:>20}", "trial", "seed");
+        for (m, w) in metrics.iter().zip(&widths) {
+            header += &format!(" {:>w$}", m.axis());
+        }
+        println!("{header} {:>12} {:>12}", "x m", "y m");
         for ((&k, s), x) in trials.ran.iter().zip(&trials.summaries).zip(&trials.series) {
-            let conv = match (s.status, s.converged_at_s, s.inside_layers_since_s) {
-                ("interrupted", ..) => "cut".into(),
-                (_, Some(t), _) => format!("{t:.3}"),
-                (_, None, Some(_)) => "not est.".into(),
-                (_, None, None) => "never".into(),
-            };
+            let mut line = format!("{k:>6} {:>20}", trials.seeds[k]);
+            for (m, w) in metrics.iter().zip(&widths) {
+                let cell = if s.status == "interrupted" { "cut".to_string() } else { m.trial_cell(s) };
+                line += &format!(" {cell:>w$}");
+            }
             let (xe, ye) = (x.x.last().copied().unwrap_or(0.0), x.y.last().copied().unwrap_or(0.0));
-            println!(
-                "{k:>6} {:>20} {conv:>12} {:>12} {:>12} {:>12}",
-                trials.seeds[k],
-                fixed(s.final_speed_along_m_s, 5),
-                fixed(xe, 4),
-                fixed(ye, 4)
-            );
+            println!("{line} {:>12} {:>12}", fixed(xe, 4), fixed(ye, 4));
         }
         let last = |v: &[f64]| v.last().copied().unwrap_or(0.0);
         let complete = trials.ran.len() - trials.cut.len();

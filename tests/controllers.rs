@@ -272,63 +272,40 @@ fn the_internal_force_is_what_the_robots_spend_against_each_other() {
 }
 
 #[test]
-fn every_controller_system_reads_only_its_robots_own_components() {
-    use cotransport::sim::control::{
-        constant_push, heading_speed, heading_speed_pi, leader_follower, pi, proportional, sliding_mode,
-    };
+fn every_registered_laws_systems_pass_the_librarys_decentralization_check() {
+    // The check a researcher's own law is held to (`check_decentralized`), on every law the
+    // registry names, each on a team it drives (the registry's list, not one kept here).
+    use cotransport::sim::control::access::check_system;
+    use cotransport::sim::control::registry::KEYS;
+    use cotransport::sim::robot::RobotKind;
     let point = common::scene("compare_drag.ron");
     let pheeno = common::scene("paper_pheeno.ron");
-    let check = |scene: &Scene, name: &str, f: &dyn Fn(&mut World) -> Result<(), String>| {
-        let mut sim = Simulation::new(scene);
-        let world = sim.app.world_mut();
-        assert_eq!(f(world), Ok(()), "{name}");
-    };
+    let with_roles = common::scene("intent_followers.ron");
     let clock = |w: &mut World| vec![w.component_id::<SimClock>().unwrap()];
-    check(&point, "sliding_mode", &|w| check_decentralized(w, sliding_mode::sliding_mode_control, &[]));
-    let pi_scene = with(&point, ControllerSpec::PI(cotransport::sim::control::PiGains { kp: 3.0, ki: 4.0 }));
-    check(&pi_scene, "pi", &|w| {
-        let shared = clock(w);
-        check_decentralized(w, pi::pi_control, &shared)
-    });
-    check(
-        &with(&point, ControllerSpec::Proportional(cotransport::sim::control::ProportionalGains { kp: 4.0 })),
-        "proportional",
-        &|w| check_decentralized(w, proportional::proportional_control, &[]),
-    );
-    check(
-        &with(&point, ControllerSpec::ConstantPush(cotransport::sim::control::ConstantPushGains { force: 0.1 })),
-        "constant_push",
-        &|w| check_decentralized(w, constant_push::constant_push_control, &[]),
-    );
-    check(&common::scene("leader_follower.ron"), "follower", &|w| {
-        check_decentralized(w, leader_follower::follower_control, &[])
-    });
-    check(&common::scene("intent_followers.ron"), "intent follower", &|w| {
-        let shared = clock(w);
-        check_decentralized(w, cotransport::sim::control::intent_follower::intent_follower_control, &shared)
-    });
-    check(&pheeno, "heading_speed", &|w| {
-        let shared = clock(w);
-        check_decentralized(w, heading_speed::heading_speed_control, &shared)
-    });
-    let hpi = with(
-        &pheeno,
-        ControllerSpec::HeadingSpeedPI(cotransport::sim::control::HeadingSpeedPiGains {
-            kp_h: 3.0,
-            ki_h: 0.75,
-            kp_v: 0.9,
-            ki_v: 0.2,
-            accel_limit: None,
-        }),
-    );
-    check(&hpi, "heading_speed_pi", &|w| {
-        let shared = clock(w);
-        check_decentralized(w, heading_speed_pi::heading_speed_pi_control, &shared)
-    });
+    let mut checked = 0;
+    for key in KEYS {
+        let spec = ControllerSpec::for_key(key, &point).unwrap();
+        let base = match (spec.law().kind(), spec.reads_roles()) {
+            (RobotKind::DiffDrive, _) => &pheeno,
+            (_, true) => &with_roles,
+            _ => &point,
+        };
+        let spec = ControllerSpec::for_key(key, base).unwrap();
+        let mut sim = Simulation::new(&with(base, spec.clone()));
+        let world = sim.app.world_mut();
+        let shared = clock(world);
+        for (_, mut system) in spec.law().systems() {
+            let name = system.name().to_string();
+            assert_eq!(check_system(world, &mut *system, &shared), Ok(()), "{key}: {name}");
+            checked += 1;
+        }
+    }
+    assert!(checked >= KEYS.len(), "every law declares at least one system ({checked} for {} laws)", KEYS.len());
     // Without the clock among the shared resources the PI law is caught reading it: the check
     // can fail.
+    let pi_scene = with(&point, ControllerSpec::PI(cotransport::sim::control::PiGains { kp: 3.0, ki: 4.0 }));
     let mut sim = Simulation::new(&pi_scene);
-    assert!(check_decentralized(sim.app.world_mut(), pi::pi_control, &[]).is_err());
+    assert!(check_decentralized(sim.app.world_mut(), cotransport::sim::control::pi::pi_control, &[]).is_err());
 }
 
 #[test]

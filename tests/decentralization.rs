@@ -232,10 +232,7 @@ fn perturbing_every_other_robot_leaves_an_intent_followers_command_unchanged() {
 /// load, the experiment, a resource, a wall) or that no robot carries, less the clock (the
 /// sample period and step number: the only shared input a law may read, never write).
 fn shared_access(world: &mut World, mut system: bevy::ecs::system::BoxedSystem) -> Vec<String> {
-    let access = system.initialize(world);
-    let combined = access.combined_access();
-    let touched: BTreeSet<ComponentId> = combined.try_reads_and_writes().expect("bounded access").into_iter().collect();
-    let written: BTreeSet<ComponentId> = combined.try_writes().expect("bounded access").into_iter().collect();
+    let (touched, written) = cotransport::sim::control::access::access_of(world, &mut *system);
     let robot = world.component_id::<Robot>().expect("registered");
     let clock = world.component_id::<cotransport::sim::schedule::SimClock>().expect("registered");
     let mut shared = Vec::new();

@@ -327,6 +327,7 @@ fn base_scene() -> impl Strategy<Value = Scene> {
                 radio: None,
                 consensus: None,
                 arena: None,
+                custom_laws: Default::default(),
             }
         })
 }

@@ -6,7 +6,7 @@ use bevy::math::DVec2;
 use bevy::prelude::*;
 use cotransport::run::app::Simulation as RustSimulation;
 use cotransport::scene::{ControllerSpec, RobotKind, Scene as RustScene};
-use cotransport::sim::control::custom::{CustomController, Params};
+use cotransport::sim::control::custom::{CustomController, CustomLaws, Params};
 use cotransport::sim::control::{ForceCommand, ForceLimit, SlidingVariables, TransportTarget, clamp_norm};
 use cotransport::sim::robot::{DiffDrive, Robot, WheelTorques};
 use cotransport::sim::schedule::{SimClock, SimStep, SimSystems};
@@ -27,10 +27,15 @@ pub(crate) fn law_name(kind: RobotKind) -> &'static str {
 pub(crate) fn use_python_law(scene: &mut RustScene) {
     // (A Python law reads no roles: every robot gets the command, as the scene's robots all
     // become leaders.)
-    scene.set_controller(ControllerSpec::Custom(cotransport::sim::control::CustomLaw {
-        name: law_name(scene.robot_kind()).into(),
-        params: Params::new(),
-    }));
+    scene.custom_laws = python_laws();
+    let law = scene.custom_laws.law(law_name(scene.robot_kind()), Params::new());
+    scene.set_controller(ControllerSpec::Custom(law));
+}
+
+/// The laws the Python package offers its scenes: `Custom(name: "python")` and
+/// `Custom(name: "python_diff_drive")`.
+pub(crate) fn python_laws() -> CustomLaws {
+    CustomLaws::new().with("python", PointMassLaw).with("python_diff_drive", DiffDriveLaw)
 }
 
 /// A simulation's Python controller: the callable (none for an `"external"` team, whose

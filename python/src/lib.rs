@@ -3,7 +3,7 @@
 //! The package `cotransport` (python/cotransport/) wraps it with the environments and the
 //! DataFrame helpers.
 //!
-//! A Python controller is a registered custom law (`controller: Custom(name: "python")` for
+//! A Python controller is a custom law the package offers its scenes (`law::python_laws`; `controller: Custom(name: "python")` for
 //! point-mass teams, `"python_diff_drive"` for differential-drive ones) whose system, in
 //! `SimSystems::Control`, hands Python an `(N, 5)` array whose row `i` is robot `i`'s own
 //! measurements and target (`vx, vy, heading, v_des, phi`: m/s, m/s, rad, m/s, rad) and
@@ -14,7 +14,6 @@
 //! environments and [`batch`] step it.
 
 use bevy::prelude::*;
-use cotransport::sim::control::custom::register_controller;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::path::PathBuf;
@@ -24,7 +23,6 @@ mod law;
 mod scene;
 mod simulation;
 
-use law::{DiffDriveLaw, PointMassLaw};
 use scene::{Scene, value_error};
 use simulation::{Simulation, SimulationError, threads_or_cores};
 
@@ -99,8 +97,6 @@ fn plot(dir: PathBuf) -> PyResult<Vec<PathBuf>> {
 /// `cotransport._core`.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    register_controller("python", PointMassLaw);
-    register_controller("python_diff_drive", DiffDriveLaw);
     m.add_class::<Scene>()?;
     m.add_class::<Simulation>()?;
     m.add_class::<batch::Batch>()?;

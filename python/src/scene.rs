@@ -1,6 +1,6 @@
 //! `cotransport.Scene`: a scene parsed, validated and edited by field path.
 
-use crate::law::use_python_law;
+use crate::law::{python_laws, use_python_law};
 use bevy::prelude::*;
 use cotransport::scene::Scene as RustScene;
 use pyo3::exceptions::PyValueError;
@@ -56,20 +56,22 @@ impl Scene {
     /// Reads, parses and validates a scene file (RON).
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Scene> {
-        RustScene::load(&path).map(|inner| Scene { inner }).map_err(value_error)
+        RustScene::load_with(&path, None, &python_laws()).map(|inner| Scene { inner }).map_err(value_error)
     }
 
     /// Parses and validates a scene from RON text.
     #[staticmethod]
     #[pyo3(signature = (text, name = "<string>"))]
     fn from_str(text: &str, name: &str) -> PyResult<Scene> {
-        RustScene::from_ron_str(text, name).map(|inner| Scene { inner }).map_err(value_error)
+        RustScene::parse(text, name, None, &python_laws()).map(|inner| Scene { inner }).map_err(value_error)
     }
 
     /// The embedded default scene (the paper's Sec. VI-A).
     #[staticmethod]
     fn default() -> Scene {
-        Scene { inner: RustScene::embedded_default() }
+        let mut inner = RustScene::embedded_default();
+        inner.custom_laws = python_laws();
+        Scene { inner }
     }
 
     /// The scene as RON text.
@@ -92,7 +94,7 @@ impl Scene {
         set_json(&mut tree, &segments, &value, path).map_err(PyValueError::new_err)?;
         let scene: RustScene = serde_json::from_value(tree).map_err(|e| value_error(format!("{path}: {e}")))?;
         // Through the RON text, as a file would be: the same validation and messages.
-        let checked = RustScene::from_ron_str(&scene.to_ron(), &self.inner.name).map_err(value_error)?;
+        let checked = RustScene::parse(&scene.to_ron(), &self.inner.name, None, &python_laws()).map_err(value_error)?;
         self.inner = checked;
         Ok(())
     }

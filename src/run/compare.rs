@@ -264,8 +264,9 @@ pub fn table(rows: &[CompareRow]) -> String {
         let mut cells = vec![row.controller.clone()];
         for m in &metrics {
             cells.push(match (m.read, m.mean(&row.runs)) {
-                (Read::Time(_), Some(t)) => format!("{t:.3} s"),
-                (Read::Time(_), None) => "never".into(),
+                (Read::Time(_) | Read::Established { .. }, Some(t)) => format!("{t:.3} s"),
+                (Read::Time(_) | Read::Established { .. }, None) => "never".into(),
+                // Means of laws side by side: three significant digits, whatever their size.
                 (Read::Value(_), Some(v)) => format!("{v:.3e} {}", m.unit),
                 (Read::Value(_), None) => String::new(),
             });

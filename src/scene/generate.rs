@@ -48,6 +48,7 @@ pub fn grid_team(n: usize) -> Scene {
         compare: None,
         bearing: None,
         radio: None,
+        custom_laws: Default::default(),
         consensus: None,
         arena: None,
     }

@@ -12,6 +12,7 @@ mod spawn;
 mod validate;
 
 // The domains' own spec types, gathered here under the names a scene file's reader knows.
+pub use crate::sim::control::custom::CustomLaws;
 pub use crate::sim::control::registry::{CompareSpec, ControllerSpec};
 pub use crate::sim::physics::{LoadSpec, Polygon, PoseSpec, ShapeProperties, ShapeSpec};
 pub use crate::sim::robot::{DiffDriveSpec, RobotKind, RobotSpec, Role, Team, TeamMass};
@@ -77,6 +78,10 @@ pub struct Scene {
     /// Walls and obstacles the load can hit (see [`crate::sim::arena`]). Omitted: open space.
     #[serde(default)]
     pub arena: Option<crate::sim::arena::ArenaSpec>,
+    /// The custom laws it was read with ([`Scene::parse`]; not part of the file): its
+    /// `Custom(name: ..)` controller and the laws it is given later are bound to these.
+    #[serde(skip)]
+    pub custom_laws: CustomLaws,
 }
 
 /// Integration and recording settings.
@@ -160,6 +165,7 @@ impl<'a> From<&'a Scene> for crate::sim::control::registry::LawContext<'a> {
             target_speed: scene.target.speed,
             own: &scene.controller,
             compare: scene.compare.as_ref(),
+            custom: &scene.custom_laws,
         }
     }
 }
@@ -182,14 +188,21 @@ impl Scene {
     /// ([`Self::events_after`], the summary's `events_not_reached`). `None`: a run of its
     /// duration, every event of which must fall within it.
     pub fn from_ron_str_for_steps(text: &str, path: &str, steps: Option<u64>) -> Result<Scene, SceneError> {
+        Scene::parse(text, path, steps, &CustomLaws::new())
+    }
+
+    /// [`Self::from_ron_str_for_steps`] with the custom laws a `Custom(name: ..)` controller
+    /// may name (the scene keeps them, [`Self::custom_laws`]).
+    pub fn parse(text: &str, path: &str, steps: Option<u64>, custom: &CustomLaws) -> Result<Scene, SceneError> {
         // `implicit_some`: optional fields are written as plain values (`max_force: 0.1`).
         let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        let scene: Scene = options.from_str(text).map_err(|e| SceneError::Parse {
+        let mut scene: Scene = options.from_str(text).map_err(|e| SceneError::Parse {
             path: path.to_string(),
             line: e.span.start.line,
             column: e.span.start.col,
             message: e.code.to_string(),
         })?;
+        scene.custom_laws = custom.clone();
         scene.validated_for_steps(path, steps)
     }
 
@@ -200,7 +213,10 @@ impl Scene {
     }
 
     /// [`Self::validated`] for a run of `steps` steps (see [`Self::from_ron_str_for_steps`]).
-    pub fn validated_for_steps(self, path: &str, steps: Option<u64>) -> Result<Scene, SceneError> {
+    pub fn validated_for_steps(mut self, path: &str, steps: Option<u64>) -> Result<Scene, SceneError> {
+        if let ControllerSpec::Custom(law) = &mut self.controller {
+            self.custom_laws.bind(law);
+        }
         let errors = validate::validate(&self, steps);
         if errors.is_empty() { Ok(self) } else { Err(SceneError::Invalid { path: path.to_string(), errors }) }
     }
@@ -221,9 +237,15 @@ impl Scene {
     /// Reads and parses a scene file and validates it for a run of `steps` steps (see
     /// [`Self::from_ron_str_for_steps`]).
     pub fn load_for_steps(path: &Path, steps: Option<u64>) -> Result<Scene, SceneError> {
+        Scene::load_with(path, steps, &CustomLaws::new())
+    }
+
+    /// [`Self::load_for_steps`] with the custom laws its controller may name (see
+    /// [`Self::parse`]).
+    pub fn load_with(path: &Path, steps: Option<u64>, custom: &CustomLaws) -> Result<Scene, SceneError> {
         let shown = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?;
-        Scene::from_ron_str_for_steps(&text, &shown, steps)
+        Scene::parse(&text, &shown, steps, custom)
     }
 
     /// The embedded default scene (the paper's Sec. VI-A).
@@ -277,7 +299,11 @@ impl Scene {
     /// Gives the team another law (`compare`, a sweep over `controller`, the window's
     /// picker): under a law that reads no roles every robot runs it, so the robots'
     /// `role`s are reset to `Leader` (validation rejects a `Follower` under such a law).
-    pub fn set_controller(&mut self, spec: ControllerSpec) {
+    /// A `Custom` law is bound to the scene's own [`Self::custom_laws`].
+    pub fn set_controller(&mut self, mut spec: ControllerSpec) {
+        if let ControllerSpec::Custom(law) = &mut spec {
+            self.custom_laws.bind(law);
+        }
         if !spec.reads_roles() {
             for r in &mut self.robots {
                 r.role = Role::Leader;

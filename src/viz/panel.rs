@@ -177,7 +177,7 @@ pub(super) fn broadcast_editor(
     let current = b.controller.key();
     let kind = scene.robot_kind();
     egui::ComboBox::from_label("controller").selected_text(current.clone()).show_ui(ui, |ui| {
-        for key in crate::sim::control::registry::known_keys() {
+        for key in crate::sim::control::registry::known_keys(&scene.custom_laws) {
             let Ok(spec) = ControllerSpec::for_key(&key, scene) else { continue };
             if spec.law().kind() != kind {
                 continue;

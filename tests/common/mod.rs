@@ -121,6 +121,7 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
         radio: None,
         consensus: None,
         arena: None,
+        custom_laws: Default::default(),
     }
 }
 

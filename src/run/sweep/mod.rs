@@ -202,9 +202,10 @@ fn is_law_param(name: &str, scene: &Scene) -> bool {
 }
 
 /// The laws a sweep's `controller` parameter can name, in the order its values number them:
-/// the built-in keys, then the custom laws registered in this process.
+/// the built-in keys (a custom law needs the program that offers it, which a sweep's
+/// `sweep.json` cannot name, so a sweep runs the built-in laws only).
 pub fn controller_keys() -> Vec<String> {
-    crate::sim::control::registry::known_keys()
+    crate::sim::control::registry::KEYS.iter().map(|k| k.to_string()).collect()
 }
 
 /// A swept value as `sweep.csv` writes it: the law's key for `controller`, else the number.

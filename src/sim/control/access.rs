@@ -17,7 +17,14 @@ pub fn system_access<M>(
     world: &mut World,
     system: impl IntoSystem<(), (), M>,
 ) -> (BTreeSet<ComponentId>, BTreeSet<ComponentId>) {
-    let mut system = IntoSystem::into_system(system);
+    access_of(world, &mut IntoSystem::into_system(system))
+}
+
+/// [`system_access`] of a built system (a law's [`super::law::LawSystems`]).
+pub fn access_of(
+    world: &mut World,
+    system: &mut dyn System<In = (), Out = ()>,
+) -> (BTreeSet<ComponentId>, BTreeSet<ComponentId>) {
     let access = system.initialize(world);
     let combined = access.combined_access();
     let touched = combined.try_reads_and_writes().expect("bounded access").into_iter().collect();
@@ -38,7 +45,16 @@ pub fn check_decentralized<M>(
     system: impl IntoSystem<(), (), M>,
     shared: &[ComponentId],
 ) -> Result<(), String> {
-    let (touched, _) = system_access(world, system);
+    check_system(world, &mut IntoSystem::into_system(system), shared)
+}
+
+/// [`check_decentralized`] of a built system (a law's [`super::law::LawSystems`]).
+pub fn check_system(
+    world: &mut World,
+    system: &mut dyn System<In = (), Out = ()>,
+    shared: &[ComponentId],
+) -> Result<(), String> {
+    let (touched, _) = access_of(world, system);
     let robot = world.component_id::<Robot>().ok_or("no robot in this world")?;
     let mut problems = Vec::new();
     for id in touched {

@@ -1,5 +1,5 @@
-//! A researcher's own controller, without touching the project: a program registers it
-//! under a name ([`register_controller`]) before it loads scenes, and a scene picks it with
+//! A researcher's own controller, without touching the project: a program offers it under a
+//! name ([`CustomLaws`], handed to the scene's reader), and a scene picks it with
 //! `controller: Custom(name: "my_law", params: {"gain": 0.2})`. An unknown name is a one-line
 //! validation error. `examples/custom_controller.rs` is a complete one, with the test that
 //! proves its system reads only one robot's own components ([`super::access`]).
@@ -13,7 +13,7 @@ use super::law::{Bound, ControlLaw, LawParam, LawSystems};
 use crate::sim::robot::{RobotKind, RobotSpec, Team};
 use bevy::prelude::*;
 use std::collections::BTreeMap;
-use std::sync::{Arc, OnceLock, RwLock};
+use std::sync::Arc;
 
 /// Parameters of a custom law, by name (the scene's `params`).
 pub type Params = BTreeMap<String, f64>;
@@ -42,47 +42,132 @@ pub trait CustomController: Send + Sync + 'static {
     }
 }
 
-type Registry = RwLock<BTreeMap<String, Arc<dyn CustomController>>>;
+/// The custom laws a program offers its scenes, by name: a value handed to the scene's reader
+/// ([`crate::scene::Scene::parse`], [`crate::scene::Scene::load_with`]), which binds a
+/// scene's `Custom(name: ..)` to the law of that name and keeps the set for the laws it is
+/// given later (`compare`, a sweep over `controller`, the window's picker). Nothing is
+/// registered process-wide: two programs, or two scenes of one program, may offer different
+/// laws under one name.
+#[derive(Clone, Default)]
+pub struct CustomLaws(BTreeMap<String, Arc<dyn CustomController>>);
 
-fn registry() -> &'static Registry {
-    static REGISTRY: OnceLock<Registry> = OnceLock::new();
-    REGISTRY.get_or_init(Default::default)
+impl CustomLaws {
+    /// No custom law (what the command line offers).
+    pub fn new() -> CustomLaws {
+        CustomLaws::default()
+    }
+
+    /// These laws and `controller` under `name` (replacing a law of that name).
+    pub fn with(mut self, name: &str, controller: impl CustomController) -> CustomLaws {
+        self.0.insert(name.to_string(), Arc::new(controller));
+        self
+    }
+
+    /// The empty set, for contexts that hold a reference.
+    pub fn none() -> &'static CustomLaws {
+        static NONE: CustomLaws = CustomLaws(BTreeMap::new());
+        &NONE
+    }
+
+    /// Whether a law is offered under `name`.
+    pub fn contains(&self, name: &str) -> bool {
+        self.0.contains_key(name)
+    }
+
+    /// The names offered, in order.
+    pub fn names(&self) -> Vec<String> {
+        self.0.keys().cloned().collect()
+    }
+
+    /// The scene's `Custom(name, params)`, bound to the law offered under `name` (if none is,
+    /// validation says so and lists the names offered).
+    pub fn law(&self, name: &str, params: Params) -> CustomLaw {
+        let mut law = CustomLaw { name: name.to_string(), params, binding: Binding::default() };
+        self.bind(&mut law);
+        law
+    }
+
+    /// Binds `law` to the law offered under its name.
+    pub fn bind(&self, law: &mut CustomLaw) {
+        law.binding = match self.0.get(&law.name) {
+            Some(c) => Binding::Bound(c.clone()),
+            None => Binding::Missing { offered: self.names() },
+        };
+    }
 }
 
-/// Registers `controller` under `name` for this process (a second registration of a name
-/// replaces the first).
-pub fn register_controller(name: &str, controller: impl CustomController) {
-    registry().write().unwrap_or_else(|e| e.into_inner()).insert(name.to_string(), Arc::new(controller));
+impl std::fmt::Debug for CustomLaws {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.0.keys()).finish()
+    }
 }
 
-/// Whether a law is registered under `name`.
-pub fn registered(name: &str) -> bool {
-    lookup(name).is_some()
+/// Two sets are equal when they offer the same names (a law is code: it has no equality).
+impl PartialEq for CustomLaws {
+    fn eq(&self, other: &CustomLaws) -> bool {
+        self.0.keys().eq(other.0.keys())
+    }
 }
 
-/// Whether the law registered under `name` reads the robots' roles.
-pub fn reads_roles(name: &str) -> bool {
-    lookup(name).is_some_and(|c| c.reads_roles())
+/// What a scene's `Custom` law is bound to: the law offered under its name, or nothing (with
+/// the names that were offered, for the error).
+#[derive(Clone)]
+enum Binding {
+    Bound(Arc<dyn CustomController>),
+    Missing { offered: Vec<String> },
 }
 
-/// The names registered so far.
-pub fn registered_names() -> Vec<String> {
-    registry().read().unwrap_or_else(|e| e.into_inner()).keys().cloned().collect()
-}
-
-fn lookup(name: &str) -> Option<Arc<dyn CustomController>> {
-    registry().read().unwrap_or_else(|e| e.into_inner()).get(name).cloned()
+impl Default for Binding {
+    fn default() -> Binding {
+        Binding::Missing { offered: Vec::new() }
+    }
 }
 
 /// A scene's `Custom` controller: `Custom(name: "my_law", params: {"gain": 0.2})`.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+/// Parsed, it is bound to no law; the scene's reader binds it ([`CustomLaws::bind`]).
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CustomLaw {
-    /// The name it was registered under.
+    /// The name it is offered under.
     pub name: String,
     /// Its parameters, by name.
     #[serde(default)]
     pub params: Params,
+    /// The law of that name, once bound.
+    #[serde(skip)]
+    binding: Binding,
+}
+
+impl CustomLaw {
+    /// The law it is bound to, if any.
+    fn controller(&self) -> Option<&Arc<dyn CustomController>> {
+        match &self.binding {
+            Binding::Bound(c) => Some(c),
+            Binding::Missing { .. } => None,
+        }
+    }
+
+    /// Whether the law it is bound to reads the robots' roles.
+    pub fn reads_roles(&self) -> bool {
+        self.controller().is_some_and(|c| c.reads_roles())
+    }
+}
+
+impl std::fmt::Debug for CustomLaw {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CustomLaw")
+            .field("name", &self.name)
+            .field("params", &self.params)
+            .field("bound", &self.controller().is_some())
+            .finish()
+    }
+}
+
+/// Equal as the scene writes it: the same name and params (bound or not).
+impl PartialEq for CustomLaw {
+    fn eq(&self, other: &CustomLaw) -> bool {
+        self.name == other.name && self.params == other.params
+    }
 }
 
 impl ControlLaw for CustomLaw {
@@ -90,10 +175,10 @@ impl ControlLaw for CustomLaw {
         format!("Custom({})", self.name)
     }
     fn kind(&self) -> RobotKind {
-        lookup(&self.name).map(|c| c.kind()).unwrap_or(RobotKind::PointMass)
+        self.controller().map(|c| c.kind()).unwrap_or(RobotKind::PointMass)
     }
     fn kind_known(&self) -> bool {
-        registered(&self.name)
+        self.controller().is_some()
     }
     fn can_lead(&self) -> bool {
         false
@@ -114,13 +199,12 @@ impl ControlLaw for CustomLaw {
             .collect()
     }
     fn check(&self, _team: Team<'_>) -> Vec<(String, String)> {
-        match lookup(&self.name) {
-            None => {
-                let names = registered_names();
-                let known = if names.is_empty() { "none".to_string() } else { names.join(", ") };
+        match &self.binding {
+            Binding::Missing { offered } => {
+                let known = if offered.is_empty() { "none".to_string() } else { offered.join(", ") };
                 vec![("name".into(), format!("no controller is registered as \"{}\" (registered: {known})", self.name))]
             }
-            Some(c) => c.check(&self.params).into_iter().map(|(p, m)| (format!("params.{p}"), m)).collect(),
+            Binding::Bound(c) => c.check(&self.params).into_iter().map(|(p, m)| (format!("params.{p}"), m)).collect(),
         }
     }
     /// None declared: a registered law schedules its own ([`CustomController::build`]; its
@@ -129,18 +213,55 @@ impl ControlLaw for CustomLaw {
         Vec::new()
     }
     fn install(&self, app: &mut App) {
-        if let Some(c) = lookup(&self.name) {
+        if let Some(c) = self.controller() {
             c.build(app, &self.params);
         }
     }
     fn equip(&self, robot: &mut EntityCommands, spec: &RobotSpec) {
-        if let Some(c) = lookup(&self.name) {
+        if let Some(c) = self.controller() {
             c.equip(robot, spec, &self.params);
         }
     }
     fn retune(&self, world: &mut World) {
-        if let Some(c) = lookup(&self.name) {
+        if let Some(c) = self.controller() {
             c.retune(world, &self.params);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Pushes(RobotKind);
+    impl CustomController for Pushes {
+        fn kind(&self) -> RobotKind {
+            self.0
+        }
+        fn build(&self, _app: &mut App, _params: &Params) {}
+    }
+
+    #[test]
+    fn the_laws_are_a_value_two_sets_may_offer_two_laws_under_one_name() {
+        let points = CustomLaws::new().with("mine", Pushes(RobotKind::PointMass));
+        let wheels =
+            CustomLaws::new().with("mine", Pushes(RobotKind::DiffDrive)).with("other", Pushes(RobotKind::PointMass));
+        assert_eq!(points.law("mine", Params::new()).kind(), RobotKind::PointMass);
+        assert_eq!(wheels.law("mine", Params::new()).kind(), RobotKind::DiffDrive);
+        // A name a set does not offer is bound to nothing, and the error lists what it offers.
+        let missing = points.law("other", Params::new());
+        assert!(!missing.kind_known());
+        let team = crate::sim::robot::spec::fixtures::paper();
+        let team = Team { load: &team.0, robots: &team.1 };
+        assert_eq!(
+            missing.check(team),
+            vec![("name".to_string(), "no controller is registered as \"other\" (registered: mine)".to_string())]
+        );
+        assert!(wheels.law("other", Params::new()).check(team).is_empty());
+        // Rebinding follows the set handed in.
+        let mut law = points.law("mine", Params::new());
+        wheels.bind(&mut law);
+        assert_eq!(law.kind(), RobotKind::DiffDrive);
+        assert_eq!(format!("{points:?}"), "[\"mine\"]");
     }
 }

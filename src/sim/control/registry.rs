@@ -14,7 +14,7 @@
 //!
 //! A researcher's own law needs no change here: see [`super::custom`].
 
-use super::custom::CustomLaw;
+use super::custom::{CustomLaw, CustomLaws};
 use super::law::{AnyLaw, Defaults, LawSpec};
 pub use super::law::{Bound, CONVERGENCE_BAND, ControlLaw, LawParam, PAPER_MAX_FORCE_N, default_band};
 use super::syntax::{AsStructVariant, Fields, VariantName};
@@ -88,7 +88,7 @@ macro_rules! laws {
             pub fn reads_roles(&self) -> bool {
                 match self {
                     $(ControllerSpec::$variant(spec) => spec.reads_roles(),)*
-                    ControllerSpec::Custom(custom) => super::custom::reads_roles(&custom.name),
+                    ControllerSpec::Custom(custom) => custom.reads_roles(),
                 }
             }
 
@@ -235,17 +235,17 @@ impl ControllerSpec {
         if let Some(spec) = defaults(key, at) {
             return Ok(spec);
         }
-        if super::custom::registered(key) {
-            return Ok(ControllerSpec::Custom(CustomLaw { name: key.to_string(), params: BTreeMap::new() }));
+        if at.custom.contains(key) {
+            return Ok(ControllerSpec::Custom(at.custom.law(key, BTreeMap::new())));
         }
-        Err(format!("unknown controller '{key}' (known: {})", known_keys().join(", ")))
+        Err(format!("unknown controller '{key}' (known: {})", known_keys(at.custom).join(", ")))
     }
 }
 
-/// Every built-in key and the custom laws registered so far.
-pub fn known_keys() -> Vec<String> {
+/// Every built-in key and the names of `custom`.
+pub fn known_keys(custom: &CustomLaws) -> Vec<String> {
     let mut keys: Vec<String> = KEYS.iter().map(|k| k.to_string()).collect();
-    keys.extend(super::custom::registered_names());
+    keys.extend(custom.names());
     keys
 }
 
@@ -268,6 +268,8 @@ pub struct LawContext<'a> {
     pub own: &'a ControllerSpec,
     /// Its `compare: (...)` gains, if any.
     pub compare: Option<&'a CompareSpec>,
+    /// The custom laws its scene was read with (a key of theirs runs that law).
+    pub custom: &'a CustomLaws,
 }
 
 /// A controller's numbers within their ranges, its own rules, and its kind the team's.
@@ -298,7 +300,7 @@ mod tests {
         robots: &'a [crate::sim::robot::RobotSpec],
         own: &'a ControllerSpec,
     ) -> LawContext<'a> {
-        LawContext { team: Team { load, robots }, target_speed: 0.1, own, compare: None }
+        LawContext { team: Team { load, robots }, target_speed: 0.1, own, compare: None, custom: CustomLaws::none() }
     }
 
     #[test]
@@ -311,7 +313,6 @@ mod tests {
             eps2: 0.01,
         });
         let at = paper(&load, &robots, &own);
-        assert_eq!(KEYS.len(), VARIANTS.len() - 1);
         for key in KEYS {
             let spec = defaults(key, at).unwrap();
             assert_eq!(spec.key(), *key);

@@ -24,6 +24,7 @@
 //!   command changed).
 
 mod output;
+mod printed;
 mod summary;
 mod timeline;
 

@@ -1,7 +1,6 @@
 //! The run's summary: what `summary.json` holds and the table printed at the end.
 
 use serde::Serialize;
-use std::fmt;
 
 /// The figures of one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
@@ -123,96 +122,5 @@ impl Summary {
     /// `summary.json`'s text.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("a summary always serializes") + "\n"
-    }
-}
-
-impl fmt::Display for Summary {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let converged = established(self.converged_at_s, self.inside_layers_since_s, "inside the layers", self.dwell_s);
-        let settled = established(self.settled_at_s, self.settled_since_s, "settled", self.dwell_s);
-        let mut rows: Vec<(&str, String)> = vec![
-            ("scene", self.scene.clone()),
-            ("robots", self.robots.to_string()),
-            ("steps", format!("{} x {} s = {:.3} s", self.steps, self.dt, self.simulated_s)),
-            ("converged at", converged),
-            ("settled at", settled),
-            ("max lateral drift", format!("{:.3e} m", self.max_lateral_drift_m)),
-            ("max rotation", format!("{:.3e} rad", self.max_rotation_rad)),
-            ("final speed along", format!("{:.6} m/s", self.final_speed_along_m_s)),
-            ("final speed across", format!("{:.3e} m/s", self.final_speed_across_m_s)),
-            ("controller", self.controller.clone()),
-            (
-                "internal force",
-                format!(
-                    "mean {:.4} N, max {:.4} N (effort {:.4} N)",
-                    self.mean_internal_force_n, self.max_internal_force_n, self.mean_effort_n
-                ),
-            ),
-            ("wall time", format!("{:.3} s ({:.0} steps/s)", self.wall_s, self.steps_per_s)),
-            ("real-time factor", format!("{:.1}x", self.real_time_factor)),
-        ];
-        if self.messages_sent > 0 || self.final_disagreement_deg > 0.0 {
-            let agreed = self.agreed_at_s.map(|t| format!("{t:.3} s")).unwrap_or_else(|| "never".into());
-            rows.push((
-                "directions",
-                format!(
-                    "disagree by {:.4} deg at the end (agreed within 1 deg from {agreed}); load heading off by {:.4} deg",
-                    self.final_disagreement_deg, self.heading_error_final_deg
-                ),
-            ));
-            rows.push((
-                "radio",
-                format!(
-                    "{} messages sent, {} delivered, {} lost",
-                    self.messages_sent, self.messages_delivered, self.messages_lost
-                ),
-            ));
-        }
-        if !self.events.is_empty() {
-            let recovered = self.events.iter().filter(|e| e.recovered_at_s.is_some()).count();
-            rows.push(("events", format!("{} (the team recovered after {recovered})", self.events.len())));
-        }
-        if !self.events_not_reached.is_empty() {
-            let list: Vec<String> = self.events_not_reached.iter().map(|i| format!("events[{i}]")).collect();
-            rows.push(("events not reached", format!("{} (the run ended before they took effect)", list.join(", "))));
-        }
-        if self.contacts > 0 || self.colliders {
-            rows.push((
-                "contacts",
-                format!(
-                    "{} begun; largest impulse {:.3e} N s, deepest penetration {:.3e} m",
-                    self.contacts, self.max_contact_impulse_n_s, self.max_penetration_m
-                ),
-            ));
-        }
-        if let Some(s) = &self.supervisor {
-            let reached = s.reached_at_s.iter().filter(|r| r.is_some()).count();
-            rows.push((
-                "waypoints",
-                format!(
-                    "{reached} of {} reached; cross-track error max {:.4} m, rms {:.4} m",
-                    s.waypoints.len(),
-                    s.max_cross_track_m,
-                    s.rms_cross_track_m
-                ),
-            ));
-        }
-        if self.status != "complete" {
-            rows.insert(0, ("status", format!("{} after {} steps", self.status, self.completed_steps)));
-        }
-        for (k, v) in rows {
-            writeln!(f, "{k:>20}  {v}")?;
-        }
-        Ok(())
-    }
-}
-
-/// A time metric for people: `0.272 s`, `never`, or `not established (settled since 9.979 s,
-/// less than the 1 s dwell)`.
-pub fn established(at: Option<f64>, since: Option<f64>, what: &str, dwell_s: f64) -> String {
-    match (at, since) {
-        (Some(t), _) => format!("{t:.3} s"),
-        (None, Some(t)) => format!("not established ({what} since {t:.3} s, less than the {dwell_s} s dwell)"),
-        (None, None) => "never".to_string(),
     }
 }

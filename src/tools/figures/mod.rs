@@ -242,32 +242,79 @@ fn read_waypoints(path: &Path) -> Vec<(f64, f64)> {
 }
 
 fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
-    let info = read_info(&dir.join("summary.json"))?;
-    let events = read_events(dir)?;
-    let waypoints = read_waypoints(&dir.join("summary.json"));
-    let load = read_csv(&dir.join("load.csv"))?;
-    let robots = read_csv(&dir.join("robots.csv"))?;
-    let (t, x, y, theta) = (load.column("t")?, load.column("x")?, load.column("y")?, load.column("theta")?);
-    if t.is_empty() {
-        return Err(err(format!("{}: no rows", dir.join("load.csv").display())));
-    }
-    let (x0, y0, theta0) = (x[0], y[0], theta[0]);
-    // The command in force at each row (older files without it: the summary's target).
-    let commands: Vec<(f64, f64)> = match (load.column("v_des"), load.column("phi")) {
-        (Ok(v), Ok(p)) => v.iter().copied().zip(p.iter().copied()).collect(),
-        _ => vec![(info.speed, info.direction_deg.to_radians()); t.len()],
-    };
-    // Robots' series, by index.
-    let (rt, ri, rx, ry) = (robots.column("t")?, robots.column("robot")?, robots.column("x")?, robots.column("y")?);
-    let (s1, s2) = (robots.column(&info.sliding[0])?, robots.column(&info.sliding[1])?);
-    let mut per_robot: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
-    for (row, &i) in ri.iter().enumerate() {
-        per_robot.entry(i as usize).or_default().push(row);
-    }
-    let n = per_robot.len();
-    let label = |i: usize| (n <= 12).then(|| format!("robot {i}"));
+    let run = RunFiles::read(dir)?;
+    let mut figures = vec![trajectories(&run, dir)?, sliding(&run)?, rotation_drift(&run)?];
+    figures.extend(disagreement(&run)?);
+    Ok(figures)
+}
 
-    // Trajectories (Figs. 3, 7, 10).
+/// One run's files, read once for its figures: its summary, events and waypoints, its two
+/// CSV tables, the command in force at each row of `load.csv`, and `robots.csv`'s rows of
+/// each robot.
+struct RunFiles {
+    info: RunInfo,
+    events: Vec<(f64, String)>,
+    waypoints: Vec<(f64, f64)>,
+    load: CsvTable,
+    robots: CsvTable,
+    /// `(v_des, phi)` in force at each row of `load.csv` (m/s, rad).
+    commands: Vec<(f64, f64)>,
+    /// The rows of `robots.csv` of each robot, by index.
+    per_robot: BTreeMap<usize, Vec<usize>>,
+}
+
+impl RunFiles {
+    fn read(dir: &Path) -> Result<RunFiles, FigureError> {
+        let info = read_info(&dir.join("summary.json"))?;
+        let events = read_events(dir)?;
+        let waypoints = read_waypoints(&dir.join("summary.json"));
+        let load = read_csv(&dir.join("load.csv"))?;
+        let robots = read_csv(&dir.join("robots.csv"))?;
+        let t = load.column("t")?;
+        if t.is_empty() {
+            return Err(err(format!("{}: no rows", dir.join("load.csv").display())));
+        }
+        // The command in force at each row (older files without it: the summary's target).
+        let commands: Vec<(f64, f64)> = match (load.column("v_des"), load.column("phi")) {
+            (Ok(v), Ok(p)) => v.iter().copied().zip(p.iter().copied()).collect(),
+            _ => vec![(info.speed, info.direction_deg.to_radians()); t.len()],
+        };
+        // Robots' series, by index.
+        let mut per_robot: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+        for (row, &i) in robots.column("robot")?.iter().enumerate() {
+            per_robot.entry(i as usize).or_default().push(row);
+        }
+        Ok(RunFiles { info, events, waypoints, load, robots, commands, per_robot })
+    }
+
+    /// Robot `i`'s legend entry (none for teams of more than 12).
+    fn label(&self, i: usize) -> Option<String> {
+        (self.per_robot.len() <= 12).then(|| format!("robot {i}"))
+    }
+
+    /// When the robots entered their layers and the load settled, for the captions.
+    fn established(&self) -> (String, String) {
+        let info = &self.info;
+        let established = |at: Option<f64>, since: Option<f64>, what: &str| match (at, since) {
+            (Some(t), _) => format!("{what} from {t:.3} s"),
+            (None, Some(t)) => format!("{what} since {t:.3} s, not established (dwell {} s)", info.dwell_s),
+            (None, None) => format!("{what}: never"),
+        };
+        (
+            established(info.converged_at, info.inside_since, "inside the layers"),
+            established(info.settled_at, info.settled_since, "load settled"),
+        )
+    }
+}
+
+/// The load's and robots' paths with the desired path, the waypoints and the radio's links
+/// (Figs. 3, 7, 10).
+fn trajectories(run: &RunFiles, dir: &Path) -> Result<Figure, FigureError> {
+    let (info, waypoints, commands, per_robot) = (&run.info, &run.waypoints, &run.commands, &run.per_robot);
+    let (t, x, y) = (run.load.column("t")?, run.load.column("x")?, run.load.column("y")?);
+    let (rt, rx, ry) = (run.robots.column("t")?, run.robots.column("x")?, run.robots.column("y")?);
+    let (x0, y0) = (x[0], y[0]);
+    let label = |i: usize| run.label(i);
     let t_end = *t.last().expect("not empty");
     let mut paths = Panel {
         title: format!("paths over {t_end:.1} s (dots: starts)"),
@@ -276,7 +323,7 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         equal_aspect: true,
         ..Panel::default()
     };
-    for (&i, rows) in &per_robot {
+    for (&i, rows) in per_robot {
         let pts: Vec<(f64, f64)> = rows.iter().map(|&r| (rx[r], ry[r])).collect();
         if let Some(&p) = pts.first() {
             paths.markers.push((p.0, p.1, robot_colour(i)));
@@ -288,7 +335,7 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     paths.lines.push(Line::solid(thin(load_path, MAX_POINTS), BLACK, 3, Some("load CG".into())));
     // On top: the load follows it closely. The path the commands ask for, from the start:
     // `v_des` along `phi`, a corner wherever the command changed.
-    let desired = desired_path((x0, y0), t, &commands);
+    let desired = desired_path((x0, y0), t, commands);
     let changed = commands.windows(2).any(|w| w[0] != w[1]);
     let desired_label = if changed {
         "desired path (the commands in force)".to_string()
@@ -299,7 +346,7 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     if !waypoints.is_empty() {
         // The supervisor's path: from the load's start through its waypoints.
         let mut route = vec![(x0, y0)];
-        route.extend(&waypoints);
+        route.extend(waypoints);
         paths.lines.push(Line::dashed(route, RGBColor(120, 120, 120), Some("waypoints".into())));
         paths.markers.extend(waypoints.iter().map(|&(x, y)| (x, y, RGBColor(120, 120, 120))));
     }
@@ -337,16 +384,24 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
             }
         }
     }
-    let trajectories = Figure {
+    Ok(Figure {
         name: "trajectories".into(),
         caption: format!("{}: trajectories of the load and the robots", info.scene),
         size: (1000, 800),
         grid: (1, 1),
         panels: vec![paths],
         heatmap: None,
-    };
+    })
+}
 
-    // Sliding variables over the first seconds (Figs. 4, 8).
+/// Every robot's two sliding variables over the first seconds, with the boundary layers
+/// (Figs. 4, 8).
+fn sliding(run: &RunFiles) -> Result<Figure, FigureError> {
+    let (info, events, per_robot) = (&run.info, &run.events, &run.per_robot);
+    let rt = run.robots.column("t")?;
+    let (s1, s2) = (run.robots.column(&info.sliding[0])?, run.robots.column(&info.sliding[1])?);
+    let t_end = *run.load.column("t")?.last().expect("not empty");
+    let label = |i: usize| run.label(i);
     let last_event = events.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
     let window = match info.converged_at {
         Some(tc) => (2.5 * tc).max(1.0),
@@ -364,7 +419,7 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
             y_label: format!("{name} ({unit})"),
             ..Panel::default()
         };
-        for (&i, rows) in &per_robot {
+        for (&i, rows) in per_robot {
             let pts: Vec<(f64, f64)> = rows.iter().filter(|&&r| rt[r] <= window).map(|&r| (rt[r], s[r])).collect();
             p.lines.push(Line::solid(thin(pts, MAX_POINTS), robot_colour(i), 2, label(i)));
         }
@@ -374,22 +429,24 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         p.vlines = events.clone();
         p
     };
-    let established = |at: Option<f64>, since: Option<f64>, what: &str| match (at, since) {
-        (Some(t), _) => format!("{what} from {t:.3} s"),
-        (None, Some(t)) => format!("{what} since {t:.3} s, not established (dwell {} s)", info.dwell_s),
-        (None, None) => format!("{what}: never"),
-    };
-    let converged = established(info.converged_at, info.inside_since, "inside the layers");
-    let settled = established(info.settled_at, info.settled_since, "load settled");
-    let sliding = Figure {
+    let (converged, settled) = run.established();
+    Ok(Figure {
         name: "sliding".into(),
         caption: format!("{}: sliding variables, first {window:.2} s ({converged}; {settled})", info.scene),
         size: (1000, 800),
         grid: (2, 1),
         panels: vec![sliding_panel(0, s1), sliding_panel(1, s2)],
         heatmap: None,
-    };
+    })
+}
 
+/// The load's rotation, its drift off the desired path of the command in force, and its
+/// speed (Fig. 5).
+fn rotation_drift(run: &RunFiles) -> Result<Figure, FigureError> {
+    let (info, events, commands, load) = (&run.info, &run.events, &run.commands, &run.load);
+    let (t, x, y, theta) = (load.column("t")?, load.column("x")?, load.column("y")?, load.column("theta")?);
+    let (x0, y0, theta0) = (x[0], y[0], theta[0]);
+    let (_, settled) = run.established();
     // Rotation and lateral drift (Fig. 5): the drift off the desired path of the command in
     // force, from where the load was when it was given.
     let rotation: Vec<(f64, f64)> = t.iter().zip(theta).map(|(&t, &th)| (t, th - theta0)).collect();
@@ -408,8 +465,8 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     let drift: Vec<(f64, f64)> = drift_m.iter().map(|&(t, d)| (t, d * scale)).collect();
     let (vx, vy) = (load.column("vx")?, load.column("vy")?);
     let speed: Vec<(f64, f64)> = t.iter().zip(vx.iter().zip(vy)).map(|(&t, (&a, &b))| (t, a.hypot(b))).collect();
-    let v_des: Vec<(f64, f64)> = t.iter().zip(&commands).map(|(&t, c)| (t, c.0)).collect();
-    let rotation_drift = Figure {
+    let v_des: Vec<(f64, f64)> = t.iter().zip(commands).map(|(&t, c)| (t, c.0)).collect();
+    Ok(Figure {
         name: "rotation_drift".into(),
         caption: format!("{}: rotation, drift off the desired path and speed of the load ({settled})", info.scene),
         size: (1000, 1100),
@@ -444,10 +501,15 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
             },
         ],
         heatmap: None,
-    };
-    let mut figures = vec![trajectories, sliding, rotation_drift];
-    // Robots that steer by their own bearings: how far their directions disagree, and how far
-    // the load heads off the goal, over time.
+    })
+}
+
+/// Robots that steer by their own bearings: how far their directions disagree, and how far
+/// the load heads off the goal, over time (none for a team told one direction).
+fn disagreement(run: &RunFiles) -> Result<Option<Figure>, FigureError> {
+    let (info, events, load) = (&run.info, &run.events, &run.load);
+    let t = load.column("t")?;
+    let t_end = *t.last().expect("not empty");
     if let (Ok(dis), Ok(err)) = (load.column("disagreement_deg"), load.column("heading_error_deg"))
         && dis.iter().any(|d| *d > 0.0)
     {
@@ -469,16 +531,16 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
             ..Panel::default()
         };
         b.lines.push(Line::solid(series(err), BLACK, 2, None));
-        figures.push(Figure {
+        return Ok(Some(Figure {
             name: "disagreement".into(),
             caption: format!("{}: agreement on the direction", info.scene),
             size: (1000, 800),
             grid: (2, 1),
             panels: vec![a, b],
             heatmap: None,
-        });
+        }));
     }
-    Ok(figures)
+    Ok(None)
 }
 
 /// The path the recorded commands ask for from `start`: `v_des` along `phi` over each row's
@@ -593,14 +655,6 @@ fn trials_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     }])
 }
 
-/// The metrics a sweep's figures draw (their axis labels are the metrics table's).
-const SWEEP_METRICS: [&str; 3] = ["converged_at_s", "settled_at_s", "max_lateral_drift_m"];
-
-/// A metric's name and axis label, from the metrics table.
-fn labelled(name: &'static str) -> (&'static str, String) {
-    (name, crate::sim::telemetry::metrics::named(name).map_or_else(|| name.to_string(), |m| m.axis()))
-}
-
 /// A swept parameter's axis label, with its unit when the name is a known one.
 fn param_label(name: &str) -> String {
     let unit = match name.rsplit('.').next().unwrap_or(name) {
@@ -660,16 +714,18 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
         }
     };
     let texts: Vec<Vec<&str>> = params.iter().map(|p| table.text(p)).collect();
-    // Teams that agree on their direction (bearings and consensus) also get agreement times.
-    let mut metrics: Vec<(&str, String)> = SWEEP_METRICS.map(labelled).to_vec();
-    if table.header.iter().any(|h| h == "agreed_at_s")
+    // The metrics table says which metrics a sweep draws; teams that steer by bearings (their
+    // directions disagreed, or agreed late) also get theirs (agreement times).
+    use crate::sim::telemetry::metrics::{Show, shown_in};
+    let bearings = ["final_disagreement_deg", "agreed_at_s"].iter().all(|c| table.header.iter().any(|h| h == c))
         && numeric("final_disagreement_deg")
             .iter()
             .flatten()
             .chain(numeric("agreed_at_s").iter().flatten())
-            .any(|v| *v > 0.0)
-    {
-        metrics.push(labelled("agreed_at_s"));
+            .any(|v| *v > 0.0);
+    let mut metrics: Vec<(&str, String)> = shown_in(Show::SweepFigure).map(|m| (m.name, m.axis())).collect();
+    if bearings {
+        metrics.extend(shown_in(Show::SweepFigureWithBearings).map(|m| (m.name, m.axis())));
     }
     let mut figures = Vec::new();
     for (k, param) in params.iter().enumerate() {
