@@ -137,4 +137,21 @@ mod tests {
             "t.ron: invalid scene (1 error): controller.name: no controller is registered as \"velocity_p\" (registered: another)"
         );
     }
+
+    #[test]
+    fn compare_and_sweep_points_keep_the_scenes_custom_laws() {
+        // `compare` gives the scene each law and reads it again: its own law stays bound.
+        let keys = ["velocity_p".to_string(), "pi".to_string()];
+        let scenes = cotransport::run::compare::scenes(&scene(2.0), &keys, Some(100)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(scenes[0].1.controller.key(), "velocity_p");
+        assert_eq!(scenes[0].1.custom_laws, laws());
+        // A sweep's point is changed through serde and read again: its law stays bound too.
+        let grid =
+            cotransport::run::sweep::Grid { params: vec![cotransport::run::sweep::parse_set("seed=1,2").unwrap()] };
+        let point = grid.scene(&scene(2.0), 1, Some(100)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((point.sim.seed, point.controller.key().as_str()), (2, "velocity_p"));
+        let mut sim = Simulation::new(&point);
+        sim.run(100).unwrap();
+        assert!(sim.finish().unwrap().mean_effort_n > 0.0, "the bound law pushes");
+    }
 }

@@ -282,7 +282,8 @@ fn every_registered_laws_systems_pass_the_librarys_decentralization_check() {
     let pheeno = common::scene("paper_pheeno.ron");
     let with_roles = common::scene("intent_followers.ron");
     let clock = |w: &mut World| vec![w.component_id::<SimClock>().unwrap()];
-    let mut checked = 0;
+    // The clock (the sample period, the step) is the one input a law may share: the rule of
+    // `tests/decentralization.rs` too; without it among the shared the PI law fails (below).
     for key in KEYS {
         let spec = ControllerSpec::for_key(key, &point).unwrap();
         let base = match (spec.law().kind(), spec.reads_roles()) {
@@ -294,13 +295,13 @@ fn every_registered_laws_systems_pass_the_librarys_decentralization_check() {
         let mut sim = Simulation::new(&with(base, spec.clone()));
         let world = sim.app.world_mut();
         let shared = clock(world);
-        for (_, mut system) in spec.law().systems() {
+        let systems = spec.law().systems();
+        assert!(!systems.is_empty(), "{key} declares its systems");
+        for (_, mut system) in systems {
             let name = system.name().to_string();
             assert_eq!(check_system(world, &mut *system, &shared), Ok(()), "{key}: {name}");
-            checked += 1;
         }
     }
-    assert!(checked >= KEYS.len(), "every law declares at least one system ({checked} for {} laws)", KEYS.len());
     // Without the clock among the shared resources the PI law is caught reading it: the check
     // can fail.
     let pi_scene = with(&point, ControllerSpec::PI(cotransport::sim::control::PiGains { kp: 3.0, ki: 4.0 }));

@@ -1,4 +1,4 @@
-//! The Python law: a registered custom law whose system hands Python each robot's own row
+//! The Python law: a custom law the package offers its scenes ([`python_laws`]), whose system hands Python each robot's own row
 //! (`vx, vy, heading, v_des, phi`) and applies the `(N, 2)` commands it gives back, or the
 //! commands `act` gave (an `external` team).
 
@@ -15,7 +15,7 @@ use numpy::{PyArray2, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
-/// The registered name of the Python law for a team of `kind`.
+/// The name the Python law of a team of `kind` is offered under.
 pub(crate) fn law_name(kind: RobotKind) -> &'static str {
     match kind {
         RobotKind::PointMass => "python",

@@ -150,8 +150,8 @@ pub fn scenes(scene: &Scene, controllers: &[String], steps: Option<u64>) -> Resu
         let spec = ControllerSpec::for_key(&key, scene).map_err(|e| input(format!("--controllers: {e}")))?;
         let mut s = scene.clone();
         s.set_controller(spec);
-        let s = Scene::from_ron_str_for_steps(&s.to_ron(), &format!("{} with {key}", scene.name), steps)
-            .map_err(|e| input(format!("--controllers: {e}")))?;
+        let s =
+            s.reread(&format!("{} with {key}", scene.name), steps).map_err(|e| input(format!("--controllers: {e}")))?;
         out.push((key, s));
     }
     Ok(out)

@@ -206,6 +206,13 @@ impl Scene {
         scene.validated_for_steps(path, steps)
     }
 
+    /// The scene written out and read again as a file would be (the same validation and
+    /// messages; `path` names it in errors), with its own [`Self::custom_laws`]: what a
+    /// changed scene (another law, a sweep's point) goes through before it runs.
+    pub fn reread(&self, path: &str, steps: Option<u64>) -> Result<Scene, SceneError> {
+        Scene::parse(&self.to_ron(), path, steps, &self.custom_laws)
+    }
+
     /// The scene if it is valid for a run of its duration, else every problem (`path` names
     /// it in the error).
     pub fn validated(self, path: &str) -> Result<Scene, SceneError> {

@@ -246,7 +246,8 @@ fn load_requested_scene(
             let mut scene = host.0.sim.scene().clone();
             label = format!("{label} with {}", spec.key());
             scene.set_controller(spec);
-            Scene::from_ron_str(&scene.to_ron(), &label)
+            scene
+                .reread(&label, None)
                 .map_err(|e| e.to_string())
                 .and_then(|s| SimHost::new(&s, host.0.scene_path.clone()).map_err(|e| e.to_string()))
         }

@@ -257,9 +257,8 @@ impl Grid {
             .zip(&values)
             .map(|(q, &v)| format!("{}={}", q.name, value_label(&q.name, v).unwrap_or_else(|| v.to_string())))
             .collect();
-        let text = scene.to_ron();
         let shown = format!("point {p} ({})", assignments.join(", "));
-        Scene::from_ron_str_for_steps(&text, &shown, steps).map_err(|e| SweepError(e.to_string()))
+        scene.reread(&shown, steps).map_err(|e| SweepError(e.to_string()))
     }
 }
 
@@ -330,7 +329,10 @@ pub fn apply(scene: &Scene, name: &str, value: f64) -> Result<Scene, String> {
         let segments: Vec<&str> = path.split('.').collect();
         set_path(&mut tree, &segments, value, path)?;
     }
-    serde_json::from_value(tree).map_err(|e| format!("{name}: {e}"))
+    let mut changed: Scene = serde_json::from_value(tree).map_err(|e| format!("{name}: {e}"))?;
+    // (Not part of the file: the laws it was read with go on with it.)
+    changed.custom_laws = scene.custom_laws.clone();
+    Ok(changed)
 }
 
 fn set_path(node: &mut Value, segments: &[&str], value: f64, path: &str) -> Result<(), String> {

@@ -45,7 +45,9 @@ pub trait CustomController: Send + Sync + 'static {
 /// The custom laws a program offers its scenes, by name: a value handed to the scene's reader
 /// ([`crate::scene::Scene::parse`], [`crate::scene::Scene::load_with`]), which binds a
 /// scene's `Custom(name: ..)` to the law of that name and keeps the set for the laws it is
-/// given later (`compare`, a sweep over `controller`, the window's picker). Nothing is
+/// given later (`compare --controllers`, the window's picker: [`crate::scene::Scene::set_controller`]
+/// and [`crate::scene::Scene::reread`] bind to it; a sweep's points keep it, but a sweep over
+/// `controller` names the built-in laws only). Nothing is
 /// registered process-wide: two programs, or two scenes of one program, may offer different
 /// laws under one name.
 #[derive(Clone, Default)]

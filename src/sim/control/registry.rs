@@ -36,8 +36,8 @@ macro_rules! laws {
                 #[doc = concat!("`", stringify!($variant), "(..)`: see [`super::", stringify!($module), "`].")]
                 $variant(super::$module::$spec$(<$generic>)?),
             )*
-            /// `Custom(name: .., params: {..})`: a law registered by the program that runs the
-            /// scene (see [`super::custom`]).
+            /// `Custom(name: .., params: {..})`: a law the program that reads the scene offers
+            /// it (see [`super::custom::CustomLaws`]).
             Custom(CustomLaw),
         }
 
@@ -222,8 +222,8 @@ impl ControllerSpec {
 
     /// The controller `key` for an experiment (a scene gives its own, `for_key(key,
     /// &scene)`): its own law when it runs that one, else its `compare` entry, else the law's
-    /// default for the team (see [`CompareSpec`]). Custom laws are found by their registered
-    /// name, with no params.
+    /// default for the team (see [`CompareSpec`]). Custom laws are found by their name among
+    /// the experiment's [`LawContext::custom`], with no params.
     pub fn for_key<'a>(key: &str, at: impl Into<LawContext<'a>>) -> Result<ControllerSpec, String> {
         let at = at.into();
         if at.own.key() == key {

@@ -1,5 +1,6 @@
-//! The table of a run's metrics, each entry once: its name (the key in `summary.json`, the
-//! column of `sweep.csv` and `compare.csv`), its label and unit, how it is read of a
+//! The table of a run's metrics, each entry once: its name (the column of `sweep.csv` and
+//! `compare.csv`, and the key in `summary.json` of those read straight from a field), its
+//! label and unit, how it is read of a
 //! [`Summary`], how it is printed, and the tables that show it ([`Show`]). The summary's
 //! printed table, `sweep.csv`, `compare.csv` and `compare`'s printed table, the trials' table
 //! and the sweep figures take their metrics from here, in the table's order: a new metric is
@@ -40,7 +41,7 @@ pub enum Format {
 /// A table that shows a metric.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Show {
-    /// The printed summary of a run (`summary.json` has every metric).
+    /// The printed summary of a run.
     Summary,
     /// `sweep.csv` (a row per run).
     Sweep,

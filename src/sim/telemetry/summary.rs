@@ -1,4 +1,4 @@
-//! The run's summary: what `summary.json` holds and the table printed at the end.
+//! The run's summary: what `summary.json` holds (its printed table is in `printed.rs`).
 
 use serde::Serialize;
 

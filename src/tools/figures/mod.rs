@@ -717,7 +717,7 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     // The metrics table says which metrics a sweep draws; teams that steer by bearings (their
     // directions disagreed, or agreed late) also get theirs (agreement times).
     use crate::sim::telemetry::metrics::{Show, shown_in};
-    let bearings = ["final_disagreement_deg", "agreed_at_s"].iter().all(|c| table.header.iter().any(|h| h == c))
+    let bearings = table.header.iter().any(|h| h == "agreed_at_s")
         && numeric("final_disagreement_deg")
             .iter()
             .flatten()
