@@ -465,3 +465,162 @@ impl BareDiffDrive {
         self.origin + self.world.bodies[self.load].translation().as_dvec2()
     }
 }
+
+/// How the loads of a [`BareBatch`] carry their polygon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BatchColliders {
+    /// No collider: the load's mass and inertia are its body's own mass properties (a team in
+    /// open space needs no shape), so the broad phase has nothing to pair.
+    None,
+    /// The load's convex polygon as a collider, as the app gives it, every experiment at the
+    /// same place (each recentred on its own load): the broad phase pairs every two loads.
+    Shared,
+}
+
+/// `E` copies of a point-mass scene in **one** rapier pipeline, without Bevy: what one world
+/// stepping many experiments costs at the physics level, and whether each experiment moves
+/// exactly as it would alone (issue 26's question). Each experiment is the compound body of
+/// [`BareLoop`] (`AttachmentMethod::Compound`), its own sliding-mode team and its own floating
+/// origin; one `PhysicsPipeline::step` integrates them all.
+pub struct BareBatch {
+    world: RapierWorld,
+    loads: Vec<RigidBodyHandle>,
+    /// Each experiment's physics origin in the world, m.
+    origins: Vec<DVec2>,
+    arms: Vec<DVec2>,
+    limits: Vec<f64>,
+    target: TransportTarget,
+    gains: SlidingModeGains,
+    load_cg: DVec2,
+}
+
+impl BareBatch {
+    /// `experiments` copies of `scene` (see [`BareLoop::supports`]) in one rapier world.
+    ///
+    /// # Panics
+    /// As [`BareLoop::new`].
+    pub fn new(scene: &Scene, experiments: usize, colliders: BatchColliders) -> BareBatch {
+        if let Err(e) = BareLoop::supports(scene) {
+            panic!("{e}");
+        }
+        let team = TeamMass::of(scene);
+        let c = team.cg;
+        let arms: Vec<DVec2> = scene.robots.iter().map(|s| DVec2::new(s.attach.0, s.attach.1) - c).collect();
+        let theta0 = scene.load.pose.theta_deg.to_radians();
+        let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
+        let rotation0 = DVec2::from_angle(theta0);
+        let vertices: Vec<Vector> =
+            scene.load_polygon().vertices.iter().map(|&[x, y]| (DVec2::new(x, y) - c).as_vec2()).collect();
+        let load_mass = MassProperties::new((-c).as_vec2(), team.load_mass as f32, team.load_inertia as f32);
+        let robots_mass =
+            MassProperties::new(team.robots_com.as_vec2(), team.robots_mass as f32, team.robots_inertia as f32);
+        let (mut bodies, mut collider_set) = (RigidBodySet::new(), ColliderSet::new());
+        let mut loads = Vec::with_capacity(experiments);
+        for _ in 0..experiments {
+            let mut builder = RigidBodyBuilder::dynamic().can_sleep(false).rotation(theta0 as f32);
+            builder = match colliders {
+                BatchColliders::None => builder.additional_mass_properties(load_mass + robots_mass),
+                BatchColliders::Shared => builder.additional_mass_properties(robots_mass),
+            };
+            let load = bodies.insert(builder.build());
+            if colliders == BatchColliders::Shared {
+                let collider = ColliderBuilder::convex_hull(&vertices)
+                    .unwrap_or_else(|| ColliderBuilder::ball(0.1))
+                    .mass_properties(load_mass)
+                    .build();
+                collider_set.insert_with_parent(collider, load, &mut bodies);
+            }
+            loads.push(load);
+        }
+        let ControllerSpec::SlidingMode(crate::sim::control::SlidingModeGains { k1, k2, eps1, eps2 }) =
+            scene.controller
+        else {
+            unreachable!("checked by supports")
+        };
+        BareBatch {
+            world: RapierWorld::new(
+                IntegrationParameters { dt: scene.sim.dt as f32, num_solver_iterations: 1, ..Default::default() },
+                bodies,
+                collider_set,
+                ImpulseJointSet::new(),
+                MultibodyJointSet::new(),
+            ),
+            loads,
+            origins: vec![p0 + rotation0.rotate(c); experiments],
+            arms,
+            limits: scene.robots.iter().map(|s| s.max_force_n()).collect(),
+            target: TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() },
+            gains: SlidingModeGains { k1, k2, eps1, eps2 },
+            load_cg: -c,
+        }
+    }
+
+    /// One step of every experiment: each team senses, controls and pushes its own load; one
+    /// rapier step; each experiment recentred on its own load.
+    pub fn step(&mut self) {
+        let frame = TargetFrame::of(self.target.direction);
+        for &load in &self.loads {
+            let rb = &mut self.world.bodies[load];
+            let rotation = DVec2::from_angle(rb.rotation().angle() as f64);
+            let v = rb.linvel().as_dvec2();
+            let w = rb.angvel() as f64;
+            let (mut force, mut torque) = (DVec2::ZERO, 0.0);
+            for (arm, &limit) in self.arms.iter().zip(&self.limits) {
+                let ra = rotation.rotate(*arm);
+                let u = sliding_mode_force_in(v + w * ra.perp(), &self.target, &frame, &self.gains, limit).force;
+                force += u;
+                torque += ra.perp_dot(u);
+            }
+            rb.reset_forces(false);
+            rb.reset_torques(false);
+            rb.add_force(force.as_vec2(), false);
+            rb.add_torque(torque as f32, false);
+        }
+        let w = &mut self.world;
+        w.pipeline.step(
+            Vector::ZERO,
+            &w.params,
+            &mut w.islands,
+            &mut w.broad_phase,
+            &mut w.narrow_phase,
+            &mut w.bodies,
+            &mut w.colliders,
+            &mut w.impulse_joints,
+            &mut w.multibody_joints,
+            &mut w.ccd,
+            &(),
+            &(),
+        );
+        for (&load, origin) in self.loads.iter().zip(&mut self.origins) {
+            let body = &mut w.bodies[load];
+            let shift = body.translation();
+            body.set_translation(Vector::ZERO, false);
+            *origin += shift.as_dvec2();
+        }
+    }
+
+    /// The number of experiments.
+    pub fn len(&self) -> usize {
+        self.loads.len()
+    }
+
+    /// Whether it holds none.
+    pub fn is_empty(&self) -> bool {
+        self.loads.is_empty()
+    }
+
+    /// Experiment `e`'s load: its own CG in the world (m), its body's rotation (rad), linear
+    /// velocity (m/s) and angular velocity (rad/s), as rapier holds them (f32 widened).
+    pub fn load(&self, e: usize) -> (DVec2, f64, DVec2, f64) {
+        let rb = &self.world.bodies[self.loads[e]];
+        let theta = rb.rotation().angle() as f64;
+        let at = self.origins[e] + rb.translation().as_dvec2() + DVec2::from_angle(theta).rotate(self.load_cg);
+        (at, theta, rb.linvel().as_dvec2(), rb.angvel() as f64)
+    }
+
+    /// The pairs of colliders rapier's broad phase handed to its narrow phase (contact and
+    /// intersection pairs alike): the work two experiments that never touch should not make.
+    pub fn collider_pairs(&self) -> usize {
+        self.world.narrow_phase.contact_pairs().count() + self.world.narrow_phase.intersection_pairs().count()
+    }
+}
