@@ -104,3 +104,50 @@ print("| path | steps/s | vs the binary |")
 print("|---|---:|---:|")
 for name, r in rates:
     print(f"| {name} | {r:,.0f} | {r / rates[0][1]:.2f}x |")
+
+# VMAS beside us, when it is installed (not in CI: it pulls PyTorch): its `transport`
+# scenario (4 agents push one package; penalty-spring contacts) with zero actions against
+# CotransportVecEnv on the paper's scene with zero forces, at the same numbers of
+# environments, in this run, each with its own dt.
+try:
+    import importlib.util
+
+    have_vmas = importlib.util.find_spec("vmas") is not None
+except ImportError:  # pragma: no cover
+    have_vmas = False
+if have_vmas:
+    import torch
+    import vmas
+
+    torch.set_num_threads(2)
+    print("\nVMAS beside cotransport, 2 threads each, env-steps/s (fastest of 3 rounds):\n")
+    print("| envs | VMAS transport | its dt | CotransportVecEnv (paper scene) | its dt | ours / VMAS |")
+    print("|---:|---:|---:|---:|---:|---:|")
+    for envs in (16, 64, 1024, 8192):
+        env = vmas.make_env("transport", num_envs=envs, device="cpu", continuous_actions=True, seed=0, n_agents=4)
+        env.reset()
+        zeros = [torch.zeros(envs, 2) for _ in env.agents]
+        k = max(2, 20000 // envs)
+
+        def vmas_steps():
+            for _ in range(k):
+                env.step(zeros)
+            return k * envs
+
+        vec = CotransportVecEnv(scene, num_envs=envs, max_steps=10**12, threads=2)
+        vec.reset(seed=0)
+        actions = np.zeros((envs, scene.robots, 2))
+
+        def our_steps():
+            for _ in range(k):
+                vec.step(actions)
+            return k * envs
+
+        best_vmas = min(timed(vmas_steps) for _ in range(3))
+        best_ours = min(timed(our_steps) for _ in range(3))
+        # `timed` divides by the steps the function ran: these are seconds per env-step.
+        print(
+            f"| {envs} | {1 / best_vmas:,.0f} | {env.world.dt} s | {1 / best_ours:,.0f} | {scene.get('sim.dt')} s "
+            f"| {best_vmas / best_ours:.2f}x |"
+        )
+        del vec, env

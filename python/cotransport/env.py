@@ -142,23 +142,39 @@ if gymnasium is not None:
             return flat, rewards[a0], term[a0], trunc[a0], {}
 
 
-class CotransportVecEnv:
-    """``num_envs`` copies of a scene (or the ``scenes`` given, all with the same number of
-    robots) stepped in one call on Rust threads (``cotransport._core.Batch``): for training
-    loops that want ``(E, N, ...)`` arrays instead of dicts.
+if gymnasium is not None:
+    from gymnasium.vector import AutoresetMode, VectorEnv
+    from gymnasium.vector.utils import batch_space
+else:  # pragma: no cover
+    VectorEnv = object
 
-    ``reset(seed)`` starts environment ``e`` with ``sim.seed = seed + e`` and returns the
-    observations ``(E, N, 5)`` (each robot's own sensor rows, as the ``ParallelEnv`` gives
-    them). ``step(actions)`` takes ``(E, N, 2)`` (forces, N, or wheel torques, N m) and
-    returns ``obs, rewards (E,), terminated (E,), truncated (E,), infos``: the
-    ``ParallelEnv``'s reward and episode rules, per environment. An environment that ends is
-    reset in the same call with its seed plus ``E``; its last observation is in
-    ``infos["final_obs"][e]`` (with ``infos["_final_obs"]`` the mask), under the names
-    Gymnasium 1.x's vector environments use in their same-step autoreset mode; here it is one
-    float array, zeros for the environments that go on (Gymnasium's is an object array with
-    None, beside a ``final_info``). ``max_steps`` defaults to the first scene's duration, for every
-    environment.
+
+class CotransportVecEnv(VectorEnv):
+    """A Gymnasium 1.x ``VectorEnv`` of ``num_envs`` copies of a scene (or the ``scenes``
+    given, all with the same number of robots) stepped in one call on Rust threads
+    (``cotransport._core.Batch``): ``(E, N, ...)`` arrays instead of dicts.
+
+    ``single_observation_space`` is a robot team's ``(N, 5)`` sensor rows (as the
+    ``ParallelEnv`` gives them, ``vx, vy, heading, v_des, phi``), ``single_action_space`` its
+    ``(N, 2)`` forces (N) or wheel torques (N m) within each robot's limit;
+    ``observation_space`` and ``action_space`` are those batched (``(E, N, 5)``,
+    ``(E, N, 2)``). ``reset(seed=s)`` starts environment ``e`` with ``sim.seed = s + e`` (or
+    ``seed=[s_0, ..., s_{E-1}]``, one each); ``step(actions)`` returns ``obs, rewards (E,),
+    terminations (E,), truncations (E,), infos`` with the ``ParallelEnv``'s reward and
+    episode rules, per environment.
+
+    Autoreset is Gymnasium's same-step mode (``metadata["autoreset_mode"]`` is
+    ``AutoresetMode.SAME_STEP``): an environment that ends is reset in the same call with its
+    seed plus ``E``, the observation returned for it is its new episode's first, and its last
+    one is in ``infos["final_obs"]`` (an object array, ``None`` for the environments that go
+    on) with the mask ``infos["_final_obs"]``, beside ``infos["final_info"]`` (each
+    environment's last info: none here, so an empty dict) and its mask ``infos["_final_info"]``,
+    as Gymnasium's own ``SyncVectorEnv`` gives them in that mode. ``max_steps`` defaults to
+    the first scene's duration, for every environment.
     """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP if gymnasium is not None else "SameStep",
+                "render_modes": []}
 
     def __init__(self, scene: Scene | None = None, num_envs: int = 8, internal_weight: float = 0.1,
                  max_steps: int | None = None, threads: int | None = None, scenes=None):
@@ -175,6 +191,8 @@ class CotransportVecEnv:
             self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(self.num_agents, 5), dtype=np.float64)
             high = np.repeat(limits[:, None], 2, axis=1)
             self.single_action_space = spaces.Box(-high, high, dtype=np.float64)
+            self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+            self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._batch = None
         self._seeds = None
 
@@ -183,9 +201,15 @@ class CotransportVecEnv:
         scene.set("sim.seed", int(seed))
         return scene._inner
 
-    def reset(self, seed: int | None = None, options=None):
-        base = int(seed) if seed is not None else int(self.scenes[0].get("sim.seed"))
-        self._seeds = np.array([base + k for k in range(self.num_envs)], dtype=np.uint64)
+    def reset(self, *, seed=None, options=None):
+        if isinstance(seed, (list, tuple, np.ndarray)):
+            if len(seed) != self.num_envs:
+                raise ValueError(f"reset: {len(seed)} seeds for {self.num_envs} environments")
+            seeds = [int(s) for s in seed]
+        else:
+            base = int(seed) if seed is not None else int(self.scenes[0].get("sim.seed"))
+            seeds = [base + k for k in range(self.num_envs)]
+        self._seeds = np.array(seeds, dtype=np.uint64)
         scenes = [self._seeded(k, s) for k, s in enumerate(self._seeds)]
         self._batch = _core.Batch(scenes, self.threads)
         return self._batch.observations(), {}
@@ -206,9 +230,107 @@ class CotransportVecEnv:
         infos = {}
         done = terminated | truncated
         if done.any():
-            infos = {"final_obs": np.where(done[:, None, None], obs, 0.0), "_final_obs": done}
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for e in np.flatnonzero(done):
+                final_obs[e] = obs[e].copy()
+            infos = {"final_obs": final_obs, "_final_obs": done.copy(), "final_info": {}, "_final_info": done.copy()}
             ended = np.flatnonzero(done)
             self._seeds[ended] += np.uint64(self.num_envs)
             batch.reset(ended.tolist(), [int(s) for s in self._seeds[ended]])
             obs = batch.observations()
         return obs, rewards, terminated, truncated, infos
+
+    def close_extras(self, **kwargs):
+        self._batch = None
+
+    if VectorEnv is object:  # pragma: no cover (without gymnasium)
+
+        def close(self, **kwargs):
+            self._batch = None
+
+
+class Sb3VecEnv:
+    """A Stable-Baselines3 ``VecEnv`` over a ``CotransportVecEnv`` (``to_sb3(vec)`` builds it
+    as a subclass of SB3's ``VecEnv`` when ``stable_baselines3`` is installed; without it,
+    this class speaks the same protocol).
+
+    Its spaces are the single environment's (``(N, 5)`` observations, ``(N, 2)`` actions).
+    ``reset()`` returns the observations only; ``step_async(actions)`` then ``step_wait()``
+    return ``obs, rewards, dones, infos`` with ``infos`` a list of one dict per environment;
+    an environment that ended has ``infos[e]["terminal_observation"]`` (its last observation,
+    the returned one being its next episode's first) and ``infos[e]["TimeLimit.truncated"]``
+    (True when it ran out of steps rather than failed), as SB3's own ``DummyVecEnv`` gives
+    them. ``seed(s)`` sets the seeds of the next ``reset()`` (environment ``e``: ``s + e``).
+    """
+
+    def __init__(self, vec: CotransportVecEnv):
+        self.venv = vec
+        self.num_envs = vec.num_envs
+        self.observation_space = vec.single_observation_space
+        self.action_space = vec.single_action_space
+        self.render_mode = None
+        self._next_seed = None
+        self._actions = None
+
+    def reset(self):
+        obs, _ = self.venv.reset(seed=self._next_seed)
+        self._next_seed = None
+        return obs
+
+    def step_async(self, actions):
+        self._actions = np.asarray(actions, dtype=np.float64)
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_async() first")
+        obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        self._actions = None
+        dones = terminated | truncated
+        out = [{} for _ in range(self.num_envs)]
+        for e in np.flatnonzero(dones):
+            out[e] = {"terminal_observation": infos["final_obs"][e], "TimeLimit.truncated": bool(truncated[e])}
+        return obs, rewards.astype(np.float32), dones, out
+
+    def step(self, actions):
+        self.step_async(actions)
+        return self.step_wait()
+
+    def seed(self, seed=None):
+        self._next_seed = seed
+        return [None if seed is None else seed + e for e in range(self.num_envs)]
+
+    def close(self):
+        self.venv.close()
+
+    def _indices(self, indices):
+        if indices is None:
+            return range(self.num_envs)
+        return [indices] if isinstance(indices, int) else indices
+
+    def get_attr(self, attr_name, indices=None):
+        # One vectorized environment: an attribute of it, the same for every index.
+        return [getattr(self.venv, attr_name) for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name, value, indices=None):
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name, *args, indices=None, **kwargs):
+        raise NotImplementedError("the environments of a CotransportVecEnv have no methods of their own")
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False for _ in self._indices(indices)]
+
+
+def to_sb3(vec: CotransportVecEnv):
+    """``vec`` as a Stable-Baselines3 ``VecEnv`` (``stable_baselines3`` needed): an
+    ``Sb3VecEnv`` that is also an instance of SB3's ``VecEnv``."""
+    from stable_baselines3.common.vec_env import VecEnv as _Sb3VecEnv
+
+    class CotransportSb3VecEnv(Sb3VecEnv, _Sb3VecEnv):
+        # The protocol's methods are Sb3VecEnv's (first in the order); SB3's base only adds
+        # its own bookkeeping.
+        def __init__(self, vec):
+            Sb3VecEnv.__init__(self, vec)
+            _Sb3VecEnv.__init__(self, vec.num_envs, vec.single_observation_space, vec.single_action_space)
+
+    return CotransportSb3VecEnv(vec)

@@ -516,7 +516,7 @@ def test_the_vectorized_env_steps_like_separate_envs_and_resets_what_ends():
             # Environment 0 left the world: -100, zero observations kept, reset with seed 10 + E
             # while the others go on.
             assert ended_at is None and rewards[0] == -100.0 and list(infos["_final_obs"]) == [True, False, False]
-            assert np.array_equal(infos["final_obs"][0], stacked(0)) and not infos["final_obs"][1:].any()
+            assert np.array_equal(infos["final_obs"][0], stacked(0)) and all(o is None for o in infos["final_obs"][1:])
             ended_at = step
             single_obs[0] = singles[0].reset(seed=10 + e)[0]
             assert vec._batch.steps()[0] == 0 and vec._batch.steps()[1] == step + 1
@@ -532,6 +532,88 @@ def test_the_vectorized_env_steps_like_separate_envs_and_resets_what_ends():
         vec._batch.reset([0, 7], [1, 2])
     with pytest.raises(ValueError, match="same number"):
         cotransport._core.Batch([scene._inner, cotransport.Scene.load(SCENES / "paper_experiment.ron")._inner])
+
+
+def test_the_vectorized_env_is_a_gymnasium_vector_env_with_same_step_autoreset():
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
+    from gymnasium.vector.utils import batch_space
+    from gymnasium.wrappers.vector import RecordEpisodeStatistics
+
+    from cotransport.env import CotransportTeamEnv, CotransportVecEnv
+
+    scene = cotransport.Scene.default()
+    vec = CotransportVecEnv(scene, num_envs=2, max_steps=3, threads=1)
+    assert isinstance(vec, VectorEnv) and vec.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert vec.observation_space == batch_space(vec.single_observation_space, 2)
+    assert vec.action_space == batch_space(vec.single_action_space, 2) and vec.action_space.shape == (2, 5, 2)
+    # Gymnasium's own vector env in the same mode, over the team as one Env: the same
+    # observations, rewards, ends and infos, step for step through an episode's end.
+    sync = SyncVectorEnv([lambda: CotransportTeamEnv(scene, max_steps=3)] * 2, autoreset_mode=AutoresetMode.SAME_STEP)
+    obs, _ = vec.reset(seed=[4, 9])
+    expected, _ = sync.reset(seed=[4, 9])
+    push = np.zeros(vec.action_space.shape)
+    push[:, :, 0] = 0.05
+    for step in range(3):
+        assert np.array_equal(obs.reshape(2, -1), expected), step
+        obs, rewards, terminated, truncated, infos = vec.step(push)
+        expected, r, te, tr, sync_infos = sync.step(push.reshape(2, -1))
+        assert np.array_equal(rewards, r) and np.array_equal(terminated, te) and np.array_equal(truncated, tr), step
+    assert truncated.all() and set(infos) == set(sync_infos) == {"final_obs", "_final_obs", "final_info", "_final_info"}
+    assert infos["final_obs"].dtype == sync_infos["final_obs"].dtype == object
+    assert all(np.array_equal(infos["final_obs"][e].reshape(-1), sync_infos["final_obs"][e]) for e in range(2))
+    assert infos["final_info"] == sync_infos["final_info"] and infos["_final_info"].all()
+    # The first observation of the next episode, not the last of the old one.
+    assert np.array_equal(obs.reshape(2, -1), expected) and not np.array_equal(obs[0], infos["final_obs"][0])
+    # Gymnasium's vector wrappers take it as one of theirs.
+    stats = RecordEpisodeStatistics(CotransportVecEnv(scene, num_envs=2, max_steps=3, threads=1))
+    stats.reset(seed=0)
+    returns = np.zeros(2)
+    for _ in range(3):
+        _, rewards, _, _, infos = stats.step(push)
+        returns += rewards
+    assert list(infos["episode"]["l"]) == [3, 3] and np.allclose(infos["episode"]["r"], returns) and returns[0] < 0
+    with pytest.raises(ValueError, match="3 seeds for 2 environments"):
+        vec.reset(seed=[1, 2, 3])
+    vec.close()
+    assert vec.closed and vec._batch is None
+
+
+def test_the_stable_baselines3_adapter_speaks_its_vec_env_protocol():
+    from cotransport.env import CotransportVecEnv, Sb3VecEnv
+
+    scene = cotransport.Scene.load(SCENES / "paper_experiment.ron")
+    sb = Sb3VecEnv(CotransportVecEnv(scene, num_envs=2, max_steps=3, threads=1))
+    assert sb.observation_space.shape == (4, 5) and sb.action_space.shape == (4, 2) and sb.num_envs == 2
+    assert sb.seed(5) == [5, 6]
+    obs = sb.reset()
+    rows = lambda seed: np.stack(list(CotransportParallelEnv(scene, max_steps=3).reset(seed=seed)[0].values()))
+    assert np.array_equal(obs[0], rows(5)) and np.array_equal(obs[1], rows(6))
+    for step in range(3):
+        before = obs
+        obs, rewards, dones, infos = sb.step(np.zeros((2, 4, 2)))
+        assert rewards.dtype == np.float32 and rewards.shape == (2,) and len(infos) == 2
+    assert dones.all() and all(i["TimeLimit.truncated"] for i in infos)
+    assert all(i["terminal_observation"].shape == (4, 5) for i in infos)
+    assert not np.array_equal(infos[0]["terminal_observation"], before[0])
+    assert np.array_equal(obs[0], rows(7)) and np.array_equal(obs[1], rows(8))
+    assert sb.get_attr("num_agents") == [4, 4] and sb.env_is_wrapped(object) == [False, False]
+    with pytest.raises(RuntimeError, match="step_async"):
+        sb.step_wait()
+
+
+def test_the_stable_baselines3_adapter_is_one_of_its_vec_envs():
+    sb3 = pytest.importorskip(
+        "stable_baselines3", reason="Stable-Baselines3 pulls PyTorch (about 1 GB), which CI does not install"
+    )
+    from cotransport.env import CotransportVecEnv, to_sb3
+
+    vec = to_sb3(CotransportVecEnv(cotransport.Scene.default(), num_envs=2, max_steps=3, threads=1))
+    assert isinstance(vec, sb3.common.vec_env.VecEnv)
+    monitored = sb3.common.vec_env.VecMonitor(vec)
+    monitored.reset()
+    for _ in range(3):
+        *_, infos = monitored.step(np.zeros((2, 5, 2)))
+    assert all(i["episode"]["l"] == 3 for i in infos)
 
 
 def test_the_vectorized_env_seeds_environment_e_with_seed_plus_e_and_restarts_with_plus_e():
