@@ -5,19 +5,33 @@
 //!   each stepped in turn: what `--trials`, sweeps, `compare` and the Python `Batch` do now;
 //! - `bare_loops`: one bare rapier2d world per experiment ([`BareLoop`], no ECS);
 //! - `one_pipeline`: every experiment in one rapier world ([`BareBatch`], no ECS, loads
-//!   without colliders): what one world stepping all experiments costs at the physics level.
+//!   without colliders): what one world stepping all experiments costs at the physics level;
+//! - `ecs_one_world`: a prototype of issue 26's design, one Bevy `World` of all experiments'
+//!   robots as entities (each with the app's sensor, target, gains, limit, command and
+//!   sliding-variable components and its experiment's index) over that one pipeline, and one
+//!   schedule of three systems: each robot's velocity at its point from its experiment's body,
+//!   the app's own `sliding_mode_control`, each experiment's forces summed into its wrench,
+//!   then the rapier step. The report first checks that it moves every experiment bit for
+//!   bit as `one_pipeline` does. It has no telemetry, events or failure handling: it bounds
+//!   from below what the ECS adds per experiment-step.
 //!
 //! After criterion's benchmarks, a table of the fastest interleaved rounds gives env-steps/s
 //! on one thread for E = 1 ... 4,096, the cost fitted as `t(E) = a + b E` per step over E =
 //! 256 ... 4,096 (the fixed cost `a` and the cost of one more experiment `b`), the cost of one
-//! more robot (teams of 5 and 20 at E = 64), and the heap each experiment holds (counted by
+//! more robot (grid teams of 5 and 20 at E = 64), and the heap each experiment holds (counted by
 //! this bench's allocator).
 //! `tests/baseline.rs` checks that `BareBatch`'s experiments move bit for bit as each alone.
 
+use bevy::ecs::schedule::SingleThreadedExecutor;
+use bevy::math::DVec2;
+use bevy::prelude::*;
 use cotransport::oracle::baseline::{AttachmentMethod, BareBatch, BareLoop, BatchColliders};
 use cotransport::run::app::Simulation;
-use cotransport::scene::Scene;
 use cotransport::scene::generate::grid_team;
+use cotransport::scene::{ControllerSpec, Scene};
+use cotransport::sim::control::sliding_mode::{SlidingVariables, sliding_mode_control};
+use cotransport::sim::control::{ForceCommand, ForceLimit, TransportTarget};
+use cotransport::sim::sensors::VelocitySensor;
 use criterion::{BenchmarkId, Criterion};
 use std::hint::black_box;
 use std::path::Path;
@@ -27,21 +41,122 @@ fn paper() -> Scene {
     Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join("paper_point_mass.ron")).unwrap()
 }
 
-/// One of the three ways, built for `e` experiments of `scene`.
+/// The one rapier pipeline of the ECS prototype.
+#[derive(Resource)]
+struct Physics(BareBatch);
+
+/// Each experiment's body as its robots sense it (rotation, velocity, angular velocity), and
+/// the wrench its team pushes with (N, N m), by experiment index.
+#[derive(Resource, Default)]
+struct Experiments {
+    bodies: Vec<(DVec2, DVec2, f64)>,
+    wrenches: Vec<(DVec2, f64)>,
+}
+
+/// A robot's experiment and its attachment point (body frame, m).
+#[derive(Component)]
+struct Member {
+    experiment: usize,
+    arm: DVec2,
+}
+
+fn sense(
+    physics: Res<Physics>,
+    mut experiments: ResMut<Experiments>,
+    mut robots: Query<(&Member, &mut VelocitySensor)>,
+) {
+    let experiments = &mut *experiments;
+    experiments.bodies.clear();
+    experiments.bodies.extend((0..physics.0.len()).map(|e| physics.0.body(e)));
+    for (m, mut v) in &mut robots {
+        let (rotation, velocity, w) = experiments.bodies[m.experiment];
+        v.0 = velocity + w * rotation.rotate(m.arm).perp();
+    }
+}
+
+fn actuate(
+    mut physics: ResMut<Physics>,
+    mut experiments: ResMut<Experiments>,
+    robots: Query<(&Member, &ForceCommand)>,
+) {
+    let experiments = &mut *experiments;
+    experiments.wrenches.clear();
+    experiments.wrenches.resize(physics.0.len(), (DVec2::ZERO, 0.0));
+    for (m, u) in &robots {
+        let ra = experiments.bodies[m.experiment].0.rotate(m.arm);
+        let wrench = &mut experiments.wrenches[m.experiment];
+        wrench.0 += u.0;
+        wrench.1 += ra.perp_dot(u.0);
+    }
+    for (e, &(force, torque)) in experiments.wrenches.iter().enumerate() {
+        physics.0.push(e, force, torque);
+    }
+    physics.0.integrate();
+}
+
+/// The prototype: one world, one schedule, every experiment.
+struct OneWorld {
+    world: World,
+    schedule: Schedule,
+}
+
+impl OneWorld {
+    fn new(scene: &Scene, e: usize) -> OneWorld {
+        let batch = BareBatch::new(scene, e, BatchColliders::None);
+        let (arms, limits) = batch.team();
+        let (arms, limits) = (arms.to_vec(), limits.to_vec());
+        let ControllerSpec::SlidingMode(gains) = scene.controller.clone() else { panic!("the paper's law") };
+        let target = TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() };
+        let mut world = World::new();
+        // Experiment by experiment, each team in index order: each experiment's sums run in
+        // the order `BareBatch::step` sums them.
+        for experiment in 0..e {
+            for (&arm, &limit) in arms.iter().zip(&limits) {
+                world.spawn((
+                    Member { experiment, arm },
+                    VelocitySensor::default(),
+                    target,
+                    gains,
+                    ForceLimit(limit),
+                    ForceCommand::default(),
+                    SlidingVariables::default(),
+                ));
+            }
+        }
+        world.insert_resource(Physics(batch));
+        world.insert_resource(Experiments::default());
+        let mut schedule = Schedule::default();
+        schedule.set_executor(SingleThreadedExecutor::new());
+        schedule.add_systems((sense, sliding_mode_control, actuate).chain());
+        OneWorld { world, schedule }
+    }
+
+    fn step(&mut self) {
+        self.schedule.run(&mut self.world);
+    }
+
+    fn load(&self, e: usize) -> (DVec2, f64, DVec2, f64) {
+        self.world.resource::<Physics>().0.load(e)
+    }
+}
+
+/// One of the four ways, built for `e` experiments of `scene`.
 enum Way {
     Apps(Vec<Simulation>),
     BareLoops(Vec<BareLoop>),
     OnePipeline(Box<BareBatch>),
+    EcsOneWorld(Box<OneWorld>),
 }
 
 impl Way {
-    const NAMES: [&'static str; 3] = ["apps", "bare_loops", "one_pipeline"];
+    const NAMES: [&'static str; 4] = ["apps", "bare_loops", "one_pipeline", "ecs_one_world"];
 
     fn build(k: usize, scene: &Scene, e: usize) -> Way {
         match k {
             0 => Way::Apps((0..e).map(|_| Simulation::new(scene)).collect()),
             1 => Way::BareLoops((0..e).map(|_| BareLoop::new(scene, AttachmentMethod::Compound)).collect()),
-            _ => Way::OnePipeline(Box::new(BareBatch::new(scene, e, BatchColliders::None))),
+            2 => Way::OnePipeline(Box::new(BareBatch::new(scene, e, BatchColliders::None))),
+            _ => Way::EcsOneWorld(Box::new(OneWorld::new(scene, e))),
         }
     }
 
@@ -51,8 +166,29 @@ impl Way {
             Way::Apps(sims) => sims.iter_mut().for_each(|s| black_box(s.step()).unwrap()),
             Way::BareLoops(loops) => loops.iter_mut().for_each(|l| black_box(l).step()),
             Way::OnePipeline(batch) => black_box(batch).step(),
+            Way::EcsOneWorld(world) => black_box(world).step(),
         }
     }
+}
+
+/// The prototype moves every experiment bit for bit as the bare pipeline does.
+fn check_prototype(scene: &Scene) {
+    let (mut ecs, mut bare) = (OneWorld::new(scene, 8), BareBatch::new(scene, 8, BatchColliders::None));
+    for _ in 0..2000 {
+        ecs.step();
+        bare.step();
+    }
+    let bits = |(p, theta, v, w): (DVec2, f64, DVec2, f64)| {
+        [p.x.to_bits(), p.y.to_bits(), theta.to_bits(), v.x.to_bits(), v.y.to_bits(), w.to_bits()]
+    };
+    for e in 0..8 {
+        assert_eq!(
+            bits(ecs.load(e)),
+            bits(bare.load(e)),
+            "experiment {e}: the prototype left the bare pipeline's path"
+        );
+    }
+    assert!(bare.load(0).2.x > 0.05, "and the loads moved");
 }
 
 const SIZES: [usize; 6] = [1, 16, 64, 256, 1024, 4096];
@@ -132,20 +268,29 @@ fn line(points: &[(f64, f64)]) -> (f64, f64) {
 
 fn report() {
     let scene = paper();
+    check_prototype(&scene);
     println!("\nOne thread, the paper's team of 5; fastest of 20 interleaved rounds of ~5 ms:\n");
-    println!("| E | apps: env-steps/s | bare loops | one pipeline | one pipeline / apps |");
-    println!("|---:|---:|---:|---:|---:|");
-    let mut fits: [Vec<(f64, f64)>; 3] = Default::default();
+    println!("| E | apps: env-steps/s | bare loops | one pipeline | ECS one world | ECS one world / apps |");
+    println!("|---:|---:|---:|---:|---:|---:|");
+    let mut fits: [Vec<(f64, f64)>; 4] = Default::default();
     for &e in &SIZES {
-        let mut ways: Vec<Way> = (0..3).map(|k| Way::build(k, &scene, e)).collect();
+        let mut ways: Vec<Way> = (0..4).map(|k| Way::build(k, &scene, e)).collect();
         let t = fastest(&mut ways);
         for (k, fit) in fits.iter_mut().enumerate() {
             fit.push((e as f64, t[k]));
         }
         let rate = |ns: f64| e as f64 / (ns * 1e-9);
-        println!("| {e} | {:.0} | {:.0} | {:.0} | {:.1}x |", rate(t[0]), rate(t[1]), rate(t[2]), t[0] / t[2]);
+        println!(
+            "| {e} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1}x |",
+            rate(t[0]),
+            rate(t[1]),
+            rate(t[2]),
+            rate(t[3]),
+            t[0] / t[3]
+        );
     }
-    // Past the caches (E >= 256) the cost grows in proportion; below, the fixed part shows.
+    // The marginal cost of an experiment over the large batches (a straight line through
+    // three sizes: it is not one for every way, a negative `a` says so).
     println!("\nFitted t(E) = a + b E per step of all experiments over E = 256 ... 4,096 (µs):\n");
     println!("| way | a (fixed) | b (one more experiment) |");
     println!("|---|---:|---:|");
@@ -153,21 +298,22 @@ fn report() {
         let (a, b) = line(&fit[3..]);
         println!("| {name} | {:.2} | {:.3} |", a / 1e3, b / 1e3);
     }
-    // One more robot: teams of 5 and 20 at E = 64.
-    let twenty = grid_team(20);
+    // One more robot: teams of 5 and 20 at E = 64, both of the grid generator (the same load
+    // density, target and recording).
+    let (five, twenty) = (grid_team(5), grid_team(20));
     let mut per_robot = Vec::new();
-    for k in 0..3 {
-        let mut ways = vec![Way::build(k, &scene, 64), Way::build(k, &twenty, 64)];
+    for k in 0..4 {
+        let mut ways = vec![Way::build(k, &five, 64), Way::build(k, &twenty, 64)];
         let t = fastest(&mut ways);
         per_robot.push((t[1] - t[0]) / 64.0 / 15.0);
     }
     println!(
-        "\nOne more robot in each of 64 experiments (teams of 5 against 20), per experiment-step: apps {:.1} ns, bare loops {:.1} ns, one pipeline {:.1} ns",
-        per_robot[0], per_robot[1], per_robot[2]
+        "\nOne more robot in each of 64 experiments (teams of 5 against 20), per experiment-step: apps {:.1} ns, bare loops {:.1} ns, one pipeline {:.1} ns, ECS one world {:.1} ns",
+        per_robot[0], per_robot[1], per_robot[2], per_robot[3]
     );
     // Memory: the heap 256 experiments hold, after a step.
     let mut memory = Vec::new();
-    for k in 0..3 {
+    for k in 0..4 {
         let before = live();
         let mut way = Way::build(k, &scene, 256);
         way.step();
@@ -175,10 +321,11 @@ fn report() {
         drop(way);
     }
     println!(
-        "heap per experiment (256 built and stepped): apps {:.0} kB, bare loops {:.1} kB, one pipeline {:.2} kB",
+        "heap per experiment (256 built and stepped): apps {:.0} kB, bare loops {:.1} kB, one pipeline {:.2} kB, ECS one world {:.2} kB",
         memory[0] / 1e3,
         memory[1] / 1e3,
-        memory[2] / 1e3
+        memory[2] / 1e3,
+        memory[3] / 1e3
     );
 }
 

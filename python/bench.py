@@ -127,7 +127,7 @@ if have_vmas:
         env = vmas.make_env("transport", num_envs=envs, device="cpu", continuous_actions=True, seed=0, n_agents=4)
         env.reset()
         zeros = [torch.zeros(envs, 2) for _ in env.agents]
-        k = max(2, 20000 // envs)
+        k = max(5, 20000 // envs)
 
         def vmas_steps():
             for _ in range(k):

@@ -2,6 +2,7 @@
 //! app's work, or the ratios `cargo bench` prints mean nothing. Each moves the load as the
 //! app does, step for step.
 
+use bevy::math::DVec2;
 use cotransport::oracle::baseline::{AttachmentMethod, BareBatch, BareDiffDrive, BareLoop, BatchColliders};
 use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;
@@ -64,39 +65,43 @@ fn the_bare_loops_name_what_they_cannot_run() {
 #[test]
 fn experiments_in_one_rapier_pipeline_move_exactly_as_each_alone() {
     // Issue 26's premise at the physics level: E paper teams integrated by one rapier step
-    // move bit for bit as one alone, and as the app's own body (to the f64 sums' order).
+    // each move bit for bit as the same experiment alone. Each is first kicked its own way (a
+    // wrench of its own for one step), so that a team reading another's load, or two loads
+    // mixed up, would show.
     let scene = scene("paper_point_mass.ron");
-    let mut alone = BareBatch::new(&scene, 1, BatchColliders::None);
-    let mut many = BareBatch::new(&scene, 16, BatchColliders::None);
-    let mut reference = BareLoop::new(&scene, AttachmentMethod::Compound);
-    let mut worst: f64 = 0.0;
-    for _ in 0..3000 {
-        alone.step();
-        many.step();
-        reference.step();
-        let one = alone.load(0);
-        for e in 0..many.len() {
-            let (p, theta, v, w) = many.load(e);
-            assert_eq!(
-                (p.x.to_bits(), p.y.to_bits(), theta.to_bits(), v.x.to_bits(), v.y.to_bits(), w.to_bits()),
-                (
-                    one.0.x.to_bits(),
-                    one.0.y.to_bits(),
-                    one.1.to_bits(),
-                    one.2.x.to_bits(),
-                    one.2.y.to_bits(),
-                    one.3.to_bits()
-                ),
-                "experiment {e} left the lone one's path"
-            );
-        }
-        worst = worst.max((one.0 - reference.load_position()).length());
+    let kick = |e: usize| (DVec2::new(0.02 * e as f64, -0.01 * e as f64), 0.002 * e as f64);
+    let n = 16;
+    let mut many = BareBatch::new(&scene, n, BatchColliders::None);
+    let mut alone: Vec<BareBatch> = (0..n).map(|_| BareBatch::new(&scene, 1, BatchColliders::None)).collect();
+    for (e, one) in alone.iter_mut().enumerate() {
+        let (force, torque) = kick(e);
+        many.push(e, force, torque);
+        one.push(0, force, torque);
+        one.integrate();
     }
-    // The lone batch's body carries the load's mass as body mass properties, the bare loop's
-    // as its collider's: the same sums, the same bits (measured 0 m apart over 3 s).
-    assert_eq!(worst, 0.0, "the batch's body left the bare loop's path");
-    // It moved: the check is not of bodies at rest.
-    assert!(alone.load(0).0.x - many.load(0).0.x == 0.0 && alone.load(0).2.x > 0.05);
+    many.integrate();
+    let bits = |(p, theta, v, w): (DVec2, f64, DVec2, f64)| {
+        [p.x.to_bits(), p.y.to_bits(), theta.to_bits(), v.x.to_bits(), v.y.to_bits(), w.to_bits()]
+    };
+    for _ in 0..3000 {
+        many.step();
+        for (e, one) in alone.iter_mut().enumerate() {
+            one.step();
+            assert_eq!(bits(many.load(e)), bits(one.load(0)), "experiment {e} left its lone run's path");
+        }
+    }
+    // The kicks made them differ: the check is not of copies.
+    assert_ne!(bits(many.load(1)), bits(many.load(2)));
+    assert!(many.load(0).2.x > 0.05, "and they moved");
+    // An unkicked one moves as the bare loop's body: the same position, bit for bit (the load's
+    // mass as body mass properties or as its collider's gives the same sums).
+    let mut batch = BareBatch::new(&scene, 1, BatchColliders::None);
+    let mut reference = BareLoop::new(&scene, AttachmentMethod::Compound);
+    for _ in 0..3000 {
+        batch.step();
+        reference.step();
+        assert_eq!(batch.load(0).0, reference.load_position());
+    }
 }
 
 #[test]

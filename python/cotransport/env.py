@@ -202,13 +202,35 @@ class CotransportVecEnv(VectorEnv):
         return scene._inner
 
     def reset(self, *, seed=None, options=None):
+        """Starts every environment (``seed``: an int ``s`` gives environment ``e`` the seed
+        ``s + e``; a list gives each its own, ``None`` entries the scene's ``sim.seed + e``),
+        or with ``options={"reset_mask": mask}`` only those the ``(E,)`` bool mask names (the
+        others go on)."""
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if options:
+            raise ValueError(f"reset: unknown options {sorted(options)} (CotransportVecEnv takes reset_mask)")
+        default = int(self.scenes[0].get("sim.seed"))
         if isinstance(seed, (list, tuple, np.ndarray)):
             if len(seed) != self.num_envs:
                 raise ValueError(f"reset: {len(seed)} seeds for {self.num_envs} environments")
-            seeds = [int(s) for s in seed]
+            seeds = [default + k if s is None else int(s) for k, s in enumerate(seed)]
         else:
-            base = int(seed) if seed is not None else int(self.scenes[0].get("sim.seed"))
+            base = int(seed) if seed is not None else default
             seeds = [base + k for k in range(self.num_envs)]
+            if VectorEnv is not object and seed is not None:
+                super().reset(seed=int(seed))
+        self.closed = False
+        if mask is not None:
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != (self.num_envs,):
+                raise ValueError(f"reset: reset_mask has shape {mask.shape}, expected ({self.num_envs},)")
+            if self._batch is None:
+                raise RuntimeError("reset: a reset_mask needs a reset() of every environment first")
+            chosen = np.flatnonzero(mask)
+            self._seeds[chosen] = np.array(seeds, dtype=np.uint64)[chosen]
+            self._batch.reset(chosen.tolist(), [int(s) for s in self._seeds[chosen]])
+            return self._batch.observations(), {}
         self._seeds = np.array(seeds, dtype=np.uint64)
         scenes = [self._seeded(k, s) for k, s in enumerate(self._seeds)]
         self._batch = _core.Batch(scenes, self.threads)
@@ -252,7 +274,9 @@ class CotransportVecEnv(VectorEnv):
 class Sb3VecEnv:
     """A Stable-Baselines3 ``VecEnv`` over a ``CotransportVecEnv`` (``to_sb3(vec)`` builds it
     as a subclass of SB3's ``VecEnv`` when ``stable_baselines3`` is installed; without it,
-    this class speaks the same protocol).
+    this class has the methods SB3's algorithms and wrappers call: ``reset``, ``step_async``,
+    ``step_wait``, ``step``, ``seed``, ``set_options``, ``close``, ``get_attr``, ``set_attr``,
+    ``has_attr``, ``env_method`` (none), ``env_is_wrapped``; no rendering).
 
     Its spaces are the single environment's (``(N, 5)`` observations, ``(N, 2)`` actions).
     ``reset()`` returns the observations only; ``step_async(actions)`` then ``step_wait()``
@@ -269,6 +293,8 @@ class Sb3VecEnv:
         self.observation_space = vec.single_observation_space
         self.action_space = vec.single_action_space
         self.render_mode = None
+        self.metadata = vec.metadata
+        self.reset_infos = [{} for _ in range(vec.num_envs)]
         self._next_seed = None
         self._actions = None
 
@@ -286,9 +312,11 @@ class Sb3VecEnv:
         obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
         self._actions = None
         dones = terminated | truncated
-        out = [{} for _ in range(self.num_envs)]
+        # As DummyVecEnv: every info says whether its step ran out of time; an ended one also
+        # holds its last observation.
+        out = [{"TimeLimit.truncated": bool(truncated[e] and not terminated[e])} for e in range(self.num_envs)]
         for e in np.flatnonzero(dones):
-            out[e] = {"terminal_observation": infos["final_obs"][e], "TimeLimit.truncated": bool(truncated[e])}
+            out[e]["terminal_observation"] = infos["final_obs"][e]
         return obs, rewards.astype(np.float32), dones, out
 
     def step(self, actions):
@@ -296,8 +324,18 @@ class Sb3VecEnv:
         return self.step_wait()
 
     def seed(self, seed=None):
+        # As SB3's VecEnv: no seed draws one; environment e gets seed + e at the next reset.
+        if seed is None:
+            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
         self._next_seed = seed
-        return [None if seed is None else seed + e for e in range(self.num_envs)]
+        return [seed + e for e in range(self.num_envs)]
+
+    def set_options(self, options=None):
+        if options:
+            raise ValueError("a CotransportVecEnv's environments take no reset options")
+
+    def has_attr(self, attr_name):
+        return hasattr(self.venv, attr_name)
 
     def close(self):
         self.venv.close()

@@ -541,29 +541,45 @@ def test_the_vectorized_env_is_a_gymnasium_vector_env_with_same_step_autoreset()
 
     from cotransport.env import CotransportTeamEnv, CotransportVecEnv
 
-    scene = cotransport.Scene.default()
+    # Noisy sensors: the observations depend on the seeds.
+    scene = cotransport.Scene.load(SCENES / "paper_experiment.ron")
+    n = scene.robots
     vec = CotransportVecEnv(scene, num_envs=2, max_steps=3, threads=1)
     assert isinstance(vec, VectorEnv) and vec.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     assert vec.observation_space == batch_space(vec.single_observation_space, 2)
-    assert vec.action_space == batch_space(vec.single_action_space, 2) and vec.action_space.shape == (2, 5, 2)
-    # Gymnasium's own vector env in the same mode, over the team as one Env: the same
-    # observations, rewards, ends and infos, step for step through an episode's end.
+    assert vec.action_space == batch_space(vec.single_action_space, 2) and vec.action_space.shape == (2, n, 2)
+    # Gymnasium's own vector env in the same mode, over the team as one Env with the same
+    # seeds: the same observations, rewards, ends and infos, step for step, to an episode's end.
     sync = SyncVectorEnv([lambda: CotransportTeamEnv(scene, max_steps=3)] * 2, autoreset_mode=AutoresetMode.SAME_STEP)
     obs, _ = vec.reset(seed=[4, 9])
     expected, _ = sync.reset(seed=[4, 9])
+    assert not np.array_equal(obs[0], obs[1]), "two seeds, two noise draws"
     push = np.zeros(vec.action_space.shape)
-    push[:, :, 0] = 0.05
+    push[:, :, 0] = 0.01
     for step in range(3):
         assert np.array_equal(obs.reshape(2, -1), expected), step
         obs, rewards, terminated, truncated, infos = vec.step(push)
         expected, r, te, tr, sync_infos = sync.step(push.reshape(2, -1))
         assert np.array_equal(rewards, r) and np.array_equal(terminated, te) and np.array_equal(truncated, tr), step
+        if step < 2:
+            assert infos == {} and sync_infos == {}, step
     assert truncated.all() and set(infos) == set(sync_infos) == {"final_obs", "_final_obs", "final_info", "_final_info"}
     assert infos["final_obs"].dtype == sync_infos["final_obs"].dtype == object
     assert all(np.array_equal(infos["final_obs"][e].reshape(-1), sync_infos["final_obs"][e]) for e in range(2))
     assert infos["final_info"] == sync_infos["final_info"] and infos["_final_info"].all()
-    # The first observation of the next episode, not the last of the old one.
-    assert np.array_equal(obs.reshape(2, -1), expected) and not np.array_equal(obs[0], infos["final_obs"][0])
+    # Then each starts its next episode with its seed plus E (Gymnasium's reset draws none).
+    rows = lambda seed: np.stack(list(CotransportParallelEnv(scene, max_steps=3).reset(seed=seed)[0].values()))
+    assert np.array_equal(obs[0], rows(6)) and np.array_equal(obs[1], rows(11))
+    # A reset of one environment only: the other goes on.
+    before = obs[1].copy()
+    obs, _ = vec.reset(seed=[20, None], options={"reset_mask": np.array([True, False])})
+    assert np.array_equal(obs[0], rows(20)) and np.array_equal(obs[1], before)
+    with pytest.raises(ValueError, match="reset_mask has shape"):
+        vec.reset(options={"reset_mask": [True]})
+    with pytest.raises(ValueError, match=r"unknown options \['other'\]"):
+        vec.reset(options={"other": 1})
+    with pytest.raises(ValueError, match="3 seeds for 2 environments"):
+        vec.reset(seed=[1, 2, 3])
     # Gymnasium's vector wrappers take it as one of theirs.
     stats = RecordEpisodeStatistics(CotransportVecEnv(scene, num_envs=2, max_steps=3, threads=1))
     stats.reset(seed=0)
@@ -572,8 +588,6 @@ def test_the_vectorized_env_is_a_gymnasium_vector_env_with_same_step_autoreset()
         _, rewards, _, _, infos = stats.step(push)
         returns += rewards
     assert list(infos["episode"]["l"]) == [3, 3] and np.allclose(infos["episode"]["r"], returns) and returns[0] < 0
-    with pytest.raises(ValueError, match="3 seeds for 2 environments"):
-        vec.reset(seed=[1, 2, 3])
     vec.close()
     assert vec.closed and vec._batch is None
 
@@ -583,20 +597,27 @@ def test_the_stable_baselines3_adapter_speaks_its_vec_env_protocol():
 
     scene = cotransport.Scene.load(SCENES / "paper_experiment.ron")
     sb = Sb3VecEnv(CotransportVecEnv(scene, num_envs=2, max_steps=3, threads=1))
+    direct = CotransportVecEnv(scene, num_envs=2, max_steps=3, threads=1)
     assert sb.observation_space.shape == (4, 5) and sb.action_space.shape == (4, 2) and sb.num_envs == 2
     assert sb.seed(5) == [5, 6]
     obs = sb.reset()
+    want, _ = direct.reset(seed=5)
     rows = lambda seed: np.stack(list(CotransportParallelEnv(scene, max_steps=3).reset(seed=seed)[0].values()))
-    assert np.array_equal(obs[0], rows(5)) and np.array_equal(obs[1], rows(6))
+    assert np.array_equal(obs, want) and np.array_equal(obs[0], rows(5)) and np.array_equal(obs[1], rows(6))
+    actions = np.full((2, 4, 2), 0.001)
     for step in range(3):
         before = obs
-        obs, rewards, dones, infos = sb.step(np.zeros((2, 4, 2)))
-        assert rewards.dtype == np.float32 and rewards.shape == (2,) and len(infos) == 2
+        obs, rewards, dones, infos = sb.step(actions)
+        _, r, *_ = direct.step(actions)
+        assert rewards.dtype == np.float32 and np.array_equal(rewards, r.astype(np.float32)) and dones.dtype == bool
+        if step < 2:
+            assert not dones.any() and infos == [{"TimeLimit.truncated": False}] * 2, step
     assert dones.all() and all(i["TimeLimit.truncated"] for i in infos)
     assert all(i["terminal_observation"].shape == (4, 5) for i in infos)
     assert not np.array_equal(infos[0]["terminal_observation"], before[0])
     assert np.array_equal(obs[0], rows(7)) and np.array_equal(obs[1], rows(8))
-    assert sb.get_attr("num_agents") == [4, 4] and sb.env_is_wrapped(object) == [False, False]
+    assert sb.get_attr("num_agents") == [4, 4] and sb.has_attr("num_agents") and not sb.has_attr("nothing")
+    assert sb.env_is_wrapped(object) == [False, False] and len(sb.seed()) == 2
     with pytest.raises(RuntimeError, match="step_async"):
         sb.step_wait()
 

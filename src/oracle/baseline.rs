@@ -559,11 +559,8 @@ impl BareBatch {
     /// rapier step; each experiment recentred on its own load.
     pub fn step(&mut self) {
         let frame = TargetFrame::of(self.target.direction);
-        for &load in &self.loads {
-            let rb = &mut self.world.bodies[load];
-            let rotation = DVec2::from_angle(rb.rotation().angle() as f64);
-            let v = rb.linvel().as_dvec2();
-            let w = rb.angvel() as f64;
+        for e in 0..self.loads.len() {
+            let (rotation, v, w) = self.body(e);
             let (mut force, mut torque) = (DVec2::ZERO, 0.0);
             for (arm, &limit) in self.arms.iter().zip(&self.limits) {
                 let ra = rotation.rotate(*arm);
@@ -571,11 +568,36 @@ impl BareBatch {
                 force += u;
                 torque += ra.perp_dot(u);
             }
-            rb.reset_forces(false);
-            rb.reset_torques(false);
-            rb.add_force(force.as_vec2(), false);
-            rb.add_torque(torque as f32, false);
+            self.push(e, force, torque);
         }
+        self.integrate();
+    }
+
+    /// Experiment `e`'s body as its team senses it: its rotation (as a unit vector), the
+    /// velocity of its origin (m/s) and its angular velocity (rad/s).
+    pub fn body(&self, e: usize) -> (DVec2, DVec2, f64) {
+        let rb = &self.world.bodies[self.loads[e]];
+        (DVec2::from_angle(rb.rotation().angle() as f64), rb.linvel().as_dvec2(), rb.angvel() as f64)
+    }
+
+    /// The robots' attachment points relative to a body's origin, body frame (m), and their
+    /// force limits (N): every experiment's team is the scene's.
+    pub fn team(&self) -> (&[DVec2], &[f64]) {
+        (&self.arms, &self.limits)
+    }
+
+    /// Sets experiment `e`'s wrench for the next [`Self::integrate`]: the team's force (world,
+    /// N) and its torque about the body's origin (N m).
+    pub fn push(&mut self, e: usize, force: DVec2, torque: f64) {
+        let rb = &mut self.world.bodies[self.loads[e]];
+        rb.reset_forces(false);
+        rb.reset_torques(false);
+        rb.add_force(force.as_vec2(), false);
+        rb.add_torque(torque as f32, false);
+    }
+
+    /// One rapier step of every experiment, each then recentred on its own load.
+    pub fn integrate(&mut self) {
         let w = &mut self.world;
         w.pipeline.step(
             Vector::ZERO,
