@@ -358,6 +358,16 @@ def test_ctrl_c_stops_a_long_run_at_a_step_boundary_with_the_gil_released(tmp_pa
     import signal
     import threading
 
+    # Python's own Ctrl-C handler, whatever the launcher left (a shell that starts a job in
+    # the background without job control makes it ignore SIGINT, and then Python installs none).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        ctrl_c_stops_a_long_run(tmp_path, signal, threading)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def ctrl_c_stops_a_long_run(tmp_path, signal, threading):
     sim = cotransport.Simulation(cotransport.Scene.default())
     # The timer's thread runs only if run() releases the GIL; the interrupt is seen only if
     # run() looks for pending signals.
