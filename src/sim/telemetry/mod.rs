@@ -525,9 +525,6 @@ fn update_metrics(
     // One pass over the team: whether any robot is outside its layers, and the forces.
     let mut outside = false;
     let frame = TargetFrame::of(command.direction);
-    // The forces are summed in the robots' index order, whatever the layout of Bevy's tables:
-    // as they come when the tables hold them in that order (the usual case), else again,
-    // sorted.
     // (The forces are summed in the order Bevy's tables hold the robots, as the load's wrench
     // is: see `robot::point_mass::apply_point_mass_forces`.)
     let mut forces = TeamForces::default();
