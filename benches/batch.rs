@@ -1,5 +1,5 @@
 //! Many experiments on one thread (issue 26): env-steps per second against the number of
-//! experiments `E`, for three ways of stepping `E` copies of the paper's point-mass team:
+//! experiments `E`, for four ways of stepping `E` copies of the paper's point-mass team:
 //!
 //! - `apps`: today's way, one Bevy `App` (one schedule, one rapier pipeline) per experiment,
 //!   each stepped in turn: what `--trials`, sweeps, `compare` and the Python `Batch` do now;
@@ -171,9 +171,20 @@ impl Way {
     }
 }
 
-/// The prototype moves every experiment bit for bit as the bare pipeline does.
+/// The prototype moves every experiment bit for bit as the bare pipeline does, each first
+/// kicked its own way (so that a robot reading another experiment's body would show).
 fn check_prototype(scene: &Scene) {
     let (mut ecs, mut bare) = (OneWorld::new(scene, 8), BareBatch::new(scene, 8, BatchColliders::None));
+    {
+        let mut physics = ecs.world.resource_mut::<Physics>();
+        for e in 0..8 {
+            let (force, torque) = (DVec2::new(0.02 * e as f64, -0.01 * e as f64), 0.002 * e as f64);
+            physics.0.push(e, force, torque);
+            bare.push(e, force, torque);
+        }
+        physics.0.integrate();
+        bare.integrate();
+    }
     for _ in 0..2000 {
         ecs.step();
         bare.step();
@@ -188,6 +199,7 @@ fn check_prototype(scene: &Scene) {
             "experiment {e}: the prototype left the bare pipeline's path"
         );
     }
+    assert_ne!(bits(bare.load(1)), bits(bare.load(2)), "the kicks made them differ");
     assert!(bare.load(0).2.x > 0.05, "and the loads moved");
 }
 

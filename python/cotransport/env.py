@@ -218,15 +218,16 @@ class CotransportVecEnv(VectorEnv):
         else:
             base = int(seed) if seed is not None else default
             seeds = [base + k for k in range(self.num_envs)]
-            if VectorEnv is not object and seed is not None:
-                super().reset(seed=int(seed))
-        self.closed = False
         if mask is not None:
             mask = np.asarray(mask, dtype=bool)
             if mask.shape != (self.num_envs,):
                 raise ValueError(f"reset: reset_mask has shape {mask.shape}, expected ({self.num_envs},)")
             if self._batch is None:
                 raise RuntimeError("reset: a reset_mask needs a reset() of every environment first")
+        if VectorEnv is not object and isinstance(seed, (int, np.integer)):
+            super().reset(seed=int(seed))
+        self.closed = False
+        if mask is not None:
             chosen = np.flatnonzero(mask)
             self._seeds[chosen] = np.array(seeds, dtype=np.uint64)[chosen]
             self._batch.reset(chosen.tolist(), [int(s) for s in self._seeds[chosen]])
@@ -281,10 +282,11 @@ class Sb3VecEnv:
     Its spaces are the single environment's (``(N, 5)`` observations, ``(N, 2)`` actions).
     ``reset()`` returns the observations only; ``step_async(actions)`` then ``step_wait()``
     return ``obs, rewards, dones, infos`` with ``infos`` a list of one dict per environment;
-    an environment that ended has ``infos[e]["terminal_observation"]`` (its last observation,
-    the returned one being its next episode's first) and ``infos[e]["TimeLimit.truncated"]``
-    (True when it ran out of steps rather than failed), as SB3's own ``DummyVecEnv`` gives
-    them. ``seed(s)`` sets the seeds of the next ``reset()`` (environment ``e``: ``s + e``).
+    every ``infos[e]`` has ``"TimeLimit.truncated"`` (True when its step ran out of steps
+    rather than failed), and one that ended also ``"terminal_observation"`` (its last
+    observation, the returned one being its next episode's first), as SB3's own
+    ``DummyVecEnv`` gives them. ``seed(s)`` sets the seeds of the next ``reset()``
+    (environment ``e``: ``s + e``; no ``s``: a random one, as SB3 draws).
     """
 
     def __init__(self, vec: CotransportVecEnv):
@@ -331,7 +333,8 @@ class Sb3VecEnv:
         return [seed + e for e in range(self.num_envs)]
 
     def set_options(self, options=None):
-        if options:
+        given = options if isinstance(options, (list, tuple)) else [options]
+        if any(given):
             raise ValueError("a CotransportVecEnv's environments take no reset options")
 
     def has_attr(self, attr_name):
@@ -370,5 +373,6 @@ def to_sb3(vec: CotransportVecEnv):
         def __init__(self, vec):
             Sb3VecEnv.__init__(self, vec)
             _Sb3VecEnv.__init__(self, vec.num_envs, vec.single_observation_space, vec.single_action_space)
+            self.metadata = vec.metadata  # (SB3's own init sets its default)
 
     return CotransportSb3VecEnv(vec)

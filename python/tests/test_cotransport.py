@@ -370,11 +370,15 @@ def test_ctrl_c_stops_a_long_run_at_a_step_boundary_with_the_gil_released(tmp_pa
 def ctrl_c_stops_a_long_run(tmp_path, signal, threading):
     sim = cotransport.Simulation(cotransport.Scene.default())
     # The timer's thread runs only if run() releases the GIL; the interrupt is seen only if
-    # run() looks for pending signals.
+    # run() looks for pending signals. (A run that ends first cancels its timer: no SIGINT
+    # after the test.)
     timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        sim.run(3_000_000)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            sim.run(3_000_000)
+    finally:
+        timer.cancel()
     timer.join()
     assert 0 < sim.steps < 3_000_000
     summary = sim.summary()
@@ -385,8 +389,11 @@ def ctrl_c_stops_a_long_run(tmp_path, signal, threading):
     law = cotransport.Simulation(cotransport.Scene.default(), controller=cotransport.sliding_mode(), out=out)
     timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        law.run(3_000_000)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            law.run(3_000_000)
+    finally:
+        timer.cancel()
     timer.join()
     assert 0 < law.steps < 3_000_000
     final = law.finish()
@@ -600,6 +607,13 @@ def test_the_vectorized_env_is_a_gymnasium_vector_env_with_same_step_autoreset()
     assert list(infos["episode"]["l"]) == [3, 3] and np.allclose(infos["episode"]["r"], returns) and returns[0] < 0
     vec.close()
     assert vec.closed and vec._batch is None
+    # An int seed seeds the vector env's own generator too; a reset reopens a closed one.
+    obs, _ = vec.reset(seed=3)
+    assert vec.np_random_seed == 3 and not vec.closed and np.array_equal(obs[1], rows(4))
+    # A None among the seeds is the scene's own seed plus the index.
+    obs, _ = vec.reset(seed=[None, 30])
+    seed = scene.get("sim.seed")
+    assert np.array_equal(obs[0], rows(seed)) and np.array_equal(obs[1], rows(30))
 
 
 def test_the_stable_baselines3_adapter_speaks_its_vec_env_protocol():
@@ -627,7 +641,11 @@ def test_the_stable_baselines3_adapter_speaks_its_vec_env_protocol():
     assert not np.array_equal(infos[0]["terminal_observation"], before[0])
     assert np.array_equal(obs[0], rows(7)) and np.array_equal(obs[1], rows(8))
     assert sb.get_attr("num_agents") == [4, 4] and sb.has_attr("num_agents") and not sb.has_attr("nothing")
-    assert sb.env_is_wrapped(object) == [False, False] and len(sb.seed()) == 2
+    drawn = sb.seed()
+    assert sb.env_is_wrapped(object) == [False, False] and drawn[1] == drawn[0] + 1 and isinstance(drawn[0], int)
+    sb.set_options([{}, {}])
+    with pytest.raises(ValueError, match="take no reset options"):
+        sb.set_options({"x": 1})
     with pytest.raises(RuntimeError, match="step_async"):
         sb.step_wait()
 
