@@ -37,6 +37,10 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+#[path = "common/fit.rs"]
+mod fit;
+use fit::line;
+
 fn paper() -> Scene {
     Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join("paper_point_mass.ron")).unwrap()
 }
@@ -266,16 +270,6 @@ static ALLOCATOR: Counting = Counting;
 /// Bytes live on the heap.
 fn live() -> f64 {
     LIVE.load(std::sync::atomic::Ordering::Relaxed) as f64
-}
-
-/// Least squares `y = a + b x`.
-fn line(points: &[(f64, f64)]) -> (f64, f64) {
-    let n = points.len() as f64;
-    let (mx, my) = (points.iter().map(|p| p.0).sum::<f64>() / n, points.iter().map(|p| p.1).sum::<f64>() / n);
-    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let sxx: f64 = points.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
-    let b = sxy / sxx;
-    (my - b * mx, b)
 }
 
 fn report() {

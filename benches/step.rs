@@ -23,6 +23,9 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+#[path = "common/fit.rs"]
+mod fit;
+
 fn scene_file(name: &str) -> Scene {
     Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap()
 }
@@ -158,13 +161,8 @@ fn report() {
         );
     }
     // Least-squares slope of ln t against ln N.
-    let slope = |pick: fn(&(f64, f64, f64)) -> f64| {
-        let k = fit.len() as f64;
-        let (mx, my) = (fit.iter().map(|p| p.0).sum::<f64>() / k, fit.iter().map(pick).sum::<f64>() / k);
-        let sxy: f64 = fit.iter().map(|p| (p.0 - mx) * (pick(p) - my)).sum();
-        let sxx: f64 = fit.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
-        sxy / sxx
-    };
+    let slope =
+        |pick: fn(&(f64, f64, f64)) -> f64| fit::line(&fit.iter().map(|p| (p.0, pick(p))).collect::<Vec<_>>()).1;
     println!(
         "\ncost exponent b of t = a N^b, point-mass teams of 100 to 10,000 robots: app {:.3}, bare {:.3}",
         slope(|p| p.1),

@@ -500,6 +500,11 @@ def test_the_team_reward_uses_the_applied_internal_force():
     assert r_apart["robot_0"] < r_together["robot_0"] - 0.39
 
 
+def first_rows(scene, seed):
+    """The team's first observation rows, ``(N, 5)``, from a ``ParallelEnv`` reset with ``seed``."""
+    return np.stack(list(CotransportParallelEnv(scene, max_steps=3).reset(seed=seed)[0].values()))
+
+
 def test_the_vectorized_env_steps_like_separate_envs_and_resets_what_ends():
     from cotransport.env import CotransportVecEnv
 
@@ -585,7 +590,7 @@ def test_the_vectorized_env_is_a_gymnasium_vector_env_with_same_step_autoreset()
     assert all(np.array_equal(infos["final_obs"][e].reshape(-1), sync_infos["final_obs"][e]) for e in range(2))
     assert infos["final_info"] == sync_infos["final_info"] and infos["_final_info"].all()
     # Then each starts its next episode with its seed plus E (Gymnasium's reset draws none).
-    rows = lambda seed: np.stack(list(CotransportParallelEnv(scene, max_steps=3).reset(seed=seed)[0].values()))
+    rows = lambda seed: first_rows(scene, seed)
     assert np.array_equal(obs[0], rows(6)) and np.array_equal(obs[1], rows(11))
     # A reset of one environment only: the other goes on.
     before = obs[1].copy()
@@ -626,7 +631,7 @@ def test_the_stable_baselines3_adapter_speaks_its_vec_env_protocol():
     assert sb.seed(5) == [5, 6]
     obs = sb.reset()
     want, _ = direct.reset(seed=5)
-    rows = lambda seed: np.stack(list(CotransportParallelEnv(scene, max_steps=3).reset(seed=seed)[0].values()))
+    rows = lambda seed: first_rows(scene, seed)
     assert np.array_equal(obs, want) and np.array_equal(obs[0], rows(5)) and np.array_equal(obs[1], rows(6))
     actions = np.full((2, 4, 2), 0.001)
     for step in range(3):
@@ -672,7 +677,7 @@ def test_the_vectorized_env_seeds_environment_e_with_seed_plus_e_and_restarts_wi
     scene = cotransport.Scene.load(SCENES / "paper_experiment.ron")
     vec = CotransportVecEnv(scene, num_envs=2, max_steps=3, threads=1)
     obs, _ = vec.reset(seed=5)
-    rows = lambda seed: np.stack(list(CotransportParallelEnv(scene, max_steps=3).reset(seed=seed)[0].values()))
+    rows = lambda seed: first_rows(scene, seed)
     assert np.array_equal(obs[0], rows(5)) and np.array_equal(obs[1], rows(6))
     assert not np.array_equal(obs[0][:, :3], obs[1][:, :3])
     for _ in range(3):

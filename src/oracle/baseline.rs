@@ -78,9 +78,8 @@ impl RapierWorld {
         }
     }
 
-    /// One rapier step with no gravity, then every body translated so that `load` is back at
-    /// the origin (the app's floating origin); returns the shift, m.
-    fn step_recentred(&mut self, load: RigidBodyHandle) -> DVec2 {
+    /// One rapier step with no gravity.
+    fn step(&mut self) {
         self.pipeline.step(
             Vector::ZERO,
             &self.params,
@@ -95,6 +94,12 @@ impl RapierWorld {
             &(),
             &(),
         );
+    }
+
+    /// [`Self::step`], then every body translated so that `load` is back at the origin (the
+    /// app's floating origin); returns the shift, m.
+    fn step_recentred(&mut self, load: RigidBodyHandle) -> DVec2 {
+        self.step();
         let shift = self.bodies[load].translation();
         for (_, body) in self.bodies.iter_mut() {
             let t = body.translation();
@@ -102,6 +107,35 @@ impl RapierWorld {
         }
         shift.as_dvec2()
     }
+}
+
+/// The wrench a compound body's point-mass team pushes it with: each robot's sliding-mode
+/// force for the velocity at its point (`v + w r_i^perp`, with `r_i` its arm rotated by
+/// `rotation`), summed in index order, and their torque about the body's origin (N, N m).
+fn team_wrench(
+    (rotation, v, w): (DVec2, DVec2, f64),
+    arms: &[DVec2],
+    limits: &[f64],
+    target: &TransportTarget,
+    gains: &SlidingModeGains,
+) -> (DVec2, f64) {
+    let frame = TargetFrame::of(target.direction);
+    let (mut force, mut torque) = (DVec2::ZERO, 0.0);
+    for (arm, &limit) in arms.iter().zip(limits) {
+        let ra = rotation.rotate(*arm);
+        let u = sliding_mode_force_in(v + w * ra.perp(), target, &frame, gains, limit).force;
+        force += u;
+        torque += ra.perp_dot(u);
+    }
+    (force, torque)
+}
+
+/// Sets a body's force and torque for the next step (world frame, N and N m).
+fn set_wrench(rb: &mut RigidBody, force: DVec2, torque: f64) {
+    rb.reset_forces(false);
+    rb.reset_torques(false);
+    rb.add_force(force.as_vec2(), false);
+    rb.add_torque(torque as f32, false);
 }
 
 /// A rapier world of one scene.
@@ -246,21 +280,9 @@ impl BareLoop {
         let target = self.target;
         if self.robot_bodies.is_empty() {
             let rb = &mut self.world.bodies[self.load];
-            let rotation = DVec2::from_angle(rb.rotation().angle() as f64);
-            let v = rb.linvel().as_dvec2();
-            let w = rb.angvel() as f64;
-            let (mut force, mut torque) = (DVec2::ZERO, 0.0);
-            let frame = TargetFrame::of(target.direction);
-            for (arm, &limit) in self.arms.iter().zip(&self.limits) {
-                let ra = rotation.rotate(*arm);
-                let u = sliding_mode_force_in(v + w * ra.perp(), &target, &frame, &gains, limit).force;
-                force += u;
-                torque += ra.perp_dot(u);
-            }
-            rb.reset_forces(false);
-            rb.reset_torques(false);
-            rb.add_force(force.as_vec2(), false);
-            rb.add_torque(torque as f32, false);
+            let body = (DVec2::from_angle(rb.rotation().angle() as f64), rb.linvel().as_dvec2(), rb.angvel() as f64);
+            let (force, torque) = team_wrench(body, &self.arms, &self.limits, &target, &gains);
+            set_wrench(rb, force, torque);
         } else {
             for (handle, &limit) in self.robot_bodies.iter().zip(&self.limits) {
                 let rb = &mut self.world.bodies[*handle];
@@ -452,10 +474,7 @@ impl BareDiffDrive {
             let c = robot.base.contact(yaw, body, robot.wheels, tau, robot.lateral_drift, self.dt);
             robot.wheels = c.wheels;
             robot.lateral_drift = c.lateral_drift;
-            rb.reset_forces(false);
-            rb.reset_torques(false);
-            rb.add_force(c.force.as_vec2(), false);
-            rb.add_torque(c.torque as f32, false);
+            set_wrench(rb, c.force, c.torque);
         }
         self.origin += self.world.step_recentred(self.load);
     }
@@ -558,16 +577,8 @@ impl BareBatch {
     /// One step of every experiment: each team senses, controls and pushes its own load; one
     /// rapier step; each experiment recentred on its own load.
     pub fn step(&mut self) {
-        let frame = TargetFrame::of(self.target.direction);
         for e in 0..self.loads.len() {
-            let (rotation, v, w) = self.body(e);
-            let (mut force, mut torque) = (DVec2::ZERO, 0.0);
-            for (arm, &limit) in self.arms.iter().zip(&self.limits) {
-                let ra = rotation.rotate(*arm);
-                let u = sliding_mode_force_in(v + w * ra.perp(), &self.target, &frame, &self.gains, limit).force;
-                force += u;
-                torque += ra.perp_dot(u);
-            }
+            let (force, torque) = team_wrench(self.body(e), &self.arms, &self.limits, &self.target, &self.gains);
             self.push(e, force, torque);
         }
         self.integrate();
@@ -589,32 +600,14 @@ impl BareBatch {
     /// Sets experiment `e`'s wrench for the next [`Self::integrate`]: the team's force (world,
     /// N) and its torque about the body's origin (N m).
     pub fn push(&mut self, e: usize, force: DVec2, torque: f64) {
-        let rb = &mut self.world.bodies[self.loads[e]];
-        rb.reset_forces(false);
-        rb.reset_torques(false);
-        rb.add_force(force.as_vec2(), false);
-        rb.add_torque(torque as f32, false);
+        set_wrench(&mut self.world.bodies[self.loads[e]], force, torque);
     }
 
     /// One rapier step of every experiment, each then recentred on its own load.
     pub fn integrate(&mut self) {
-        let w = &mut self.world;
-        w.pipeline.step(
-            Vector::ZERO,
-            &w.params,
-            &mut w.islands,
-            &mut w.broad_phase,
-            &mut w.narrow_phase,
-            &mut w.bodies,
-            &mut w.colliders,
-            &mut w.impulse_joints,
-            &mut w.multibody_joints,
-            &mut w.ccd,
-            &(),
-            &(),
-        );
+        self.world.step();
         for (&load, origin) in self.loads.iter().zip(&mut self.origins) {
-            let body = &mut w.bodies[load];
+            let body = &mut self.world.bodies[load];
             let shift = body.translation();
             body.set_translation(Vector::ZERO, false);
             *origin += shift.as_dvec2();
