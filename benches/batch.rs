@@ -150,17 +150,25 @@ enum Way {
     BareLoops(Vec<BareLoop>),
     OnePipeline(Box<BareBatch>),
     EcsOneWorld(Box<OneWorld>),
+    Batch(Box<cotransport::run::batch::Batch>),
 }
 
 impl Way {
-    const NAMES: [&'static str; 4] = ["apps", "bare_loops", "one_pipeline", "ecs_one_world"];
+    const NAMES: [&'static str; 5] = ["apps", "bare_loops", "one_pipeline", "ecs_one_world", "batch"];
 
     fn build(k: usize, scene: &Scene, e: usize) -> Way {
         match k {
             0 => Way::Apps((0..e).map(|_| Simulation::new(scene)).collect()),
             1 => Way::BareLoops((0..e).map(|_| BareLoop::new(scene, AttachmentMethod::Compound)).collect()),
             2 => Way::OnePipeline(Box::new(BareBatch::new(scene, e, BatchColliders::None))),
-            _ => Way::EcsOneWorld(Box::new(OneWorld::new(scene, e))),
+            3 => Way::EcsOneWorld(Box::new(OneWorld::new(scene, e))),
+            _ => {
+                let mut batch = cotransport::run::batch::Batch::new(scene);
+                for _ in 0..e {
+                    batch.add(scene, None);
+                }
+                Way::Batch(Box::new(batch))
+            }
         }
     }
 
@@ -171,6 +179,7 @@ impl Way {
             Way::BareLoops(loops) => loops.iter_mut().for_each(|l| black_box(l).step()),
             Way::OnePipeline(batch) => black_box(batch).step(),
             Way::EcsOneWorld(world) => black_box(world).step(),
+            Way::Batch(batch) => black_box(batch).step().unwrap(),
         }
     }
 }

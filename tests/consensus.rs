@@ -227,9 +227,10 @@ fn a_robots_consensus_reads_only_its_own_parts_and_the_medium_alone_carries_data
     let mut sim = Simulation::new(&scene);
     sim.run(250).unwrap();
     let world = sim.app.world_mut();
-    let clock = world.component_id::<cotransport::sim::schedule::SimClock>().unwrap();
+    let clocks = cotransport::sim::control::access::the_clock(world).unwrap();
+    let (clock, link) = (clocks[0], clocks[1]);
     let command = world.component_id::<cotransport::sim::control::BroadcastCommand>().unwrap();
-    assert_eq!(check_decentralized(world, consensus_update, &[clock]), Ok(()));
+    assert_eq!(check_decentralized(world, consensus_update, &clocks), Ok(()));
     // Exactly: its bearing sensor, gains and radio period read; its inbox, estimate and
     // transmitter written (the inbox emptied); the clock.
     use cotransport::sim::radio::{ConsensusGains, Inbox, RadioPeriod, RadioTx};
@@ -240,6 +241,7 @@ fn a_robots_consensus_reads_only_its_own_parts_and_the_medium_alone_carries_data
         id(world, world.component_id::<ConsensusGains>()),
         id(world, world.component_id::<RadioPeriod>()),
         clock,
+        link,
     ];
     let writes = [
         id(world, world.component_id::<Inbox>()),
@@ -252,9 +254,9 @@ fn a_robots_consensus_reads_only_its_own_parts_and_the_medium_alone_carries_data
     assert_eq!(check_decentralized(world, own_bearing, &[]), Ok(()));
     // The bearing sensor reads the true direction (the environment's), as any sensor reads
     // the world.
-    assert_eq!(check_decentralized(world, sense_bearing, &[clock, command]), Ok(()));
+    assert_eq!(check_decentralized(world, sense_bearing, &[clock, link, command]), Ok(()));
     // The medium is the one system that is not a robot's own: it touches the radio entity.
-    assert!(check_decentralized(world, radio_medium, &[clock]).is_err());
+    assert!(check_decentralized(world, radio_medium, &clocks).is_err());
     // Change robot 3's measurement and estimate: robot 0's update, with its inbox as it is,
     // does not change; only what the medium carries (its inbox) could change it.
     use bevy::ecs::system::RunSystemOnce;

@@ -10,7 +10,6 @@ use cotransport::sim::control::access::check_decentralized;
 use cotransport::sim::control::{ControllerSpec, LawState};
 use cotransport::sim::events::{EventSpec, TimedEvent};
 use cotransport::sim::robot::Robot;
-use cotransport::sim::schedule::SimClock;
 
 fn with(scene: &Scene, controller: ControllerSpec) -> Scene {
     let mut s = scene.clone();
@@ -281,7 +280,7 @@ fn every_registered_laws_systems_pass_the_librarys_decentralization_check() {
     let point = common::scene("compare_drag.ron");
     let pheeno = common::scene("paper_pheeno.ron");
     let with_roles = common::scene("intent_followers.ron");
-    let clock = |w: &mut World| vec![w.component_id::<SimClock>().unwrap()];
+    let clock = |w: &mut World| cotransport::sim::control::access::the_clock(w).unwrap();
     // The clock (the sample period, the step) is the one input a law may share: the rule of
     // `tests/decentralization.rs` too; without it among the shared the PI law fails (below).
     for key in KEYS {

@@ -234,12 +234,15 @@ fn perturbing_every_other_robot_leaves_an_intent_followers_command_unchanged() {
 fn shared_access(world: &mut World, mut system: bevy::ecs::system::BoxedSystem) -> Vec<String> {
     let (touched, written) = cotransport::sim::control::access::access_of(world, &mut *system);
     let robot = world.component_id::<Robot>().expect("registered");
-    let clock = world.component_id::<cotransport::sim::schedule::SimClock>().expect("registered");
+    // The experiment's clock, and the robot's link to its experiment that finds it: read, never
+    // written.
+    let clock = cotransport::sim::control::access::the_clock(world).expect("registered");
     let mut shared = Vec::new();
     for id in touched {
         let elsewhere = world.archetypes().iter().any(|a| !a.is_empty() && a.contains(id) && !a.contains(robot));
         let on_robots = world.archetypes().iter().any(|a| !a.is_empty() && a.contains(id) && a.contains(robot));
-        if (id != clock && (elsewhere || !on_robots)) || (id == clock && written.contains(&id)) {
+        let is_clock = clock.contains(&id);
+        if (!is_clock && (elsewhere || !on_robots)) || (is_clock && written.contains(&id)) {
             shared.push(world.components().get_info(id).map_or(format!("{id:?}"), |c| c.name().to_string()));
         }
     }

@@ -97,8 +97,10 @@ fn heading_speed_controller_reads_only_its_robots_own_components() {
         id(world.component_id::<WheelTorques>()),
         id(world.component_id::<SlidingVariables>()),
         id(world.component_id::<MotorServo>()),
-        // The step length: the controller's own sample period, nobody's state.
+        // The step length: the controller's own sample period, nobody's state; and the link
+        // to the robot's experiment that finds its clock.
         id(world.component_id::<SimClock>()),
+        id(world.component_id::<cotransport::sim::experiment::InExperiment>()),
     ]
     .into_iter()
     .collect();

@@ -72,8 +72,12 @@ fn a_panic_is_one_line_exit_1_and_no_result() {
         assert_eq!(stderr.lines().count(), 1, "one line, no backtrace: {stderr:?}");
         let scene = if trials { "paper_experiment" } else { "paper_point_mass" };
         assert!(
-            stderr.starts_with("internal error: injected panic at step 200 at src/run/app.rs:")
-                && stderr.trim_end().ends_with(&format!("(scene {scene}, step 200)")),
+            // (A single run's panic is raised in `app.rs`, the trials' in the batch's world.)
+            stderr.starts_with(if trials {
+                "internal error: injected panic at step 200 at src/run/batch.rs:"
+            } else {
+                "internal error: injected panic at step 200 at src/run/app.rs:"
+            }) && stderr.trim_end().ends_with(&format!("(scene {scene}, step 200)")),
             "{stderr}"
         );
         assert!(files(&dir).is_empty(), "no result files: {:?}", files(&dir));
@@ -161,21 +165,27 @@ fn interrupted_trials_keep_the_finished_ones_and_say_which_were_cut() {
     let dir = common::temp_dir("trials-int");
     let d = dir.display().to_string();
     let scene = scene_path("paper_experiment.ron");
-    // 6 trials of 2,000 s on one thread: the first takes a while; stop during it.
+    // 6 trials of 2,000 s on one thread: they run side by side in one world (a batch), so a
+    // stop during them cuts all six, each with its files.
     let child = spawn(&["--scene", &scene, "--trials", "6", "--threads", "1", "--steps", "2000000", "--out", &d]);
     let first = dir.join("trial_000").join(".load.csv.partial");
     let ready = || std::fs::metadata(&first).map(|m| m.len() > 10_000).unwrap_or(false);
     let (code, stderr) = interrupt_when(child, ready, "INT");
     assert_eq!(code, 130, "{stderr}");
-    assert!(stderr.contains("interrupted by SIGINT: 0 of 6 trials complete, cut [0], not begun 5"), "{stderr}");
+    assert!(
+        stderr.contains("interrupted by SIGINT: 0 of 6 trials complete, cut [0, 1, 2, 3, 4, 5], not begun 0"),
+        "{stderr}"
+    );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "interrupted");
-    assert_eq!(summary["cut"], serde_json::json!([0]));
-    assert_eq!(summary["not_run"], serde_json::json!([1, 2, 3, 4, 5]));
-    let trial: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("trial_000").join("summary.json")).unwrap()).unwrap();
-    assert_eq!(trial["status"], "interrupted");
+    assert_eq!(summary["cut"], serde_json::json!([0, 1, 2, 3, 4, 5]));
+    assert_eq!(summary["not_run"], serde_json::json!([]));
+    for k in 0..6 {
+        let path = dir.join(format!("trial_{k:03}")).join("summary.json");
+        let trial: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        assert_eq!(trial["status"], "interrupted");
+    }
     no_partials(&dir);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,17 +1,21 @@
 //! Many simulations stepped in one call, on Rust threads: `cotransport._core.Batch`, under
 //! `cotransport.env.CotransportVecEnv`. Each worker thread builds and owns its share of the
-//! simulations (a Bevy `App` does not move between threads), all of them driven from outside
+//! simulations as the experiments of one world (`cotransport::run::batch`: every system runs
+//! once a step over all of them; a Bevy world does not move between threads), all of them
+//! driven from outside
 //! (`controller="external"`): one call hands every worker its robots' commands, each finishes
 //! its simulations' steps and senses the next, and the replies come back as `(E, N, ...)`
 //! arrays. The GIL is released while the workers run.
 
-use crate::law::{Measured, PythonLaw, by_index, row};
+use crate::law::{Measured, PythonLaw, row};
 use crate::scene::Scene;
 use bevy::prelude::*;
-use cotransport::run::app::Simulation as RustSimulation;
+use cotransport::run::batch::{Batch as RustBatch, Outcome};
 use cotransport::scene::Scene as RustScene;
-use cotransport::sim::physics::{Load, LoadState};
+use cotransport::sim::control::BroadcastCommand;
+use cotransport::sim::experiment::TeamMembers;
 use cotransport::sim::schedule::SimClock;
+use cotransport::sim::telemetry::Recorder;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray3};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -50,84 +54,156 @@ struct Worker {
     count: usize,
 }
 
-/// A simulation made to be driven from outside.
-fn external(scene: &RustScene) -> Result<RustSimulation, String> {
-    let mut scene = scene.clone();
-    crate::law::use_python_law(&mut scene);
-    let mut sim = RustSimulation::try_new(&scene).map_err(|e| e.to_string())?;
-    PythonLaw::install(&mut sim, None);
-    Ok(sim)
+/// A worker's share of the simulations: one world ([`RustBatch`], one experiment a simulation)
+/// driven from outside (the Python law without a callable: the commands `act` gives).
+struct Share {
+    batch: RustBatch,
+    envs: Vec<Env>,
+    /// The robots' rows, its query made once (a query made anew costs more than a paper
+    /// team's step).
+    robots: QueryState<Measured<'static>>,
 }
 
-/// A simulation of the batch, with its queries made once (a query made anew costs more than
-/// a paper team's step).
+/// One simulation of a worker's share.
 struct Env {
-    sim: RustSimulation,
-    robots: QueryState<Measured<'static>>,
-    load: QueryState<&'static LoadState, With<Load>>,
-    /// Robots in index order.
-    order: Vec<Entity>,
     /// Its failure, if it failed (it stays so until reset).
     failed: Option<String>,
 }
 
-impl Env {
-    fn new(scene: &RustScene) -> Result<Env, String> {
-        let mut sim = external(scene)?;
-        let world = sim.app.world_mut();
-        let order = by_index(
-            world.query::<(Entity, &cotransport::sim::robot::Robot)>().iter(world).map(|(e, r)| (r.index, e)).collect(),
-        );
-        let robots = world.query::<Measured>();
-        let load = world.query_filtered::<&LoadState, With<Load>>();
-        Ok(Env { sim, robots, load, order, failed: None })
+/// `scene` driven from outside.
+fn external(scene: &RustScene) -> RustScene {
+    let mut scene = scene.clone();
+    crate::law::use_python_law(&mut scene);
+    scene
+}
+
+/// A panic while building (a bug) as an error, as `Simulation::try_new` reports it.
+fn caught<T>(scene: &RustScene, f: impl FnOnce() -> T) -> Result<T, String> {
+    cotransport::lifecycle::set_context(&scene.name);
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|payload| {
+        let reason = cotransport::lifecycle::take_panic_message()
+            .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into());
+        format!("internal error: {reason} (scene {}, step 0)", scene.name)
+    })
+}
+
+impl Share {
+    /// The world of `scenes` (one shape: the batch checks it), each experiment given its law.
+    fn new(scenes: &[RustScene]) -> Result<Share, String> {
+        let scenes: Vec<RustScene> = scenes.iter().map(external).collect();
+        let first = scenes.first().ok_or("a worker with no simulation")?;
+        let mut batch = caught(first, || RustBatch::new(first))?;
+        for scene in &scenes {
+            if !batch.fits(scene) {
+                return Err(format!(
+                    "scene {} cannot share a world with scene {} (another step, kind, law, events, supervisor or bearings)",
+                    scene.name, first.name
+                ));
+            }
+            let k = caught(scene, || batch.add(scene, None))?;
+            let experiment = batch.experiment(k);
+            PythonLaw::install_in(batch.world_mut(), experiment, None);
+        }
+        let envs = scenes.iter().map(|_| Env { failed: None }).collect();
+        let robots = batch.world_mut().query::<Measured>();
+        Ok(Share { batch, envs, robots })
     }
 
-    /// Finishes the step begun with `commands` (unless failed), senses the next, reports.
-    fn act(&mut self, commands: Vec<[f64; 2]>) -> Report {
-        if self.failed.is_none() {
-            self.sim.experiment_state_mut::<PythonLaw>().pending = Some(commands);
-            self.failed = self.sim.act().err().map(|e| e.to_string());
+    /// Puts a new simulation of `scene` in slot `k` (a reset, the world kept).
+    fn replace(&mut self, k: usize, scene: &RustScene) -> Result<(), String> {
+        let scene = external(scene);
+        caught(&scene, || self.batch.replace(k, &scene, None))?;
+        let experiment = self.batch.experiment(k);
+        PythonLaw::install_in(self.batch.world_mut(), experiment, None);
+        self.envs[k].failed = None;
+        Ok(())
+    }
+
+    /// Finishes the step begun with `commands` (one `Vec` per simulation; the failed ones'
+    /// unused), senses the next, reports.
+    fn act(&mut self, commands: Vec<Vec<[f64; 2]>>) -> Vec<Report> {
+        for (k, c) in commands.into_iter().enumerate() {
+            if self.envs[k].failed.is_none() {
+                let experiment = self.batch.experiment(k);
+                if let Some(mut law) = self.batch.world_mut().get_mut::<PythonLaw>(experiment) {
+                    law.pending = Some(c);
+                }
+            }
         }
+        let stepped = self.batch.act().map_err(|e| e.to_string());
+        self.note_failures(stepped.err());
         self.report()
     }
 
-    /// Reports the state the last step ended in, then senses the next step (unless failed)
-    /// and adds its rows.
-    fn report(&mut self) -> Report {
-        let world = self.sim.app.world();
-        let clock = *self.sim.experiment_state::<SimClock>();
-        let s = *self.load.single(world).expect("one load");
-        let c = self.sim.experiment_state::<cotransport::sim::control::BroadcastCommand>().0;
-        let mut report = Report {
+    /// Marks the simulations a step stopped (or all of them, after a panic).
+    fn note_failures(&mut self, panic: Option<String>) {
+        for (k, env) in self.envs.iter_mut().enumerate() {
+            if env.failed.is_none()
+                && let Outcome::Failed(e) = self.batch.outcome(k)
+            {
+                env.failed = Some(panic.clone().unwrap_or_else(|| e.to_string()));
+            }
+        }
+    }
+
+    /// Reports the state the last step ended in, then senses the next step of the running
+    /// simulations and adds their rows.
+    fn report(&mut self) -> Vec<Report> {
+        let mut reports: Vec<Report> = (0..self.envs.len()).map(|k| self.ended(k)).collect();
+        let sensed = self.batch.sense().map_err(|e| e.to_string());
+        self.note_failures(sensed.err());
+        let robots = &mut self.robots;
+        robots.update_archetypes(self.batch.world());
+        let world = self.batch.world();
+        for (k, report) in reports.iter_mut().enumerate() {
+            let experiment = self.batch.experiment(k);
+            if self.envs[k].failed.is_none()
+                && let Some(team) = world.get::<TeamMembers>(experiment)
+            {
+                report.rows =
+                    team.0.iter().map(|&e| robots.get_manual(world, e).map(row).unwrap_or([f64::NAN; 5])).collect();
+            }
+            report.error = self.envs[k].failed.clone();
+        }
+        reports
+    }
+
+    /// What simulation `k` reports of the step that ended: its load, internal force, command
+    /// and steps (as its failure froze them, if it failed).
+    fn ended(&self, k: usize) -> Report {
+        let world = self.batch.world();
+        let experiment = self.batch.experiment(k);
+        let (clock, load, internal_n, command) = match self.batch.frozen(k) {
+            Some(f) => (f.clock, f.load, f.internal_n, f.command),
+            None => (
+                *world.get::<SimClock>(experiment).expect("a running experiment's clock"),
+                self.batch.load_state(k).expect("a running experiment's load"),
+                world.get::<Recorder>(experiment).map_or(0.0, |r| r.metrics.last_internal_n),
+                world.get::<BroadcastCommand>(experiment).expect("its command").0,
+            ),
+        };
+        Report {
             rows: Vec::new(),
-            load: crate::simulation::load_row(clock.time(), &s),
-            internal_n: self.sim.experiment_state::<cotransport::sim::telemetry::Recorder>().metrics.last_internal_n,
-            command: [c.speed, c.direction],
+            load: crate::simulation::load_row(clock.time(), &load),
+            internal_n,
+            command: [command.speed, command.direction],
             steps: clock.step,
             error: None,
-        };
-        if self.failed.is_none() {
-            self.failed = self.sim.sense().err().map(|e| e.to_string());
         }
-        let world = self.sim.app.world();
-        let robots = &mut self.robots;
-        report.rows = self.order.iter().map(|&e| robots.get(world, e).map(row).unwrap_or([f64::NAN; 5])).collect();
-        report.error = self.failed.clone();
-        report
     }
 }
 
-/// A worker's loop: builds its simulations and says whether it could (an empty report, or
-/// the error), then answers jobs until the batch is dropped.
+/// A worker's loop: builds its share of the simulations (one world) and says whether it
+/// could (an empty report, or the error), then answers jobs until the batch is dropped.
 fn work(scenes: Vec<RustScene>, jobs: Receiver<Job>, replies: Sender<Result<Vec<Report>, String>>) {
-    let built: Result<Vec<Env>, String> = scenes.iter().map(Env::new).collect();
-    let mut envs = match built {
-        Ok(envs) => {
+    let mut share = match Share::new(&scenes) {
+        Ok(share) => {
             if replies.send(Ok(Vec::new())).is_err() {
                 return;
             }
-            envs
+            share
         }
         Err(e) => {
             let _ = replies.send(Err(e));
@@ -136,17 +212,16 @@ fn work(scenes: Vec<RustScene>, jobs: Receiver<Job>, replies: Sender<Result<Vec<
     };
     while let Ok(job) = jobs.recv() {
         let reply = match job {
-            Job::Sense => Ok(envs.iter_mut().map(Env::report).collect()),
-            Job::Act(commands) => Ok(envs.iter_mut().zip(commands).map(|(env, c)| env.act(c)).collect()),
+            Job::Sense => Ok(share.report()),
+            Job::Act(commands) => Ok(share.act(commands)),
             Job::Reset(rebuild) => {
                 let mut out = Ok(());
                 for (k, scene) in rebuild {
-                    match Env::new(&scene) {
-                        Ok(env) => envs[k] = env,
-                        Err(e) => out = Err(e),
+                    if let Err(e) = share.replace(k, &scene) {
+                        out = Err(e);
                     }
                 }
-                out.map(|_| envs.iter_mut().map(Env::report).collect())
+                out.map(|_| share.report())
             }
         };
         if replies.send(reply).is_err() {

@@ -8,6 +8,7 @@ use cotransport::run::app::Simulation as RustSimulation;
 use cotransport::scene::{ControllerSpec, RobotKind, Scene as RustScene};
 use cotransport::sim::control::custom::{CustomController, CustomLaws, Params};
 use cotransport::sim::control::{ForceCommand, ForceLimit, SlidingVariables, TransportTarget, clamp_norm};
+use cotransport::sim::experiment::TeamMembers;
 use cotransport::sim::robot::{DiffDrive, Robot, WheelTorques};
 use cotransport::sim::schedule::{SimClock, SimStep, SimSystems};
 use cotransport::sim::sensors::{HeadingSensor, StateEstimate, VelocitySensor};
@@ -46,7 +47,7 @@ pub(crate) struct PythonLaw {
     pub(crate) callback: Option<Py<PyAny>>,
     pub(crate) pending: Option<Vec<[f64; 2]>>,
     pub(crate) error: Option<PyErr>,
-    /// Robots in index order (filled at the first call).
+    /// Its experiment's robots in index order (filled at the first call).
     pub(crate) order: Vec<Entity>,
 }
 
@@ -54,11 +55,12 @@ impl PythonLaw {
     /// Gives `sim` (built with the Python law) its law: `callback`, or none for commands
     /// from `act`.
     pub(crate) fn install(sim: &mut RustSimulation, callback: Option<Py<PyAny>>) {
-        let world = sim.app.world_mut();
-        let experiment = world
-            .query_filtered::<Entity, With<cotransport::sim::experiment::Experiment>>()
-            .single(world)
-            .expect("one experiment");
+        let experiment = sim.experiment();
+        PythonLaw::install_in(sim.app.world_mut(), experiment, callback);
+    }
+
+    /// Gives `experiment` of `world` (built with the Python law) its law.
+    pub(crate) fn install_in(world: &mut World, experiment: Entity, callback: Option<Py<PyAny>>) {
         world.entity_mut(experiment).insert(PythonLaw { callback, pending: None, error: None, order: Vec::new() });
     }
 }
@@ -181,11 +183,13 @@ pub(crate) fn non_finite_error(who: &str, robot: usize, step: u64, command: [f64
 /// the `k`-th robot of `law.order` (robot index order).
 pub(crate) fn ask_law(
     law: &mut PythonLaw,
+    team: &TeamMembers,
     robots: &Query<(Entity, Measured)>,
     step: u64,
 ) -> (Vec<[f64; 5]>, Vec<[f64; 2]>) {
     if law.order.is_empty() {
-        law.order = by_index(robots.iter().map(|(e, (r, ..))| (r.index, e)).collect());
+        // (The experiment's own robots, in index order.)
+        law.order = team.0.clone();
     }
     // Every robot of the team has the query's components: row k is law.order[k].
     let rows: Vec<[f64; 5]> =
@@ -213,12 +217,24 @@ pub(crate) fn row_target(r: &[f64; 5]) -> Option<TransportTarget> {
 /// The Python law of a point-mass team: forces, clamped to each robot's limit; and, for
 /// telemetry, the paper's sliding variables (10) of the row it was given.
 pub(crate) fn point_mass_python(
-    clock: Single<&SimClock>,
-    mut law: Single<&mut PythonLaw>,
+    mut experiments: Query<(&SimClock, &TeamMembers, &mut PythonLaw)>,
     robots: Query<(Entity, Measured)>,
     mut commands: Query<(&ForceLimit, &mut ForceCommand, &mut SlidingVariables)>,
 ) {
-    let (rows, forces) = ask_law(&mut law, &robots, clock.step);
+    for (clock, team, mut law) in &mut experiments {
+        point_mass_python_of(clock, team, &mut law, &robots, &mut commands);
+    }
+}
+
+/// [`point_mass_python`] of one experiment.
+fn point_mass_python_of(
+    clock: &SimClock,
+    team: &TeamMembers,
+    law: &mut PythonLaw,
+    robots: &Query<(Entity, Measured)>,
+    commands: &mut Query<(&ForceLimit, &mut ForceCommand, &mut SlidingVariables)>,
+) {
+    let (rows, forces) = ask_law(law, team, robots, clock.step);
     for ((&e, u), r) in law.order.iter().zip(forces).zip(rows) {
         let Ok((limit, mut command, mut s)) = commands.get_mut(e) else { continue };
         let u = DVec2::new(u[0], u[1]);
@@ -233,12 +249,24 @@ pub(crate) fn point_mass_python(
 /// The Python law of a differential-drive team: wheel torques, each within `max_torque`;
 /// and, for telemetry, the heading and speed errors of the estimate it was given.
 pub(crate) fn diff_drive_python(
-    clock: Single<&SimClock>,
-    mut law: Single<&mut PythonLaw>,
+    mut experiments: Query<(&SimClock, &TeamMembers, &mut PythonLaw)>,
     robots: Query<(Entity, Measured)>,
     mut torques: Query<(&DiffDrive, &mut WheelTorques, &mut SlidingVariables)>,
 ) {
-    let (rows, out) = ask_law(&mut law, &robots, clock.step);
+    for (clock, team, mut law) in &mut experiments {
+        diff_drive_python_of(clock, team, &mut law, &robots, &mut torques);
+    }
+}
+
+/// [`diff_drive_python`] of one experiment.
+fn diff_drive_python_of(
+    clock: &SimClock,
+    team: &TeamMembers,
+    law: &mut PythonLaw,
+    robots: &Query<(Entity, Measured)>,
+    torques: &mut Query<(&DiffDrive, &mut WheelTorques, &mut SlidingVariables)>,
+) {
+    let (rows, out) = ask_law(law, team, robots, clock.step);
     for ((&e, [right, left]), r) in law.order.iter().zip(out).zip(rows) {
         let Ok((drive, mut tau, mut s)) = torques.get_mut(e) else { continue };
         let clamp = |x: f64| x.clamp(-drive.max_torque, drive.max_torque);

@@ -3,7 +3,7 @@
 
 use super::plugins::CotransportPlugins;
 use crate::scene::{ActiveScene, Scene};
-use crate::sim::physics::{Load, LoadState, SimFailure};
+use crate::sim::physics::{LoadState, SimFailure};
 use crate::sim::schedule::{SimClock, SimStep, StepMode, StepPart};
 use crate::sim::telemetry::{OutputDir, OutputError, Recorder, Summary};
 use bevy::prelude::*;
@@ -36,6 +36,7 @@ pub fn build_app_with(scene: &Scene, output: Option<OutputDir>, plugins: Cotrans
     app.world_mut().run_schedule(crate::sim::physics::BuildBodies);
     crate::scene::spawn_arena_of(app.world_mut());
     app.world_mut().run_schedule(crate::sim::physics::BuildBodies);
+    crate::sim::experiment::index_members(app.world_mut());
     app
 }
 
@@ -67,7 +68,7 @@ impl fmt::Display for SimError {
 impl std::error::Error for SimError {}
 
 /// A panic's payload as text.
-fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+pub(crate) fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
     crate::lifecycle::take_panic_message().unwrap_or_else(|| {
         payload
             .downcast_ref::<&str>()
@@ -222,8 +223,8 @@ impl Simulation {
 
     /// The load's current state.
     pub fn load_state(&mut self) -> LoadState {
-        let world = self.app.world_mut();
-        *world.query_filtered::<&LoadState, With<Load>>().single(world).expect("a scene has one load")
+        let load = self.experiment_state::<crate::sim::experiment::ExperimentLoad>().0;
+        *self.app.world().get::<LoadState>(load).expect("a scene has one load")
     }
 
     /// Advances one fixed step (the rest of it after [`Self::sense`]). A panic inside it (a
@@ -335,8 +336,8 @@ impl Simulation {
     /// the command line's hidden `--inject-panic K`).
     pub fn inject_panic_at(&mut self, k: u64) {
         self.step_schedule.add_systems(
-            (move |clock: Single<&SimClock>| {
-                if clock.step == k {
+            (move |clocks: Query<&SimClock>| {
+                if clocks.iter().any(|clock| clock.step == k) {
                     panic!("injected panic at step {k}");
                 }
             })

@@ -6,14 +6,14 @@
 //! Results do not depend on the number of threads: every trial is a deterministic,
 //! single-threaded simulation of its own seed, and the statistics are taken in trial order.
 
-use crate::run::app::{RunError, Simulation};
+use crate::run::app::RunError;
+use crate::run::batch::{Batch, Outcome};
 use crate::scene::Scene;
 use crate::sim::sensors::noise::SplitMix64;
 use crate::sim::telemetry::{OutputError, Summary};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The seed of trial `k` of a run seeded `seed`.
 pub fn trial_seed(seed: u64, k: usize) -> u64 {
@@ -131,51 +131,97 @@ pub struct Trials {
     pub y: Spread,
 }
 
-/// Runs one trial; writes its files under `dir` if given.
-fn run_one(
+/// A trial's summary and sampled series, or why it has none.
+type TrialResult = Result<(Summary, Series), RunError>;
+
+/// Samples a load state into a trial's series at `t` (s).
+fn sample(series: &mut Series, t: f64, s: &crate::sim::physics::LoadState) {
+    series.t.push(t);
+    series.speed.push(s.velocity.length());
+    series.heading_deg.push(if s.velocity.length() > 1e-9 {
+        s.velocity.y.atan2(s.velocity.x).to_degrees()
+    } else {
+        0.0
+    });
+    series.x.push(s.position.x);
+    series.y.push(s.position.y);
+}
+
+/// Runs the trials `ks` (indices, seeds given) of `scene` in one world ([`Batch`]), each for
+/// `steps` steps; writes each one's files under `out/trial_NNN/` if given. A trial that fails
+/// stops alone; a panic (a bug) stops them all.
+fn run_chunk(
     scene: &Scene,
     steps: u64,
-    dir: Option<&Path>,
+    ks: &[usize],
+    seeds: &[u64],
+    out: Option<&Path>,
     inject_panic: Option<u64>,
-) -> Result<(Summary, Series), RunError> {
+) -> Vec<(usize, TrialResult)> {
     crate::lifecycle::set_context(&scene.name);
-    let mut sim = match dir {
-        Some(d) => Simulation::with_output(scene, d).map_err(RunError::Output)?,
-        None => Simulation::new(scene),
-    };
+    let mut batch = Batch::new(scene);
+    let mut failed: Vec<(usize, RunError)> = Vec::new();
+    let mut members = Vec::new();
+    for &k in ks {
+        let mut trial = scene.clone();
+        trial.sim.seed = seeds[k];
+        let output = match out {
+            Some(d) => {
+                let dir: PathBuf = d.join(format!("trial_{k:03}"));
+                let header =
+                    crate::sim::telemetry::robots_header(trial.robot_kind(), trial.controller.law().state_columns());
+                match crate::sim::telemetry::OutputDir::create(&dir, &header) {
+                    Ok(o) => Some(o),
+                    Err(e) => {
+                        failed.push((k, RunError::Output(e)));
+                        continue;
+                    }
+                }
+            }
+            None => None,
+        };
+        members.push((k, batch.add(&trial, output)));
+    }
     if let Some(k) = inject_panic {
-        sim.inject_panic_at(k);
+        batch.inject_panic_at(k);
     }
     let every = scene.record_every_steps();
     let dt = scene.sim.dt;
-    let mut series = Series::default();
-    let sample = |sim: &mut Simulation, series: &mut Series| {
-        let s = sim.load_state();
-        series.t.push(sim.steps() as f64 * dt);
-        series.speed.push(s.velocity.length());
-        series.heading_deg.push(if s.velocity.length() > 1e-9 {
-            s.velocity.y.atan2(s.velocity.x).to_degrees()
-        } else {
-            0.0
-        });
-        series.x.push(s.position.x);
-        series.y.push(s.position.y);
-    };
-    sample(&mut sim, &mut series);
-    for _ in 0..steps {
-        if let Some(signal) = crate::lifecycle::interrupt() {
-            sim.mark_interrupted(signal);
-            break;
-        }
-        if let Err(e) = sim.step() {
-            sim.abort();
-            return Err(RunError::Sim(e));
-        }
-        if sim.steps().is_multiple_of(every) {
-            sample(&mut sim, &mut series);
+    let mut series: Vec<Series> = members.iter().map(|_| Series::default()).collect();
+    for (j, &(_, slot)) in members.iter().enumerate() {
+        if let Some(s) = batch.load_state(slot) {
+            sample(&mut series[j], batch.steps(slot) as f64 * dt, &s);
         }
     }
-    Ok((sim.finish()?, series))
+    let mut panicked = None;
+    for _ in 0..steps {
+        if let Some(signal) = crate::lifecycle::interrupt() {
+            batch.mark_interrupted(signal);
+            break;
+        }
+        if let Err(e) = batch.step() {
+            panicked = Some(e);
+            break;
+        }
+        for (j, &(_, slot)) in members.iter().enumerate() {
+            if matches!(batch.outcome(slot), Outcome::Running)
+                && batch.steps(slot).is_multiple_of(every)
+                && let Some(s) = batch.load_state(slot)
+            {
+                sample(&mut series[j], batch.steps(slot) as f64 * dt, &s);
+            }
+        }
+    }
+    let results = batch.finish();
+    let mut out: Vec<(usize, TrialResult)> = failed.into_iter().map(|(k, e)| (k, Err(e))).collect();
+    for ((j, (k, _)), r) in members.iter().enumerate().zip(results) {
+        let r = match (&panicked, r) {
+            (Some(e), _) => Err(RunError::Sim(e.clone())),
+            (None, r) => r.map(|s| (s, std::mem::take(&mut series[j]))),
+        };
+        out.push((*k, r));
+    }
+    out
 }
 
 /// Runs `count` trials of `scene` for `steps` steps each, seeded from `seed`, on `threads`
@@ -208,24 +254,19 @@ pub fn run_trials_with_progress(
         crate::sim::telemetry::claim(dir, "trials").map_err(RunError::Output)?;
     }
     let seeds: Vec<u64> = (0..count).map(|k| trial_seed(seed, k)).collect();
-    let next = AtomicUsize::new(0);
-    type Outcome = Option<Result<(Summary, Series), RunError>>;
-    let results: Mutex<Vec<Outcome>> = Mutex::new((0..count).map(|_| None).collect());
+    let results: Mutex<Vec<Option<TrialResult>>> = Mutex::new((0..count).map(|_| None).collect());
+    // Each thread runs its share of the trials (a contiguous run of indices) in one world.
+    let threads = threads.clamp(1, count.max(1));
+    let chunks: Vec<Vec<usize>> =
+        (0..threads).map(|t| (t * count / threads..(t + 1) * count / threads).collect()).collect();
     std::thread::scope(|s| {
-        for _ in 0..threads.clamp(1, count.max(1)) {
-            s.spawn(|| {
-                loop {
-                    if crate::lifecycle::interrupt().is_some() {
-                        break;
-                    }
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    if k >= count {
-                        break;
-                    }
-                    let mut trial = scene.clone();
-                    trial.sim.seed = seeds[k];
-                    let dir: Option<PathBuf> = out.map(|d| d.join(format!("trial_{k:03}")));
-                    let r = run_one(&trial, steps, dir.as_deref(), inject_panic);
+        for ks in &chunks {
+            let (seeds, results, trial_done) = (&seeds, &results, &trial_done);
+            s.spawn(move || {
+                if ks.is_empty() || crate::lifecycle::interrupt().is_some() {
+                    return;
+                }
+                for (k, r) in run_chunk(scene, steps, ks, seeds, out, inject_panic) {
                     results.lock().expect("no panics while holding it")[k] = Some(r);
                     trial_done();
                 }

@@ -32,15 +32,24 @@ impl Plugin for ScenePlugin {
     }
 }
 
-fn spawn_active_scene(mut commands: Commands, experiment: Single<(Entity, &ActiveScene, &mut WorldOrigin)>) {
-    let (entity, scene, mut origin) = experiment.into_inner();
-    spawn_scene(&mut commands, entity, &mut origin, &scene.0);
+fn spawn_active_scene(
+    mut commands: Commands,
+    experiment: Single<(Entity, &ActiveScene, &mut WorldOrigin, &crate::sim::physics::PhysicsContexts)>,
+) {
+    let (entity, scene, mut origin, contexts) = experiment.into_inner();
+    spawn_scene(&mut commands, entity, &mut origin, contexts, &scene.0);
 }
 
 /// Spawns the load and the robots of a (validated) scene into `experiment` (each entity
 /// [`InExperiment`], the experiment given its command, timeline and contact flag), and puts
 /// the world origin at the load body's initial position.
-pub fn spawn_scene(commands: &mut Commands, experiment: Entity, origin: &mut WorldOrigin, scene: &Scene) {
+pub fn spawn_scene(
+    commands: &mut Commands,
+    experiment: Entity,
+    origin: &mut WorldOrigin,
+    contexts: &crate::sim::physics::PhysicsContexts,
+    scene: &Scene,
+) {
     let load = &scene.load;
     // Point masses are part of the load's body; differential-drive robots are bodies of their
     // own (then the body is the load alone: `c = 0`).
@@ -52,20 +61,29 @@ pub fn spawn_scene(commands: &mut Commands, experiment: Entity, origin: &mut Wor
     let body0 = p0 + DVec2::from_angle(theta0).rotate(c);
     origin.offset = body0;
 
-    let collider = load_collider(scene, -c);
+    // A load that nothing can touch (no arena, no robot body) has no collider: its mass is
+    // given to rapier with the carried one (see `LoadOwnMass`).
+    let touchable =
+        scene.arena.is_some() || scene.robots.iter().any(|r| r.kind == RobotKind::DiffDrive || r.radius.is_some());
+    let context = contexts.for_experiment(commands, experiment, touchable);
+    let own = MassProperties {
+        local_center_of_mass: (-c).as_vec2(),
+        mass: mass.load_mass as f32,
+        principal_inertia: mass.load_inertia as f32,
+    };
     let carried = CarriedMass { mass: mass.robots_mass, com: mass.robots_com, inertia: mass.robots_inertia };
     let load_entity = commands
         .spawn((
-            (Load, InExperiment(experiment), RigidBody::Dynamic, Sleeping::disabled()),
+            (
+                Load,
+                InExperiment(experiment),
+                RigidBody::Dynamic,
+                Sleeping::disabled(),
+                RapierContextEntityLink(context),
+            ),
             Transform::from_rotation(Quat::from_rotation_z(theta0 as f32)),
             Velocity::zero(),
             ExternalForce::default(),
-            collider,
-            ColliderMassProperties::MassProperties(MassProperties {
-                local_center_of_mass: (-c).as_vec2(),
-                mass: mass.load_mass as f32,
-                principal_inertia: mass.load_inertia as f32,
-            }),
             // The robots' point masses, as one mass-properties term of the body (body frame).
             carried.rapier(),
             carried,
@@ -82,6 +100,11 @@ pub fn spawn_scene(commands: &mut Commands, experiment: Entity, origin: &mut Wor
             },
         ))
         .id();
+    if touchable {
+        commands.entity(load_entity).insert((load_collider(scene, -c), ColliderMassProperties::MassProperties(own)));
+    } else {
+        commands.entity(load_entity).insert(crate::sim::physics::LoadOwnMass(own));
+    }
     if let Some(drag) = load.drag {
         commands.entity(load_entity).insert(drag);
     }
@@ -91,12 +114,16 @@ pub fn spawn_scene(commands: &mut Commands, experiment: Entity, origin: &mut Wor
         crate::sim::arena::load_groups(),
         crate::sim::arena::material(scene.arena.as_ref()),
     ));
-    if scene.arena.is_some() || scene.robots.iter().any(|r| r.kind == RobotKind::DiffDrive || r.radius.is_some()) {
+    if touchable {
         commands.entity(experiment).insert(crate::sim::arena::Contacting);
     }
 
     let target = TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() };
-    commands.entity(experiment).insert((BroadcastCommand(target), Timeline::new(&scene.events, scene.sim.dt)));
+    commands.entity(experiment).insert((
+        BroadcastCommand(target),
+        Timeline::new(&scene.events, scene.sim.dt),
+        crate::sim::experiment::ExperimentLoad(load_entity),
+    ));
     if let Some(spec) = &scene.supervisor {
         commands.spawn((InExperiment(experiment), Supervisor::new(spec, scene.sim.dt)));
     }
@@ -177,7 +204,11 @@ fn spawn_point_mass_team(
             // properties, its ball offset inside its shape.
             let massless = MassProperties { local_center_of_mass: Vec2::ZERO, mass: 0.0, principal_inertia: 0.0 };
             commands.spawn((
-                (InExperiment(experiment), crate::sim::arena::SceneName(format!("robots[{index}]"))),
+                (
+                    InExperiment(experiment),
+                    RapierContextEntityLink(experiment),
+                    crate::sim::arena::SceneName(format!("robots[{index}]")),
+                ),
                 Transform::IDENTITY,
                 (
                     Collider::compound(vec![(arm.as_vec2(), 0.0, Collider::ball(radius as f32))]),
@@ -228,6 +259,7 @@ fn spawn_diff_drive_team(
                 ArmPivot(centre),
             ),
             (RigidBody::Dynamic, Sleeping::disabled(), Velocity::zero(), ExternalForce::default()),
+            RapierContextEntityLink(experiment),
             (BodyMass { mass: spec.mass, inertia }, EnergyProbe::default()),
             Transform::from_translation((centre_world - origin.offset).as_vec2().extend(0.0))
                 .with_rotation(Quat::from_rotation_z(heading as f32)),

@@ -6,8 +6,11 @@
 //! `app.register_required_components::<Experiment, T>()`, so that spawning an experiment gives
 //! it all of them.
 //!
-//! One world holds one experiment today; nothing per-run is global, so that several can sit
-//! side by side.
+//! One world may hold several experiments side by side (a batch of trials, sweep points or
+//! learning environments): every system runs once a step over all of them, and each
+//! experiment's systems read only its own entities, found from its [`ExperimentLoad`] and
+//! member lists. Each experiment has its own rapier context on its entity, so the physics of
+//! two experiments never meet.
 
 use bevy::prelude::*;
 
@@ -19,6 +22,56 @@ pub struct Experiment;
 /// radio).
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct InExperiment(pub Entity);
+
+/// The experiment's load entity.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ExperimentLoad(pub Entity);
+
+/// The experiment's robots, in the order every sum over its team runs: by their index in the
+/// scene. A sum over a team is then the same bit for bit whether the experiment runs alone or
+/// beside others, whatever is spawned or despawned around it, and however Bevy's tables hold
+/// its robots (a leader–follower team's leaders and followers sit in two tables).
+#[derive(Component, Debug, Clone, Default, PartialEq, Eq)]
+pub struct TeamMembers(pub Vec<Entity>);
+
+/// The experiment's bodies whose energy is counted (the load, and robots that are bodies of
+/// their own), in the order Bevy's tables held them when the experiment was built (the load's
+/// table first): the energy budget's sums run in it.
+#[derive(Component, Debug, Clone, Default, PartialEq, Eq)]
+pub struct BodyMembers(pub Vec<Entity>);
+
+/// Gives the member lists ([`TeamMembers`], [`BodyMembers`]) to every experiment that has none
+/// yet, from the world's tables as they are now. Run once an experiment's entities exist (the
+/// app builder runs it after the bodies are built).
+pub fn index_members(world: &mut World) {
+    let fresh: Vec<Entity> =
+        world.query_filtered::<Entity, (With<Experiment>, Without<TeamMembers>)>().iter(world).collect();
+    if fresh.is_empty() {
+        return;
+    }
+    let mut team: std::collections::HashMap<Entity, Vec<(usize, Entity)>> =
+        fresh.iter().map(|&e| (e, Vec::new())).collect();
+    let mut bodies: std::collections::HashMap<Entity, Vec<Entity>> = fresh.iter().map(|&e| (e, Vec::new())).collect();
+    for (e, of, robot) in world.query::<(Entity, &InExperiment, &crate::sim::robot::Robot)>().iter(world) {
+        if let Some(list) = team.get_mut(&of.0) {
+            list.push((robot.index, e));
+        }
+    }
+    for (e, of) in
+        world.query_filtered::<(Entity, &InExperiment), With<crate::sim::physics::energy::BodyMass>>().iter(world)
+    {
+        if let Some(list) = bodies.get_mut(&of.0) {
+            list.push(e);
+        }
+    }
+    for experiment in fresh {
+        let mut robots = team.remove(&experiment).unwrap_or_default();
+        robots.sort_unstable();
+        let robots = robots.into_iter().map(|(_, e)| e).collect();
+        let bodies = bodies.remove(&experiment).unwrap_or_default();
+        world.entity_mut(experiment).insert((TeamMembers(robots), BodyMembers(bodies)));
+    }
+}
 
 /// The world's one experiment.
 ///

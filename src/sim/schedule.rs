@@ -96,6 +96,13 @@ pub fn split(schedule: &mut Schedule, world: &mut World) {
         .configure_sets(FromControl.run_if(|part: Res<StepPart>| *part != StepPart::Sensing));
 }
 
+/// Marks an experiment whose step in progress has been sensed while another experiment of its
+/// world has not (one put into a batch between the halves of a step): the systems of the
+/// step's first half (events, supervisor, broadcast, sensing) skip it, so that the new one is
+/// sensed alone (`run::batch::Batch::sense`). No experiment carries it otherwise.
+#[derive(Component, Debug, Clone, Copy, Default)]
+pub struct Sensed;
+
 /// Simulated time, counted in whole steps.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct SimClock {
@@ -125,8 +132,10 @@ pub fn advancing(mode: Res<StepMode>) -> bool {
     mode.advance
 }
 
-fn tick(mut clock: Single<&mut SimClock>) {
-    clock.step += 1;
+fn tick(mut clocks: Query<&mut SimClock>) {
+    for mut clock in &mut clocks {
+        clock.step += 1;
+    }
 }
 
 /// Creates [`SimStep`] with its chained sets and the clock.

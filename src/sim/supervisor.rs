@@ -133,13 +133,21 @@ impl Plugin for SupervisorPlugin {
 /// The supervisor's look: it reads the load's position (it is an outside observer, not a
 /// robot) and writes the broadcast command.
 pub fn supervise(
-    clock: Single<&SimClock>,
-    load: Single<&LoadState, With<Load>>,
-    mut supervisors: Query<&mut Supervisor>,
-    mut command: Single<&mut BroadcastCommand>,
-    mut to: Single<&mut crate::sim::control::Addressees>,
+    mut experiments: Query<
+        (
+            &SimClock,
+            &crate::sim::experiment::ExperimentLoad,
+            &mut BroadcastCommand,
+            &mut crate::sim::control::Addressees,
+        ),
+        Without<crate::sim::schedule::Sensed>,
+    >,
+    loads: Query<&LoadState, With<Load>>,
+    mut supervisors: Query<(&crate::sim::experiment::InExperiment, &mut Supervisor)>,
 ) {
-    for mut s in &mut supervisors {
+    for (of, mut s) in &mut supervisors {
+        let Ok((clock, load, mut command, mut to)) = experiments.get_mut(of.0) else { continue };
+        let Ok(load) = loads.get(load.0) else { continue };
         s.seen.push_back(load.position);
         while s.seen.len() as u64 > s.latency + 1 {
             s.seen.pop_front();
@@ -223,14 +231,17 @@ mod tests {
         let spec =
             SupervisorSpec::Waypoints { points: vec![(1000.0, 0.0)], speed: 0.1, tolerance: 0.01, rate_hz, latency_s };
         let mut world = World::new();
-        world.spawn((
-            crate::sim::experiment::Experiment,
-            SimClock { step: 0, dt: 0.01 },
-            BroadcastCommand(TransportTarget { speed: 0.0, direction: 0.0 }),
-            crate::sim::control::Addressees::default(),
-        ));
-        world.spawn((Load, LoadState::default()));
-        world.spawn(Supervisor::new(&spec, 0.01));
+        let load = world.spawn((Load, LoadState::default())).id();
+        let experiment = world
+            .spawn((
+                crate::sim::experiment::Experiment,
+                crate::sim::experiment::ExperimentLoad(load),
+                SimClock { step: 0, dt: 0.01 },
+                BroadcastCommand(TransportTarget { speed: 0.0, direction: 0.0 }),
+                crate::sim::control::Addressees::default(),
+            ))
+            .id();
+        world.spawn((crate::sim::experiment::InExperiment(experiment), Supervisor::new(&spec, 0.01)));
         let mut looks = Vec::new();
         for k in 0..steps {
             crate::sim::experiment::component_mut::<SimClock>(&mut world).step = k;

@@ -314,12 +314,20 @@ pub fn spawn_arena(commands: &mut Commands, experiment: Entity, origin: &WorldOr
         Restitution { coefficient: arena.restitution as f32, combine_rule: CoefficientCombineRule::Min },
     );
     let at = |p: DVec2| Transform::from_translation((p - origin.offset).as_vec2().extend(0.0));
+    if arena.walls.is_some() || !arena.obstacles.is_empty() {
+        commands.entity(experiment).insert(crate::sim::physics::Anchored);
+    }
     if let Some(walls) = &arena.walls {
         let v: Vec<Vec2> = walls.vertices().iter().map(|p| p.as_vec2()).collect();
         let n = v.len() as u32;
         let edges: Vec<[u32; 2]> = (0..n).map(|i| [i, (i + 1) % n]).collect();
         commands.spawn((
-            (crate::sim::experiment::InExperiment(experiment), SceneName("walls".into()), WorldAnchor(DVec2::ZERO)),
+            (
+                crate::sim::experiment::InExperiment(experiment),
+                RapierContextEntityLink(experiment),
+                SceneName("walls".into()),
+                WorldAnchor(DVec2::ZERO),
+            ),
             (RigidBody::Fixed, at(DVec2::ZERO), Collider::polyline(v, Some(edges)), groups, material),
         ));
     }
@@ -342,6 +350,7 @@ pub fn spawn_arena(commands: &mut Commands, experiment: Entity, origin: &WorldOr
         commands.spawn((
             (
                 crate::sim::experiment::InExperiment(experiment),
+                RapierContextEntityLink(experiment),
                 SceneName(format!("obstacles[{i}]")),
                 WorldAnchor(centre),
             ),
@@ -367,15 +376,31 @@ pub struct ContactRow {
 /// Reads the step's contacts from rapier, right after its step, into [`ContactMetrics`]: the
 /// metrics and the pairs touching now (telemetry writes `contacts.csv` from them).
 pub fn observe_contacts(
-    contacting: Option<Single<&Contacting>>,
-    origin: Single<&WorldOrigin>,
-    context: ReadRapierContext,
-    mut metrics: Single<&mut ContactMetrics>,
+    mut experiments: Query<
+        (
+            &WorldOrigin,
+            &mut ContactMetrics,
+            &bevy_rapier2d::plugin::context::RapierContextSimulation,
+            &bevy_rapier2d::plugin::context::RapierContextColliders,
+            &bevy_rapier2d::plugin::context::RapierRigidBodySet,
+        ),
+        With<Contacting>,
+    >,
 ) {
-    let (Some(_), Ok(context)) = (contacting, context.single()) else { return };
+    for (origin, mut metrics, simulation, colliders, bodies) in &mut experiments {
+        contacts_of(origin, &mut metrics, simulation.contact_pairs(colliders, bodies));
+    }
+}
+
+/// [`observe_contacts`] of one experiment's rapier context.
+fn contacts_of<'a>(
+    origin: &WorldOrigin,
+    metrics: &mut ContactMetrics,
+    pairs: impl Iterator<Item = bevy_rapier2d::plugin::ContactPairView<'a>>,
+) {
     let mut touching = Vec::new();
     let mut rows = Vec::new();
-    for pair in context.simulation.contact_pairs(context.colliders, context.rigidbody_set) {
+    for pair in pairs {
         if !pair.has_any_active_contact() {
             continue;
         }

@@ -32,6 +32,18 @@ pub fn access_of(
     (touched, written)
 }
 
+/// What every robot's law may share, in a list for [`check_decentralized`]'s `shared`: its
+/// experiment's clock ([`crate::sim::schedule::SimClock`]: the step number and the step
+/// length, the controller's sample period) and the link that finds it
+/// ([`crate::sim::experiment::InExperiment`], an entity id: the robot's own experiment, not
+/// another robot). `None` until the world has registered both.
+pub fn the_clock(world: &World) -> Option<Vec<ComponentId>> {
+    Some(vec![
+        world.component_id::<crate::sim::schedule::SimClock>()?,
+        world.component_id::<crate::sim::experiment::InExperiment>()?,
+    ])
+}
+
 /// Checks that `system` touches only component types that robots alone carry (no load, no
 /// environment entity, no resource) besides the resources in `shared` (e.g. the clock).
 /// `Err` names what else it touches.

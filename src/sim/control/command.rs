@@ -32,20 +32,24 @@ pub struct Addressees(pub Option<Vec<usize>>);
 /// the resource's change tick here, not a run condition: a condition is a system of its own,
 /// evaluated every step).
 pub fn deliver_broadcast(
-    experiment: Single<(Ref<BroadcastCommand>, &Addressees)>,
+    experiments: Query<
+        (Ref<BroadcastCommand>, &Addressees, &crate::sim::experiment::TeamMembers),
+        Without<crate::sim::schedule::Sensed>,
+    >,
     mut robots: Query<(&Robot, &mut TransportTarget)>,
 ) {
-    // (One `Single` of the experiment's components: each `Single` costs a query's walk.)
-    let (command, to) = experiment.into_inner();
-    if !command.is_changed() {
-        return;
-    }
-    for (robot, mut target) in &mut robots {
-        if to.0.as_ref().is_some_and(|list| !list.contains(&robot.index)) {
+    for (command, to, team) in &experiments {
+        if !command.is_changed() {
             continue;
         }
-        if *target != command.0 {
-            *target = command.0;
+        for &e in &team.0 {
+            let Ok((robot, mut target)) = robots.get_mut(e) else { continue };
+            if to.0.as_ref().is_some_and(|list| !list.contains(&robot.index)) {
+                continue;
+            }
+            if *target != command.0 {
+                *target = command.0;
+            }
         }
     }
 }

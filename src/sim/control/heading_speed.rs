@@ -177,10 +177,15 @@ type HeadingSpeedData<'a> = (
 );
 
 /// Each differential-drive robot's controller: its own estimate, encoders, target, gains,
-/// wheels and motor driver, its own torques. No load, no other robot; the clock's step length
-/// is the only shared input (the controller's sample period).
-pub fn heading_speed_control(clock: Single<&SimClock>, mut robots: Query<HeadingSpeedData>) {
-    for (estimate, encoders, target, gains, drive, mut torques, mut s, mut servo) in &mut robots {
+/// wheels and motor driver, its own torques. No load, no other robot; its experiment's clock
+/// (found through its `InExperiment`) is the only shared input: the step length, the
+/// controller's sample period.
+pub fn heading_speed_control(
+    clocks: Query<&SimClock>,
+    mut robots: Query<(&crate::sim::experiment::InExperiment, HeadingSpeedData)>,
+) {
+    for (of, (estimate, encoders, target, gains, drive, mut torques, mut s, mut servo)) in &mut robots {
+        let Ok(clock) = clocks.get(of.0) else { continue };
         let out = match gains.accel_limit {
             None => heading_speed_torques(*estimate, target, gains, drive.max_torque),
             Some(_) => heading_speed_accel_torques(*estimate, encoders.0, target, gains, drive, &mut servo, clock.dt),

@@ -78,11 +78,15 @@ type Data<'a> = (
 );
 
 /// Each differential-drive robot's PI controller: its own estimate, encoders, target, gains,
-/// wheels, integral and motor driver; its own torques. The clock is the only shared input.
-pub fn heading_speed_pi_control(clock: Single<&SimClock>, mut robots: Query<Data>) {
-    for ((estimate, encoders, target, gains, drive), (mut integral, mut servo, mut torques, mut s, mut state)) in
+/// wheels, integral and motor driver; its own torques. Its experiment's clock (found through its `InExperiment`) is the only shared input.
+pub fn heading_speed_pi_control(
+    clocks: Query<&SimClock>,
+    mut robots: Query<(&crate::sim::experiment::InExperiment, Data)>,
+) {
+    for (of, ((estimate, encoders, target, gains, drive), (mut integral, mut servo, mut torques, mut s, mut state))) in
         &mut robots
     {
+        let Ok(clock) = clocks.get(of.0) else { continue };
         let z = match integral.used {
             Some((k, z)) if k == clock.step => z,
             _ => integral.z,

@@ -176,10 +176,11 @@ pub fn intent_step(
 }
 
 /// Each follower: its own velocity sensor, gains, limit and estimate; its own command. No
-/// target (it has no receiver), no other robot; the clock is the only shared input.
+/// target (it has no receiver), no other robot; its experiment's clock (found through its `InExperiment`) is the only shared input.
 pub fn intent_follower_control(
-    clock: Single<&SimClock>,
+    clocks: Query<&SimClock>,
     mut robots: Query<(
+        &crate::sim::experiment::InExperiment,
         &VelocitySensor,
         &IntentGains,
         &ForceLimit,
@@ -188,7 +189,8 @@ pub fn intent_follower_control(
         &mut LawState,
     )>,
 ) {
-    for (v, gains, limit, mut est, mut command, mut state) in &mut robots {
+    for (of, v, gains, limit, mut est, mut command, mut state) in &mut robots {
+        let Ok(clock) = clocks.get(of.0) else { continue };
         let (w, v_prev) = match est.used {
             Some((k, w, p)) if k == clock.step => (w, p),
             _ => (est.w, est.v_prev),

@@ -98,9 +98,10 @@ type PiData<'a> = (
 );
 
 /// Each robot's PI controller: its own velocity sensor, target, gains, limit and integral;
-/// its own command. The clock (the step number and `dt`) is the only shared input.
-pub fn pi_control(clock: Single<&SimClock>, mut robots: Query<PiData>) {
-    for (velocity, target, gains, limit, mut integral, mut command, mut s, mut state) in &mut robots {
+/// its own command. Its experiment's clock (the step number and `dt`, found through its `InExperiment`) is the only shared input.
+pub fn pi_control(clocks: Query<&SimClock>, mut robots: Query<(&crate::sim::experiment::InExperiment, PiData)>) {
+    for (of, (velocity, target, gains, limit, mut integral, mut command, mut s, mut state)) in &mut robots {
+        let Ok(clock) = clocks.get(of.0) else { continue };
         let z = match integral.used {
             Some((k, z)) if k == clock.step => z,
             _ => integral.z,

@@ -21,6 +21,7 @@
 //!   on (0 removes it).
 
 use crate::sim::control::{BroadcastCommand, TransportTarget};
+use crate::sim::experiment::{ExperimentLoad, TeamMembers};
 use crate::sim::physics::Polygon;
 use crate::sim::physics::energy::{BodyMass, EnergyBudget};
 use crate::sim::physics::load::ATTACH_TOLERANCE_M;
@@ -264,43 +265,88 @@ type LoadBody<'a> = (
 
 /// Applies the events that take effect at this step.
 pub fn apply_events(
-    clock: Single<&SimClock>,
-    mut timeline: Single<&mut Timeline>,
-    mut command: Single<&mut BroadcastCommand>,
-    mut addressees: Single<&mut crate::sim::control::Addressees>,
-    mut budget: Single<&mut EnergyBudget>,
-    mut robots: Query<(&Robot, &mut Actuator, Option<&mut CompassBias>)>,
-    mut load: Query<LoadBody, With<Load>>,
+    mut experiments: Query<EventExperiment, Without<crate::sim::schedule::Sensed>>,
+    mut robots: Query<EventRobot<'static>>,
+    mut loads: Query<LoadBody, With<Load>>,
 ) {
-    let timeline = &mut **timeline;
+    for (clock, mut timeline, mut command, mut addressees, mut budget, load, team) in &mut experiments {
+        let Ok(load) = loads.get_mut(load.0) else { continue };
+        let mut team = Members { list: &team.0, robots: &mut robots };
+        let experiment = (&mut *timeline, &mut command.0, &mut addressees.0, &mut *budget);
+        events_of(clock, experiment, &mut team, load);
+    }
+}
+
+type EventExperiment<'a> = (
+    &'a SimClock,
+    &'a mut Timeline,
+    &'a mut BroadcastCommand,
+    &'a mut crate::sim::control::Addressees,
+    &'a mut EnergyBudget,
+    &'a ExperimentLoad,
+    &'a TeamMembers,
+);
+
+/// The load's body as [`apply_events`] gets it (changed only when an event changes it).
+type LoadItem<'w> = (
+    Mut<'w, LoadFrame>,
+    &'w LoadState,
+    Mut<'w, CarriedMass>,
+    Mut<'w, AdditionalMassProperties>,
+    Mut<'w, BodyMass>,
+    Mut<'w, Velocity>,
+);
+
+type EventRobot<'a> = (&'a Robot, &'a mut Actuator, Option<&'a mut CompassBias>);
+
+/// One experiment's robots, reached through its member list.
+struct Members<'l, 'q, 'w, 's> {
+    list: &'l [Entity],
+    robots: &'q mut Query<'w, 's, EventRobot<'static>>,
+}
+
+impl Members<'_, '_, '_, '_> {
+    /// Runs `f` on the robot of index `i`.
+    fn with(&mut self, i: usize, mut f: impl FnMut(Mut<Actuator>, Option<Mut<CompassBias>>)) {
+        for &e in self.list {
+            if let Ok((r, a, bias)) = self.robots.get_mut(e)
+                && r.index == i
+            {
+                f(a, bias);
+            }
+        }
+    }
+}
+
+/// [`apply_events`] of one experiment: its timeline, command in force, addressees and energy
+/// budget, its team and its load.
+fn events_of(
+    clock: &SimClock,
+    experiment: (&mut Timeline, &mut TransportTarget, &mut Option<Vec<usize>>, &mut EnergyBudget),
+    robots: &mut Members,
+    load: LoadItem,
+) {
+    let (timeline, command, addressees, budget) = experiment;
+    let mut load = Some(load);
     timeline.applied.clear();
     while let Some((step, index, TimedEvent { at, event })) = timeline.events.get(timeline.next).cloned() {
         if step > clock.step {
             break;
         }
         timeline.next += 1;
-        let set =
-            |robots: &mut Query<(&Robot, &mut Actuator, Option<&mut CompassBias>)>, i: usize, state: ActuatorState| {
-                for (r, mut a, _) in robots.iter_mut() {
-                    if r.index == i {
-                        a.state = state;
-                    }
-                }
-            };
+        let set = |robots: &mut Members, i: usize, state: ActuatorState| robots.with(i, |mut a, _| a.state = state);
         match event {
-            EventSpec::FailRobot { robot: i } => set(&mut robots, i, ActuatorState::Failed),
-            EventSpec::StuckRobot { robot: i } => set(&mut robots, i, ActuatorState::Stuck),
-            EventSpec::RecoverRobot { robot: i } => set(&mut robots, i, ActuatorState::Working),
-            EventSpec::SensorBias { robot: i, heading_deg } => {
-                for (r, _, bias) in robots.iter_mut() {
-                    if let (true, Some(mut bias)) = (r.index == i, bias) {
-                        bias.0 = heading_deg.to_radians();
-                    }
+            EventSpec::FailRobot { robot: i } => set(robots, i, ActuatorState::Failed),
+            EventSpec::StuckRobot { robot: i } => set(robots, i, ActuatorState::Stuck),
+            EventSpec::RecoverRobot { robot: i } => set(robots, i, ActuatorState::Working),
+            EventSpec::SensorBias { robot: i, heading_deg } => robots.with(i, |_, bias| {
+                if let Some(mut bias) = bias {
+                    bias.0 = heading_deg.to_radians();
                 }
-            }
+            }),
             EventSpec::SetTarget { speed, direction_deg, robots: ref to } => {
-                command.0 = TransportTarget { speed, direction: direction_deg.to_radians() };
-                addressees.0 = to.clone();
+                *command = TransportTarget { speed, direction: direction_deg.to_radians() };
+                *addressees = to.clone();
             }
             EventSpec::Push { force, point, duration } => {
                 // The steps with t_k in [at, at + duration), rounded as the start is.
@@ -309,10 +355,10 @@ pub fn apply_events(
                 timeline.pushes.push(ActivePush { from: step, until, force: f, point: p });
             }
             EventSpec::AddMass { mass, point } => {
-                if let Ok((mut frame, state, mut carried, mut rapier, mut body, mut velocity)) = load.single_mut() {
+                if let Some((frame, state, carried, rapier, body, velocity)) = load.as_mut() {
                     let p = DVec2::new(point.0, point.1);
-                    let parts = (&mut *frame, state, &mut *carried, &mut *rapier, &mut *body, &mut *velocity);
-                    add_mass(parts, mass, p, &mut budget);
+                    let parts = (&mut **frame, *state, &mut **carried, &mut **rapier, &mut **body, &mut **velocity);
+                    add_mass(parts, mass, p, budget);
                 }
             }
         }
@@ -345,19 +391,20 @@ fn add_mass(body: LoadBody, m: f64, p: DVec2, budget: &mut EnergyBudget) {
 
 /// Adds every push in progress to the load's wrench.
 pub fn apply_pushes(
-    clock: Single<&SimClock>,
-    mut timeline: Single<&mut Timeline>,
-    load: Single<(&LoadState, &LoadFrame, &mut LoadWrench), With<Load>>,
+    mut experiments: Query<(&SimClock, &mut Timeline, &ExperimentLoad)>,
+    mut loads: Query<(&LoadState, &LoadFrame, &mut LoadWrench), With<Load>>,
 ) {
-    let k = clock.step;
-    timeline.pushes.retain(|p| p.until > k);
-    if timeline.pushes.is_empty() {
-        return;
-    }
-    let (state, frame, mut wrench) = load.into_inner();
-    let rotation = DVec2::from_angle(state.theta);
-    for push in timeline.pushes.iter().filter(|p| p.from <= k) {
-        wrench.add_at(push.force, rotation.rotate(push.point + frame.cg_in_body));
+    for (clock, mut timeline, load) in &mut experiments {
+        let k = clock.step;
+        timeline.pushes.retain(|p| p.until > k);
+        if timeline.pushes.is_empty() {
+            continue;
+        }
+        let Ok((state, frame, mut wrench)) = loads.get_mut(load.0) else { continue };
+        let rotation = DVec2::from_angle(state.theta);
+        for push in timeline.pushes.iter().filter(|p| p.from <= k) {
+            wrench.add_at(push.force, rotation.rotate(push.point + frame.cg_in_body));
+        }
     }
 }
 

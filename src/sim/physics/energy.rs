@@ -120,20 +120,32 @@ pub fn probe_bodies(mut bodies: Query<(&Velocity, &ExternalForce, &mut EnergyPro
 
 /// After rapier's step: the work done, the kinetic energy, and the check.
 pub fn check_energy(
-    experiment: Single<(&SimClock, &mut EnergyBudget, &mut SimFailure)>,
+    mut experiments: Query<(&SimClock, &mut EnergyBudget, &mut SimFailure, &crate::sim::experiment::BodyMembers)>,
     bodies: Query<(&Velocity, &BodyMass, &EnergyProbe)>,
 ) {
-    let (clock, mut budget, mut failure) = experiment.into_inner();
+    for (clock, mut budget, mut failure, members) in &mut experiments {
+        let members = members.0.iter().filter_map(|&e| bodies.get(e).ok());
+        energy_of(clock, &mut budget, &mut failure, members);
+    }
+}
+
+/// [`check_energy`] of one experiment's bodies.
+fn energy_of<'a>(
+    clock: &SimClock,
+    budget: &mut EnergyBudget,
+    failure: &mut SimFailure,
+    bodies: impl Iterator<Item = (&'a Velocity, &'a BodyMass, &'a EnergyProbe)>,
+) {
     let dt = clock.dt;
     let (mut before, mut after, mut work, mut total_mass) = (0.0, 0.0, 0.0, 0.0);
-    for (v, mass, probe) in &bodies {
+    for (v, mass, probe) in bodies {
         total_mass += mass.mass;
         let (v1, w1) = (v.linear.as_dvec2(), v.angular as f64);
         before += kinetic(mass, probe.velocity, probe.omega);
         after += kinetic(mass, v1, w1);
         work += probe.force.dot(probe.velocity + v1) * 0.5 * dt + probe.torque * (probe.omega + w1) * 0.5 * dt;
     }
-    let b = &mut *budget;
+    let b = budget;
     if !b.started {
         b.started = true;
         b.initial_j = before;

@@ -42,18 +42,27 @@ pub use failure::{SimFailure, WorldBounds};
 pub use load::{LoadDrag, LoadSpec, PoseSpec};
 pub use shape::{Polygon, ShapeProperties, ShapeSpec};
 
-use crate::sim::experiment::Experiment;
+use crate::sim::experiment::{Experiment, ExperimentLoad};
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
 use bevy::math::DVec2;
 use bevy::prelude::*;
 use bevy_rapier2d::plugin::context::{
-    RapierContextColliders, RapierContextJoints, RapierContextSimulation, RapierRigidBodySet,
+    RapierContextColliders, RapierContextEntityLink, RapierContextJoints, RapierContextSimulation, RapierRigidBodySet,
 };
 use bevy_rapier2d::prelude::*;
 
 /// Marks the payload entity.
 #[derive(Component, Debug, Clone, Copy, Default)]
 pub struct Load;
+
+/// The load's own mass properties (body frame), on a load body that has no collider to carry
+/// them: a load nothing can touch (no arena, no robot body) has none, so that its experiment
+/// can share one rapier pipeline with others (bodies without colliders meet nothing in the
+/// broad phase). rapier is given `own + carried` as the body's additional mass, the sum it
+/// makes of a collider's mass and the additional one (parry's sum, in its order): the body's
+/// mass is the same bit for bit.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct LoadOwnMass(pub MassProperties);
 
 /// Where the load's own frame and the body's centre of mass sit in the rapier body's frame.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
@@ -188,6 +197,7 @@ impl Plugin for PhysicsPlugin {
         };
         let mut rapier_configuration = RapierConfiguration::new(1.0);
         rapier_configuration.gravity = Vec2::ZERO;
+        let shared = app.world_mut().spawn(rapier_context(integration_parameters, rapier_configuration)).id();
         // Without bevy_rapier's default system set: of its ~20 systems a step, a scene whose
         // colliders, joints and body types never change needs three (forces and velocities in,
         // the step, poses and velocities out). The rest (transform propagation, creation of
@@ -196,10 +206,8 @@ impl Plugin for PhysicsPlugin {
             RapierPhysicsPlugin::<NoUserData>::default()
                 .in_schedule(SimStep)
                 .with_default_system_setup(false)
-                .with_custom_initialization(RapierContextInitialization::InitializeDefaultRapierContext {
-                    integration_parameters,
-                    rapier_configuration,
-                }),
+                // Each experiment gets its own context, on its entity (below): no default one.
+                .with_custom_initialization(RapierContextInitialization::NoAutomaticRapierContext),
         )
         .init_schedule(BuildBodies)
         .add_systems(BuildBodies, RapierPhysicsPlugin::<NoUserData>::get_systems(PhysicsSet::SyncBackend))
@@ -210,8 +218,10 @@ impl Plugin for PhysicsPlugin {
         // placeholders replaced in place would spare the experiment two table moves, about
         // 280 instructions a step, but shift the order in which rapier's bodies are made:
         // pheeno_50's energy figure moved in its last digit.)
+        // And where its bodies go: see [`PhysicsContexts`].
         .add_observer(move |add: On<Add, Experiment>, mut commands: Commands| {
-            commands.entity(add.entity).insert(WorldBounds { radius });
+            let contexts = PhysicsContexts { shared, integration_parameters, rapier_configuration };
+            commands.entity(add.entity).insert((WorldBounds { radius }, contexts));
         })
         .configure_sets(
             SimStep,
@@ -237,6 +247,73 @@ impl Plugin for PhysicsPlugin {
         .add_systems(SimStep, step_bodies.in_set(PhysicsSystems::Step))
         .add_systems(SimStep, write_back_bodies.in_set(PhysicsSystems::WriteBack))
         .add_systems(SimStep, energy::check_energy.in_set(PhysicsSystems::Check));
+    }
+}
+
+/// The rapier world of bodies that touch nothing: every experiment whose bodies have no
+/// collider (a point-mass team with no arena and no robot bodies) steps in it, beside the
+/// others of the world, in one pipeline (bodies without colliders meet nothing in the broad
+/// phase: it pairs none of them). An experiment with colliders has a rapier world of its own
+/// on its entity (collision groups could not keep apart more than a few dozen experiments).
+/// Either way an experiment's bodies move bit for bit as they do alone (`tests/batch.rs`).
+#[derive(Component, Debug, Clone, Copy)]
+pub struct PhysicsContexts {
+    /// The entity of the world's shared rapier context.
+    pub shared: Entity,
+    /// The step's integration parameters, for a context of the experiment's own.
+    pub integration_parameters: bevy_rapier2d::rapier::dynamics::IntegrationParameters,
+    /// rapier's configuration (no gravity), for a context of its own.
+    pub rapier_configuration: RapierConfiguration,
+}
+
+impl PhysicsContexts {
+    /// The context an experiment's bodies go to: the shared one when none of them has a
+    /// collider (`touchable` false), else one of its own, given to `experiment` here.
+    pub fn for_experiment(&self, commands: &mut Commands, experiment: Entity, touchable: bool) -> Entity {
+        if !touchable {
+            return self.shared;
+        }
+        commands.entity(experiment).insert(rapier_context(self.integration_parameters, self.rapier_configuration));
+        experiment
+    }
+}
+
+/// A rapier context's components: its simulation (the rest it requires), with these
+/// parameters and configuration.
+fn rapier_context(
+    integration_parameters: bevy_rapier2d::rapier::dynamics::IntegrationParameters,
+    rapier_configuration: RapierConfiguration,
+) -> (RapierContextSimulation, RapierConfiguration) {
+    let mut simulation = RapierContextSimulation::default();
+    simulation.integration_parameters = integration_parameters;
+    (simulation, rapier_configuration)
+}
+
+/// Takes an experiment's bodies out of a rapier context it shares with others (when it is
+/// despawned; a context of its own goes with its entity).
+pub fn remove_shared_bodies(world: &mut World, experiment: Entity, bodies: &[Entity]) {
+    let handles: Vec<(Entity, bevy_rapier2d::rapier::dynamics::RigidBodyHandle)> = bodies
+        .iter()
+        .filter_map(|&e| {
+            let link = world.get::<RapierContextEntityLink>(e)?.0;
+            let handle = world.get::<RapierRigidBodyHandle>(e)?.0;
+            (link != experiment).then_some((link, handle))
+        })
+        .collect();
+    let mut contexts = world.query::<RapierWorld>();
+    for (context, handle) in handles {
+        let Ok((mut simulation, mut colliders, mut joints, mut set)) = contexts.get_mut(world, context) else {
+            continue;
+        };
+        let joints = &mut *joints;
+        set.bodies.remove(
+            handle,
+            &mut simulation.islands,
+            &mut colliders.colliders,
+            &mut joints.impulse_joints,
+            &mut joints.multibody_joints,
+            true,
+        );
     }
 }
 
@@ -284,23 +361,25 @@ type LoadWrenchStart<'a> =
 
 /// Starts the step's load wrench with the outside disturbance (a push), for every kind of
 /// team, and the load's viscous drag (if it has one) from its state now.
-pub fn start_load_wrench(load: Single<LoadWrenchStart, With<Load>>) {
-    let (state, frame, disturbance, drag, mut wrench) = load.into_inner();
-    *wrench = LoadWrench::default();
-    let rotation = DVec2::from_angle(state.theta);
-    wrench.add_at(disturbance.force, rotation.rotate(disturbance.at_body));
-    if let Some(drag) = drag {
-        wrench.add_at(-drag.linear * state.velocity, rotation.rotate(frame.cg_in_body));
-        wrench.torque -= drag.angular * state.omega;
+pub fn start_load_wrench(mut loads: Query<LoadWrenchStart, With<Load>>) {
+    for (state, frame, disturbance, drag, mut wrench) in &mut loads {
+        *wrench = LoadWrench::default();
+        let rotation = DVec2::from_angle(state.theta);
+        wrench.add_at(disturbance.force, rotation.rotate(disturbance.at_body));
+        if let Some(drag) = drag {
+            wrench.add_at(-drag.linear * state.velocity, rotation.rotate(frame.cg_in_body));
+            wrench.torque -= drag.angular * state.omega;
+        }
     }
 }
 
 /// Hands the step's load wrench to rapier, its torque about the body's centre of mass.
-pub fn apply_load_wrench(load: Single<(&LoadState, &LoadFrame, &LoadWrench, &mut ExternalForce), With<Load>>) {
-    let (state, frame, wrench, mut external) = load.into_inner();
-    let com = DVec2::from_angle(state.theta).rotate(frame.com_in_body);
-    let torque = wrench.torque - com.perp_dot(wrench.force);
-    *external = ExternalForce { force: wrench.force.as_vec2(), torque: torque as f32 };
+pub fn apply_load_wrench(mut loads: Query<(&LoadState, &LoadFrame, &LoadWrench, &mut ExternalForce), With<Load>>) {
+    for (state, frame, wrench, mut external) in &mut loads {
+        let com = DVec2::from_angle(state.theta).rotate(frame.com_in_body);
+        let torque = wrench.torque - com.perp_dot(wrench.force);
+        *external = ExternalForce { force: wrench.force.as_vec2(), torque: torque as f32 };
+    }
 }
 
 /// The bodies of the rapier world, as bevy_rapier keeps them on its context entity.
@@ -324,86 +403,118 @@ type RapierWorld<'a> = (
 /// `TimestepMode::Fixed`, without collision events (nothing reads them: contacts are read
 /// from the narrow phase by the arena, in [`PhysicsSystems::Contacts`]) or physics hooks.
 pub fn step_bodies(
-    mut world: Query<RapierWorld>,
-    velocities: Query<(&RapierRigidBodyHandle, &Velocity), Changed<Velocity>>,
-    masses: Query<(&RapierRigidBodyHandle, &AdditionalMassProperties), Changed<AdditionalMassProperties>>,
-    forces: Query<(&RapierRigidBodyHandle, &ExternalForce), Changed<ExternalForce>>,
+    mut worlds: Query<RapierWorld>,
+    velocities: Query<(&RapierContextEntityLink, &RapierRigidBodyHandle, &Velocity), Changed<Velocity>>,
+    masses: Query<
+        (&RapierContextEntityLink, &RapierRigidBodyHandle, &AdditionalMassProperties, Option<&LoadOwnMass>),
+        Changed<AdditionalMassProperties>,
+    >,
+    forces: Query<(&RapierContextEntityLink, &RapierRigidBodyHandle, &ExternalForce), Changed<ExternalForce>>,
 ) {
-    let Ok((mut simulation, mut colliders, mut joints, mut set)) = world.single_mut() else { return };
-    let bodies = &mut set.bodies;
-    for (handle, v) in &velocities {
-        if let Some(rb) = bodies.get_mut(handle.0)
+    for (link, handle, v) in &velocities {
+        if let Ok((.., mut set)) = worlds.get_mut(link.0)
+            && let Some(rb) = set.bodies.get_mut(handle.0)
             && (rb.linvel() != v.linear || rb.angvel() != v.angular)
         {
             rb.set_linvel(v.linear, true);
             rb.set_angvel(v.angular, true);
         }
     }
-    for (handle, m) in &masses {
-        if let Some(rb) = bodies.get_mut(handle.0) {
-            match m {
-                AdditionalMassProperties::MassProperties(m) => rb.set_additional_mass_properties(m.into_rapier(), true),
-                AdditionalMassProperties::Mass(m) => rb.set_additional_mass(*m, true),
+    for (link, handle, m, own) in &masses {
+        if let Ok((.., mut set)) = worlds.get_mut(link.0)
+            && let Some(rb) = set.bodies.get_mut(handle.0)
+        {
+            match (m, own) {
+                (AdditionalMassProperties::MassProperties(m), None) => {
+                    rb.set_additional_mass_properties(m.into_rapier(), true)
+                }
+                (AdditionalMassProperties::MassProperties(m), Some(own)) => {
+                    rb.set_additional_mass_properties(own.0.into_rapier() + m.into_rapier(), true)
+                }
+                (AdditionalMassProperties::Mass(m), _) => rb.set_additional_mass(*m, true),
             }
         }
     }
-    for (handle, f) in &forces {
-        if let Some(rb) = bodies.get_mut(handle.0) {
+    for (link, handle, f) in &forces {
+        if let Ok((.., mut set)) = worlds.get_mut(link.0)
+            && let Some(rb) = set.bodies.get_mut(handle.0)
+        {
             rb.reset_forces(true);
             rb.reset_torques(true);
             rb.add_force(f.force, true);
             rb.add_torque(f.torque, true);
         }
     }
-    let simulation = &mut *simulation;
-    let joints = &mut *joints;
-    simulation.pipeline.step(
-        Vec2::ZERO,
-        &simulation.integration_parameters,
-        &mut simulation.islands,
-        &mut simulation.broad_phase,
-        &mut simulation.narrow_phase,
-        bodies,
-        &mut colliders.colliders,
-        &mut joints.impulse_joints,
-        &mut joints.multibody_joints,
-        &mut simulation.ccd_solver,
-        &(),
-        &(),
-    );
+    for (mut simulation, mut colliders, mut joints, mut set) in &mut worlds {
+        let simulation = &mut *simulation;
+        let joints = &mut *joints;
+        simulation.pipeline.step(
+            Vec2::ZERO,
+            &simulation.integration_parameters,
+            &mut simulation.islands,
+            &mut simulation.broad_phase,
+            &mut simulation.narrow_phase,
+            &mut set.bodies,
+            &mut colliders.colliders,
+            &mut joints.impulse_joints,
+            &mut joints.multibody_joints,
+            &mut simulation.ccd_solver,
+            &(),
+            &(),
+        );
+    }
 }
+
+/// An experiment's state that [`write_back_bodies`] reads and writes.
+type WriteBackExperiment<'a> = (
+    &'a ExperimentLoad,
+    &'a crate::sim::experiment::BodyMembers,
+    Has<Anchored>,
+    &'a mut WorldOrigin,
+    &'a SimClock,
+    &'a WorldBounds,
+    &'a mut SimFailure,
+);
+
+/// A body, as [`write_back_bodies`] reads and writes it.
+type WriteBackBody<'a> = (&'a RapierContextEntityLink, &'a RapierRigidBodyHandle, &'a mut Transform, &'a mut Velocity);
 
 /// After rapier's step: the floating origin, the bodies' poses and velocities back into their
 /// `Transform` and `Velocity` (as bevy_rapier's writeback computes them, for bodies without a
-/// parent, which all of a scene's are), the load's state, and the health check.
+/// parent, which all of a scene's are), each load's state, and the health check.
 ///
-/// Floating origin: every body is translated so that the load body is back at the origin, and
-/// the shift is added to [`WorldOrigin`] (in `f64`). With an arena the world's fixed bodies
-/// stay put (moving them each step leaves rapier's broad phase behind: contacts were found
-/// centimetres late), so there is no floating origin then.
+/// Floating origin: every body of an experiment is translated so that its load body is back at
+/// the origin, and the shift is added to its [`WorldOrigin`] (in `f64`). With an arena the
+/// world's fixed bodies stay put (moving them each step leaves rapier's broad phase behind:
+/// contacts were found centimetres late), so such an experiment ([`Anchored`]) has no floating
+/// origin.
 pub fn write_back_bodies(
+    mut experiments: Query<WriteBackExperiment>,
     mut sets: Query<&mut RapierRigidBodySet>,
-    mut bodies: Query<(&RapierRigidBodyHandle, &mut Transform, &mut Velocity), With<RigidBody>>,
-    load: Single<(Entity, &RapierRigidBodyHandle, &LoadFrame, &mut LoadState), With<Load>>,
-    anchors: Query<(), With<WorldAnchor>>,
-    experiment: Single<(&mut WorldOrigin, &SimClock, &WorldBounds, &mut SimFailure)>,
+    mut bodies: Query<WriteBackBody, With<RigidBody>>,
+    mut loads: Query<(&LoadFrame, &mut LoadState), With<Load>>,
 ) {
-    let (mut origin, clock, bounds, mut failure) = experiment.into_inner();
-    let Ok(mut set) = sets.single_mut() else { return };
-    let (load_entity, load_handle, frame, mut state) = load.into_inner();
-    if anchors.is_empty()
-        && let Some(body) = set.bodies.get(load_handle.0)
-    {
-        let shift = body.translation();
+    for (load, members, anchored, mut origin, ..) in &mut experiments {
+        if anchored {
+            continue;
+        }
+        let Ok((link, load_handle, ..)) = bodies.get(load.0) else { continue };
+        let Ok(mut set) = sets.get_mut(link.0) else { continue };
+        let Some(shift) = set.bodies.get(load_handle.0).map(|b| b.translation()) else { continue };
         if shift != Vec2::ZERO {
-            for (_, body) in set.bodies.iter_mut() {
-                let t = body.translation();
-                body.set_translation(t - shift, false);
+            for &e in &members.0 {
+                if let Ok((_, handle, ..)) = bodies.get(e)
+                    && let Some(body) = set.bodies.get_mut(handle.0)
+                {
+                    let t = body.translation();
+                    body.set_translation(t - shift, false);
+                }
             }
             origin.offset += shift.as_dvec2();
         }
     }
-    for (handle, mut transform, mut velocity) in &mut bodies {
+    for (link, handle, mut transform, mut velocity) in &mut bodies {
+        let Ok(set) = sets.get(link.0) else { continue };
         let Some(rb) = set.bodies.get(handle.0) else { continue };
         let translation = rb.translation().extend(transform.translation.z);
         let rotation = Quat::from_rotation_z(rb.rotation().angle());
@@ -416,14 +527,22 @@ pub fn write_back_bodies(
             *velocity = v;
         }
     }
-    let Ok((_, transform, velocity)) = bodies.get(load_entity) else { return };
-    *state = load_state_from(&state, transform, velocity, frame, origin.offset);
-    if failure.first.is_none()
-        && let Some(reason) = unhealthy(&state, bounds.radius, clock.dt)
-    {
-        failure.first = Some((clock.step + 1, "load".into(), reason));
+    for (load, _, _, origin, clock, bounds, mut failure) in &mut experiments {
+        let Ok((frame, mut state)) = loads.get_mut(load.0) else { continue };
+        let Ok((_, _, transform, velocity)) = bodies.get(load.0) else { continue };
+        *state = load_state_from(&state, transform, velocity, frame, origin.offset);
+        if failure.first.is_none()
+            && let Some(reason) = unhealthy(&state, bounds.radius, clock.dt)
+        {
+            failure.first = Some((clock.step + 1, "load".into(), reason));
+        }
     }
 }
+
+/// Marks an experiment with fixed bodies placed in its world (an arena's walls or obstacles,
+/// each a [`WorldAnchor`]): its floating origin stays put (see [`write_back_bodies`]).
+#[derive(Component, Debug, Clone, Copy, Default)]
+pub struct Anchored;
 
 /// The load's state from its body's pose and velocity (rapier's, as written back), in `f64`
 /// and world coordinates; `previous` unwraps the angle.

@@ -36,6 +36,7 @@
 //! from one robot to another (`tests/consensus.rs` proves both).
 
 use crate::sim::control::{BroadcastCommand, TransportTarget};
+use crate::sim::experiment::{InExperiment, TeamMembers};
 use crate::sim::physics::wrap_angle;
 use crate::sim::robot::{Robot, RobotKinematics};
 use crate::sim::robot::{RolesReader, Team};
@@ -222,11 +223,11 @@ pub fn neighbours(spec: &RadioSpec, positions: &[DVec2]) -> Vec<Vec<usize>> {
 /// Samples every robot's bearing sensor (at its rate) from the true direction, the command
 /// in force.
 pub fn sense_bearing(
-    clock: Single<&SimClock>,
-    command: Single<&BroadcastCommand>,
-    mut robots: Query<&mut BearingSensor>,
+    experiments: Query<(&SimClock, &BroadcastCommand), Without<crate::sim::schedule::Sensed>>,
+    mut robots: Query<(&InExperiment, &mut BearingSensor)>,
 ) {
-    for mut sensor in &mut robots {
+    for (of, mut sensor) in &mut robots {
+        let Ok((clock, command)) = experiments.get(of.0) else { continue };
         if clock.step.is_multiple_of(sensor.period) {
             sensor.sample(command.0.direction);
         }
@@ -237,15 +238,30 @@ pub fn sense_bearing(
 /// (each copy lost with probability `loss`, delivered `delay_steps` later); every step it
 /// delivers what is due. The only system that moves data between robots.
 pub fn radio_medium(
-    clock: Single<&SimClock>,
-    mut radio: Single<&mut Radio>,
+    experiments: Query<(&SimClock, &TeamMembers), Without<crate::sim::schedule::Sensed>>,
+    mut radios: Query<(&InExperiment, &mut Radio)>,
     mut robots: Query<(&Robot, &RobotKinematics, &RadioTx, &mut Inbox)>,
 ) {
-    let radio = &mut **radio;
-    let step = clock.step;
+    for (of, mut radio) in &mut radios {
+        let Ok((clock, team)) = experiments.get(of.0) else { continue };
+        one_radio(&mut radio, clock.step, team, &mut robots);
+    }
+}
+
+/// [`radio_medium`] of one experiment's radio over its team.
+fn one_radio(
+    radio: &mut Radio,
+    step: u64,
+    team: &TeamMembers,
+    robots: &mut Query<(&Robot, &RobotKinematics, &RadioTx, &mut Inbox)>,
+) {
     if step.is_multiple_of(radio.period) {
-        let mut senders: Vec<(usize, DVec2, DVec2)> =
-            robots.iter().map(|(r, k, tx, _)| (r.index, k.position, tx.0)).collect();
+        let mut senders: Vec<(usize, DVec2, DVec2)> = team
+            .0
+            .iter()
+            .filter_map(|&e| robots.get(e).ok())
+            .map(|(r, k, tx, _)| (r.index, k.position, tx.0))
+            .collect();
         senders.sort_by_key(|s| s.0);
         radio.last_links.clear();
         for &(i, pi, x) in &senders {
@@ -267,23 +283,32 @@ pub fn radio_medium(
     while radio.in_flight.front().is_some_and(|m| m.0 <= step) {
         let (_, to, x) = radio.in_flight.pop_front().expect("checked");
         radio.counts.delivered += 1;
-        for (r, _, _, mut inbox) in &mut robots {
-            if r.index == to {
+        for &e in &team.0 {
+            if let Ok((r, _, _, mut inbox)) = robots.get_mut(e)
+                && r.index == to
+            {
                 inbox.0.push(x);
             }
         }
     }
 }
 
+/// What a robot's consensus reads: its bearing sensor, gains and radio period.
+type ConsensusReads<'a> = (&'a BearingSensor, &'a ConsensusGains, &'a RadioPeriod);
+
+/// What it writes: its inbox (emptied), its estimate and its transmitter.
+type ConsensusWrites<'a> = (&'a mut Inbox, &'a mut OwnDirection, &'a mut RadioTx);
+
 /// Each robot's consensus: on its radio tick, `x_i` moves toward what its inbox holds and
 /// (with `beta`) toward its own measurement; it steers along `phi_i`. Reads only its own
-/// sensor, gains and inbox; writes only its own estimate and transmitter. The clock (step and
-/// radio period) is the only shared input.
+/// sensor, gains and inbox; writes only its own estimate and transmitter. Its experiment's clock
+/// (the step, found through its `InExperiment`) is the only shared input.
 pub fn consensus_update(
-    clock: Single<&SimClock>,
-    mut robots: Query<(&BearingSensor, &ConsensusGains, &RadioPeriod, &mut Inbox, &mut OwnDirection, &mut RadioTx)>,
+    clocks: Query<&SimClock, Without<crate::sim::schedule::Sensed>>,
+    mut robots: Query<(&InExperiment, ConsensusReads, ConsensusWrites)>,
 ) {
-    for (sensor, gains, period, mut inbox, mut own, mut tx) in &mut robots {
+    for (of, (sensor, gains, period), (mut inbox, mut own, mut tx)) in &mut robots {
+        let Ok(clock) = clocks.get(of.0) else { continue };
         let m = DVec2::from_angle(sensor.reading);
         if clock.step.is_multiple_of(period.0) {
             let x = own.x;

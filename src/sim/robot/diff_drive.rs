@@ -139,9 +139,13 @@ type WheelContactData<'a> = (
 /// Motor torques and the ground's reaction: advances each robot's wheel speeds and puts the
 /// ground's force and torque on its body for rapier's step. A failed actuator applies no
 /// torque (its wheels still roll); a stuck one its last healthy torques.
-pub fn apply_wheel_contact(clock: Single<&crate::sim::schedule::SimClock>, mut robots: Query<WheelContactData>) {
-    let dt = clock.dt;
-    for (drive, transform, velocity, torques, mut actuator, mut wheels, mut external, mut tyres) in &mut robots {
+pub fn apply_wheel_contact(
+    clocks: Query<&crate::sim::schedule::SimClock>,
+    mut robots: Query<(&crate::sim::experiment::InExperiment, WheelContactData)>,
+) {
+    for (of, (drive, transform, velocity, torques, mut actuator, mut wheels, mut external, mut tyres)) in &mut robots {
+        let Ok(clock) = clocks.get(of.0) else { continue };
+        let dt = clock.dt;
         let tau = actuator.actuate([torques.right, torques.left]);
         let body = BodyVelocity { linear: velocity.linear.as_dvec2(), angular: velocity.angular as f64 };
         let c = drive.base.contact(yaw_of(transform), body, wheels.0, tau, tyres.lateral_drift, dt);

@@ -4,6 +4,7 @@
 //! body's force and torque.
 
 use super::components::{Actuator, ActuatorState, Attachment, ForceCommand};
+use crate::sim::experiment::{Experiment, ExperimentLoad, TeamMembers};
 use crate::sim::physics::{ActuateSystems, Load, LoadState, LoadWrench};
 use crate::sim::schedule::SimStep;
 use bevy::math::DVec2;
@@ -25,25 +26,26 @@ impl Plugin for PointMassPlugin {
     }
 }
 
-/// Adds the robots' forces `u_i` (world frame) to the load body's wrench: the force and its
+/// Adds the robots' forces `u_i` (world frame) to each load body's wrench: the force and its
 /// torque about the body origin (the initial composite CG), `tau = sum (R r_i) x u_i`. A robot whose
 /// actuator has failed applies nothing; a stuck one its last healthy force.
 ///
-/// The sum is taken in the order Bevy's tables hold the robots: the spawn order within a
-/// table, the tables in the order they were made (a leader–follower team's leaders and
-/// followers sit in two). Summing the team in index order instead, here and in telemetry,
-/// cost +9 % a step on 1,000 robots (callgrind); the order is the same on every run of a
-/// scene.
+/// Each experiment's team is summed in the order of its [`TeamMembers`] (by robot index), so
+/// that the sum is the same bit for bit alone or beside other experiments.
 pub fn apply_point_mass_forces(
+    experiments: Query<(&ExperimentLoad, &TeamMembers), With<Experiment>>,
     mut robots: Query<(&Attachment, &ForceCommand, &mut Actuator), With<PointMass>>,
-    load: Single<(&LoadState, &mut LoadWrench), With<Load>>,
+    mut loads: Query<(&LoadState, &mut LoadWrench), With<Load>>,
 ) {
-    let (state, mut wrench) = load.into_inner();
-    let rotation = DVec2::from_angle(state.theta);
-    for (attachment, command, mut actuator) in &mut robots {
-        let [x, y] = actuator.actuate([command.0.x, command.0.y]);
-        if actuator.state != ActuatorState::Failed {
-            wrench.add_at(DVec2::new(x, y), rotation.rotate(attachment.in_body));
+    for (load, team) in &experiments {
+        let Ok((state, mut wrench)) = loads.get_mut(load.0) else { continue };
+        let rotation = DVec2::from_angle(state.theta);
+        for &e in &team.0 {
+            let Ok((attachment, command, mut actuator)) = robots.get_mut(e) else { continue };
+            let [x, y] = actuator.actuate([command.0.x, command.0.y]);
+            if actuator.state != ActuatorState::Failed {
+                wrench.add_at(DVec2::new(x, y), rotation.rotate(attachment.in_body));
+            }
         }
     }
 }

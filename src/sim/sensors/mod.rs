@@ -6,6 +6,7 @@
 
 pub mod noise;
 
+use crate::sim::experiment::{ExperimentLoad, InExperiment, TeamMembers};
 use crate::sim::physics::{Load, LoadState, WorldOrigin, wrap_angle, yaw_of};
 use crate::sim::robot::RobotKind;
 use crate::sim::robot::wheels::{BodyVelocity, WheelSpeeds};
@@ -77,15 +78,19 @@ pub struct SensorSystems;
 /// `v_c + w x (R r_i)` and its heading the load's orientation (ideal sensors). Its true
 /// pose is kept for telemetry.
 pub fn sense_attached_robots(
-    load: Single<&LoadState, With<Load>>,
+    experiments: Query<(&ExperimentLoad, &TeamMembers), Without<crate::sim::schedule::Sensed>>,
+    loads: Query<&LoadState, With<Load>>,
     mut robots: Query<(&Attachment, &mut VelocitySensor, &mut HeadingSensor, &mut RobotKinematics), With<PointMass>>,
 ) {
-    let state: &LoadState = &load;
-    let rotation = DVec2::from_angle(state.theta);
-    for (attachment, mut velocity, mut heading, mut truth) in &mut robots {
-        *truth = attached_kinematics(state, rotation, attachment.in_body);
-        velocity.0 = truth.velocity;
-        heading.0 = state.theta;
+    for (load, team) in &experiments {
+        let Ok(state) = loads.get(load.0) else { continue };
+        let rotation = DVec2::from_angle(state.theta);
+        for &e in &team.0 {
+            let Ok((attachment, mut velocity, mut heading, mut truth)) = robots.get_mut(e) else { continue };
+            *truth = attached_kinematics(state, rotation, attachment.in_body);
+            velocity.0 = truth.velocity;
+            heading.0 = state.theta;
+        }
     }
 }
 
@@ -114,23 +119,23 @@ pub fn body_kinematics(origin: DVec2, transform: &Transform, velocity: &Velocity
 /// pose is kept for telemetry.
 #[allow(clippy::type_complexity)]
 pub fn sense_diff_drive(
-    origin: Single<&WorldOrigin>,
-    clock: Single<&crate::sim::schedule::SimClock>,
+    experiments: Query<(&WorldOrigin, &crate::sim::schedule::SimClock), Without<crate::sim::schedule::Sensed>>,
     mut robots: Query<(
-        (&Transform, &Velocity, &Wheels, &DiffDrive),
+        (&InExperiment, &Transform, &Velocity, &Wheels, &DiffDrive),
         (&mut WheelEncoders, &mut HeadingSensor, &mut VelocitySensor, &mut StateEstimate),
         (&mut RobotKinematics, &mut TyreState, &CompassBias),
         Option<&mut NoisySensors>,
     )>,
 ) {
-    let (t, dt) = (clock.time(), clock.dt);
     for (
-        (transform, velocity, wheels, drive),
+        (of, transform, velocity, wheels, drive),
         (mut encoders, mut heading, mut v, mut estimate),
         (mut truth, mut tyres, bias),
         noisy,
     ) in &mut robots
     {
+        let Ok((origin, clock)) = experiments.get(of.0) else { continue };
+        let (t, dt) = (clock.time(), clock.dt);
         // Unwrapped: the new heading is the one nearest the previous.
         *truth = body_kinematics(origin.offset, transform, velocity, truth.heading);
         let yaw = truth.heading;

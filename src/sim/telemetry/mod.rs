@@ -37,6 +37,7 @@ use crate::sim::control::{
     BroadcastCommand, ForceCommand, LawState, SlidingVariables, TargetFrame, TransportTarget, true_sliding_variables,
     true_sliding_variables_in,
 };
+use crate::sim::experiment::{ExperimentLoad, TeamMembers};
 use crate::sim::physics::{Load, LoadState, wrap_angle};
 use crate::sim::robot::{
     Actuator, ActuatorState, BoundaryLayers, Robot, RobotKinematics, TyreState, WheelTorques, Wheels,
@@ -473,22 +474,23 @@ fn applied_force(row: &RobotRow) -> DVec2 {
 
 /// Updates the metrics with the state at `t_k` and, every `record_every` steps, writes it.
 pub fn record(
-    experiment: Single<(&SimClock, &BroadcastCommand, &mut Recorder)>,
-    load: Single<&LoadState, With<Load>>,
+    mut experiments: Query<(&SimClock, &BroadcastCommand, &mut Recorder, &ExperimentLoad, &TeamMembers)>,
+    loads: Query<&LoadState, With<Load>>,
     robots: Query<RobotRow>,
-    indices: Query<(Entity, &Robot)>,
 ) {
-    let (clock, command, mut recorder) = experiment.into_inner();
-    let state: LoadState = **load;
-    let command = command.0;
-    let step = clock.step;
-    let recorder = &mut *recorder;
-    let row = update_metrics(recorder, step, state, command, &robots);
-    if !step.is_multiple_of(recorder.record_every) {
-        return;
+    for (clock, command, mut recorder, load, team) in &mut experiments {
+        let Ok(&state) = loads.get(load.0) else { continue };
+        let command = command.0;
+        let step = clock.step;
+        let recorder = &mut *recorder;
+        let rows = || team.0.iter().filter_map(|&e| robots.get(e).ok());
+        let row = update_metrics(recorder, step, state, command, rows());
+        if !step.is_multiple_of(recorder.record_every) {
+            continue;
+        }
+        sample(recorder, clock.time(), state, command, rows());
+        write_rows(recorder, clock.time(), state, command, row, &team.0, |e| robots.get(e).ok());
     }
-    sample(recorder, clock.time(), state, command, &robots);
-    write_rows(recorder, clock.time(), state, command, row, &robots, &indices);
 }
 
 /// The team's figures of one step that `load.csv` writes besides the load's state: the
@@ -503,12 +505,12 @@ struct TeamRow {
 }
 
 /// The running metrics, with the state at `t_k`: one pass over the team.
-fn update_metrics(
+fn update_metrics<'a>(
     recorder: &mut Recorder,
     step: u64,
     state: LoadState,
     command: TransportTarget,
-    robots: &Query<RobotRow>,
+    robots: impl Iterator<Item = RobotRow<'a>> + Clone,
 ) -> TeamRow {
     let bearings = recorder.bearings;
     let m = &mut recorder.metrics;
@@ -525,10 +527,10 @@ fn update_metrics(
     // One pass over the team: whether any robot is outside its layers, and the forces.
     let mut outside = false;
     let frame = TargetFrame::of(command.direction);
-    // (The forces are summed in the order Bevy's tables hold the robots, as the load's wrench
-    // is: see `robot::point_mass::apply_point_mass_forces`.)
+    // (The forces are summed in the team's order, by robot index, as the load's wrench is: see
+    // `robot::point_mass::apply_point_mass_forces`.)
     let mut forces = TeamForces::default();
-    for row in robots {
+    for row in robots.clone() {
         let ((robot, truth, layers, ..), ..) = row;
         if !outside {
             let s = true_sliding_variables_in(robot.kind, truth, &command, &frame);
@@ -548,7 +550,7 @@ fn update_metrics(
     m.force_samples += 1;
     // Only robots with bearings of their own can disagree (the others are all told phi).
     if bearings {
-        let directions = robots.iter().filter_map(|row| row.0.5.map(|t| t.direction));
+        let directions = robots.filter_map(|row| row.0.5.map(|t| t.direction));
         m.disagreement_deg = crate::sim::radio::disagreement(directions, command.direction).to_degrees();
     }
     if m.disagreement_deg >= AGREED_DEG {
@@ -568,11 +570,16 @@ fn update_metrics(
 }
 
 /// The run's samples for its figures (kept in memory when it was asked to), every row.
-fn sample(recorder: &mut Recorder, t: f64, state: LoadState, command: TransportTarget, robots: &Query<RobotRow>) {
+fn sample<'a>(
+    recorder: &mut Recorder,
+    t: f64,
+    state: LoadState,
+    command: TransportTarget,
+    robots: impl Iterator<Item = RobotRow<'a>>,
+) {
     let m = &recorder.metrics;
     if let Some(samples) = recorder.samples.as_mut() {
         let mut sampled: Vec<(usize, DVec2, [f64; 2])> = robots
-            .iter()
             .map(|((robot, truth, ..), ..)| {
                 let s = true_sliding_variables(robot.kind, truth, &command);
                 (robot.index, truth.position, [s.s1, s.s2])
@@ -584,14 +591,14 @@ fn sample(recorder: &mut Recorder, t: f64, state: LoadState, command: TransportT
 }
 
 /// `load.csv`'s and `robots.csv`'s rows at `t`, s.
-fn write_rows(
+fn write_rows<'a>(
     recorder: &mut Recorder,
     t: f64,
     s: LoadState,
     command: TransportTarget,
     row: TeamRow,
-    robots: &Query<RobotRow>,
-    indices: &Query<(Entity, &Robot)>,
+    members: &[Entity],
+    robot: impl Fn(Entity) -> Option<RobotRow<'a>>,
 ) {
     let TeamRow { internal, effort, disagreement, heading_error } = row;
     let Some(out) = recorder.output.as_mut() else {
@@ -617,14 +624,15 @@ fn write_rows(
         )
     });
     let state_columns = recorder.state_columns;
-    if recorder.row_order.len() != indices.iter().len() {
-        let mut order: Vec<(usize, Entity)> = indices.iter().map(|(e, r)| (r.index, e)).collect();
+    if recorder.row_order.is_empty() {
+        let mut order: Vec<(usize, Entity)> =
+            members.iter().filter_map(|&e| robot(e).map(|row| (row.0.0.index, e))).collect();
         order.sort_unstable();
         recorder.row_order = order.into_iter().map(|(_, e)| e).collect();
     }
     let order = &recorder.row_order;
     out.write_robots(|w| {
-        for ((robot, k, _, sv, ..), force, drive, law) in order.iter().filter_map(|&e| robots.get(e).ok()) {
+        for ((robot, k, _, sv, ..), force, drive, law) in order.iter().filter_map(|&e| robot(e)) {
             match (force, drive) {
                 (Some(u), _) => write!(
                     w,
@@ -676,15 +684,27 @@ fn write_rows(
 /// `contacts.csv` at the record interval: one row per pair, its two entities by their scene
 /// names in name order (rapier's order follows its handles).
 pub fn record_contacts(
-    contacting: Option<Single<&crate::sim::arena::Contacting>>,
-    clock: Single<&SimClock>,
+    mut experiments: Query<
+        (&SimClock, &crate::sim::arena::ContactMetrics, &mut Recorder),
+        With<crate::sim::arena::Contacting>,
+    >,
     names: Query<&crate::sim::arena::SceneName>,
-    metrics: Single<&crate::sim::arena::ContactMetrics>,
-    mut recorder: Single<&mut Recorder>,
+) {
+    for (clock, metrics, mut recorder) in &mut experiments {
+        contacts_of(clock, metrics, &mut recorder, &names);
+    }
+}
+
+/// [`record_contacts`] of one experiment.
+fn contacts_of(
+    clock: &SimClock,
+    metrics: &crate::sim::arena::ContactMetrics,
+    recorder: &mut Recorder,
+    names: &Query<&crate::sim::arena::SceneName>,
 ) {
     // The state after this step is that of t_{k+1}.
     let step = clock.step + 1;
-    if contacting.is_none() || !step.is_multiple_of(recorder.record_every) || metrics.rows.is_empty() {
+    if !step.is_multiple_of(recorder.record_every) || metrics.rows.is_empty() {
         return;
     }
     let name = |e: Entity| names.get(e).map(|n| n.0.clone()).unwrap_or_else(|_| "?".into());
@@ -849,20 +869,25 @@ mod tests {
         let command = TransportTarget { speed: 0.1, direction: 0.3 };
         for (offset, converges) in [(0.1, false), (0.0, true)] {
             let mut world = World::new();
+            let load =
+                world.spawn((Load, LoadState { velocity: DVec2::from_angle(0.3) * 0.1, ..LoadState::default() })).id();
+            let heading = 0.3 + offset;
+            let robot = world
+                .spawn((
+                    Robot { index: 0, kind: RobotKind::DiffDrive },
+                    RobotKinematics { position: DVec2::ZERO, velocity: DVec2::from_angle(heading) * 0.1, heading },
+                    BoundaryLayers([0.01, 0.1]),
+                    SlidingVariables { s1: 0.0, s2: 0.0 },
+                    Actuator::default(),
+                ))
+                .id();
             world.spawn((
                 crate::sim::experiment::Experiment,
+                ExperimentLoad(load),
+                TeamMembers(vec![robot]),
                 SimClock { step: 0, dt: 1e-3 },
                 BroadcastCommand(command),
                 Recorder::new(10, 1e-3, None),
-            ));
-            world.spawn((Load, LoadState { velocity: DVec2::from_angle(0.3) * 0.1, ..LoadState::default() }));
-            let heading = 0.3 + offset;
-            world.spawn((
-                Robot { index: 0, kind: RobotKind::DiffDrive },
-                RobotKinematics { position: DVec2::ZERO, velocity: DVec2::from_angle(heading) * 0.1, heading },
-                BoundaryLayers([0.01, 0.1]),
-                SlidingVariables { s1: 0.0, s2: 0.0 },
-                Actuator::default(),
             ));
             for _ in 0..1500 {
                 world.run_system_once(record).unwrap();

@@ -17,6 +17,7 @@
 use super::Recorder;
 use crate::sim::control::{BroadcastCommand, true_sliding_variables};
 use crate::sim::events::Timeline;
+use crate::sim::experiment::{ExperimentLoad, InExperiment, TeamMembers};
 use crate::sim::physics::{Load, LoadState};
 use crate::sim::robot::{Actuator, BoundaryLayers, Robot, RobotKinematics};
 use crate::sim::schedule::SimClock;
@@ -123,16 +124,28 @@ type EventRobot<'a> = (&'a Robot, &'a RobotKinematics, &'a BoundaryLayers, &'a A
 
 /// Writes `events.csv`'s rows and updates the metrics after each event.
 pub fn record_events(
-    clock: Single<&SimClock>,
-    timeline: Single<&Timeline>,
-    command: Single<&BroadcastCommand>,
-    mut recorder: Single<&mut Recorder>,
-    load: Single<&LoadState, With<Load>>,
+    mut experiments: Query<(&SimClock, &Timeline, &BroadcastCommand, &mut Recorder, &ExperimentLoad, &TeamMembers)>,
+    loads: Query<&LoadState, With<Load>>,
     robots: Query<EventRobot>,
+) {
+    for (clock, timeline, command, mut recorder, load, team) in &mut experiments {
+        let Ok(load) = loads.get(load.0) else { continue };
+        let team = team.0.iter().filter_map(|&e| robots.get(e).ok());
+        events_of(clock, timeline, command, &mut recorder, load, team);
+    }
+}
+
+/// [`record_events`] of one experiment.
+fn events_of<'a>(
+    clock: &SimClock,
+    timeline: &Timeline,
+    command: &BroadcastCommand,
+    recorder: &mut Recorder,
+    load: &LoadState,
+    robots: impl Iterator<Item = EventRobot<'a>> + Clone,
 ) {
     let step = clock.step;
     let dt = clock.dt;
-    let recorder = &mut **recorder;
     // Only those applied at this very step: the final observation repeats the last step's
     // state without applying events, and must not record them again.
     let applied: Vec<_> = timeline.applied.iter().filter(|a| a.step == step).collect();
@@ -172,9 +185,9 @@ pub fn record_events(
     }
     let c = command.0;
     // A team with no working robot cannot recover: that counts as outside.
-    let working = robots.iter().any(|(.., actuator)| actuator.working());
+    let working = robots.clone().any(|(.., actuator)| actuator.working());
     let outside = !working
-        || robots.iter().any(|(robot, truth, layers, actuator)| {
+        || robots.clone().any(|(robot, truth, layers, actuator)| {
             let s = true_sliding_variables(robot.kind, truth, &c);
             actuator.working() && (s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1])
         });
@@ -193,16 +206,20 @@ pub fn record_events(
 
 /// Updates the supervisor's metrics.
 pub fn record_supervisor(
-    clock: Single<&SimClock>,
-    mut recorder: Single<&mut Recorder>,
-    load: Single<&LoadState, With<Load>>,
-    supervisors: Query<&Supervisor>,
+    mut experiments: Query<(&SimClock, &mut Recorder, &ExperimentLoad)>,
+    loads: Query<&LoadState, With<Load>>,
+    supervisors: Query<(&InExperiment, &Supervisor)>,
 ) {
-    let Ok(s) = supervisors.single() else {
-        return;
-    };
+    for (of, s) in &supervisors {
+        let Ok((clock, mut recorder, load)) = experiments.get_mut(of.0) else { continue };
+        let Ok(load) = loads.get(load.0) else { continue };
+        supervisor_of(clock, &mut recorder, load, s);
+    }
+}
+
+/// [`record_supervisor`] of one experiment's supervisor.
+fn supervisor_of(clock: &SimClock, recorder: &mut Recorder, load: &LoadState, s: &Supervisor) {
     let p = load.position;
-    let recorder = &mut **recorder;
     let m = recorder.timeline.supervisor.get_or_insert_with(|| {
         let mut polyline = vec![p];
         polyline.extend(&s.points);
