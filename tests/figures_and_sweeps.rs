@@ -285,14 +285,17 @@ fn two_shards_merged_equal_the_unsharded_sweep() {
 
 #[test]
 fn a_killed_sweep_keeps_its_rows_and_resume_completes_it() {
+    // Points of one shape run side by side, up to 256 in one world, on one thread here: the
+    // first 256 rows come together, and the kill falls among the next 256.
     let (dir, fresh) = (common::temp_dir("killed"), common::temp_dir("unkilled"));
+    let total = 512;
     let args = |d: &Path| {
         vec![
             "sweep".to_string(),
             "--set".into(),
-            "k=0.1:0.6:0.1".into(),
+            format!("seed=1:{total}"),
             "--steps".into(),
-            "40000".into(),
+            "5000".into(),
             "--threads".into(),
             "1".into(),
             "--out".into(),
@@ -311,7 +314,7 @@ fn a_killed_sweep_keeps_its_rows_and_resume_completes_it() {
     child.kill().unwrap();
     child.wait().unwrap();
     let kept = rows(&dir);
-    assert!(kept.len() >= 2 && kept.len() < 6, "{} rows kept", kept.len());
+    assert!(kept.len() >= 256 && kept.len() < total, "{} rows kept", kept.len());
     for row in &kept {
         assert_eq!(row.split(',').count(), 14, "a whole row: {row}");
     }
@@ -320,9 +323,9 @@ fn a_killed_sweep_keeps_its_rows_and_resume_completes_it() {
     let out = bin().args(&resume).output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(stdout.contains(&format!("{} run, {} already done", 6 - kept.len(), kept.len())), "{stdout}");
+    assert!(stdout.contains(&format!("{} run, {} already done", total - kept.len(), kept.len())), "{stdout}");
     let all = rows(&dir);
-    assert_eq!(all.len(), 6);
+    assert_eq!(all.len(), total);
     assert!(kept.iter().all(|r| all.contains(r)), "the rows kept through the kill are unchanged");
     // The same rows as a sweep never interrupted.
     assert!(bin().args(args(&fresh)).output().unwrap().status.success());

@@ -194,14 +194,16 @@ fn interrupted_trials_keep_the_finished_ones_and_say_which_were_cut() {
 fn an_interrupted_sweep_keeps_its_rows_and_exits_130() {
     let dir = common::temp_dir("sweep-int");
     let d = dir.display().to_string();
-    let child = spawn(&["sweep", "--set", "seed=1:40", "--steps", "20000", "--threads", "1", "--out", &d]);
+    // (Points of one shape run side by side, up to 256 in one world: the first 256 rows come
+    // together, and the signal falls among the next.)
+    let child = spawn(&["sweep", "--set", "seed=1:1000", "--steps", "20000", "--threads", "1", "--out", &d]);
     let csv = dir.join("sweep.csv");
     let ready = || std::fs::read_to_string(&csv).map(|t| t.lines().count() >= 3).unwrap_or(false);
     let (code, stderr) = interrupt_when(child, ready, "INT");
     assert_eq!(code, 130, "{stderr}");
     assert!(stderr.contains("interrupted by SIGINT: ") && stderr.contains("--resume runs the rest"), "{stderr}");
     let rows = cotransport::run::sweep::read_rows(&csv).unwrap();
-    assert!(rows.len() >= 2 && rows.len() < 40, "{} rows", rows.len());
+    assert!(rows.len() >= 2 && rows.len() < 1000, "{} rows", rows.len());
     assert!(rows.iter().all(|r| r.contains(",ok,")), "only finished runs are rows");
     no_partials(&dir);
     let _ = std::fs::remove_dir_all(&dir);

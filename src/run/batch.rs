@@ -313,6 +313,11 @@ impl Batch {
         Ok(())
     }
 
+    /// Whether an interrupt stopped a run of the batch (the signal).
+    pub fn interrupted(&self) -> Option<i32> {
+        self.interrupted
+    }
+
     /// Records that an interrupt (`signal`) stopped the batch (for loops that step it one
     /// step at a time).
     pub fn mark_interrupted(&mut self, signal: i32) {

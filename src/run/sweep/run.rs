@@ -4,7 +4,9 @@
 
 use super::{Grid, Param, SweepError};
 use crate::run::app::{RunStatus, Simulation};
+use crate::run::batch::Batch;
 use crate::scene::Scene;
+use crate::sim::telemetry::Summary;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::{BufRead, Write};
@@ -154,9 +156,6 @@ fn value_cells(grid: &Grid, p: usize) -> Vec<String> {
 /// One run's row (`None`: an interrupt stopped it; it is left for `--resume`). A panic in
 /// the run (a bug) is a `failed` row saying so, and the sweep goes on.
 fn run_point(grid: &Grid, scene: &Scene, p: usize, options: &SweepOptions) -> Option<(String, bool)> {
-    let mut cells: Vec<String> = vec![p.to_string()];
-    cells.extend(value_cells(grid, p));
-    cells.push(scene.robots.len().to_string());
     let steps = options.steps.unwrap_or_else(|| scene.duration_steps());
     let team = scene.robots.len().to_string();
     let mut sim = match Simulation::try_new(scene) {
@@ -171,17 +170,114 @@ fn run_point(grid: &Grid, scene: &Scene, p: usize, options: &SweepOptions) -> Op
         Ok(RunStatus::Complete) => sim.finish().map_err(|e| e.to_string()),
         Err(e) => Err(e.to_string()),
     };
+    Some(row_of(grid, scene, p, summary))
+}
+
+/// The row of a run that finished (`Ok`: its summary) or failed.
+fn row_of(grid: &Grid, scene: &Scene, p: usize, summary: Result<Summary, String>) -> (String, bool) {
+    let team = scene.robots.len().to_string();
     match summary {
         Ok(s) => {
+            let mut cells: Vec<String> = vec![p.to_string()];
+            cells.extend(value_cells(grid, p));
+            cells.push(team);
             cells.push("ok".into());
             for metric in crate::sim::telemetry::metrics::sweep() {
                 cells.push(metric.of(&s).map(cell).unwrap_or_default());
             }
             cells.push(String::new());
-            Some((cells.join(","), true))
+            (cells.join(","), true)
         }
-        Err(e) => Some((failed_row(grid, p, &team, &e), false)),
+        Err(e) => (failed_row(grid, p, &team, &e), false),
     }
+}
+
+/// Points run side by side in one world ([`Batch`]) at most.
+const BATCH_POINTS: usize = 256;
+
+/// The rows of the points `ps`, in order (`None`: an interrupt stopped that point's run; it
+/// is left for `--resume`). Points of one shape (the same plugins, see
+/// [`crate::run::batch::world_key`], and the same steps) run side by side in one world; a
+/// point alone in its shape, or a group in which something panicked (a bug: each of its
+/// points is then run alone, as a failed row says), runs as [`run_point`] runs it.
+fn run_points(grid: &Grid, base: &Scene, ps: &[usize], options: &SweepOptions) -> Vec<Option<(String, bool)>> {
+    let mut rows: Vec<Option<Option<(String, bool)>>> = vec![None; ps.len()];
+    let mut groups: Vec<(String, u64, Vec<(usize, Scene)>)> = Vec::new();
+    for (j, &p) in ps.iter().enumerate() {
+        match grid.scene(base, p, options.steps) {
+            Ok(scene) => {
+                let steps = options.steps.unwrap_or_else(|| scene.duration_steps());
+                let key = crate::run::batch::world_key(&scene);
+                match groups.iter_mut().find(|(k, s, _)| *k == key && *s == steps) {
+                    Some(group) => group.2.push((j, scene)),
+                    None => groups.push((key, steps, vec![(j, scene)])),
+                }
+            }
+            // Not reached (every point was validated), but a row all the same.
+            Err(e) => rows[j] = Some(Some((failed_row(grid, p, "", &e.to_string()), false))),
+        }
+    }
+    for (_, steps, group) in groups {
+        let batched = if group.len() > 1 { run_batched(grid, &group, steps, ps, options) } else { None };
+        match batched {
+            Some(out) => {
+                for ((j, _), row) in group.iter().zip(out) {
+                    rows[*j] = Some(row);
+                }
+            }
+            None => {
+                for (j, scene) in &group {
+                    rows[*j] = Some(alone(grid, scene, ps[*j], options));
+                }
+            }
+        }
+    }
+    rows.into_iter().map(|r| r.flatten()).collect()
+}
+
+/// One point run alone, a panic anywhere in it (outside a step too) its failed row.
+fn alone(grid: &Grid, scene: &Scene, p: usize, options: &SweepOptions) -> Option<(String, bool)> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_point(grid, scene, p, options))).unwrap_or_else(|_| {
+        let message = crate::lifecycle::take_panic_message().unwrap_or_else(|| "a panic".into());
+        let line = crate::lifecycle::internal_error_line(&message);
+        Some((failed_row(grid, p, &scene.robots.len().to_string(), &line), false))
+    })
+}
+
+/// The points of one shape (`group`: their index in `ps` and scene) for `steps` steps in one
+/// world: their rows, `None` for each when an interrupt stopped them; `None` in all when
+/// something panicked (they are then run alone).
+fn run_batched(
+    grid: &Grid,
+    group: &[(usize, Scene)],
+    steps: u64,
+    ps: &[usize],
+    options: &SweepOptions,
+) -> Option<Vec<Option<(String, bool)>>> {
+    let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        crate::lifecycle::set_context(&group[0].1.name);
+        let mut batch = Batch::new(&group[0].1);
+        for (_, scene) in group {
+            batch.add(scene, None);
+        }
+        if let Some(k) = options.inject_panic {
+            batch.inject_panic_at(k);
+        }
+        batch.run(steps).ok()?;
+        let interrupted = batch.interrupted().is_some();
+        let results = batch.finish();
+        Some(
+            group
+                .iter()
+                .zip(results)
+                .map(|((j, scene), r)| {
+                    (!interrupted).then(|| row_of(grid, scene, ps[*j], r.map_err(|e| e.to_string())))
+                })
+                .collect(),
+        )
+    }));
+    let _ = crate::lifecycle::take_panic_message();
+    ran.ok().flatten()
 }
 
 /// The row of a run that failed: its parameters, `failed`, no metrics, the error.
@@ -267,6 +363,8 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
     let mut file = std::fs::OpenOptions::new().append(true).open(&csv).map_err(|e| io_err(&csv, "open", e))?;
     let bar = progress_bar(todo.len() as u64, options.progress, "runs");
     let next = AtomicUsize::new(0);
+    // Enough points for every thread to have a share, at most BATCH_POINTS in one world.
+    let chunk = todo.len().div_ceil(options.threads.max(1)).clamp(1, BATCH_POINTS);
     let (tx, rx) = mpsc::channel::<(String, bool)>();
     let mut failed = 0;
     let mut written = 0;
@@ -278,28 +376,22 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
             s.spawn(move || {
                 // A panic in a run is that point's failed row; the sweep goes on.
                 crate::lifecycle::set_panic_policy(crate::lifecycle::PanicPolicy::Record);
-                loop {
+                // Each worker takes up to BATCH_POINTS points at a time and runs those of one
+                // shape in one world.
+                'work: loop {
                     if crate::lifecycle::interrupt().is_some() {
                         break;
                     }
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&p) = todo.get(k) else { break };
-                    let row = match grid.scene(base, p, options.steps) {
-                        // A panic anywhere in the run (outside a step too) is the point's row.
-                        Ok(scene) => std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                            run_point(grid, &scene, p, options)
-                        }))
-                        .unwrap_or_else(|_| {
-                            let message = crate::lifecycle::take_panic_message().unwrap_or_else(|| "a panic".into());
-                            let line = crate::lifecycle::internal_error_line(&message);
-                            Some((failed_row(grid, p, &scene.robots.len().to_string(), &line), false))
-                        }),
-                        // Not reached (every point was validated above), but a row all the same.
-                        Err(e) => Some((failed_row(grid, p, "", &e.to_string()), false)),
-                    };
-                    let Some(row) = row else { break };
-                    if tx.send(row).is_err() {
+                    let k = next.fetch_add(chunk, Ordering::Relaxed);
+                    if k >= todo.len() {
                         break;
+                    }
+                    let ps = &todo[k..(k + chunk).min(todo.len())];
+                    for row in run_points(grid, base, ps, options) {
+                        let Some(row) = row else { break 'work };
+                        if tx.send(row).is_err() {
+                            break 'work;
+                        }
                     }
                 }
             });
