@@ -192,6 +192,10 @@ fn row_of(grid: &Grid, scene: &Scene, p: usize, summary: Result<Summary, String>
     }
 }
 
+/// Points of one shape: the world's key, the steps, and each point's place in the chunk and
+/// scene.
+type Group = (String, u64, Vec<(usize, Scene)>);
+
 /// Points run side by side in one world ([`Batch`]) at most.
 const BATCH_POINTS: usize = 256;
 
@@ -202,7 +206,7 @@ const BATCH_POINTS: usize = 256;
 /// points is then run alone, as a failed row says), runs as [`run_point`] runs it.
 fn run_points(grid: &Grid, base: &Scene, ps: &[usize], options: &SweepOptions) -> Vec<Option<(String, bool)>> {
     let mut rows: Vec<Option<Option<(String, bool)>>> = vec![None; ps.len()];
-    let mut groups: Vec<(String, u64, Vec<(usize, Scene)>)> = Vec::new();
+    let mut groups: Vec<Group> = Vec::new();
     for (j, &p) in ps.iter().enumerate() {
         match grid.scene(base, p, options.steps) {
             Ok(scene) => {
