@@ -169,13 +169,19 @@ pub fn run_compare(scene: &Scene, options: &CompareOptions) -> Result<Vec<Compar
         .map_err(|e| CompareError { message: e.to_string(), output: true })?;
     std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
     let trials = options.trials.max(1);
-    // Every (controller, trial) is one job; the workers take them in turn.
+    // Every (controller, trial) is one run; a job is a controller's share of its trials (as
+    // many shares as threads), run side by side in one world. The workers take jobs in turn.
     let jobs: Vec<(usize, usize)> = (0..runs.len()).flat_map(|c| (0..trials).map(move |t| (c, t))).collect();
+    let threads = options.threads.max(1);
+    let share = trials.div_ceil(threads).max(1);
+    let chunks: Vec<(usize, Vec<usize>)> = (0..runs.len())
+        .flat_map(|c| (0..trials).step_by(share).map(move |t0| (c, (t0..(t0 + share).min(trials)).collect())))
+        .collect();
     type Outcome = Option<Result<Summary, String>>;
     let results: Mutex<Vec<Outcome>> = Mutex::new(vec![None; jobs.len()]);
     let next = AtomicUsize::new(0);
     std::thread::scope(|s| {
-        for _ in 0..options.threads.clamp(1, jobs.len()) {
+        for _ in 0..threads.clamp(1, chunks.len()) {
             s.spawn(|| {
                 crate::lifecycle::set_panic_policy(crate::lifecycle::PanicPolicy::Record);
                 loop {
@@ -183,22 +189,37 @@ pub fn run_compare(scene: &Scene, options: &CompareOptions) -> Result<Vec<Compar
                         break;
                     }
                     let j = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&(c, t)) = jobs.get(j) else { break };
-                    let (key, base) = &runs[c];
-                    let mut scene = base.clone();
-                    let dir = if trials > 1 {
-                        scene.sim.seed = crate::run::trials::trial_seed(base.sim.seed, t);
-                        out.join(key).join(format!("trial_{t:03}"))
-                    } else {
-                        out.join(key)
+                    let Some((c, ts)) = chunks.get(j) else { break };
+                    let (key, base) = &runs[*c];
+                    let trial = |t: usize| {
+                        let mut scene = base.clone();
+                        let dir = if trials > 1 {
+                            scene.sim.seed = crate::run::trials::trial_seed(base.sim.seed, t);
+                            out.join(key).join(format!("trial_{t:03}"))
+                        } else {
+                            out.join(key)
+                        };
+                        (scene, dir)
                     };
-                    let steps = options.steps.unwrap_or_else(|| scene.duration_steps());
-                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_one(&scene, steps, &dir)))
-                        .unwrap_or_else(|_| {
-                            let message = crate::lifecycle::take_panic_message().unwrap_or_else(|| "a panic".into());
-                            Err(crate::lifecycle::internal_error_line(&message))
-                        });
-                    results.lock().unwrap_or_else(|e| e.into_inner())[j] = Some(r);
+                    let runs: Vec<(Scene, PathBuf)> = ts.iter().map(|&t| trial(t)).collect();
+                    let steps = options.steps.unwrap_or_else(|| runs[0].0.duration_steps());
+                    let outcomes = run_batched(&runs, steps).unwrap_or_else(|| {
+                        // Something panicked (a bug): each trial alone, a panic its error.
+                        runs.iter()
+                            .map(|(scene, dir)| {
+                                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_one(scene, steps, dir)))
+                                    .unwrap_or_else(|_| {
+                                        let message =
+                                            crate::lifecycle::take_panic_message().unwrap_or_else(|| "a panic".into());
+                                        Err(crate::lifecycle::internal_error_line(&message))
+                                    })
+                            })
+                            .collect()
+                    });
+                    let mut results = results.lock().unwrap_or_else(|e| e.into_inner());
+                    for (&t, r) in ts.iter().zip(outcomes) {
+                        results[c * trials + t] = Some(r);
+                    }
                 }
             });
         }
@@ -237,6 +258,34 @@ pub fn run_compare(scene: &Scene, options: &CompareOptions) -> Result<Vec<Compar
         .and_then(|()| std::fs::rename(&partial, &path))
         .map_err(|e| io(&path, e))?;
     Ok(rows)
+}
+
+/// The trials `runs` (scene, output folder) of one law side by side in one world
+/// ([`crate::run::batch::Batch`]), each for `steps` steps: their summaries or errors, `None`
+/// when something panicked (a bug: they are then run alone).
+fn run_batched(runs: &[(Scene, PathBuf)], steps: u64) -> Option<Vec<Result<Summary, String>>> {
+    let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        crate::lifecycle::set_context(&runs[0].0.name);
+        let mut batch = crate::run::batch::Batch::new(&runs[0].0);
+        let mut slots = Vec::with_capacity(runs.len());
+        for (scene, dir) in runs {
+            let header =
+                crate::sim::telemetry::robots_header(scene.robot_kind(), scene.controller.law().state_columns());
+            slots.push(match crate::sim::telemetry::OutputDir::create(dir, &header) {
+                Ok(output) => Ok(batch.add(scene, Some(output))),
+                Err(e) => Err(e.to_string()),
+            });
+        }
+        if batch.is_empty() {
+            return Some(slots.into_iter().map(|s| s.map(|_| unreachable!("no slot"))).collect());
+        }
+        batch.run(steps).ok()?;
+        let mut results: Vec<Option<Result<Summary, String>>> =
+            batch.finish().into_iter().map(|r| Some(r.map_err(|e| e.to_string()))).collect();
+        Some(slots.into_iter().map(|s| s.and_then(|k| results[k].take().expect("one result a slot"))).collect())
+    }));
+    let _ = crate::lifecycle::take_panic_message();
+    ran.ok().flatten()
 }
 
 fn run_one(scene: &Scene, steps: u64, dir: &Path) -> Result<Summary, String> {

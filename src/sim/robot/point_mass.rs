@@ -3,8 +3,8 @@
 //! load's compound body (see [`crate::sim::physics`]); here their commands are added to the
 //! body's force and torque.
 
-use super::components::{Actuator, ActuatorState, Attachment, ForceCommand};
-use crate::sim::experiment::{Experiment, ExperimentLoad, TeamMembers};
+use super::components::{Actuator, ActuatorState, Attachment, ForceCommand, Robot};
+use crate::sim::experiment::{Experiment, ExperimentLoad, InExperiment, TeamMembers};
 use crate::sim::physics::{ActuateSystems, Load, LoadState, LoadWrench};
 use crate::sim::schedule::SimStep;
 use bevy::math::DVec2;
@@ -22,7 +22,8 @@ pub struct PointMassPlugin;
 
 impl Plugin for PointMassPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, apply_point_mass_forces.in_set(ActuateSystems::Robots));
+        app.register_required_components::<Experiment, TeamForceTerms>()
+            .add_systems(SimStep, apply_point_mass_forces.in_set(ActuateSystems::Robots));
     }
 }
 
@@ -33,19 +34,40 @@ impl Plugin for PointMassPlugin {
 /// Each experiment's team is summed in the order of its [`TeamMembers`] (by robot index), so
 /// that the sum is the same bit for bit alone or beside other experiments.
 pub fn apply_point_mass_forces(
-    experiments: Query<(&ExperimentLoad, &TeamMembers), With<Experiment>>,
-    mut robots: Query<(&Attachment, &ForceCommand, &mut Actuator), With<PointMass>>,
+    mut experiments: Query<(&ExperimentLoad, &TeamMembers, &mut TeamForceTerms), With<Experiment>>,
+    mut robots: Query<(&InExperiment, &Robot, &Attachment, &ForceCommand, &mut Actuator), With<PointMass>>,
     mut loads: Query<(&LoadState, &mut LoadWrench), With<Load>>,
 ) {
-    for (load, team) in &experiments {
+    // Each robot's force (world frame, N) and arm (body frame, m) into its experiment's terms
+    // by robot index, the robots in the order Bevy's tables hold them; then each team's terms
+    // summed in index order.
+    let mut current: Option<(Entity, Option<Mut<TeamForceTerms>>)> = None;
+    for (of, robot, attachment, command, mut actuator) in &mut robots {
+        if current.as_ref().is_none_or(|(e, _)| *e != of.0) {
+            current = Some((
+                of.0,
+                experiments.get_mut(of.0).ok().map(|(_, team, mut terms)| {
+                    terms.0.resize(team.0.len(), None);
+                    terms
+                }),
+            ));
+        }
+        let Some((_, Some(terms))) = current.as_mut() else { continue };
+        let [x, y] = actuator.actuate([command.0.x, command.0.y]);
+        if let Some(term) = terms.0.get_mut(robot.index) {
+            *term = (actuator.state != ActuatorState::Failed).then_some((DVec2::new(x, y), attachment.in_body));
+        }
+    }
+    for (load, _, terms) in &experiments {
         let Ok((state, mut wrench)) = loads.get_mut(load.0) else { continue };
         let rotation = DVec2::from_angle(state.theta);
-        for &e in &team.0 {
-            let Ok((attachment, command, mut actuator)) = robots.get_mut(e) else { continue };
-            let [x, y] = actuator.actuate([command.0.x, command.0.y]);
-            if actuator.state != ActuatorState::Failed {
-                wrench.add_at(DVec2::new(x, y), rotation.rotate(attachment.in_body));
-            }
+        for &(force, arm) in terms.0.iter().flatten() {
+            wrench.add_at(force, rotation.rotate(arm));
         }
     }
 }
+
+/// Each robot's force this step (world frame, N) and its arm (body frame, m) by robot index,
+/// `None` for a failed one: the terms of an experiment's wrench, summed in index order.
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct TeamForceTerms(pub Vec<Option<(DVec2, DVec2)>>);

@@ -6,7 +6,7 @@
 
 pub mod noise;
 
-use crate::sim::experiment::{ExperimentLoad, InExperiment, TeamMembers};
+use crate::sim::experiment::{ExperimentLoad, InExperiment};
 use crate::sim::physics::{Load, LoadState, WorldOrigin, wrap_angle, yaw_of};
 use crate::sim::robot::RobotKind;
 use crate::sim::robot::wheels::{BodyVelocity, WheelSpeeds};
@@ -78,19 +78,25 @@ pub struct SensorSystems;
 /// `v_c + w x (R r_i)` and its heading the load's orientation (ideal sensors). Its true
 /// pose is kept for telemetry.
 pub fn sense_attached_robots(
-    experiments: Query<(&ExperimentLoad, &TeamMembers), Without<crate::sim::schedule::Sensed>>,
+    experiments: Query<&ExperimentLoad, Without<crate::sim::schedule::Sensed>>,
     loads: Query<&LoadState, With<Load>>,
-    mut robots: Query<(&Attachment, &mut VelocitySensor, &mut HeadingSensor, &mut RobotKinematics), With<PointMass>>,
+    mut robots: Query<
+        (&InExperiment, &Attachment, &mut VelocitySensor, &mut HeadingSensor, &mut RobotKinematics),
+        With<PointMass>,
+    >,
 ) {
-    for (load, team) in &experiments {
-        let Ok(state) = loads.get(load.0) else { continue };
-        let rotation = DVec2::from_angle(state.theta);
-        for &e in &team.0 {
-            let Ok((attachment, mut velocity, mut heading, mut truth)) = robots.get_mut(e) else { continue };
-            *truth = attached_kinematics(state, rotation, attachment.in_body);
-            velocity.0 = truth.velocity;
-            heading.0 = state.theta;
+    // The robots in the order Bevy's tables hold them, an experiment's together: its load is
+    // looked up when the experiment changes.
+    let mut current: Option<(Entity, Option<(LoadState, DVec2)>)> = None;
+    for (of, attachment, mut velocity, mut heading, mut truth) in &mut robots {
+        if current.is_none_or(|(e, _)| e != of.0) {
+            let state = experiments.get(of.0).ok().and_then(|load| loads.get(load.0).ok());
+            current = Some((of.0, state.map(|s| (*s, DVec2::from_angle(s.theta)))));
         }
+        let Some((_, Some((state, rotation)))) = &current else { continue };
+        *truth = attached_kinematics(state, *rotation, attachment.in_body);
+        velocity.0 = truth.velocity;
+        heading.0 = state.theta;
     }
 }
 

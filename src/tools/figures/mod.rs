@@ -682,7 +682,11 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     }
     let numeric = |name: &str| -> Vec<Option<f64>> { table.text(name).iter().map(|s| s.parse::<f64>().ok()).collect() };
     // A parameter whose values are names (`controller`) is numbered in the order its names
-    // first appear, and its axis says which number is which.
+    // first appear in point order (rows are written as their runs end, in any order), and its
+    // axis says which number is which.
+    let point: Vec<usize> = table.text("point").iter().map(|t| t.parse().unwrap_or(usize::MAX)).collect();
+    let mut in_point_order: Vec<usize> = (0..point.len()).collect();
+    in_point_order.sort_by_key(|&r| point[r]);
     let mut categories: Vec<Vec<String>> = vec![Vec::new(); params.len()];
     let columns: Vec<Vec<Option<f64>>> = params
         .iter()
@@ -693,15 +697,14 @@ fn sweep_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
                 return numeric(p);
             }
             let names = &mut categories[k];
-            text.iter()
-                .map(|t| {
-                    let i = names.iter().position(|n| n == t).unwrap_or_else(|| {
-                        names.push(t.to_string());
-                        names.len() - 1
-                    });
-                    Some(i as f64)
-                })
-                .collect()
+            for &r in &in_point_order {
+                if let Some(t) = text.get(r)
+                    && !names.iter().any(|n| n == t)
+                {
+                    names.push(t.to_string());
+                }
+            }
+            text.iter().map(|t| names.iter().position(|n| n == t).map(|i| i as f64)).collect()
         })
         .collect();
     let axis_label = |k: usize| {
