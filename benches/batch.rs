@@ -1,8 +1,9 @@
 //! Many experiments on one thread (issue 26): env-steps per second against the number of
-//! experiments `E`, for four ways of stepping `E` copies of the paper's point-mass team:
+//! experiments `E`, for five ways of stepping `E` copies of the paper's point-mass team:
 //!
 //! - `apps`: today's way, one Bevy `App` (one schedule, one rapier pipeline) per experiment,
-//!   each stepped in turn: what `--trials`, sweeps, `compare` and the Python `Batch` do now;
+//!   each stepped in turn: what `--trials`, sweeps, `compare` and the Python `Batch` did
+//!   before issue 26;
 //! - `bare_loops`: one bare rapier2d world per experiment ([`BareLoop`], no ECS);
 //! - `one_pipeline`: every experiment in one rapier world ([`BareBatch`], no ECS, loads
 //!   without colliders): what one world stepping all experiments costs at the physics level;
@@ -13,7 +14,10 @@
 //!   the app's own `sliding_mode_control`, each experiment's forces summed into its wrench,
 //!   then the rapier step. The report first checks that it moves every experiment bit for
 //!   bit as `one_pipeline` does. It has no telemetry, events or failure handling: it bounds
-//!   from below what the ECS adds per experiment-step.
+//!   from below what the ECS adds per experiment-step;
+//! - `batch`: the simulation's own many-experiments world (`cotransport::run::batch::Batch`:
+//!   every plugin, telemetry, events, energy budget and failure handling, the experiments'
+//!   loads in one rapier pipeline), what trials, sweeps, `compare` and the Python batch use.
 //!
 //! After criterion's benchmarks, a table of the fastest interleaved rounds gives env-steps/s
 //! on one thread for E = 1 ... 4,096, the cost fitted as `t(E) = a + b E` per step over E =
@@ -285,23 +289,24 @@ fn report() {
     let scene = paper();
     check_prototype(&scene);
     println!("\nOne thread, the paper's team of 5; fastest of 20 interleaved rounds of ~5 ms:\n");
-    println!("| E | apps: env-steps/s | bare loops | one pipeline | ECS one world | ECS one world / apps |");
-    println!("|---:|---:|---:|---:|---:|---:|");
-    let mut fits: [Vec<(f64, f64)>; 4] = Default::default();
+    println!("| E | apps: env-steps/s | bare loops | one pipeline | ECS one world | batch | batch / apps |");
+    println!("|---:|---:|---:|---:|---:|---:|---:|");
+    let mut fits: [Vec<(f64, f64)>; 5] = Default::default();
     for &e in &SIZES {
-        let mut ways: Vec<Way> = (0..4).map(|k| Way::build(k, &scene, e)).collect();
+        let mut ways: Vec<Way> = (0..5).map(|k| Way::build(k, &scene, e)).collect();
         let t = fastest(&mut ways);
         for (k, fit) in fits.iter_mut().enumerate() {
             fit.push((e as f64, t[k]));
         }
         let rate = |ns: f64| e as f64 / (ns * 1e-9);
         println!(
-            "| {e} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1}x |",
+            "| {e} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1}x |",
             rate(t[0]),
             rate(t[1]),
             rate(t[2]),
             rate(t[3]),
-            t[0] / t[3]
+            rate(t[4]),
+            t[0] / t[4]
         );
     }
     // The marginal cost of an experiment over the large batches (a straight line through
@@ -317,18 +322,18 @@ fn report() {
     // density, target and recording).
     let (five, twenty) = (grid_team(5), grid_team(20));
     let mut per_robot = Vec::new();
-    for k in 0..4 {
+    for k in 0..5 {
         let mut ways = vec![Way::build(k, &five, 64), Way::build(k, &twenty, 64)];
         let t = fastest(&mut ways);
         per_robot.push((t[1] - t[0]) / 64.0 / 15.0);
     }
     println!(
-        "\nOne more robot in each of 64 experiments (teams of 5 against 20), per experiment-step: apps {:.1} ns, bare loops {:.1} ns, one pipeline {:.1} ns, ECS one world {:.1} ns",
-        per_robot[0], per_robot[1], per_robot[2], per_robot[3]
+        "\nOne more robot in each of 64 experiments (teams of 5 against 20), per experiment-step: apps {:.1} ns, bare loops {:.1} ns, one pipeline {:.1} ns, ECS one world {:.1} ns, batch {:.1} ns",
+        per_robot[0], per_robot[1], per_robot[2], per_robot[3], per_robot[4]
     );
     // Memory: the heap 256 experiments hold, after a step.
     let mut memory = Vec::new();
-    for k in 0..4 {
+    for k in 0..5 {
         let before = live();
         let mut way = Way::build(k, &scene, 256);
         way.step();
@@ -336,11 +341,12 @@ fn report() {
         drop(way);
     }
     println!(
-        "heap per experiment (256 built and stepped): apps {:.0} kB, bare loops {:.1} kB, one pipeline {:.2} kB, ECS one world {:.2} kB",
+        "heap per experiment (256 built and stepped): apps {:.0} kB, bare loops {:.1} kB, one pipeline {:.2} kB, ECS one world {:.2} kB, batch {:.2} kB",
         memory[0] / 1e3,
         memory[1] / 1e3,
         memory[2] / 1e3,
-        memory[3] / 1e3
+        memory[3] / 1e3,
+        memory[4] / 1e3
     );
 }
 

@@ -93,6 +93,8 @@ paths = [
     ("CotransportVecEnv, 16 envs, 1 thread (env steps)", vectorized(16, 1)),
     ("CotransportVecEnv, 16 envs, 2 threads (env steps)", vectorized(16, 2)),
     ("CotransportVecEnv, 64 envs, 2 threads (env steps)", vectorized(64, 2)),
+    ("CotransportVecEnv, 1,024 envs, 2 threads (env steps)", vectorized(1024, 2)),
+    ("CotransportVecEnv, 4,096 envs, 2 threads (env steps)", vectorized(4096, 2)),
 ]
 fastest = [float("inf")] * len(paths)
 for _ in range(rounds):

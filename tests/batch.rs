@@ -1,6 +1,7 @@
 //! Many experiments in one world (issue 26): an experiment's files are byte-identical whether
 //! it runs alone or beside others, for every shipped scene; a failure stops its experiment
-//! only; trials run in one world per thread give the trials of one world per trial.
+//! only; an experiment put in mid-run (between steps or between a step's halves) runs as alone,
+//! and the others as if it never came.
 
 mod common;
 
@@ -135,8 +136,16 @@ fn a_failure_stops_its_experiment_only_and_the_others_finish_as_alone() {
         other => panic!("the one at the edge left the world: {other:?}"),
     };
     assert!(matches!(batch.outcome(0), Outcome::Running) && matches!(batch.outcome(2), Outcome::Running));
-    // It stopped costing work: its entities are gone.
+    // It stopped costing work: its entities are gone, and its body is out of the rapier world
+    // the three shared (point masses).
     assert!(batch.world().get_entity(batch.experiment(1)).is_err());
+    let world = batch.world_mut();
+    let bodies: usize = world
+        .query::<&bevy_rapier2d::plugin::context::RapierRigidBodySet>()
+        .iter(world)
+        .map(|set| set.bodies.len())
+        .sum();
+    assert_eq!(bodies, 2);
     let results = batch.finish();
     assert!(results[1].is_err() && results[0].is_ok() && results[2].is_ok());
     assert!(!root.join("batch-1/load.csv").exists(), "a failed experiment's files are removed");
@@ -170,22 +179,36 @@ fn replaced_mid_run(scene: &Scene) {
     let root = common::temp_dir("batch-late");
     let vs = variants(scene);
     let mut batch = Batch::new(&vs[0]);
-    batch.add(&vs[0], None);
+    batch.add(&vs[0], Some(output(&vs[0], &root.join("stays"))));
+    let removed = batch.add(&vs[1], None);
     batch.add(&vs[1], None);
     batch.run(500).unwrap();
-    batch.remove(1);
+    // Two ways in: between steps (an experiment removed, a new one added), and between the
+    // halves of a step (replaced after the others were sensed, as a learning environment's
+    // reset does: the next `sense` senses the new one alone).
+    batch.remove(removed);
     let late = batch.add(&vs[2], Some(output(&vs[2], &root.join("late"))));
-    batch.run(1_500).unwrap();
-    assert_eq!((batch.steps(0), batch.steps(late)), (2_000, 1_500));
+    batch.run(500).unwrap();
+    batch.sense().unwrap();
+    batch.replace(2, &vs[2], Some(output(&vs[2], &root.join("replaced"))));
+    batch.sense().unwrap();
+    for _ in 0..1_000 {
+        batch.act().unwrap();
+        batch.sense().unwrap();
+    }
+    assert_eq!((batch.steps(0), batch.steps(late), batch.steps(2)), (2_000, 1_500, 1_000));
     let results = batch.finish();
-    assert!(results[0].is_ok() && results[1].is_err() && results[late].is_ok());
-    let dir = root.join("alone");
-    let mut sim = Simulation::with_output(&vs[2], &dir).unwrap();
-    sim.run(1_500).unwrap();
-    sim.finish().unwrap();
-    for file in FILES {
-        let (a, b) = (comparable(&dir, file), comparable(&root.join("late"), file));
-        assert!(a == b, "{file}");
+    assert!(results[0].is_ok() && results[removed].is_err() && results[late].is_ok() && results[2].is_ok());
+    // Each as it runs alone (the one that ran on beside all this too).
+    for (name, v, steps) in [("stays", &vs[0], 2_000), ("late", &vs[2], 1_500), ("replaced", &vs[2], 1_000)] {
+        let dir = root.join(format!("{name}-alone"));
+        let mut sim = Simulation::with_output(v, &dir).unwrap();
+        sim.run(steps).unwrap();
+        sim.finish().unwrap();
+        for file in FILES {
+            let (a, b) = (comparable(&dir, file), comparable(&root.join(name), file));
+            assert!(a == b, "{}: {name}: {file}", scene.name);
+        }
     }
     let _ = std::fs::remove_dir_all(&root);
 }

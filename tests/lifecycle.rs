@@ -161,7 +161,7 @@ fn a_second_signal_quits_at_once_leaving_no_temporary_file() {
 }
 
 #[test]
-fn interrupted_trials_keep_the_finished_ones_and_say_which_were_cut() {
+fn interrupted_trials_keep_their_files_and_say_which_were_cut() {
     let dir = common::temp_dir("trials-int");
     let d = dir.display().to_string();
     let scene = scene_path("paper_experiment.ron");

@@ -151,7 +151,8 @@ else:  # pragma: no cover
 
 class CotransportVecEnv(VectorEnv):
     """A Gymnasium 1.x ``VectorEnv`` of ``num_envs`` copies of a scene (or the ``scenes``
-    given, all with the same number of robots) stepped in one call on Rust threads
+    given, all with the same number of robots and of one shape: step, kind, law, events,
+    supervisor, bearings) stepped in one call on Rust threads
     (``cotransport._core.Batch``): ``(E, N, ...)`` arrays instead of dicts.
 
     ``single_observation_space`` is a robot team's ``(N, 5)`` sensor rows (as the

@@ -114,7 +114,11 @@ impl Share {
     /// Puts a new simulation of `scene` in slot `k` (a reset, the world kept).
     fn replace(&mut self, k: usize, scene: &RustScene) -> Result<(), String> {
         let scene = external(scene);
-        caught(&scene, || self.batch.replace(k, &scene, None))?;
+        if let Err(e) = caught(&scene, || self.batch.replace(k, &scene, None)) {
+            // (It stays failed, its last state frozen, until a reset that succeeds.)
+            self.envs[k].failed = Some(e.clone());
+            return Err(e);
+        }
         let experiment = self.batch.experiment(k);
         PythonLaw::install_in(self.batch.world_mut(), experiment, None);
         self.envs[k].failed = None;
@@ -175,15 +179,22 @@ impl Share {
     fn ended(&self, k: usize) -> Report {
         let world = self.batch.world();
         let experiment = self.batch.experiment(k);
-        let (clock, load, internal_n, command) = match self.batch.frozen(k) {
-            Some(f) => (f.clock, f.load, f.internal_n, f.command),
-            None => (
-                *world.get::<SimClock>(experiment).expect("a running experiment's clock"),
-                self.batch.load_state(k).expect("a running experiment's load"),
+        let running = || {
+            Some((
+                *world.get::<SimClock>(experiment)?,
+                self.batch.load_state(k)?,
                 world.get::<Recorder>(experiment).map_or(0.0, |r| r.metrics.last_internal_n),
-                world.get::<BroadcastCommand>(experiment).expect("its command").0,
-            ),
+                world.get::<BroadcastCommand>(experiment)?.0,
+            ))
         };
+        let frozen = self.batch.frozen(k).map(|f| (f.clock, f.load, f.internal_n, f.command));
+        // (Neither: a reset that failed left nothing; zeros, and its error says why.)
+        let (clock, load, internal_n, command) = frozen.or_else(running).unwrap_or((
+            SimClock { step: 0, dt: 0.0 },
+            Default::default(),
+            0.0,
+            cotransport::sim::control::TransportTarget { speed: 0.0, direction: 0.0 },
+        ));
         Report {
             rows: Vec::new(),
             load: crate::simulation::load_row(clock.time(), &load),
@@ -230,7 +241,8 @@ fn work(scenes: Vec<RustScene>, jobs: Receiver<Job>, replies: Sender<Result<Vec<
     }
 }
 
-/// `E` simulations of scenes with the same number of robots, stepped together on threads.
+/// `E` simulations of scenes with the same number of robots and of one shape (see
+/// `cotransport::run::batch::world_key`), stepped together on threads.
 #[pyclass(name = "Batch", module = "cotransport._core", unsendable)]
 pub struct Batch {
     workers: Vec<Worker>,
@@ -278,7 +290,8 @@ fn gather(py: Python<'_>, workers: &[Worker], sent: &[bool]) -> Vec<Result<Vec<R
 impl Batch {
     /// A batch of simulations of `scenes` (each driven from outside, as
     /// `Simulation(scene, controller="external")`), on `threads` worker threads (default:
-    /// the cores, at most one per simulation). Every scene must have the same number of
+    /// the cores, at most one per simulation). Every scene must be of the first one's shape
+    /// (step, kind, law, events, supervisor, bearings) and have the same number of
     /// robots. The first step of each is sensed.
     #[new]
     #[pyo3(signature = (scenes, threads = None))]
@@ -293,6 +306,15 @@ impl Batch {
                 "scenes[{k}] ({}) has {} robots, scenes[0] {robots}: a batch's scenes have the same number",
                 s.name,
                 s.robots.len()
+            )));
+        }
+        let key = cotransport::run::batch::world_key(&external(first));
+        if let Some((k, s)) =
+            scenes.iter().enumerate().find(|(_, s)| cotransport::run::batch::world_key(&external(s)) != key)
+        {
+            return Err(PyValueError::new_err(format!(
+                "scenes[{k}] ({}) is not of scenes[0]'s shape ({}): a batch's scenes have the same step, kind, law, events or none, supervisor or none, and bearings or none",
+                s.name, first.name
             )));
         }
         let threads = crate::simulation::threads_or_cores(threads).clamp(1, scenes.len());

@@ -1,8 +1,10 @@
 //! Many experiments in one world (issue 26): E scenes of one shape (the same plugins: step,
-//! kind, law, events, supervisor, bearings, solver settings) spawned side by side in one Bevy
-//! world and stepped together, each system running once a step over all of them. Each
-//! experiment has its own entity, state, recorder, output files and rapier context, so that
-//! it runs bit for bit as it would alone (`tests/batch.rs` checks every shipped scene).
+//! kind, law, events, supervisor, bearings, solver settings; [`world_key`]) spawned side by
+//! side in one Bevy world and stepped together, each system running once a step over all of
+//! them. Each experiment has its own entity, state, recorder and output files; its bodies are
+//! in a rapier world of its own when they have colliders, else in the world's shared one
+//! (see `sim::physics::PhysicsContexts`). It runs bit for bit as it would alone
+//! (`tests/batch.rs` checks every shipped scene, and experiments put in mid-run).
 //!
 //! A failure (the energy budget, a load leaving the world) stops and marks that experiment
 //! only: its files are removed as a failed run's are, its entities despawned (it costs no more
@@ -36,14 +38,14 @@ struct Slot {
     scene: Scene,
     outcome: Outcome,
     asked: Option<u64>,
-    /// Its state when it was stopped (see [`Frozen`]).
+    /// Its state when a failure stopped it or it was removed (see [`Frozen`]).
     frozen: Option<Frozen>,
     /// It joined after the step in progress was sensed: [`Batch::sense`] senses it alone.
     unsensed: bool,
 }
 
-/// An experiment's state when a failure stopped it (its entities are gone): what a caller
-/// that keeps reporting it (a learning environment) shows until it is replaced.
+/// An experiment's state when it was stopped (a failure, a removal: its entities are gone):
+/// what a caller that keeps reporting it (a learning environment) shows until it is replaced.
 #[derive(Debug, Clone, Copy)]
 pub struct Frozen {
     /// Its clock.
@@ -72,6 +74,13 @@ pub struct Batch {
 /// What a world's plugins are made of: two scenes with the same key can share a world.
 pub fn world_key(scene: &Scene) -> String {
     let p = CotransportPlugins::for_scene(scene);
+    // A built-in law's systems depend on its key only (its gains are its robots'
+    // components); a law that runs another (leader–follower) or a custom one (its build takes
+    // its parameters) on the whole spec.
+    let law = match &p.controller {
+        c if c.reads_roles() || matches!(c, crate::sim::control::ControllerSpec::Custom(_)) => format!("{c:?}"),
+        c => c.key(),
+    };
     format!(
         "{:?}|{:?}|{}|{}|{:?}|{}|{}|{}|{}",
         p.dt.to_bits(),
@@ -79,7 +88,7 @@ pub fn world_key(scene: &Scene) -> String {
         p.solver_iterations,
         p.pgs_iterations,
         p.kind,
-        p.controller.key(),
+        law,
         p.events,
         p.supervisor,
         p.bearings
@@ -153,7 +162,7 @@ impl Batch {
         self.app.world_mut()
     }
 
-    /// Experiment `k`'s state when a failure stopped it.
+    /// Experiment `k`'s state when it was stopped (a failure, a removal).
     pub fn frozen(&self, k: usize) -> Option<&Frozen> {
         self.slots[k].frozen.as_ref()
     }
@@ -207,7 +216,8 @@ impl Batch {
     /// Runs the first half of the next step of every running experiment (events, supervisor,
     /// broadcast, sensing), as `Simulation::sense` does: each robot's sensor components then
     /// hold what its controller is about to read. [`Self::act`] runs the rest. A second call
-    /// before `act` does nothing.
+    /// before `act` senses only the experiments put in since the first (see
+    /// [`Self::replace`]); call it before `act` after putting one in.
     pub fn sense(&mut self) -> Result<(), SimError> {
         if self.mid_step {
             return self.sense_newcomers();
@@ -336,8 +346,9 @@ impl Batch {
         );
     }
 
-    /// Takes experiment `k` out of the batch (a reset: add its successor with [`Self::add`]):
-    /// its files are removed, its entities despawned; the world is not rebuilt.
+    /// Takes experiment `k` out of the batch (a reset: see [`Self::replace`]): its files are
+    /// removed, its entities despawned; the world is not rebuilt. One a failure stopped keeps
+    /// its failure.
     pub fn remove(&mut self, k: usize) {
         if matches!(self.slots[k].outcome, Outcome::Running) {
             self.stop(
@@ -349,8 +360,8 @@ impl Batch {
                     internal: false,
                 },
             );
+            self.slots[k].outcome = Outcome::Done;
         }
-        self.slots[k].outcome = Outcome::Done;
     }
 
     /// Stops experiment `k` with `error`: its files are removed, its entities despawned.
@@ -422,7 +433,8 @@ impl Batch {
             variables: scene.controller.law().variables().map(|v| v.0),
             bearings: scene.bearing.is_some(),
             radio: scene.radio.clone().filter(|_| scene.consensus.is_some()),
-            wall_s: self.wall_s,
+            // Its share of the world's wall-clock time.
+            wall_s: self.wall_s / self.slots.len().max(1) as f64,
         };
         let experiment = slot.experiment;
         let summary = crate::sim::telemetry::summarize(self.app.world(), experiment, facts);
@@ -438,7 +450,8 @@ impl Batch {
 /// Spawns an experiment of `scene` into a world whose plugins fit it: its entity (its clock,
 /// rapier context and the rest of its state, given by the plugins), its load, robots and arena,
 /// their bodies, and its member lists. The same steps, in the same order, as the app builder's
-/// start-up for the first experiment of a world.
+/// start-up for the first experiment of a world, but for the bodies: only the new ones are
+/// built ([`crate::sim::physics::BuildNewBodies`]), the running experiments' are left alone.
 pub fn add_experiment(world: &mut World, scene: &Scene, output: Option<OutputDir>) -> Entity {
     let mut recorder = Recorder::new(scene.record_every_steps(), scene.sim.dt, output);
     recorder.state_columns = scene.controller.law().state_columns().len();
@@ -453,12 +466,12 @@ pub fn add_experiment(world: &mut World, scene: &Scene, output: Option<OutputDir
     }
     *world.get_mut::<WorldOrigin>(experiment).expect("just read") = origin;
     world.flush();
-    world.run_schedule(crate::sim::physics::BuildBodies);
+    world.run_schedule(crate::sim::physics::BuildNewBodies);
     if let Some(arena) = &scene.arena {
         let mut commands = world.commands();
         crate::sim::arena::spawn_arena(&mut commands, experiment, &origin, arena);
         world.flush();
-        world.run_schedule(crate::sim::physics::BuildBodies);
+        world.run_schedule(crate::sim::physics::BuildNewBodies);
     }
     crate::sim::experiment::index_members(world);
     experiment
@@ -479,4 +492,7 @@ pub fn despawn_experiment(world: &mut World, experiment: Entity) {
         world.despawn(e);
     }
     world.despawn(experiment);
+    // The removals are handled here, not by bevy_rapier: its trackers of removed components
+    // would grow with every despawn of a world that is never `update`d.
+    world.clear_trackers();
 }

@@ -9,8 +9,9 @@
 //! One world may hold several experiments side by side (a batch of trials, sweep points or
 //! learning environments): every system runs once a step over all of them, and each
 //! experiment's systems read only its own entities, found from its [`ExperimentLoad`] and
-//! member lists. Each experiment has its own rapier context on its entity, so the physics of
-//! two experiments never meet.
+//! member lists. Its bodies are in a rapier world of its own (on its entity) when they have
+//! colliders, else in the world's shared one, where bodies without colliders meet nothing
+//! (`sim::physics::PhysicsContexts`): the physics of two experiments never meet.
 
 use bevy::prelude::*;
 
@@ -35,13 +36,14 @@ pub struct ExperimentLoad(pub Entity);
 pub struct TeamMembers(pub Vec<Entity>);
 
 /// The experiment's bodies whose energy is counted (the load, and robots that are bodies of
-/// their own), in the order Bevy's tables held them when the experiment was built (the load's
-/// table first): the energy budget's sums run in it.
+/// their own): the load first, then the robots by index. The energy budget's sums run in this
+/// order, whatever the tables (it is the order an experiment alone in its world meets them:
+/// its load's table is made first, its robots' in index order).
 #[derive(Component, Debug, Clone, Default, PartialEq, Eq)]
 pub struct BodyMembers(pub Vec<Entity>);
 
 /// Gives the member lists ([`TeamMembers`], [`BodyMembers`]) to every experiment that has none
-/// yet, from the world's tables as they are now. Run once an experiment's entities exist (the
+/// yet. Run once an experiment's entities exist (the
 /// app builder runs it after the bodies are built).
 pub fn index_members(world: &mut World) {
     let fresh: Vec<Entity> =
@@ -51,24 +53,29 @@ pub fn index_members(world: &mut World) {
     }
     let mut team: std::collections::HashMap<Entity, Vec<(usize, Entity)>> =
         fresh.iter().map(|&e| (e, Vec::new())).collect();
-    let mut bodies: std::collections::HashMap<Entity, Vec<Entity>> = fresh.iter().map(|&e| (e, Vec::new())).collect();
+    let mut bodies = team.clone();
     for (e, of, robot) in world.query::<(Entity, &InExperiment, &crate::sim::robot::Robot)>().iter(world) {
         if let Some(list) = team.get_mut(&of.0) {
             list.push((robot.index, e));
         }
     }
-    for (e, of) in
-        world.query_filtered::<(Entity, &InExperiment), With<crate::sim::physics::energy::BodyMass>>().iter(world)
-    {
+    let mut with_mass = world.query_filtered::<
+        (Entity, &InExperiment, Option<&crate::sim::robot::Robot>),
+        With<crate::sim::physics::energy::BodyMass>,
+    >();
+    for (e, of, robot) in with_mass.iter(world) {
         if let Some(list) = bodies.get_mut(&of.0) {
-            list.push(e);
+            // The load (no robot index) first.
+            list.push((robot.map_or(0, |r| r.index + 1), e));
         }
     }
     for experiment in fresh {
         let mut robots = team.remove(&experiment).unwrap_or_default();
         robots.sort_unstable();
         let robots = robots.into_iter().map(|(_, e)| e).collect();
-        let bodies = bodies.remove(&experiment).unwrap_or_default();
+        let mut bodies = bodies.remove(&experiment).unwrap_or_default();
+        bodies.sort_unstable();
+        let bodies = bodies.into_iter().map(|(_, e)| e).collect();
         world.entity_mut(experiment).insert((TeamMembers(robots), BodyMembers(bodies)));
     }
 }

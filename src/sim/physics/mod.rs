@@ -162,10 +162,20 @@ pub fn joint_pgs_iterations(ratio: f64) -> usize {
 
 /// Creates the rapier bodies, colliders and joints of the entities spawned: bevy_rapier's
 /// synchronisation set (transform propagation, then bodies, colliders, joints), run once by
-/// the app builder after the scene is spawned. Nothing spawns or removes a body
-/// after that, so [`SimStep`] does not carry these systems.
+/// the app builder after the scene is spawned. Nothing spawns or removes a body of a running
+/// experiment after that, so [`SimStep`] does not carry these systems (an experiment put into
+/// a batch later is built by [`BuildNewBodies`]).
 #[derive(bevy::ecs::schedule::ScheduleLabel, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct BuildBodies;
+
+/// Creates the rapier bodies, colliders and joints of an experiment put into a world whose
+/// others already step (a batch, `run::batch`): transform propagation and bevy_rapier's
+/// creation systems only. Without [`BuildBodies`]' systems that hand rapier the changes made
+/// to existing bodies since its last run (poses, velocities, masses), which would reset the
+/// running experiments' bodies from their components (a lossy round trip of their rotation,
+/// and a load's carried mass without its own, see [`LoadOwnMass`]).
+#[derive(bevy::ecs::schedule::ScheduleLabel, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct BuildNewBodies;
 
 /// rapier in [`SimStep`], with no gravity (the plane is horizontal; the load is held above
 /// the ground, so nothing rubs on it) and a fixed step.
@@ -211,6 +221,19 @@ impl Plugin for PhysicsPlugin {
         )
         .init_schedule(BuildBodies)
         .add_systems(BuildBodies, RapierPhysicsPlugin::<NoUserData>::get_systems(PhysicsSet::SyncBackend))
+        .init_schedule(BuildNewBodies)
+        .add_systems(
+            BuildNewBodies,
+            (
+                bevy::transform::systems::sync_simple_transforms,
+                bevy::transform::systems::propagate_parent_transforms,
+                bevy_rapier2d::plugin::systems::on_add_entity_with_parent,
+                bevy_rapier2d::plugin::systems::init_rigid_bodies,
+                bevy_rapier2d::plugin::systems::init_colliders,
+                bevy_rapier2d::plugin::systems::init_joints,
+            )
+                .chain(),
+        )
         .register_required_components::<Experiment, WorldOrigin>()
         .register_required_components::<Experiment, SimFailure>()
         .register_required_components::<Experiment, energy::EnergyBudget>()
