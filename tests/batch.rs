@@ -214,6 +214,52 @@ fn replaced_mid_run(scene: &Scene) {
 }
 
 #[test]
+fn experiments_in_the_shared_rapier_world_have_no_collider_and_are_never_paired() {
+    // 64 paper teams share one rapier world: no collider in it, so its broad phase pairs
+    // nothing. 4 arena teams (colliders) each have a world of their own, whose pairs are
+    // their own walls, load and obstacles.
+    let mut batch = Batch::new(&common::scene("paper_point_mass.ron"));
+    for v in variants(&common::scene("paper_point_mass.ron")).iter().cycle().take(64) {
+        batch.add(v, None);
+    }
+    batch.run(200).unwrap();
+    let world = batch.world_mut();
+    let mut contexts = world.query::<(
+        &bevy_rapier2d::plugin::context::RapierContextSimulation,
+        &bevy_rapier2d::plugin::context::RapierContextColliders,
+        &bevy_rapier2d::plugin::context::RapierRigidBodySet,
+    )>();
+    let seen: Vec<(usize, usize, usize)> = contexts
+        .iter(world)
+        .map(|(sim, colliders, set)| {
+            (set.bodies.len(), colliders.colliders.len(), sim.narrow_phase.contact_pairs().count())
+        })
+        .collect();
+    assert_eq!(seen, vec![(64, 0, 0)], "one shared world of 64 bodies, no collider, no pair");
+    let arena = common::scene("post_hit.ron");
+    let mut batch = Batch::new(&arena);
+    for v in variants(&arena).iter().cycle().take(4) {
+        batch.add(v, None);
+    }
+    batch.run(200).unwrap();
+    let world = batch.world_mut();
+    let mut contexts =
+        world.query::<(
+            &bevy_rapier2d::plugin::context::RapierContextColliders,
+            &bevy_rapier2d::plugin::context::RapierRigidBodySet,
+        )>();
+    let sizes: Vec<(usize, usize)> =
+        contexts.iter(world).map(|(colliders, set)| (set.bodies.len(), colliders.colliders.len())).collect();
+    // The shared one (empty) and one per experiment, each as big as one experiment's.
+    assert_eq!(sizes.len(), 5, "{sizes:?}");
+    assert_eq!(sizes.iter().filter(|s| **s == (0, 0)).count(), 1, "{sizes:?}");
+    assert!(
+        sizes.iter().filter(|s| s.0 > 0).all(|s| *s == sizes.iter().find(|s| s.0 > 0).copied().unwrap()),
+        "{sizes:?}"
+    );
+}
+
+#[test]
 fn scenes_of_another_shape_do_not_fit_a_world() {
     let scene = common::scene("paper_point_mass.ron");
     let batch = Batch::new(&scene);
