@@ -151,7 +151,8 @@ else:  # pragma: no cover
 
 class CotransportVecEnv(VectorEnv):
     """A Gymnasium 1.x ``VectorEnv`` of ``num_envs`` copies of a scene (or the ``scenes``
-    given, all with the same number of robots and of one shape: step, kind, law, events,
+    given, all with the same number of robots and of one shape: step, world radius, solver
+    iterations (an arena or none; for Pheenos, the load's mass ratio), kind, law, events,
     supervisor, bearings) stepped in one call on Rust threads
     (``cotransport._core.Batch``): ``(E, N, ...)`` arrays instead of dicts.
 

@@ -188,7 +188,8 @@ impl Share {
             ))
         };
         let frozen = self.batch.frozen(k).map(|f| (f.clock, f.load, f.internal_n, f.command));
-        // (Neither: a reset that failed left nothing; zeros, and its error says why.)
+        // (Neither: nothing to show; zeros, and its error says why. A failed reset shows the
+        // removed episode's last state.)
         let (clock, load, internal_n, command) = frozen.or_else(running).unwrap_or((
             SimClock { step: 0, dt: 0.0 },
             Default::default(),
@@ -232,7 +233,9 @@ fn work(scenes: Vec<RustScene>, jobs: Receiver<Job>, replies: Sender<Result<Vec<
                         out = Err(e);
                     }
                 }
-                out.map(|_| share.report())
+                // (Reported either way: the ones replaced are sensed, as the others are.)
+                let reports = share.report();
+                out.map(|_| reports)
             }
         };
         if replies.send(reply).is_err() {
@@ -291,7 +294,7 @@ impl Batch {
     /// A batch of simulations of `scenes` (each driven from outside, as
     /// `Simulation(scene, controller="external")`), on `threads` worker threads (default:
     /// the cores, at most one per simulation). Every scene must be of the first one's shape
-    /// (step, kind, law, events, supervisor, bearings) and have the same number of
+    /// (step, world radius, solver iterations, kind, law, events, supervisor, bearings) and have the same number of
     /// robots. The first step of each is sensed.
     #[new]
     #[pyo3(signature = (scenes, threads = None))]
@@ -313,7 +316,7 @@ impl Batch {
             scenes.iter().enumerate().find(|(_, s)| cotransport::run::batch::world_key(&external(s)) != key)
         {
             return Err(PyValueError::new_err(format!(
-                "scenes[{k}] ({}) is not of scenes[0]'s shape ({}): a batch's scenes have the same step, kind, law, events or none, supervisor or none, and bearings or none",
+                "scenes[{k}] ({}) is not of scenes[0]'s shape ({}): a batch's scenes have the same step, world radius, solver iterations, kind, law, events or none, supervisor or none, and bearings or none",
                 s.name, first.name
             )));
         }
