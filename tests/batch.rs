@@ -140,12 +140,13 @@ fn a_failure_stops_its_experiment_only_and_the_others_finish_as_alone() {
     // the three shared (point masses).
     assert!(batch.world().get_entity(batch.experiment(1)).is_err());
     let world = batch.world_mut();
-    let bodies: usize = world
+    let sets: Vec<(usize, usize)> = world
         .query::<&bevy_rapier2d::plugin::context::RapierRigidBodySet>()
         .iter(world)
-        .map(|set| set.bodies.len())
-        .sum();
-    assert_eq!(bodies, 2);
+        .map(|set| (set.bodies.len(), set.entity2body().len()))
+        .collect();
+    // (bevy_rapier's map from entities to bodies too: a reset must leave no trace.)
+    assert_eq!(sets, vec![(2, 2)]);
     let results = batch.finish();
     assert!(results[1].is_err() && results[0].is_ok() && results[2].is_ok());
     assert!(!root.join("batch-1/load.csv").exists(), "a failed experiment's files are removed");

@@ -479,9 +479,6 @@ pub fn add_experiment(world: &mut World, scene: &Scene, output: Option<OutputDir
 
 /// Despawns an experiment and every entity that belongs to it (its rapier context with it).
 pub fn despawn_experiment(world: &mut World, experiment: Entity) {
-    if let Some(bodies) = world.get::<crate::sim::experiment::BodyMembers>(experiment).cloned() {
-        crate::sim::physics::remove_shared_bodies(world, experiment, &bodies.0);
-    }
     let members: Vec<Entity> = world
         .query::<(Entity, &InExperiment)>()
         .iter(world)
@@ -492,7 +489,9 @@ pub fn despawn_experiment(world: &mut World, experiment: Entity) {
         world.despawn(e);
     }
     world.despawn(experiment);
-    // The removals are handled here, not by bevy_rapier: its trackers of removed components
-    // would grow with every despawn of a world that is never `update`d.
+    // Its bodies out of the shared rapier context (a context of its own went with it), then
+    // the trackers of removed components cleared: they would grow with every despawn of a
+    // world that is never `update`d.
+    world.run_schedule(crate::sim::physics::RemoveBodies);
     world.clear_trackers();
 }

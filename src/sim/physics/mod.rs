@@ -177,6 +177,13 @@ pub struct BuildBodies;
 #[derive(bevy::ecs::schedule::ScheduleLabel, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct BuildNewBodies;
 
+/// Takes the bodies, colliders and joints of despawned entities out of their rapier contexts
+/// (bevy_rapier's own removal, with its maps from entities to handles): run after an
+/// experiment of a batch is despawned, so that the world's shared context keeps no trace of
+/// it.
+#[derive(bevy::ecs::schedule::ScheduleLabel, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct RemoveBodies;
+
 /// rapier in [`SimStep`], with no gravity (the plane is horizontal; the load is held above
 /// the ground, so nothing rubs on it) and a fixed step.
 pub struct PhysicsPlugin {
@@ -221,6 +228,8 @@ impl Plugin for PhysicsPlugin {
         )
         .init_schedule(BuildBodies)
         .add_systems(BuildBodies, RapierPhysicsPlugin::<NoUserData>::get_systems(PhysicsSet::SyncBackend))
+        .init_schedule(RemoveBodies)
+        .add_systems(RemoveBodies, bevy_rapier2d::plugin::systems::sync_removals)
         .init_schedule(BuildNewBodies)
         .add_systems(
             BuildNewBodies,
@@ -310,34 +319,6 @@ fn rapier_context(
     let mut simulation = RapierContextSimulation::default();
     simulation.integration_parameters = integration_parameters;
     (simulation, rapier_configuration)
-}
-
-/// Takes an experiment's bodies out of a rapier context it shares with others (when it is
-/// despawned; a context of its own goes with its entity).
-pub fn remove_shared_bodies(world: &mut World, experiment: Entity, bodies: &[Entity]) {
-    let handles: Vec<(Entity, bevy_rapier2d::rapier::dynamics::RigidBodyHandle)> = bodies
-        .iter()
-        .filter_map(|&e| {
-            let link = world.get::<RapierContextEntityLink>(e)?.0;
-            let handle = world.get::<RapierRigidBodyHandle>(e)?.0;
-            (link != experiment).then_some((link, handle))
-        })
-        .collect();
-    let mut contexts = world.query::<RapierWorld>();
-    for (context, handle) in handles {
-        let Ok((mut simulation, mut colliders, mut joints, mut set)) = contexts.get_mut(world, context) else {
-            continue;
-        };
-        let joints = &mut *joints;
-        set.bodies.remove(
-            handle,
-            &mut simulation.islands,
-            &mut colliders.colliders,
-            &mut joints.impulse_joints,
-            &mut joints.multibody_joints,
-            true,
-        );
-    }
 }
 
 /// The stages of [`SimSystems::Actuate`], in order: the load's wrench starts (the outside
