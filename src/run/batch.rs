@@ -208,6 +208,10 @@ impl Batch {
     /// stops its experiment only (its [`Outcome`] says why); a panic (a bug) is returned, and
     /// every experiment is stopped.
     pub fn step(&mut self) -> Result<(), SimError> {
+        // An experiment put in between the halves is sensed first, alone.
+        if self.mid_step {
+            self.sense_newcomers()?;
+        }
         let part = if self.mid_step { StepPart::Acting } else { StepPart::Whole };
         self.mid_step = false;
         self.run_part(part)
@@ -217,7 +221,7 @@ impl Batch {
     /// broadcast, sensing), as `Simulation::sense` does: each robot's sensor components then
     /// hold what its controller is about to read. [`Self::act`] runs the rest. A second call
     /// before `act` senses only the experiments put in since the first (see
-    /// [`Self::replace`]); call it before `act` after putting one in.
+    /// [`Self::replace`]); `act` does so itself when it was not called.
     pub fn sense(&mut self) -> Result<(), SimError> {
         if self.mid_step {
             return self.sense_newcomers();
