@@ -16,14 +16,7 @@ const FILES: [&str; 5] = ["load.csv", "robots.csv", "events.csv", "contacts.csv"
 /// A file's bytes, less the wall-clock fields of a summary.
 fn comparable(dir: &Path, name: &str) -> Vec<u8> {
     let bytes = std::fs::read(dir.join(name)).unwrap_or_else(|e| panic!("{}: {e}", dir.join(name).display()));
-    if name != "summary.json" {
-        return bytes;
-    }
-    let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
-    for k in ["wall_s", "steps_per_s", "real_time_factor"] {
-        v.as_object_mut().unwrap().remove(k);
-    }
-    serde_json::to_vec(&v).unwrap()
+    common::without_wall_clock(name, bytes)
 }
 
 fn output(scene: &Scene, dir: &Path) -> OutputDir {

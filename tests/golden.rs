@@ -5,6 +5,8 @@
 //! output says which files changed and why, and `GOLDEN_BLESS=1 cargo test --release --test
 //! golden` writes the new hashes.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::Command;
@@ -18,18 +20,6 @@ fn repo() -> PathBuf {
 /// FNV-1a, 64 bits: enough to tell two outputs apart, and stable across builds and machines.
 fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
-}
-
-/// A file's bytes as compared: `summary.json` without what the wall clock measured.
-fn comparable(name: &str, bytes: Vec<u8>) -> Vec<u8> {
-    if name != "summary.json" {
-        return bytes;
-    }
-    let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
-    for k in ["wall_s", "steps_per_s", "real_time_factor"] {
-        v.as_object_mut().unwrap().remove(k);
-    }
-    serde_json::to_vec(&v).unwrap()
 }
 
 /// `scene file -> hash` lines for every shipped scene's outputs.
@@ -62,7 +52,7 @@ fn hashes() -> BTreeMap<String, String> {
                             .unwrap();
                         assert!(run.status.success(), "{name}: {}", String::from_utf8_lossy(&run.stderr));
                         for file in FILES {
-                            let bytes = comparable(file, std::fs::read(dir.join(file)).unwrap());
+                            let bytes = common::without_wall_clock(file, std::fs::read(dir.join(file)).unwrap());
                             map.insert(format!("{name}/{file}"), format!("{:016x}", fnv1a(&bytes)));
                         }
                     }
@@ -103,15 +93,15 @@ fn every_shipped_scene_writes_the_golden_outputs() {
 #[test]
 fn the_hash_tells_outputs_apart_and_ignores_only_the_wall_clock() {
     assert_ne!(fnv1a(b"t,x\n0,1\n"), fnv1a(b"t,x\n0,2\n"));
-    let a = comparable(
+    let a = common::without_wall_clock(
         "summary.json",
         br#"{"steps": 10, "wall_s": 0.5, "steps_per_s": 20.0, "real_time_factor": 1.0}"#.to_vec(),
     );
-    let b = comparable(
+    let b = common::without_wall_clock(
         "summary.json",
         br#"{"steps": 10, "wall_s": 0.7, "steps_per_s": 14.0, "real_time_factor": 0.7}"#.to_vec(),
     );
-    let c = comparable(
+    let c = common::without_wall_clock(
         "summary.json",
         br#"{"steps": 11, "wall_s": 0.5, "steps_per_s": 20.0, "real_time_factor": 1.0}"#.to_vec(),
     );

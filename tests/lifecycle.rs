@@ -72,12 +72,8 @@ fn a_panic_is_one_line_exit_1_and_no_result() {
         assert_eq!(stderr.lines().count(), 1, "one line, no backtrace: {stderr:?}");
         let scene = if trials { "paper_experiment" } else { "paper_point_mass" };
         assert!(
-            // (A single run's panic is raised in `app.rs`, the trials' in the batch's world.)
-            stderr.starts_with(if trials {
-                "internal error: injected panic at step 200 at src/run/batch.rs:"
-            } else {
-                "internal error: injected panic at step 200 at src/run/app.rs:"
-            }) && stderr.trim_end().ends_with(&format!("(scene {scene}, step 200)")),
+            stderr.starts_with("internal error: injected panic at step 200 at src/run/app.rs:")
+                && stderr.trim_end().ends_with(&format!("(scene {scene}, step 200)")),
             "{stderr}"
         );
         assert!(files(&dir).is_empty(), "no result files: {:?}", files(&dir));

@@ -40,6 +40,41 @@ pub fn build_app_with(scene: &Scene, output: Option<OutputDir>, plugins: Cotrans
     app
 }
 
+/// Adds to `schedule` (a [`SimStep`]) a system that panics when an experiment reaches step
+/// `k`, as a bug would (`Simulation::inject_panic_at`, `Batch::inject_panic_at`).
+pub(crate) fn inject_panic(schedule: &mut Schedule, k: u64) {
+    schedule.add_systems(
+        (move |clocks: Query<&SimClock>| {
+            if clocks.iter().any(|clock| clock.step == k) {
+                panic!("injected panic at step {k}");
+            }
+        })
+        .in_set(crate::sim::schedule::SimSystems::Control),
+    );
+}
+
+/// What a run's summary takes from its driver for `scene`: whether an interrupt stopped it,
+/// the steps it was asked for, its wall-clock time (s).
+pub(crate) fn run_facts(
+    scene: &Scene,
+    interrupted: bool,
+    asked: Option<u64>,
+    wall_s: f64,
+) -> crate::sim::telemetry::RunFacts {
+    crate::sim::telemetry::RunFacts {
+        status: if interrupted { "interrupted" } else { "complete" },
+        asked,
+        scene: scene.name.clone(),
+        robots: scene.robots.len(),
+        dt: scene.sim.dt,
+        controller: scene.controller.key(),
+        variables: scene.controller.law().variables().map(|v| v.0),
+        bearings: scene.bearing.is_some(),
+        radio: scene.radio.clone().filter(|_| scene.consensus.is_some()),
+        wall_s,
+    }
+}
+
 /// The simulation failed: a state became non-finite, left the world or broke its energy
 /// budget, or the code panicked (a bug: `internal`).
 #[derive(Debug, Clone, PartialEq)]
@@ -335,14 +370,7 @@ impl Simulation {
     /// Makes the run panic at step `k`, as a bug would (for the tests of what a panic does:
     /// the command line's hidden `--inject-panic K`).
     pub fn inject_panic_at(&mut self, k: u64) {
-        self.step_schedule.add_systems(
-            (move |clocks: Query<&SimClock>| {
-                if clocks.iter().any(|clock| clock.step == k) {
-                    panic!("injected panic at step {k}");
-                }
-            })
-            .in_set(crate::sim::schedule::SimSystems::Control),
-        );
+        inject_panic(&mut self.step_schedule, k);
     }
 
     /// Records that an interrupt (`signal`) stopped this run (for loops that step it one
@@ -363,18 +391,7 @@ impl Simulation {
 
     /// The run's figures so far (up to the last observed state), as telemetry gathers them.
     pub fn summary(&self) -> Summary {
-        let facts = crate::sim::telemetry::RunFacts {
-            status: if self.interrupted.is_some() { "interrupted" } else { "complete" },
-            asked: self.asked,
-            scene: self.scene.name.clone(),
-            robots: self.scene.robots.len(),
-            dt: self.scene.sim.dt,
-            controller: self.scene.controller.key(),
-            variables: self.scene.controller.law().variables().map(|v| v.0),
-            bearings: self.scene.bearing.is_some(),
-            radio: self.scene.radio.clone().filter(|_| self.scene.consensus.is_some()),
-            wall_s: self.wall_s,
-        };
+        let facts = run_facts(&self.scene, self.interrupted.is_some(), self.asked, self.wall_s);
         crate::sim::telemetry::summarize(self.app.world(), self.experiment, facts)
     }
 

@@ -11,7 +11,7 @@
 //! work), and the others go on. A panic inside a step (a bug) cannot be told to one
 //! experiment: it stops them all.
 
-use super::app::{RunError, SimError, panic_text};
+use super::app::{RunError, SimError, panic_text, run_facts};
 use super::plugins::CotransportPlugins;
 use crate::scene::{ActiveScene, Scene};
 use crate::sim::experiment::{Experiment, ExperimentLoad, InExperiment};
@@ -340,14 +340,7 @@ impl Batch {
 
     /// Makes every step `k` panic, as a bug would (the command line's hidden `--inject-panic`).
     pub fn inject_panic_at(&mut self, k: u64) {
-        self.step_schedule.add_systems(
-            (move |clocks: Query<&SimClock>| {
-                if clocks.iter().any(|clock| clock.step == k) {
-                    panic!("injected panic at step {k}");
-                }
-            })
-            .in_set(crate::sim::schedule::SimSystems::Control),
-        );
+        super::app::inject_panic(&mut self.step_schedule, k);
     }
 
     /// Takes experiment `k` out of the batch (a reset: see [`Self::replace`]): its files are
@@ -427,19 +420,9 @@ impl Batch {
     fn commit(&mut self, k: usize) -> Result<Summary, RunError> {
         let slot = &self.slots[k];
         let scene = &slot.scene;
-        let facts = crate::sim::telemetry::RunFacts {
-            status: if self.interrupted.is_some() { "interrupted" } else { "complete" },
-            asked: slot.asked,
-            scene: scene.name.clone(),
-            robots: scene.robots.len(),
-            dt: scene.sim.dt,
-            controller: scene.controller.key(),
-            variables: scene.controller.law().variables().map(|v| v.0),
-            bearings: scene.bearing.is_some(),
-            radio: scene.radio.clone().filter(|_| scene.consensus.is_some()),
-            // Its share of the world's wall-clock time.
-            wall_s: self.wall_s / self.slots.len().max(1) as f64,
-        };
+        // Its share of the world's wall-clock time.
+        let wall_s = self.wall_s / self.slots.len().max(1) as f64;
+        let facts = run_facts(scene, self.interrupted.is_some(), slot.asked, wall_s);
         let experiment = slot.experiment;
         let summary = crate::sim::telemetry::summarize(self.app.world(), experiment, facts);
         let mut recorder =

@@ -159,3 +159,16 @@ pub fn reference_errors(scene: &Scene, steps: u64) -> (f64, f64) {
     }
     (dp, dth)
 }
+
+/// An output file's bytes as they are compared between runs: a `summary.json` less its
+/// wall-clock fields (`wall_s`, `steps_per_s`, `real_time_factor`), any other file as it is.
+pub fn without_wall_clock(name: &str, bytes: Vec<u8>) -> Vec<u8> {
+    if name != "summary.json" {
+        return bytes;
+    }
+    let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+    for k in ["wall_s", "steps_per_s", "real_time_factor"] {
+        v.as_object_mut().unwrap().remove(k);
+    }
+    serde_json::to_vec(&v).unwrap()
+}
