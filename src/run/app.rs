@@ -36,7 +36,7 @@ pub fn build_app_with(scene: &Scene, output: Option<OutputDir>, plugins: Cotrans
     app.world_mut().run_schedule(crate::sim::physics::BuildBodies);
     crate::scene::spawn_arena_of(app.world_mut());
     app.world_mut().run_schedule(crate::sim::physics::BuildBodies);
-    crate::sim::experiment::index_members(app.world_mut());
+    crate::scene::index_members(app.world_mut());
     app
 }
 

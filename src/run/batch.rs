@@ -460,7 +460,7 @@ pub fn add_experiment(world: &mut World, scene: &Scene, output: Option<OutputDir
         world.flush();
         world.run_schedule(crate::sim::physics::BuildNewBodies);
     }
-    crate::sim::experiment::index_members(world);
+    crate::scene::index_members(world);
     experiment
 }
 

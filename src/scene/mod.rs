@@ -17,7 +17,7 @@ pub use crate::sim::control::registry::{CompareSpec, ControllerSpec};
 pub use crate::sim::physics::{LoadSpec, Polygon, PoseSpec, ShapeProperties, ShapeSpec};
 pub use crate::sim::robot::{DiffDriveSpec, RobotKind, RobotSpec, Role, Team, TeamMass};
 pub use crate::sim::spec::{FieldError, ranges};
-pub use spawn::{ActiveScene, ScenePlugin, spawn_arena_of, spawn_scene};
+pub use spawn::{ActiveScene, ScenePlugin, index_members, spawn_arena_of, spawn_scene};
 
 use serde::{Deserialize, Serialize};
 use std::fmt;

@@ -5,7 +5,7 @@ use super::{RobotKind, Scene, ShapeSpec, TeamMass};
 use crate::sim::control::heading_speed::MotorServo;
 use crate::sim::control::{BroadcastCommand, ControlLaw, ForceCommand, ForceLimit, SlidingVariables, TransportTarget};
 use crate::sim::events::{CarriedMass, Timeline};
-use crate::sim::experiment::InExperiment;
+use crate::sim::experiment::{BodyMembers, Experiment, InExperiment, TeamMembers};
 use crate::sim::physics::energy::{BodyMass, EnergyProbe};
 use crate::sim::physics::{ExternalDisturbance, Load, LoadFrame, LoadState, LoadWrench, WorldOrigin};
 use crate::sim::robot::{
@@ -318,5 +318,40 @@ pub(super) fn radio_setup(scene: &Scene) -> crate::sim::radio::RadioSetup<'_> {
         seed: scene.sim.seed,
         dt: scene.sim.dt,
         phi: scene.direction_rad(),
+    }
+}
+
+/// Gives the member lists ([`TeamMembers`], [`BodyMembers`] of `sim::experiment`) to every experiment that has none
+/// yet. Run once an experiment's entities exist (the
+/// app builder runs it after the bodies are built).
+pub fn index_members(world: &mut World) {
+    let fresh: Vec<Entity> =
+        world.query_filtered::<Entity, (With<Experiment>, Without<TeamMembers>)>().iter(world).collect();
+    if fresh.is_empty() {
+        return;
+    }
+    let mut team: std::collections::HashMap<Entity, Vec<(usize, Entity)>> =
+        fresh.iter().map(|&e| (e, Vec::new())).collect();
+    let mut bodies = team.clone();
+    for (e, of, robot) in world.query::<(Entity, &InExperiment, &Robot)>().iter(world) {
+        if let Some(list) = team.get_mut(&of.0) {
+            list.push((robot.index, e));
+        }
+    }
+    let mut with_mass = world.query_filtered::<(Entity, &InExperiment, Option<&Robot>), With<BodyMass>>();
+    for (e, of, robot) in with_mass.iter(world) {
+        if let Some(list) = bodies.get_mut(&of.0) {
+            // The load (no robot index) first.
+            list.push((robot.map_or(0, |r| r.index + 1), e));
+        }
+    }
+    for experiment in fresh {
+        let mut robots = team.remove(&experiment).unwrap_or_default();
+        robots.sort_unstable();
+        let robots = robots.into_iter().map(|(_, e)| e).collect();
+        let mut bodies = bodies.remove(&experiment).unwrap_or_default();
+        bodies.sort_unstable();
+        let bodies = bodies.into_iter().map(|(_, e)| e).collect();
+        world.entity_mut(experiment).insert((TeamMembers(robots), BodyMembers(bodies)));
     }
 }

@@ -42,44 +42,6 @@ pub struct TeamMembers(pub Vec<Entity>);
 #[derive(Component, Debug, Clone, Default, PartialEq, Eq)]
 pub struct BodyMembers(pub Vec<Entity>);
 
-/// Gives the member lists ([`TeamMembers`], [`BodyMembers`]) to every experiment that has none
-/// yet. Run once an experiment's entities exist (the
-/// app builder runs it after the bodies are built).
-pub fn index_members(world: &mut World) {
-    let fresh: Vec<Entity> =
-        world.query_filtered::<Entity, (With<Experiment>, Without<TeamMembers>)>().iter(world).collect();
-    if fresh.is_empty() {
-        return;
-    }
-    let mut team: std::collections::HashMap<Entity, Vec<(usize, Entity)>> =
-        fresh.iter().map(|&e| (e, Vec::new())).collect();
-    let mut bodies = team.clone();
-    for (e, of, robot) in world.query::<(Entity, &InExperiment, &crate::sim::robot::Robot)>().iter(world) {
-        if let Some(list) = team.get_mut(&of.0) {
-            list.push((robot.index, e));
-        }
-    }
-    let mut with_mass = world.query_filtered::<
-        (Entity, &InExperiment, Option<&crate::sim::robot::Robot>),
-        With<crate::sim::physics::energy::BodyMass>,
-    >();
-    for (e, of, robot) in with_mass.iter(world) {
-        if let Some(list) = bodies.get_mut(&of.0) {
-            // The load (no robot index) first.
-            list.push((robot.map_or(0, |r| r.index + 1), e));
-        }
-    }
-    for experiment in fresh {
-        let mut robots = team.remove(&experiment).unwrap_or_default();
-        robots.sort_unstable();
-        let robots = robots.into_iter().map(|(_, e)| e).collect();
-        let mut bodies = bodies.remove(&experiment).unwrap_or_default();
-        bodies.sort_unstable();
-        let bodies = bodies.into_iter().map(|(_, e)| e).collect();
-        world.entity_mut(experiment).insert((TeamMembers(robots), BodyMembers(bodies)));
-    }
-}
-
 /// The world's one experiment.
 ///
 /// # Panics
