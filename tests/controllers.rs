@@ -600,6 +600,6 @@ fn compare_with_trials_runs_each_law_on_every_seed_and_rows_their_mean() {
     }
     // The PI law's robots.csv carries its integrals.
     let robots = std::fs::read_to_string(dir.join("heading_speed_pi").join("trial_000").join("robots.csv")).unwrap();
-    assert!(robots.lines().next().unwrap().ends_with(",est_heading,est_speed,z_h,z_v"));
+    assert!(robots.lines().next().unwrap().ends_with(",est_heading,est_speed,grip_fx,grip_fy,z_h,z_v"));
     let _ = std::fs::remove_dir_all(&dir);
 }

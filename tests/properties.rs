@@ -260,6 +260,8 @@ fn base_scene() -> impl Strategy<Value = Scene> {
                         drive: diff_drive.then_some(d),
                         role: Default::default(),
                         radius: None,
+                        grasp: Default::default(),
+                        breaks_at_n: None,
                     }
                 })
                 .collect();

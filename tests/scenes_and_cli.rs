@@ -198,12 +198,15 @@ fn cli_runs_and_writes_the_files() {
     assert!(stdout.contains("square_4") && stdout.contains("100 x 0.001 s"), "{stdout}");
     let load = std::fs::read_to_string(dir.join("load.csv")).unwrap();
     let lines: Vec<&str> = load.lines().collect();
-    assert_eq!(lines[0], "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort,disagreement_deg,heading_error_deg");
+    assert_eq!(
+        lines[0],
+        "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort,disagreement_deg,heading_error_deg,measured_internal_force"
+    );
     assert_eq!(lines.len(), 1 + 11, "rows at t = 0, 0.01, ..., 0.1");
     assert!(lines[1].starts_with("0.000,"), "{}", lines[1]);
     assert!(lines[11].starts_with("0.100,"), "{}", lines[11]);
     let robots = std::fs::read_to_string(dir.join("robots.csv")).unwrap();
-    assert_eq!(robots.lines().next().unwrap(), "t,robot,x,y,vx,vy,heading,s1,s2,ux,uy");
+    assert_eq!(robots.lines().next().unwrap(), "t,robot,x,y,vx,vy,heading,s1,s2,ux,uy,grip_fx,grip_fy");
     assert_eq!(robots.lines().count(), 1 + 11 * 4);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();

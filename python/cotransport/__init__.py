@@ -191,7 +191,8 @@ class Simulation:
         return self._inner.load_state()
 
     def robot_states(self) -> np.ndarray:
-        """``(N, 9)`` float64, row ``i`` robot ``i``; columns in ``robot_columns``."""
+        """``(N, 11)`` float64, row ``i`` robot ``i``; columns in ``robot_columns`` (the last two,
+        ``grip_fx, grip_fy``: the force its grasp exerted on the load over the last step, N)."""
         return self._inner.robot_states()
 
     def measurements(self) -> np.ndarray:

@@ -290,9 +290,10 @@ impl Simulation {
         cotransport::sim::telemetry::robot_state_columns(self.kind).to_vec()
     }
 
-    /// The robots' true states, an `(N, 9)` float64 array, row `i` robot `i`: position (m),
+    /// The robots' true states, an `(N, 11)` float64 array, row `i` robot `i`: position (m),
     /// velocity (m/s), heading (rad), the sliding variables their laws computed, and their
-    /// commands (forces, N, or wheel torques, N m). See `robot_columns`. These are the rows
+    /// commands (forces, N, or wheel torques, N m), and the force each one's grasp exerted on the
+    /// load over the last step (world frame, N). See `robot_columns`. These are the rows
     /// `robots.csv` records: the state as the last sensing saw it (the start of the last
     /// whole step, `time - dt`, or the step `sense()` began), with the commands computed
     /// from it; `load_state()` is the load now.
@@ -307,9 +308,10 @@ impl Simulation {
                 &cotransport::sim::control::SlidingVariables,
                 Option<&ForceCommand>,
                 Option<&WheelTorques>,
+                Option<&cotransport::sim::grasp::GripForce>,
             )>()
             .iter(world)
-            .map(|(r, k, s, f, tau)| {
+            .map(|(r, k, s, f, tau, grip)| {
                 let command = match (kind, f, tau) {
                     (RobotKind::PointMass, Some(f), _) => [f.0.x, f.0.y],
                     (RobotKind::DiffDrive, _, Some(t)) => [t.right, t.left],
@@ -325,11 +327,13 @@ impl Simulation {
                     s.s2,
                     command[0],
                     command[1],
+                    grip.map_or(0.0, |g| g.0.x),
+                    grip.map_or(0.0, |g| g.0.y),
                 ];
                 (r.index, v)
             })
             .collect();
-        array2(py, by_index(rows), 9)
+        array2(py, by_index(rows), 11)
     }
 
     /// What each robot's sensors hold, an `(N, 5)` float64 array `vx, vy, heading, v_des,

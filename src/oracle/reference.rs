@@ -235,6 +235,10 @@ pub struct Reference {
     actuators: Vec<(u8, Vector2<f64>)>,
     /// Pushes: `[from, until)` steps, world force (N), load-frame point (m).
     pushes: Vec<(u64, u64, Vector2<f64>, Vector2<f64>)>,
+    /// Each robot's mass, kg.
+    robot_mass: Vec<f64>,
+    /// Each robot's grip force over the last step, world frame, N (see [`Reference::grip_forces`]).
+    grips: Vec<Vector2<f64>>,
 }
 
 /// Average consensus over a lossless radio, implemented again: on every `period`-th step each
@@ -324,6 +328,11 @@ impl Reference {
         if scene.robots.iter().any(|r| r.max_force.is_none()) {
             return Err("the exact reference models point-mass teams only".into());
         }
+        if scene.robots.iter().any(|r| r.grasp != crate::scene::GraspSpec::Rigid || r.breaks_at_n.is_some())
+            || scene.events.iter().any(|e| matches!(e.event, EventSpec::Release { .. } | EventSpec::Grasp { .. }))
+        {
+            return Err("the exact reference models rigid grasps that hold (no compliant or breakable grasp, no Release or Grasp)".into());
+        }
         let phi0 = scene.target.direction_deg.to_radians();
         let consensus = match (&scene.radio, scene.consensus, &bearings) {
             (Some(radio), Some(gains), Some(b)) => {
@@ -389,6 +398,8 @@ impl Reference {
             next_event: 0,
             actuators: vec![(0, Vector2::zeros()); scene.robots.len()],
             pushes: Vec::new(),
+            robot_mass: scene.robots.iter().map(|s| s.mass).collect(),
+            grips: vec![Vector2::zeros(); scene.robots.len()],
         })
     }
 
@@ -434,6 +445,7 @@ impl Reference {
                     self.state.v += self.state.omega * Vector2::new(-rd.y, rd.x);
                 }
                 EventSpec::SensorBias { .. } => {}
+                EventSpec::Release { .. } | EventSpec::Grasp { .. } => unreachable!("refused by try_new"),
             }
         }
     }
@@ -502,6 +514,7 @@ impl Reference {
                 }
             }
         }
+        let mut forces = vec![Vector2::zeros(); velocities.len()];
         for (i, v) in velocities.iter().enumerate() {
             // Every robot's controller runs, whatever its actuator does (a PI integrates on).
             let (rule, z) = self.laws[i];
@@ -517,6 +530,7 @@ impl Reference {
                 2 => self.actuators[i].1,
                 _ => continue,
             };
+            forces[i] = u;
             applied.push((self.arms[i], u));
         }
         let k = self.steps;
@@ -559,7 +573,20 @@ impl Reference {
                 omega: s.omega + (k1.omega + 2.0 * k2.omega + 2.0 * k3.omega + k4.omega) * (h / 6.0),
             };
         }
+        // Each grasp's force on the load over the period, from Newton's law of its robot (eq. 1):
+        // its force less its mass times the mean acceleration of its point, from the rigid
+        // body's exact motion.
+        let after = self.robot_velocities();
+        for (i, grip) in self.grips.iter_mut().enumerate() {
+            *grip = forces[i] - (after[i] - velocities[i]) * (self.robot_mass[i] / self.dt);
+        }
         self.steps += 1;
+    }
+
+    /// Each robot's grip force over the last period, `F_i = u_i - m_i (v_i(t+dt) - v_i(t)) / dt`
+    /// (eq. 1), world frame, N: what the simulation's grip-force sensor measures.
+    pub fn grip_forces(&self) -> &[Vector2<f64>] {
+        &self.grips
     }
 
     /// The load's own CG position in the world, m.

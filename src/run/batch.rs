@@ -82,7 +82,7 @@ pub fn world_key(scene: &Scene) -> String {
         c => c.key(),
     };
     format!(
-        "{:?}|{:?}|{}|{}|{:?}|{}|{}|{}|{}",
+        "{:?}|{:?}|{}|{}|{:?}|{}|{}|{}|{}|{}",
         p.dt.to_bits(),
         p.world_radius.to_bits(),
         p.solver_iterations,
@@ -91,7 +91,8 @@ pub fn world_key(scene: &Scene) -> String {
         law,
         p.events,
         p.supervisor,
-        p.bearings
+        p.bearings,
+        p.grasps_break
     )
 }
 

@@ -2,7 +2,7 @@
 //! the scene it needs (never the scene itself), in the order of their domains.
 
 use crate::scene;
-use crate::sim::{arena, control, events, physics, radio, robot, schedule, sensors, supervisor, telemetry};
+use crate::sim::{arena, control, events, grasp, physics, radio, robot, schedule, sensors, supervisor, telemetry};
 use bevy::app::{PluginGroup, PluginGroupBuilder};
 
 /// The simulation's plugins, in the order of their domains.
@@ -25,21 +25,22 @@ pub struct CotransportPlugins {
     pub supervisor: bool,
     /// Its robots have bearings of their own (the radio's systems).
     pub bearings: bool,
+    /// Some robot's grasp can break (`events.csv` records it, even without events).
+    pub grasps_break: bool,
 }
 
 impl CotransportPlugins {
     /// The plugins configured for a scene.
     pub fn for_scene(scene: &scene::Scene) -> Self {
         // Contacts and joints need the solver's iterations; a lone body in open space does not.
+        let team = scene.team();
+        let jointed = (0..scene.robots.len()).any(|i| team.own_body(i));
         let solver_iterations = match scene.robot_kind() {
-            scene::RobotKind::PointMass if scene.arena.is_none() => 1,
+            scene::RobotKind::PointMass if scene.arena.is_none() && !jointed => 1,
             _ => 4,
         };
-        // Point masses are one body with the load: no joint to converge.
-        let pgs_iterations = match scene.robot_kind() {
-            scene::RobotKind::PointMass => 1,
-            scene::RobotKind::DiffDrive => physics::joint_pgs_iterations(robot::joint_mass_ratio(scene)),
-        };
+        // Rigidly held point masses are one body with the load: no joint to converge.
+        let pgs_iterations = if jointed { physics::joint_pgs_iterations(robot::joint_mass_ratio(scene)) } else { 1 };
         CotransportPlugins {
             dt: scene.sim.dt,
             world_radius: scene.sim.world_radius,
@@ -50,6 +51,7 @@ impl CotransportPlugins {
             events: !scene.events.is_empty(),
             supervisor: scene.supervisor.is_some(),
             bearings: scene.bearing.is_some(),
+            grasps_break: scene.robots.iter().any(|r| r.breaks_at_n.is_some()),
         }
     }
 }
@@ -72,6 +74,7 @@ impl PluginGroup for CotransportPlugins {
             .add(sensors::SensorPlugin { kind: self.kind })
             .add(radio::RadioPlugin { enabled: self.bearings })
             .add(control::ControlPlugin { controller: self.controller })
-            .add(telemetry::TelemetryPlugin { events: self.events, supervisor: self.supervisor })
+            .add(grasp::GraspPlugin { events: self.events })
+            .add(telemetry::TelemetryPlugin { events: self.events || self.grasps_break, supervisor: self.supervisor })
     }
 }

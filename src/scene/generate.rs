@@ -21,6 +21,8 @@ pub fn grid_team(n: usize) -> Scene {
             drive: None,
             role: Default::default(),
             radius: None,
+            grasp: Default::default(),
+            breaks_at_n: None,
         })
         .collect();
     Scene {

@@ -15,7 +15,7 @@ mod validate;
 pub use crate::sim::control::custom::CustomLaws;
 pub use crate::sim::control::registry::{CompareSpec, ControllerSpec};
 pub use crate::sim::physics::{LoadSpec, Polygon, PoseSpec, ShapeProperties, ShapeSpec};
-pub use crate::sim::robot::{DiffDriveSpec, RobotKind, RobotSpec, Role, Team, TeamMass};
+pub use crate::sim::robot::{DiffDriveSpec, GraspSpec, RobotKind, RobotSpec, Role, Team, TeamMass};
 pub use crate::sim::spec::{FieldError, ranges};
 pub use spawn::{ActiveScene, ScenePlugin, index_members, spawn_arena_of, spawn_scene};
 
@@ -289,7 +289,7 @@ impl Scene {
 
     /// The team on its load, as the domains read it.
     pub fn team(&self) -> Team<'_> {
-        Team { load: &self.load, robots: &self.robots }
+        Team { load: &self.load, robots: &self.robots, events: &self.events }
     }
 
     /// The team's kind (validation makes every robot the same kind).

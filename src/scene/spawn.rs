@@ -108,6 +108,10 @@ pub fn spawn_scene(
     if let Some(drag) = load.drag {
         commands.entity(load_entity).insert(drag);
     }
+    if scene.events.iter().any(|e| matches!(e.event, crate::sim::events::EventSpec::Grasp { .. })) {
+        let outline = crate::sim::grasp::LoadOutline { load: scene.load.clone(), polygon: scene.load_polygon() };
+        commands.entity(load_entity).insert(outline);
+    }
     // The load meets the world's walls and obstacles, never the robots that hold it.
     commands.entity(load_entity).insert((
         crate::sim::arena::SceneName("load".into()),
@@ -137,7 +141,8 @@ pub fn spawn_scene(
     if scene.robot_kind() == RobotKind::DiffDrive {
         spawn_diff_drive_team(commands, experiment, scene, load_entity, origin, target, layers, law.as_ref());
     } else {
-        spawn_point_mass_team(commands, experiment, scene, load_entity, &mass, target, layers, law.as_ref());
+        let at = (load_entity, context, origin.offset);
+        spawn_point_mass_team(commands, experiment, scene, at, &mass, target, layers, law.as_ref());
     }
     // The arena comes after the team's colliders exist: see [`spawn_arena_of`].
 }
@@ -163,14 +168,20 @@ pub fn spawn_arena_of(world: &mut World) {
     world.flush();
 }
 
+/// The radius of a point mass's body when it is a body of its own (see
+/// [`crate::sim::grasp`]) in an arena and has no `radius`: a disc that meets the walls when it is
+/// free, m.
+pub const FREE_POINT_MASS_RADIUS_M: f64 = 0.02;
+
 /// Point masses: parts of the load's body (their masses are in its [`CarriedMass`]), each
-/// with its sensors and actuator, and its disc when it has a `radius`.
+/// with its sensors and actuator, and its disc when it has a `radius`; or, held by a joint
+/// ([`crate::sim::robot::Team::own_body`]), bodies of their own.
 #[allow(clippy::too_many_arguments)]
 fn spawn_point_mass_team(
     commands: &mut Commands,
     experiment: Entity,
     scene: &Scene,
-    load_entity: Entity,
+    (load_entity, context, offset): (Entity, Entity, DVec2),
     mass: &TeamMass,
     target: TransportTarget,
     layers: BoundaryLayers,
@@ -194,6 +205,39 @@ fn spawn_point_mass_team(
         ));
         crate::sim::radio::equip(&mut robot, &radio_setup(scene), index);
         law.equip(&mut robot, spec);
+        let jointed = scene.team().own_body(index);
+        robot.insert(grasp_parts(spec, jointed, 0.0));
+        if jointed {
+            // A body of its own at its grip, that does not turn, held by its grasp's joint.
+            robot.insert((
+                (
+                    RigidBody::Dynamic,
+                    Sleeping::disabled(),
+                    LockedAxes::ROTATION_LOCKED,
+                    RapierContextEntityLink(context),
+                ),
+                (Velocity::zero(), ExternalForce::default()),
+                (BodyMass { mass: spec.mass, inertia: 0.0 }, EnergyProbe::default()),
+                Transform::from_translation((position - offset).as_vec2().extend(0.0))
+                    .with_rotation(Quat::from_rotation_z(theta0 as f32)),
+                AdditionalMassProperties::MassProperties(MassProperties {
+                    local_center_of_mass: Vec2::ZERO,
+                    mass: spec.mass as f32,
+                    principal_inertia: 0.0,
+                }),
+                ImpulseJoint::new(load_entity, crate::sim::grasp::grasp_joint(spec.grasp, *arm, None)),
+            ));
+            let radius = spec.radius.or(scene.arena.as_ref().map(|_| FREE_POINT_MASS_RADIUS_M));
+            if let Some(radius) = radius {
+                robot.insert((
+                    Collider::ball(radius as f32),
+                    ColliderMassProperties::Density(0.0),
+                    crate::sim::arena::robot_groups(),
+                    crate::sim::arena::material(scene.arena.as_ref()),
+                ));
+            }
+            continue;
+        }
         if let Some(radius) = spec.radius {
             // Its disc: a collider of the load's compound body (a child of the load entity)
             // carrying no mass (its mass is the body's already). Exactly none: parry adds a
@@ -240,7 +284,13 @@ fn spawn_diff_drive_team(
         let layout = DriveLayout::of(scene, spec);
         let DriveLayout { heading, grip, centre, centre_world, base, drive: d } = layout;
         let inertia = base.inertia;
-        let joint = layout.arm_joint(theta0);
+        let joint = match spec.grasp {
+            crate::sim::robot::spec::GraspSpec::Rigid => layout.arm_joint(theta0),
+            compliant => {
+                let lock_yaw = (!d.arm_yaw).then_some(heading - theta0);
+                crate::sim::grasp::grasp_joint(compliant, centre, lock_yaw)
+            }
+        };
         let drive = DiffDrive { base, max_torque: d.max_torque, body_radius: d.body_radius };
         let sensors = scene.sensors.map(|spec| NoisySensors {
             suite: SensorSuite::new(spec, scene.sim.seed, index as u64, scene.sim.dt),
@@ -288,9 +338,21 @@ fn spawn_diff_drive_team(
         if let Some(sensors) = sensors {
             robot.insert(sensors);
         }
+        robot.insert(grasp_parts(spec, true, d.arm_length));
         crate::sim::radio::equip(&mut robot, &radio_setup(scene), index);
         law.equip(&mut robot, spec);
     }
+}
+
+/// A robot's grasp and its grip-force sensor, held at the start.
+fn grasp_parts(
+    spec: &crate::sim::robot::RobotSpec,
+    jointed: bool,
+    arm_m: f64,
+) -> (crate::sim::grasp::Grasp, crate::sim::grasp::GripForce, crate::sim::grasp::GripForceSensor) {
+    let grasp =
+        crate::sim::grasp::Grasp { spec: spec.grasp, breaks_at_n: spec.breaks_at_n, held: true, jointed, arm_m };
+    (grasp, Default::default(), Default::default())
 }
 
 /// The load's collider in the body frame, whose origin is the composite CG: the load's own

@@ -64,6 +64,10 @@ pub mod ranges {
     pub const DAMPING: (f64, f64, &str) = (1e-9, 1e3, "N m s/rad");
     /// Motor torque, N m.
     pub const TORQUE: (f64, f64, &str) = (1e-9, 1e4, "N m");
+    /// A compliant grasp's stiffness, N/m.
+    pub const STIFFNESS: (f64, f64, &str) = (1e-6, 1e9, "N/m");
+    /// A compliant grasp's damping, N s/m.
+    pub const GRASP_DAMPING: (f64, f64, &str) = (0.0, 1e6, "N s/m");
     /// Tyre friction coefficient.
     pub const FRICTION: (f64, f64, &str) = (1e-3, 10.0, "");
     /// Robots in a team.

@@ -91,6 +91,8 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
                 drive: None,
                 role: Default::default(),
                 radius: None,
+                grasp: Default::default(),
+                breaks_at_n: None,
             }
         })
         .collect();

@@ -254,7 +254,7 @@ mod tests {
         let missing = points.law("other", Params::new());
         assert!(!missing.kind_known());
         let team = crate::sim::robot::spec::fixtures::paper();
-        let team = Team { load: &team.0, robots: &team.1 };
+        let team = Team { load: &team.0, robots: &team.1, events: &[] };
         assert_eq!(
             missing.check(team),
             vec![("name".to_string(), "no controller is registered as \"other\" (registered: mine)".to_string())]

@@ -300,7 +300,13 @@ mod tests {
         robots: &'a [crate::sim::robot::RobotSpec],
         own: &'a ControllerSpec,
     ) -> LawContext<'a> {
-        LawContext { team: Team { load, robots }, target_speed: 0.1, own, compare: None, custom: CustomLaws::none() }
+        LawContext {
+            team: Team { load, robots, events: &[] },
+            target_speed: 0.1,
+            own,
+            compare: None,
+            custom: CustomLaws::none(),
+        }
     }
 
     #[test]

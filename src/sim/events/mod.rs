@@ -20,6 +20,10 @@
 //! - `SensorBias`: a differential-drive robot's compass reads a constant error (deg) from then
 //!   on (0 removes it).
 
+pub mod spec;
+
+pub use spec::{EventSpec, TimedEvent};
+
 use crate::sim::control::{BroadcastCommand, TransportTarget};
 use crate::sim::experiment::{ExperimentLoad, TeamMembers};
 use crate::sim::physics::Polygon;
@@ -34,117 +38,6 @@ use crate::sim::spec::Check;
 use bevy::math::DVec2;
 use bevy::prelude::*;
 use bevy_rapier2d::prelude::{AdditionalMassProperties, MassProperties, Velocity};
-use serde::{Deserialize, Serialize};
-
-/// One line of a scene's `events`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TimedEvent {
-    /// When it takes effect, s (see the module docs for the rounding to steps).
-    pub at: f64,
-    /// What happens.
-    pub event: EventSpec,
-}
-
-/// What can happen on the timeline.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub enum EventSpec {
-    /// The robot's actuator gives no force from now on (its sensors and mass stay).
-    FailRobot {
-        /// Index in `robots`.
-        robot: usize,
-    },
-    /// The robot's actuator keeps its last healthy command forever.
-    StuckRobot {
-        /// Index in `robots`.
-        robot: usize,
-    },
-    /// The robot works again (from failed or stuck).
-    RecoverRobot {
-        /// Index in `robots`.
-        robot: usize,
-    },
-    /// A new command: broadcast to every robot, or (with `robots`) delivered to those only.
-    SetTarget {
-        /// `v_des`, m/s.
-        speed: f64,
-        /// `phi`, degrees counter-clockwise from the world x axis.
-        direction_deg: f64,
-        /// Only these robots receive it (e.g. a leader–follower team's leaders); omitted:
-        /// every robot with a receiver. Either way it becomes the command in force that the
-        /// run is measured against.
-        #[serde(default)]
-        robots: Option<Vec<usize>>,
-    },
-    /// A push on the load.
-    Push {
-        /// World-frame force, N.
-        force: (f64, f64),
-        /// Where it acts, in the load frame (origin at the load's own CG), m.
-        point: (f64, f64),
-        /// For how long, s.
-        duration: f64,
-    },
-    /// A point mass put rigidly on the load.
-    AddMass {
-        /// kg
-        mass: f64,
-        /// Where, in the load frame, m.
-        point: (f64, f64),
-    },
-    /// A differential-drive robot's compass reads a constant error from now on.
-    SensorBias {
-        /// Index in `robots`.
-        robot: usize,
-        /// The error, deg (0 removes it).
-        heading_deg: f64,
-    },
-}
-
-impl EventSpec {
-    /// The event's name, as in the scene and `events.csv`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            EventSpec::FailRobot { .. } => "FailRobot",
-            EventSpec::StuckRobot { .. } => "StuckRobot",
-            EventSpec::RecoverRobot { .. } => "RecoverRobot",
-            EventSpec::SetTarget { .. } => "SetTarget",
-            EventSpec::Push { .. } => "Push",
-            EventSpec::AddMass { .. } => "AddMass",
-            EventSpec::SensorBias { .. } => "SensorBias",
-        }
-    }
-
-    /// The robot the event addresses, if one.
-    pub fn robot(&self) -> Option<usize> {
-        match *self {
-            EventSpec::FailRobot { robot }
-            | EventSpec::StuckRobot { robot }
-            | EventSpec::RecoverRobot { robot }
-            | EventSpec::SensorBias { robot, .. } => Some(robot),
-            _ => None,
-        }
-    }
-
-    /// The event's parameters as text (for `events.csv`).
-    pub fn details(&self) -> String {
-        match *self {
-            EventSpec::FailRobot { .. } => "actuator off".into(),
-            EventSpec::StuckRobot { .. } => "actuator holds its last command".into(),
-            EventSpec::RecoverRobot { .. } => "actuator works".into(),
-            EventSpec::SetTarget { speed, direction_deg, ref robots } => match robots {
-                None => format!("speed {speed} m/s, direction {direction_deg} deg"),
-                Some(r) => format!("speed {speed} m/s, direction {direction_deg} deg, to robots {r:?}"),
-            },
-            EventSpec::Push { force, point, duration } => {
-                format!("force ({}, {}) N at ({}, {}) m for {duration} s", force.0, force.1, point.0, point.1)
-            }
-            EventSpec::AddMass { mass, point } => format!("{mass} kg at ({}, {}) m", point.0, point.1),
-            EventSpec::SensorBias { heading_deg, .. } => format!("compass bias {heading_deg} deg"),
-        }
-    }
-}
 
 /// The first step at which an event at `at` (s) takes effect with step `dt` (s): the first
 /// `k` with `k dt >= at - dt/2`.
@@ -174,6 +67,9 @@ pub struct AppliedEvent {
     pub step: u64,
     /// What it was.
     pub event: EventSpec,
+    /// What came of it, when the event's own parameters do not say (a `Grasp` refused: why),
+    /// written to `events.csv` in place of them.
+    pub outcome: Option<String>,
 }
 
 /// The scene's timeline, in the order events take effect (ties in scene order).
@@ -354,6 +250,8 @@ fn events_of(
                 let (f, p) = (DVec2::new(force.0, force.1), DVec2::new(point.0, point.1));
                 timeline.pushes.push(ActivePush { from: step, until, force: f, point: p });
             }
+            // The grasp's own system lets go and takes hold (`sim::grasp`), right after this one.
+            EventSpec::Release { .. } | EventSpec::Grasp { .. } => {}
             EventSpec::AddMass { mass, point } => {
                 if let Some((frame, state, carried, rapier, body, velocity)) = load.as_mut() {
                     let p = DVec2::new(point.0, point.1);
@@ -362,7 +260,7 @@ fn events_of(
                 }
             }
         }
-        timeline.applied.push(AppliedEvent { index, step, event });
+        timeline.applied.push(AppliedEvent { index, step, event, outcome: None });
     }
 }
 
@@ -519,7 +417,11 @@ pub fn validate(
                 }
                 c.within(p("event.heading_deg"), heading_deg, (-COMPASS_DEG.1, COMPASS_DEG.1, "deg"));
             }
-            EventSpec::FailRobot { .. } | EventSpec::StuckRobot { .. } | EventSpec::RecoverRobot { .. } => {}
+            EventSpec::FailRobot { .. }
+            | EventSpec::StuckRobot { .. }
+            | EventSpec::RecoverRobot { .. }
+            | EventSpec::Release { .. }
+            | EventSpec::Grasp { .. } => {}
         }
     }
 }

@@ -6,10 +6,11 @@
 //! Point-mass robots are rigidly attached (eq. 3): with them the load forms one rigid body
 //! (eq. 26) of mass `M = m_o + sum m_i`, whose composite centre of mass in the load frame is
 //! `c = sum m_i r_i / M` (the load's own CG is the origin), and whose inertia about `c` is
-//! `I_c = I_o + m_o |c|^2 + sum m_i |r_i - c|^2`. A differential-drive team's robots are bodies
-//! of their own: the load's body is the load alone (`M = m_o`, `c = 0`, `I_c = I_o`).
+//! `I_c = I_o + m_o |c|^2 + sum m_i |r_i - c|^2`. Robots that are bodies of their own
+//! (differential-drive robots, and point masses with a compliant grasp) are not part of it: a
+//! team of them only leaves the load alone (`M = m_o`, `c = 0`, `I_c = I_o`).
 
-use super::spec::{RobotKind, Team};
+use super::spec::Team;
 use bevy::math::DVec2;
 
 /// Mass properties of the load with its rigidly attached robots.
@@ -43,8 +44,10 @@ impl TeamMass {
         let load_mass = team.load.mass;
         let load_inertia = team.load.inertia();
         let attach: Vec<DVec2> = team.robots.iter().map(|r| DVec2::new(r.attach.0, r.attach.1)).collect();
-        let carried = team.kind() == RobotKind::PointMass;
-        let masses: Vec<f64> = team.robots.iter().map(|r| if carried { r.mass } else { 0.0 }).collect();
+        // Rigidly held point masses are part of the body; robots of their own (differential
+        // drive, compliant grasps) are not.
+        let masses: Vec<f64> =
+            team.robots.iter().enumerate().map(|(i, r)| if team.own_body(i) { 0.0 } else { r.mass }).collect();
         let robots_mass: f64 = masses.iter().sum();
         let mass = load_mass + robots_mass;
         let cg = masses.iter().zip(&attach).map(|(m, a)| *m * *a).sum::<DVec2>() / mass;
@@ -76,7 +79,7 @@ mod tests {
     #[test]
     fn the_robots_term_and_the_load_term_add_up_to_the_composite_inertia() {
         let (load, robots) = super::super::spec::fixtures::paper();
-        let m = TeamMass::of(Team { load: &load, robots: &robots });
+        let m = TeamMass::of(Team { load: &load, robots: &robots, events: &[] });
         assert!((m.mass - 1.5).abs() < 1e-15);
         // Parallel axis: the load about c plus the robots' term about their own centre
         // moved to c gives I_c.

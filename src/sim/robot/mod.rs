@@ -18,7 +18,7 @@ pub use diff_drive::{
 };
 pub use mass::TeamMass;
 pub use point_mass::{PointMass, PointMassPlugin};
-pub use spec::{DiffDriveSpec, RobotKind, RobotSpec, Role, RolesReader, Team};
+pub use spec::{DiffDriveSpec, GraspSpec, RobotKind, RobotSpec, Role, RolesReader, Team};
 
 /// The robots' actuation (a team is of one kind).
 pub struct RobotPlugin {

@@ -1,7 +1,8 @@
 //! Point-mass robots (paper Sec. III): a mass `m_i` rigidly attached at `r_i`, applying a
 //! planar force `u_i` at that point, `m_i Xdd_i = u_i - F_i` (1). Their mass is part of the
 //! load's compound body (see [`crate::sim::physics`]); here their commands are added to the
-//! body's force and torque.
+//! body's force and torque. A point mass held by a joint (`crate::sim::grasp`) is a body of its
+//! own: its command is its body's force.
 
 use super::components::{Actuator, ActuatorState, Attachment, ForceCommand, Robot};
 use crate::sim::experiment::{Experiment, ExperimentLoad, InExperiment, TeamMembers};
@@ -9,6 +10,7 @@ use crate::sim::physics::{ActuateSystems, Load, LoadState, LoadWrench};
 use crate::sim::schedule::SimStep;
 use bevy::math::DVec2;
 use bevy::prelude::*;
+use bevy_rapier2d::prelude::ExternalForce;
 
 /// A point-mass robot's own physical properties.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
@@ -35,14 +37,17 @@ impl Plugin for PointMassPlugin {
 /// that the sum is the same bit for bit alone or beside other experiments.
 pub fn apply_point_mass_forces(
     mut experiments: Query<(&ExperimentLoad, &TeamMembers, &mut TeamForceTerms), With<Experiment>>,
-    mut robots: Query<(&InExperiment, &Robot, &Attachment, &ForceCommand, &mut Actuator), With<PointMass>>,
+    mut robots: Query<
+        (&InExperiment, &Robot, &Attachment, &ForceCommand, &mut Actuator, Option<&mut ExternalForce>),
+        With<PointMass>,
+    >,
     mut loads: Query<(&LoadState, &mut LoadWrench), With<Load>>,
 ) {
     // Each robot's force (world frame, N) and arm (body frame, m) into its experiment's terms
     // by robot index, the robots in the order Bevy's tables hold them; then each team's terms
     // summed in index order.
     let mut current: Option<(Entity, Option<Mut<TeamForceTerms>>)> = None;
-    for (of, robot, attachment, command, mut actuator) in &mut robots {
+    for (of, robot, attachment, command, mut actuator, own_body) in &mut robots {
         if current.as_ref().is_none_or(|(e, _)| *e != of.0) {
             current = Some((
                 of.0,
@@ -54,6 +59,15 @@ pub fn apply_point_mass_forces(
         }
         let Some((_, Some(terms))) = current.as_mut() else { continue };
         let [x, y] = actuator.actuate([command.0.x, command.0.y]);
+        if let Some(mut external) = own_body {
+            // A body of its own (held by a joint, or free): its force acts on it.
+            let force = if actuator.state == ActuatorState::Failed { Vec2::ZERO } else { DVec2::new(x, y).as_vec2() };
+            external.force = force;
+            if let Some(term) = terms.0.get_mut(robot.index) {
+                *term = None;
+            }
+            continue;
+        }
         if let Some(term) = terms.0.get_mut(robot.index) {
             *term = (actuator.state != ActuatorState::Failed).then_some((DVec2::new(x, y), attachment.in_body));
         }

@@ -1,6 +1,7 @@
 //! The robots' spec: what each robot of a team is (its kind, its grip on the load, its mass,
 //! its body and drive, its role), scene syntax `robots: [...]`, and its validation.
 
+use crate::sim::events::spec::{EventSpec, TimedEvent};
 use crate::sim::physics::Polygon;
 use crate::sim::physics::load::{ATTACH_TOLERANCE_M, LoadSpec};
 use crate::sim::spec::{Check, ranges};
@@ -15,9 +16,22 @@ pub struct Team<'a> {
     pub load: &'a LoadSpec,
     /// The robots, in index order.
     pub robots: &'a [RobotSpec],
+    /// The scene's timeline (which robots let go: see [`Team::own_body`]).
+    pub events: &'a [TimedEvent],
 }
 
 impl Team<'_> {
+    /// Whether robot `i` is a body of its own, held by a joint, rather than part of the load's
+    /// compound body: a differential-drive robot, a compliant grasp, and a rigid point mass
+    /// that can let go (its grasp can break, or a `Release` event names it), held by a rigid
+    /// joint (LinX and LinY locked) that can open.
+    pub fn own_body(&self, i: usize) -> bool {
+        let r = &self.robots[i];
+        r.own_body()
+            || r.breaks_at_n.is_some()
+            || self.events.iter().any(|e| matches!(e.event, EventSpec::Release { robot } if robot == i))
+    }
+
     /// The team's kind (validation makes every robot the same kind; a team of none counts as
     /// point masses).
     pub fn kind(&self) -> RobotKind {
@@ -76,9 +90,53 @@ pub struct RobotSpec {
     /// `DiffDrive` robot is always a disc of its `drive.body_radius`.
     #[serde(default)]
     pub radius: Option<f64>,
+    /// How it holds the load (default `Rigid`, the paper's grasp): see [`GraspSpec`].
+    #[serde(default)]
+    pub grasp: GraspSpec,
+    /// The grasp breaks at the first step the force it transmits to the load exceeds this, N
+    /// (default `None`: never); the robot is free from then on.
+    #[serde(default)]
+    pub breaks_at_n: Option<f64>,
+}
+
+/// How a robot holds the load, scene syntax `grasp: Rigid` or
+/// `grasp: Compliant(stiffness: 400.0, damping: 4.0)`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum GraspSpec {
+    /// Rigid (eq. 3): a point mass is part of the load's compound body, a differential-drive
+    /// robot is pinned to it by its arm's joint.
+    #[default]
+    Rigid,
+    /// A spring-damper between the robot's grip and its point on the load, isotropic in the
+    /// plane, of rest length zero: the force on the load is `k d + c d'`, `d` the grip's
+    /// offset from its point on the load. A point mass becomes a body of its own; a
+    /// differential-drive robot's arm keeps its yaw pin, whose point becomes compliant.
+    Compliant {
+        /// `k`, N/m.
+        stiffness: f64,
+        /// `c`, N s/m.
+        damping: f64,
+    },
+}
+
+impl GraspSpec {
+    /// The name used in scene files and outputs.
+    pub fn name(&self) -> &'static str {
+        match self {
+            GraspSpec::Rigid => "Rigid",
+            GraspSpec::Compliant { .. } => "Compliant",
+        }
+    }
 }
 
 impl RobotSpec {
+    /// Whether the robot is a body of its own whatever the timeline (a differential-drive
+    /// robot, or a compliant grasp); see [`Team::own_body`] for the rest.
+    pub fn own_body(&self) -> bool {
+        self.kind == RobotKind::DiffDrive || self.grasp != GraspSpec::Rigid
+    }
+
     /// The largest force of a point-mass robot, N (validation requires it of every
     /// point-mass robot; 0 for a robot without one: it cannot push).
     pub fn max_force_n(&self) -> f64 {
@@ -252,6 +310,13 @@ pub fn validate(c: &mut Check, team: Team<'_>, outline: Option<&Polygon>, law: R
                 ),
             );
         }
+        if let GraspSpec::Compliant { stiffness, damping } = r.grasp {
+            c.positive_within(format!("robots[{i}].grasp.stiffness"), stiffness, STIFFNESS);
+            c.non_negative_within(format!("robots[{i}].grasp.damping"), damping, GRASP_DAMPING);
+        }
+        if let Some(f) = r.breaks_at_n {
+            c.positive_within(format!("robots[{i}].breaks_at_n"), f, FORCE);
+        }
         let (x, y) = r.attach;
         if !(x.is_finite() && y.is_finite()) {
             c.fail(format!("robots[{i}].attach"), format!("must be finite, got ({x}, {y})"));
@@ -324,6 +389,8 @@ pub(crate) mod fixtures {
                 drive: None,
                 role: Role::Leader,
                 radius: None,
+                grasp: GraspSpec::Rigid,
+                breaks_at_n: None,
             })
             .collect();
         (load, robots)

@@ -75,28 +75,36 @@ impl Plugin for SensorPlugin {
 pub struct SensorSystems;
 
 /// A rigidly attached robot moves with the load's body: its velocity is
-/// `v_c + w x (R r_i)` and its heading the load's orientation (ideal sensors). Its true
-/// pose is kept for telemetry.
+/// `v_c + w x (R r_i)` and its heading the load's orientation (ideal sensors); a point mass of
+/// its own body (`crate::sim::grasp`) reads its body's velocity and keeps its initial heading (it
+/// does not turn). Its true pose is kept for telemetry.
 pub fn sense_attached_robots(
-    experiments: Query<&ExperimentLoad, Without<crate::sim::schedule::Sensed>>,
+    experiments: Query<(&ExperimentLoad, &WorldOrigin), Without<crate::sim::schedule::Sensed>>,
     loads: Query<&LoadState, With<Load>>,
     mut robots: Query<
-        (&InExperiment, &Attachment, &mut VelocitySensor, &mut HeadingSensor, &mut RobotKinematics),
+        (
+            (&InExperiment, &Attachment, &mut VelocitySensor, &mut HeadingSensor, &mut RobotKinematics),
+            Option<(&Transform, &Velocity)>,
+        ),
         With<PointMass>,
     >,
 ) {
     // The robots in the order Bevy's tables hold them, an experiment's together: its load is
     // looked up when the experiment changes.
-    let mut current: Option<(Entity, Option<(LoadState, DVec2)>)> = None;
-    for (of, attachment, mut velocity, mut heading, mut truth) in &mut robots {
+    let mut current: Option<(Entity, Option<(LoadState, DVec2, DVec2)>)> = None;
+    for ((of, attachment, mut velocity, mut heading, mut truth), own_body) in &mut robots {
         if current.is_none_or(|(e, _)| e != of.0) {
-            let state = experiments.get(of.0).ok().and_then(|load| loads.get(load.0).ok());
-            current = Some((of.0, state.map(|s| (*s, DVec2::from_angle(s.theta)))));
+            let state = experiments.get(of.0).ok().and_then(|(load, o)| loads.get(load.0).ok().map(|s| (s, o)));
+            current = Some((of.0, state.map(|(s, o)| (*s, DVec2::from_angle(s.theta), o.offset))));
         }
-        let Some((_, Some((state, rotation)))) = &current else { continue };
-        *truth = attached_kinematics(state, *rotation, attachment.in_body);
+        let Some((_, Some((state, rotation, origin)))) = &current else { continue };
+        *truth = match own_body {
+            // A body of its own (held by a joint, or free): its body's motion; it does not turn.
+            Some((transform, v)) => body_kinematics(*origin, transform, v, truth.heading),
+            None => attached_kinematics(state, *rotation, attachment.in_body),
+        };
         velocity.0 = truth.velocity;
-        heading.0 = state.theta;
+        heading.0 = truth.heading;
     }
 }
 

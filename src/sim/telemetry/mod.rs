@@ -61,7 +61,9 @@ pub const SETTLED_HEADING_DEG: f64 = 1.0;
 pub const AGREED_DEG: f64 = 1.0;
 /// Header of `robots.csv` for a point-mass team, long form: one row per robot per recorded
 /// time, at its attachment point: position, velocity, heading, sliding variables (17–18),
-/// commanded force.
+/// commanded force. [`robots_header`] adds the grip force (`grip_fx, grip_fy`: the force the
+/// robot's grasp exerted on the load over the step that ended at `t`, world frame, N, measured
+/// from the physics, see `crate::sim::grasp`) and the law's state columns.
 pub const ROBOTS_HEADER: &str = "t,robot,x,y,vx,vy,heading,s1,s2,ux,uy";
 /// Header of `robots.csv` for a differential-drive team: one row per robot per recorded
 /// time, at its centre: position, velocity, heading, sliding variables `s_H`, `s_V` (55) as
@@ -80,6 +82,7 @@ pub fn robots_header(kind: crate::sim::robot::RobotKind, state_columns: &[&str])
         crate::sim::robot::RobotKind::DiffDrive => DIFF_DRIVE_ROBOTS_HEADER,
     }
     .to_string();
+    header.push_str(",grip_fx,grip_fy");
     for column in state_columns {
         header.push(',');
         header.push_str(column);
@@ -90,11 +93,16 @@ pub fn robots_header(kind: crate::sim::robot::RobotKind, state_columns: &[&str])
 /// The columns of one robot's state as `robots.csv` names them (and Python's
 /// `robot_states()` gives them): position, velocity, heading, the two sliding variables of
 /// the kind's law (`s1, s2` or `s_h, s_v`), its command (`ux, uy` in N, or `tau_r, tau_l` in
-/// N m).
-pub fn robot_state_columns(kind: crate::sim::robot::RobotKind) -> [&'static str; 9] {
+/// N m), and the force its grasp exerted on the load over the last step (`grip_fx, grip_fy`,
+/// world frame, N; see `crate::sim::grasp`).
+pub fn robot_state_columns(kind: crate::sim::robot::RobotKind) -> [&'static str; 11] {
     match kind {
-        crate::sim::robot::RobotKind::PointMass => ["x", "y", "vx", "vy", "heading", "s1", "s2", "ux", "uy"],
-        crate::sim::robot::RobotKind::DiffDrive => ["x", "y", "vx", "vy", "heading", "s_h", "s_v", "tau_r", "tau_l"],
+        crate::sim::robot::RobotKind::PointMass => {
+            ["x", "y", "vx", "vy", "heading", "s1", "s2", "ux", "uy", "grip_fx", "grip_fy"]
+        }
+        crate::sim::robot::RobotKind::DiffDrive => {
+            ["x", "y", "vx", "vy", "heading", "s_h", "s_v", "tau_r", "tau_l", "grip_fx", "grip_fy"]
+        }
     }
 }
 
@@ -169,6 +177,11 @@ pub struct RunMetrics {
     pub effort_sum_n: f64,
     /// Observed steps counted in the sums.
     pub force_samples: u64,
+    /// Sum over the observed steps of the measured internal force `sum_i |F_i| - |sum_i F_i|`
+    /// of the grip forces, N.
+    pub measured_internal_sum_n: f64,
+    /// Largest grip force `|F_i|` of any robot at any observed step, N.
+    pub max_grip_force_n: f64,
     /// The robots' directions' disagreement at the last observed step, deg.
     pub disagreement_deg: f64,
     /// The last observed step at which it was at least [`AGREED_DEG`].
@@ -198,6 +211,8 @@ impl RunMetrics {
             last_internal_n: 0.0,
             effort_sum_n: 0.0,
             force_samples: 0,
+            measured_internal_sum_n: 0.0,
+            max_grip_force_n: 0.0,
             disagreement_deg: 0.0,
             last_disagreed: None,
             heading_error_deg: 0.0,
@@ -214,6 +229,11 @@ impl RunMetrics {
     /// Mean internal force over the run, N.
     pub fn mean_internal_force_n(&self) -> f64 {
         if self.force_samples == 0 { 0.0 } else { self.internal_sum_n / self.force_samples as f64 }
+    }
+
+    /// Mean measured internal force (of the grip forces) over the run, N.
+    pub fn mean_measured_internal_force_n(&self) -> f64 {
+        if self.force_samples == 0 { 0.0 } else { self.measured_internal_sum_n / self.force_samples as f64 }
     }
 
     /// Mean effort over the run, N.
@@ -453,7 +473,14 @@ type RobotRow<'a> = (
     Option<&'a ForceCommand>,
     Option<(&'a Wheels, &'a WheelTorques, &'a TyreState, &'a crate::sim::sensors::StateEstimate)>,
     Option<&'a LawState>,
+    Option<&'a crate::sim::grasp::GripForce>,
 );
+
+/// The force a robot's grasp exerted on the load over the last step (0 without a grasp), N.
+#[inline]
+fn grip_force(row: &RobotRow) -> DVec2 {
+    row.4.map_or(DVec2::ZERO, |g| g.0)
+}
 
 /// The force a robot applies this step: a point mass's command as its actuator passes it
 /// (held when stuck, none when failed), or the ground's force on a differential-drive
@@ -502,6 +529,7 @@ struct TeamRow {
     effort: f64,
     disagreement: f64,
     heading_error: f64,
+    measured: f64,
 }
 
 /// The running metrics, with the state at `t_k`: one pass over the team.
@@ -530,6 +558,8 @@ fn update_metrics<'a>(
     // (The forces are summed in the team's order, by robot index, as the load's wrench is: see
     // `robot::point_mass::apply_point_mass_forces`.)
     let mut forces = TeamForces::default();
+    let mut grips = TeamForces::default();
+    let mut largest_grip: f64 = 0.0;
     for row in robots.clone() {
         let ((robot, truth, layers, ..), ..) = row;
         if !outside {
@@ -537,6 +567,9 @@ fn update_metrics<'a>(
             outside = s.s1.abs() >= layers.0[0] || s.s2.abs() >= layers.0[1];
         }
         forces.add(applied_force(&row));
+        let grip = grip_force(&row);
+        grips.add(grip);
+        largest_grip = largest_grip.max(grip.length());
         m.layers = layers.0;
     }
     if outside {
@@ -548,6 +581,9 @@ fn update_metrics<'a>(
     m.internal_max_n = m.internal_max_n.max(internal);
     m.last_internal_n = internal;
     m.force_samples += 1;
+    let measured = grips.internal();
+    m.measured_internal_sum_n += measured;
+    m.max_grip_force_n = m.max_grip_force_n.max(largest_grip);
     // Only robots with bearings of their own can disagree (the others are all told phi).
     if bearings {
         let directions = robots.filter_map(|row| row.0.5.map(|t| t.direction));
@@ -566,7 +602,7 @@ fn update_metrics<'a>(
         m.last_unsettled = Some(step);
     }
 
-    TeamRow { internal, effort, disagreement, heading_error }
+    TeamRow { internal, effort, disagreement, heading_error, measured }
 }
 
 /// The run's samples for its figures (kept in memory when it was asked to), every row.
@@ -600,7 +636,7 @@ fn write_rows<'a>(
     members: &[Entity],
     robot: impl Fn(Entity) -> Option<RobotRow<'a>>,
 ) {
-    let TeamRow { internal, effort, disagreement, heading_error } = row;
+    let TeamRow { internal, effort, disagreement, heading_error, measured } = row;
     let Some(out) = recorder.output.as_mut() else {
         return;
     };
@@ -608,7 +644,7 @@ fn write_rows<'a>(
     out.write_load(|w| {
         writeln!(
             w,
-            "{t:.d$},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9}",
+            "{t:.d$},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9}",
             s.position.x,
             s.position.y,
             s.theta,
@@ -620,7 +656,8 @@ fn write_rows<'a>(
             internal,
             effort,
             disagreement,
-            heading_error
+            heading_error,
+            measured
         )
     });
     let state_columns = recorder.state_columns;
@@ -632,7 +669,7 @@ fn write_rows<'a>(
     }
     let order = &recorder.row_order;
     out.write_robots(|w| {
-        for ((robot, k, _, sv, ..), force, drive, law) in order.iter().filter_map(|&e| robot(e)) {
+        for ((robot, k, _, sv, ..), force, drive, law, grip) in order.iter().filter_map(|&e| robot(e)) {
             match (force, drive) {
                 (Some(u), _) => write!(
                     w,
@@ -670,6 +707,8 @@ fn write_rows<'a>(
                 )?,
                 (None, None) => continue,
             }
+            let g = grip.map_or(DVec2::ZERO, |g| g.0);
+            write!(w, ",{:.9},{:.9}", g.x, g.y)?;
             let z = law.map(|l| l.0).unwrap_or_default();
             for v in &z[..state_columns] {
                 write!(w, ",{v:.9}")?;
@@ -760,6 +799,7 @@ pub fn summarize(world: &World, experiment: Entity, facts: RunFacts) -> Summary 
     let dt = facts.dt;
     let (along, across) = m.final_speed_along_across();
     let contacts = of.get::<crate::sim::arena::ContactMetrics>().cloned().unwrap_or_default();
+    let grasps = of.get::<crate::sim::grasp::GraspLog>();
     let counts = world
         .try_query::<(&crate::sim::radio::Radio, &crate::sim::experiment::InExperiment)>()
         .and_then(|mut q| q.iter(world).find(|(_, e)| e.0 == experiment).map(|(r, _)| r.counts))
@@ -796,6 +836,10 @@ pub fn summarize(world: &World, experiment: Entity, facts: RunFacts) -> Summary 
         mean_internal_force_n: m.mean_internal_force_n(),
         max_internal_force_n: m.internal_max_n,
         mean_effort_n: m.mean_effort_n(),
+        max_grip_force_n: m.max_grip_force_n,
+        mean_measured_internal_force_n: m.mean_measured_internal_force_n(),
+        grasps_broken: grasps.map_or(0, |g| g.broken.len()),
+        released: grasps.map_or(0, |g| g.released),
         final_disagreement_deg: m.disagreement_deg,
         // Only robots with bearings of their own can disagree.
         agreed_at_s: m.agreed_at_s().filter(|_| facts.bearings),
@@ -826,8 +870,8 @@ mod tests {
     #[test]
     fn a_robots_state_columns_are_robots_csv_names() {
         use crate::sim::robot::RobotKind;
-        for (kind, header) in [(RobotKind::PointMass, ROBOTS_HEADER), (RobotKind::DiffDrive, DIFF_DRIVE_ROBOTS_HEADER)]
-        {
+        for kind in [RobotKind::PointMass, RobotKind::DiffDrive] {
+            let header = robots_header(kind, &[]);
             let names: Vec<&str> = header.split(',').collect();
             for c in robot_state_columns(kind) {
                 assert!(names.contains(&c), "{c} is not a robots.csv column of a {kind:?} team");

@@ -11,9 +11,11 @@ use std::path::{Path, PathBuf};
 /// force (`v_des` m/s, `phi` rad), the team's internal force `sum_i |u_i| - |sum_i u_i|`
 /// and effort `sum_i |u_i|` (N; see `telemetry::internal_force`), the disagreement of the robots'
 /// directions `max_ij |phi_i - phi_j|` (deg; 0 when every robot is told `phi`) and the
-/// heading error of the load's velocity against `phi` (deg) (SI units otherwise).
-pub const LOAD_HEADER: &str =
-    "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort,disagreement_deg,heading_error_deg";
+/// heading error of the load's velocity against `phi` (deg), and the measured internal force
+/// `sum_i |F_i| - |sum_i F_i|` of the robots' grip forces over the step that ended at `t` (N,
+/// from the physics: see `crate::sim::grasp`; `internal_force` is computed from the commands)
+/// (SI units otherwise).
+pub const LOAD_HEADER: &str = "t,x,y,theta,vx,vy,omega,v_des,phi,internal_force,effort,disagreement_deg,heading_error_deg,measured_internal_force";
 
 /// A problem with the output directory or its files.
 #[derive(Debug)]

@@ -73,6 +73,16 @@ pub struct Summary {
     pub max_internal_force_n: f64,
     /// Mean of the effort `sum_i |u_i|`, N.
     pub mean_effort_n: f64,
+    /// Largest grip force `|F_i|` of any robot at any observed step, measured from the physics
+    /// (`crate::sim::grasp`), N.
+    pub max_grip_force_n: f64,
+    /// Mean over the run of the measured internal force `sum_i |F_i| - |sum_i F_i|` of the grip
+    /// forces (`load.csv`'s `measured_internal_force`), N.
+    pub mean_measured_internal_force_n: f64,
+    /// How many grasps broke (`breaks_at_n`).
+    pub grasps_broken: usize,
+    /// How many times a robot let go by a `Release` event.
+    pub released: usize,
     /// The robots' directions' disagreement `max_ij |phi_i - phi_j|` at the end, deg (0 when
     /// every robot is told `phi`; see `crate::sim::radio`).
     pub final_disagreement_deg: f64,

@@ -124,12 +124,18 @@ type EventRobot<'a> = (&'a Robot, &'a RobotKinematics, &'a BoundaryLayers, &'a A
 
 /// Writes `events.csv`'s rows and updates the metrics after each event.
 pub fn record_events(
-    mut experiments: Query<(&SimClock, &Timeline, &BroadcastCommand, &mut Recorder, &ExperimentLoad, &TeamMembers)>,
+    mut experiments: Query<(
+        (&SimClock, &Timeline, &BroadcastCommand, &mut Recorder, &ExperimentLoad, &TeamMembers),
+        Option<&crate::sim::grasp::GraspLog>,
+    )>,
     loads: Query<&LoadState, With<Load>>,
     robots: Query<EventRobot>,
 ) {
-    for (clock, timeline, command, mut recorder, load, team) in &mut experiments {
+    for ((clock, timeline, command, mut recorder, load, team), grasps) in &mut experiments {
         let Ok(load) = loads.get(load.0) else { continue };
+        if let Some(log) = grasps {
+            broken_grasps(clock, log, &mut recorder);
+        }
         let team = team.0.iter().filter_map(|&e| robots.get(e).ok());
         events_of(clock, timeline, command, &mut recorder, load, team);
     }
@@ -174,7 +180,8 @@ fn events_of<'a>(
             out.write_events(|w| {
                 for a in &applied {
                     let robot = a.event.robot().map(|r| r.to_string()).unwrap_or_default();
-                    writeln!(w, "{t:.d$},{},{robot},\"{}\"", a.event.name(), a.event.details().replace('"', "'"))?;
+                    let details = a.outcome.clone().unwrap_or_else(|| a.event.details());
+                    writeln!(w, "{t:.d$},{},{robot},\"{}\"", a.event.name(), details.replace('"', "'"))?;
                 }
                 Ok(())
             });
@@ -202,6 +209,26 @@ fn events_of<'a>(
         e.max_speed_error_m_s = e.max_speed_error_m_s.max(speed_error);
         e.max_lateral_offset_m = e.max_lateral_offset_m.max(offset);
     }
+}
+
+/// `events.csv`'s rows of the grasps that broke in the step that ended now (`GraspBroken`,
+/// with the force that broke it, N).
+fn broken_grasps(clock: &SimClock, log: &crate::sim::grasp::GraspLog, recorder: &mut Recorder) {
+    let step = clock.step;
+    let Some(out) = recorder.output.as_mut() else { return };
+    let broken = log.broken.iter().rev().take_while(|b| b.0 >= step).filter(|b| b.0 == step);
+    let mut rows: Vec<_> = broken.collect();
+    if rows.is_empty() {
+        return;
+    }
+    rows.reverse();
+    let (t, d) = (step as f64 * clock.dt, step_decimals(clock.dt));
+    out.write_events(|w| {
+        for (_, robot, f) in &rows {
+            writeln!(w, "{t:.d$},GraspBroken,{robot},\"force ({:.6}, {:.6}) N, |F| {:.6} N\"", f.x, f.y, f.length())?;
+        }
+        Ok(())
+    });
 }
 
 /// Updates the supervisor's metrics.

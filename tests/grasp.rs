@@ -1,0 +1,418 @@
+//! The grasp as a part of the model (`cotransport::sim::grasp`): measured grip forces against
+//! Newton's law and the exact reference, compliant grasps against the rigid one and against
+//! spring theory, grasps that break, robots that let go and take hold again.
+
+mod common;
+
+use bevy::math::DVec2;
+use cotransport::oracle::reference::Reference;
+use cotransport::run::app::Simulation;
+use cotransport::scene::Scene;
+use cotransport::sim::grasp::GripForce;
+use cotransport::sim::robot::Robot;
+
+/// Every robot's grip force now, by robot index, N.
+fn grips(sim: &mut Simulation) -> Vec<DVec2> {
+    let world = sim.app.world_mut();
+    let mut rows: Vec<(usize, DVec2)> =
+        world.query::<(&Robot, &GripForce)>().iter(world).map(|(r, g)| (r.index, g.0)).collect();
+    rows.sort_by_key(|r| r.0);
+    rows.into_iter().map(|r| r.1).collect()
+}
+
+/// Whether robot `i` holds the load now.
+fn held(sim: &mut Simulation, i: usize) -> bool {
+    let world = sim.app.world_mut();
+    world.query::<(&Robot, &cotransport::sim::grasp::Grasp)>().iter(world).any(|(r, g)| r.index == i && g.held)
+}
+
+/// Every robot's true velocity now, by robot index, m/s.
+fn velocities(sim: &mut Simulation) -> Vec<DVec2> {
+    let world = sim.app.world_mut();
+    let mut rows: Vec<(usize, DVec2)> = world
+        .query::<(&Robot, &cotransport::sim::robot::RobotKinematics)>()
+        .iter(world)
+        .map(|(r, k)| (r.index, k.velocity))
+        .collect();
+    rows.sort_by_key(|r| r.0);
+    rows.into_iter().map(|r| r.1).collect()
+}
+
+/// The paper's point-mass scene with `edit` applied to its text.
+fn paper_with(edit: impl Fn(String) -> String) -> Scene {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper_point_mass.ron")).unwrap();
+    Scene::from_ron_str(&edit(text), "paper_with.ron").unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn replace(text: String, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "the scene has no {from}");
+    text.replacen(from, to, 1)
+}
+
+/// The load's own CG velocity, m/s.
+fn load_velocity(sim: &mut Simulation) -> DVec2 {
+    sim.load_state().velocity
+}
+
+/// Newton's law for the load, step by step: the grip forces, the push and the drag of a step
+/// add up to the load's own momentum change over it, `m_o (v_o(t+dt) - v_o(t)) / dt`.
+/// Returns the largest residual over `steps` steps, N, and the largest force sum, N.
+fn newton_residual(scene: &Scene, steps: u64, push: impl Fn(u64) -> DVec2, drag: f64) -> (f64, f64) {
+    let m_o = scene.load.mass;
+    let dt = scene.sim.dt;
+    let mut sim = Simulation::new(scene);
+    let (mut worst, mut largest) = (0.0f64, 0.0f64);
+    for k in 0..steps {
+        let v0 = load_velocity(&mut sim);
+        sim.step().unwrap();
+        let v1 = load_velocity(&mut sim);
+        let sum: DVec2 = grips(&mut sim).iter().sum::<DVec2>() + push(k) - drag * v0;
+        let momentum = m_o * (v1 - v0) / dt;
+        worst = worst.max((sum - momentum).length());
+        largest = largest.max(sum.length());
+    }
+    (worst, largest)
+}
+
+#[test]
+fn grip_forces_add_up_to_the_load_momentum_change_every_step() {
+    // The paper's team on a dragged load (2 N s/m) with a push at the load's CG from 0.5 s to
+    // 1 s, for 2 s; a rigid team (the compound body), a compliant one (each robot its own
+    // body on a spring) and a team of Pheenos (arm joints).
+    let with_push = |t: String| {
+        let t = replace(
+            t,
+            "pose: (x: 0.0, y: 0.0, theta_deg: 0.0),",
+            "pose: (x: 0.0, y: 0.0, theta_deg: 0.0), drag: Some((linear: 2.0, angular: 0.0)),",
+        );
+        let t = replace(t, "duration: 120.0", "duration: 2.0");
+        replace(
+            t,
+            "    controller:",
+            "    events: [(at: 0.5, event: Push(force: (0.05, -0.02), point: (0.0, 0.0), duration: 0.5))],\n    controller:",
+        )
+    };
+    let push = |k: u64| if (500..1000).contains(&k) { DVec2::new(0.05, -0.02) } else { DVec2::ZERO };
+    let rigid = paper_with(with_push);
+    let (worst, largest) = newton_residual(&rigid, 2000, push, 2.0);
+    // Measured: 1.1e-5 N of forces up to 0.55 N, the rounding of rapier's f32 velocities
+    // (half an ulp of 0.1 m/s is 3.7e-9 m/s; over dt = 1 ms, times the body's 1.5 kg,
+    // 5.6e-6 N per rounding): a bound of 3e-5 N, 5e-5 of the forces.
+    println!("rigid: worst residual {worst:.3e} N of forces up to {largest:.3} N");
+    assert!(largest > 0.3, "the forces are real: {largest}");
+    assert!(worst < 3e-5, "rigid team: residual {worst:.3e} N");
+
+    let compliant = paper_with(|t| {
+        with_push(t).replace("max_force: 0.1)", "max_force: 0.1, grasp: Compliant(stiffness: 400.0, damping: 4.0))")
+    });
+    let (worst, largest) = newton_residual(&compliant, 2000, push, 2.0);
+    println!("compliant: worst residual {worst:.3e} N of forces up to {largest:.3} N");
+    assert!(largest > 0.3, "the forces are real: {largest}");
+    assert!(worst < 3e-4, "compliant team: residual {worst:.3e} N");
+
+    // Pheenos on their arms' pins (rigid, then compliant): their tyres push their own bodies,
+    // the pins the load.
+    let pheeno = common::scene("paper_pheeno.ron");
+    let (worst, largest) = newton_residual(&pheeno, 2000, |_| DVec2::ZERO, 0.0);
+    println!("pheenos: worst residual {worst:.3e} N of forces up to {largest:.3} N");
+    assert!(largest > 0.05 && worst < 3e-4, "Pheenos: residual {worst:.3e} N of {largest}");
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper_pheeno.ron")).unwrap();
+    let text = text.replace("heading_deg: 0.0)", "heading_deg: 0.0, grasp: Compliant(stiffness: 200.0, damping: 2.0))");
+    let soft = Scene::from_ron_str(&text, "soft_pheeno.ron").unwrap();
+    let (worst, largest) = newton_residual(&soft, 2000, |_| DVec2::ZERO, 0.0);
+    println!("compliant pheenos: worst residual {worst:.3e} N of forces up to {largest:.3} N");
+    assert!(largest > 0.05 && worst < 3e-4, "compliant Pheenos: residual {worst:.3e} N of {largest}");
+}
+
+#[test]
+fn rigid_grip_forces_match_the_exact_reference_over_30_s() {
+    // The reference computes each grip force from its own robot's Newton's law over its own
+    // RK4 motion (f64), `u_i - m_i (v_i(t+dt) - v_i(t)) / dt`.
+    let scene = paper_with(|t| replace(t, "duration: 120.0", "duration: 30.0"));
+    let mut sim = Simulation::new(&scene);
+    let mut reference = Reference::new(&scene, 4);
+    let (mut worst, mut largest, mut when) = (0.0f64, 0.0f64, 0);
+    for k in 0..30_000 {
+        sim.step().unwrap();
+        reference.step();
+        for (g, r) in grips(&mut sim).iter().zip(reference.grip_forces()) {
+            let e = (g.x - r.x).hypot(g.y - r.y);
+            if e > worst {
+                (worst, when) = (e, k);
+            }
+            largest = largest.max(r.norm());
+        }
+    }
+    println!("grip forces against the reference: worst {worst:.3e} N (step {when}) of forces up to {largest:.3} N");
+    assert!(largest > 0.05, "the forces are real: {largest}");
+    // Measured: 1.07e-6 N, at 0.5 s. Two floors add up there: rapier's f32 velocity rounds by
+    // up to half an ulp a step (3.7e-9 m/s at 0.1 m/s: 3.7e-7 N on a 0.1 kg robot's m a over
+    // 1 ms), and inside the boundary layer the law's 40 N per m/s turns the 1e-8 m/s the f32
+    // run is off the f64 one into 4e-7 N of command. Bound 1.3e-6 N (20 % margin).
+    assert!(worst < 1.3e-6, "grip forces {worst:.3e} N from the reference's");
+}
+
+/// A square load with one heavy robot at its CG and four at its corners, all pushing along x:
+/// no torque, so that the heavy robot's grip force is `-4 u m_0 / M` exactly.
+fn one_against_four(heavy: &str, extra: &str) -> Scene {
+    let text = format!(
+        r#"(
+    name: "one_against_four",
+    sim: (dt: 0.001, duration: 1.0, record_interval: 0.01, seed: 1),
+    target: (speed: 0.1, direction_deg: 0.0),
+    load: (shape: Box(1.0, 1.0), mass: 1.0),
+    robots: [
+        (kind: PointMass, attach: (0.0, 0.0), mass: 100.0, max_force: 0.1{heavy}),
+        (kind: PointMass, attach: (0.4, 0.4), mass: 0.1, max_force: 0.1),
+        (kind: PointMass, attach: (-0.4, 0.4), mass: 0.1, max_force: 0.1),
+        (kind: PointMass, attach: (-0.4, -0.4), mass: 0.1, max_force: 0.1),
+        (kind: PointMass, attach: (0.4, -0.4), mass: 0.1, max_force: 0.1),
+    ],
+    events: [(at: 0.0, event: FailRobot(robot: 0)){extra}],
+    controller: ConstantPush(force: 0.1),
+)"#
+    );
+    Scene::from_ron_str(&text, "one_against_four.ron").unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn a_stuck_robot_holds_against_what_the_four_push() {
+    // Robot 0 (100 kg, its actuator off) holds the load against four robots pushing 0.1 N
+    // each along x: its grip force is what they push through the load, -4 u m_0 / M with M
+    // the whole body's 101.4 kg (-0.3945 N), and each pusher's is `u - m a` (0.0996 N).
+    let scene = one_against_four("", "");
+    let mut sim = Simulation::new(&scene);
+    let m_total = 101.4;
+    for _ in 0..500 {
+        sim.step().unwrap();
+        let g = grips(&mut sim);
+        let expected = -0.4 * 100.0 / m_total;
+        // rapier's velocities are f32: each step's velocity rounds by up to half an ulp, so the
+        // 100 kg robot's `m a` over 1 ms is known to `100 kg x ulp(v) / 1 ms` (2e-5 N at the
+        // 2 mm/s it reaches), besides the f32 mass and forces (1e-6 N).
+        let v = velocities(&mut sim)[0].length() as f32;
+        let tolerance = 100.0 * (v.next_up() - v) as f64 / 1e-3 + 2e-6;
+        assert!((g[0].x - expected).abs() < tolerance && g[0].y.abs() < 1e-9, "held: {} vs {expected}", g[0]);
+        let pushed: DVec2 = g[1..].iter().sum();
+        // Newton for the load (1 kg, a = 0.4 / M): the held robot's grip and the pushers'
+        // differ by the load's own m_o a.
+        assert!((g[0].x + pushed.x - 0.4 / m_total).abs() < tolerance, "{} + {} vs load", g[0], pushed);
+    }
+}
+
+#[test]
+fn compliant_grasps_converge_to_the_rigid_run_as_stiffness_grows() {
+    // The paper's team with every grasp a spring of stiffness k (critically damped for the
+    // robot on a fixed load, c = 2 sqrt(k m)), over 3 s: the load's path against the rigid
+    // run over the first 0.5 s (the team's reaching phase: afterwards the load's rotation, which
+    // the law leaves free, makes any two runs drift apart linearly). A spring carrying a force
+    // F deflects F / k, and the load lags the rigid one by about that much: the error should
+    // fall as 1 / k.
+    let steps = 500;
+    let path = |scene: &Scene| {
+        let mut sim = Simulation::new(scene);
+        (0..steps)
+            .map(|_| {
+                sim.step().unwrap();
+                sim.load_state().position
+            })
+            .collect::<Vec<DVec2>>()
+    };
+    let short = |t: String| replace(t, "duration: 120.0", "duration: 3.0");
+    // The rigid grasp held by a joint (a breakable one that never breaks): the same bodies and
+    // solver as the compliant runs. (The compound body differs from it by the solver's
+    // substeps' first-order offset, up to 7.4e-5 m over these 3 s: `tests/grasp.rs`'s joint
+    // test.)
+    let rigid =
+        path(&paper_with(|t| short(t).replace("max_force: 0.1)", "max_force: 0.1, breaks_at_n: Some(1000.0))")));
+    let mut errors = Vec::new();
+    for k in [1e1f64, 1e2, 1e3, 1e4] {
+        let c = 2.0 * (k * 0.1).sqrt();
+        let scene = paper_with(|t| {
+            short(t)
+                .replace("max_force: 0.1)", &format!("max_force: 0.1, grasp: Compliant(stiffness: {k}, damping: {c}))"))
+        });
+        let err = path(&scene).iter().zip(&rigid).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
+        println!("k = {k:e} N/m: largest path error {err:.3e} m");
+        errors.push((k, err));
+    }
+    // The rate: the slope of log(error) against log(k), decade by decade. Measured: -0.58 from
+    // 10 to 100 N/m (the spring's period, 0.63 s at 10 N/m, is longer than the 0.3 s reaching:
+    // not the quasi-static F / k), -1.00 from 100 to 1000 N/m (F / k), -0.62 from 1000 to
+    // 10000 N/m (nearing the 1e-5 m the joint solver leaves between a stiff spring and a
+    // locked joint). The error falls every decade; in the quasi-static decade as 1 / k.
+    let slopes: Vec<f64> = errors.windows(2).map(|w| (w[1].1 / w[0].1).log10() / (w[1].0 / w[0].0).log10()).collect();
+    println!("slopes {slopes:?}");
+    assert!(slopes.iter().all(|&s| s < -0.4), "the error falls with k: {errors:?}");
+    assert!((-1.15..=-0.85).contains(&slopes[1]), "quasi-static decade: k^{:.2}, expected 1/k", slopes[1]);
+}
+
+#[test]
+fn a_soft_grasp_oscillates_at_the_spring_frequency() {
+    // One robot (0.1 kg) at the CG of a 1 kg load, on an undamped spring of k = 100 N/m,
+    // pushing 0.1 N: the relative motion is a spring between two masses, of angular frequency
+    // sqrt(k / mu), mu = m m_o / (m + m_o) = 0.0909 kg: 33.17 rad/s, a period of 0.1894 s.
+    let text = r#"(
+    name: "soft_grasp",
+    sim: (dt: 0.001, duration: 2.0, record_interval: 0.01, seed: 1),
+    target: (speed: 0.1, direction_deg: 0.0),
+    load: (shape: Circle(0.3), mass: 1.0, inertia: Some(0.05)),
+    robots: [
+        (kind: PointMass, attach: (0.0, 0.0), mass: 0.1, max_force: 0.1, grasp: Compliant(stiffness: 100.0, damping: 0.0)),
+    ],
+    controller: ConstantPush(force: 0.1),
+)"#;
+    let scene = Scene::from_ron_str(text, "soft_grasp.ron").unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = Simulation::new(&scene);
+    let mut force = Vec::new();
+    for _ in 0..2000 {
+        sim.step().unwrap();
+        force.push(grips(&mut sim)[0].x);
+    }
+    // The grip force swings about its mean u m_o / (m + m_o) = 0.0909 N: its upward
+    // crossings of the mean, a period apart.
+    let mean = 0.1 / 1.1;
+    let ups: Vec<f64> = (1..force.len())
+        .filter(|&i| force[i - 1] < mean && force[i] >= mean)
+        .map(|i| {
+            let f = (mean - force[i - 1]) / (force[i] - force[i - 1]);
+            (i as f64 + f) * 1e-3
+        })
+        .collect();
+    assert!(ups.len() >= 8, "crossings: {ups:?}");
+    let period = (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64;
+    let predicted = 2.0 * std::f64::consts::PI / (100.0f64 / (0.1 * 1.0 / 1.1)).sqrt();
+    println!("period {period:.5} s, predicted {predicted:.5} s");
+    assert!((period / predicted - 1.0).abs() < 0.01, "period {period} s, predicted {predicted} s");
+    // Undamped: the swing keeps its size (rapier's implicit spring damps it a little).
+    let swing =
+        |part: &[f64]| part.iter().cloned().fold(f64::MIN, f64::max) - part.iter().cloned().fold(f64::MAX, f64::min);
+    let (first, last) = (swing(&force[..400]), swing(&force[1600..]));
+    println!("swing {first:.4} N first, {last:.4} N last");
+    assert!(first > 0.15 && last > 0.5 * first, "{first} then {last}");
+}
+
+#[test]
+fn a_grasp_breaks_at_its_force_and_the_robot_goes_its_own_way() {
+    // Robot 0 (100 kg, off) holds a load that pushes of 0.05 N each, one more every 0.1 s,
+    // pull away from it; its grasp breaks at 0.22 N: when the fifth push starts (0.25 N) at
+    // 0.5 s, not before.
+    let pushes: String = (1..=6)
+        .map(|i| {
+            format!(", (at: {:.1}, event: Push(force: (0.05, 0.0), point: (0.0, 0.0), duration: 0.9))", i as f64 * 0.1)
+        })
+        .collect();
+    let fails: String = (1..=4).map(|i| format!(", (at: 0.0, event: FailRobot(robot: {i}))")).collect();
+    let scene = one_against_four(", breaks_at_n: Some(0.22)", &format!("{fails}{pushes}"));
+    let dir = common::temp_dir("grasp-breaks");
+    let mut sim = Simulation::with_output(&scene, &dir).unwrap();
+    let mut history = Vec::new();
+    let mut broke_at = None;
+    for k in 0..800u64 {
+        sim.step().unwrap();
+        history.push(grips(&mut sim)[0]);
+        if broke_at.is_none() && !held(&mut sim, 0) {
+            broke_at = Some(k);
+        }
+    }
+    // The fifth push acts from step 500 (t = 0.5 s): that step's grip force (the 0.25 N pull less
+    // the load's own share) breaks the grasp after it, and the step before held 0.2 N.
+    assert_eq!(broke_at, Some(500), "broke at step {broke_at:?}");
+    let (last_held, breaking) = (history[499].length(), history[500].length());
+    println!("grip {last_held:.5} N, then {breaking:.5} N: broke");
+    assert!(last_held < 0.22 && breaking > 0.22 && breaking < 0.25, "{last_held} then {breaking}");
+    assert_eq!(history[501], DVec2::ZERO, "free: no grip force");
+    // Free, failed, alone: it keeps the velocity it had (no force acts on it), while the load
+    // goes on accelerating away.
+    let v = velocities(&mut sim)[0];
+    for _ in 0..100 {
+        sim.step().unwrap();
+    }
+    let v_later = velocities(&mut sim)[0];
+    assert!((v_later - v).length() < 1e-9 && v.length() > 0.0, "free robot {v} then {v_later}");
+    let s = sim.finish().unwrap();
+    assert_eq!(s.grasps_broken, 1);
+    let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    let row = events.lines().find(|l| l.contains("GraspBroken")).expect("a GraspBroken row");
+    assert!(row.starts_with("0.501,GraspBroken,0,\"force (-0.24"), "{row}");
+    assert!(events.lines().filter(|l| l.contains("GraspBroken")).count() == 1, "{events}");
+}
+
+#[test]
+fn release_then_grasp_restores_the_team() {
+    // The paper's team on a dragged load: robot 2 lets go at 3 s and takes hold again at 6 s;
+    // the team recovers (every working robot back in its layers) after each.
+    let scene = paper_with(|t| {
+        let t = replace(t, "duration: 120.0", "duration: 12.0");
+        let t = replace(
+            t,
+            "pose: (x: 0.0, y: 0.0, theta_deg: 0.0),",
+            "pose: (x: 0.0, y: 0.0, theta_deg: 0.0), drag: Some((linear: 1.0, angular: 0.1)),",
+        );
+        replace(
+            t,
+            "    controller:",
+            "    events: [(at: 3.0, event: Release(robot: 2)), (at: 6.0, event: Grasp(robot: 2))],\n    controller:",
+        )
+    });
+    let dir = common::temp_dir("grasp-release");
+    let mut sim = Simulation::with_output(&scene, &dir).unwrap();
+    let mut during = Vec::new();
+    for k in 0..12_000u64 {
+        sim.step().unwrap();
+        if (3100..5900).contains(&k) {
+            during.push(grips(&mut sim)[2]);
+        }
+    }
+    assert!(during.iter().all(|g| *g == DVec2::ZERO), "a free robot's grip force is zero");
+    let held = grips(&mut sim);
+    assert!(held[2].length() > 1e-3, "held again, it carries its share of the drag: {}", held[2]);
+    let s = sim.finish().unwrap();
+    println!("{:?}", s.events);
+    assert_eq!(s.released, 1);
+    for e in &s.events {
+        let at = e.recovered_at_s.unwrap_or_else(|| panic!("{} did not recover", e.event));
+        assert!(at < e.time_s + 1.0, "{} recovered at {at} s", e.event);
+    }
+    assert!((s.final_speed_along_m_s - 0.1).abs() < 1e-3, "{s:?}");
+    let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    assert!(events.contains("6.000,Grasp,2,\"takes hold at ("), "{events}");
+}
+
+#[test]
+fn a_grasp_off_the_load_is_refused_and_said_why() {
+    // Robot 2 lets go and fails at 1 s, and so drifts on at the speed it had while the team
+    // turns the load back (210 degrees); at 12 s its grip is off the load: the Grasp is refused.
+    let scene = paper_with(|t| {
+        let t = replace(t, "duration: 120.0", "duration: 13.0");
+        replace(
+            t,
+            "    controller:",
+            "    events: [(at: 1.0, event: Release(robot: 2)), (at: 1.0, event: FailRobot(robot: 2)), (at: 1.5, event: SetTarget(speed: 0.1, direction_deg: 210.0)), (at: 12.0, event: Grasp(robot: 2))],\n    controller:",
+        )
+    });
+    let dir = common::temp_dir("grasp-refused");
+    let mut sim = Simulation::with_output(&scene, &dir).unwrap();
+    sim.run(scene.duration_steps()).unwrap();
+    sim.finish().unwrap();
+    let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    let row = events.lines().find(|l| l.contains(",Grasp,")).unwrap();
+    assert!(row.starts_with("12.000,Grasp,2,\"refused: its grip at ("), "{row}");
+    assert!(row.ends_with("m in the load's frame is not on the load\""), "{row}");
+}
+
+#[test]
+fn bad_grasps_are_refused_with_the_field_named() {
+    for (robot, message) in [
+        ("grasp: Compliant(stiffness: -1.0, damping: 4.0)", "robots[0].grasp.stiffness: must be"),
+        ("grasp: Compliant(stiffness: 10.0, damping: -4.0)", "robots[0].grasp.damping: must be"),
+        ("breaks_at_n: Some(0.0)", "robots[0].breaks_at_n: must be"),
+        ("grasp: Springy", "Unexpected variant named `Springy` in enum `GraspSpec`"),
+    ] {
+        let text =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper_point_mass.ron")).unwrap();
+        let text = text.replacen("max_force: 0.1)", &format!("max_force: 0.1, {robot})"), 1);
+        let err = Scene::from_ron_str(&text, "bad.ron").expect_err(robot).to_string();
+        assert!(err.contains(message), "{robot}: {err}");
+    }
+}
