@@ -29,6 +29,8 @@ use std::sync::mpsc::{Receiver, Sender, channel};
 #[derive(Clone)]
 struct Report {
     rows: Vec<[f64; 5]>,
+    /// Each robot's grip force over the step that ended (world frame, N), by robot index.
+    grips: Vec<[f64; 2]>,
     load: [f64; 7],
     internal_n: f64,
     command: [f64; 2],
@@ -196,8 +198,18 @@ impl Share {
             0.0,
             cotransport::sim::control::TransportTarget { speed: 0.0, direction: 0.0 },
         ));
+        // (A failed simulation's robots are gone or frozen: their grips read as zeros.)
+        let grips = match (frozen.is_some(), world.get::<TeamMembers>(experiment)) {
+            (false, Some(team)) => team
+                .0
+                .iter()
+                .map(|&e| world.get::<cotransport::sim::grasp::GripForce>(e).map_or([0.0; 2], |g| [g.0.x, g.0.y]))
+                .collect(),
+            _ => Vec::new(),
+        };
         Report {
             rows: Vec::new(),
+            grips,
             load: crate::simulation::load_row(clock.time(), &load),
             internal_n,
             command: [command.speed, command.direction],
@@ -434,6 +446,20 @@ impl Batch {
     /// Each simulation's command in force, `(E, 2)`: `v_des` (m/s), `phi` (rad).
     fn commands<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         PyArray1::from_vec(py, self.flat(|r| r.command)).reshape([self.last.len(), 2])
+    }
+
+    /// Each robot's grip force over its simulation's last step, `(E, N, 2)`: `grip_fx, grip_fy`
+    /// (world frame, N), the force its grasp put on the load, measured from the physics (zeros
+    /// for a failed simulation).
+    fn grip_forces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+        let n = self.robots;
+        let flat: Vec<f64> = self
+            .last
+            .iter()
+            .flat_map(|r| if r.error.is_some() || r.grips.len() != n { vec![[0.0; 2]; n] } else { r.grips.clone() })
+            .flatten()
+            .collect();
+        PyArray1::from_vec(py, flat).reshape([self.last.len(), n, 2])
     }
 
     /// Each simulation's internal force of its last step, `(E,)`, N (`load.csv`'s).

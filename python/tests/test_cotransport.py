@@ -37,6 +37,41 @@ def test_a_python_run_of_the_paper_scene_writes_the_cli_files_bit_for_bit(tmp_pa
     assert summary == cli_summary
 
 
+def test_the_grip_forces_carry_the_drag_once_the_load_is_steady():
+    # The paper's team on a load dragged at 2 N s/m: at a steady speed the load's momentum does
+    # not change, so the grip forces (robot_states' last two columns, measured from the physics)
+    # add up to the drag's pull, -c v; robot 2 lets go at 1 s: its grip force is zero after.
+    scene = cotransport.Scene.load(SCENES / "grasp_release.ron")
+    scene.set("load.drag.linear", 2.0)
+    sim = cotransport.Simulation(scene)
+    assert sim.robot_columns[-2:] == ["grip_fx", "grip_fy"]
+    sim.step(3000)
+    grips = sim.robot_states()[:, 9:11]
+    load = sim.load_state()
+    drag = -2.0 * np.array([load["vx"], load["vy"]])
+    assert np.linalg.norm(drag) > 0.15
+    assert np.allclose(grips.sum(axis=0), -drag, atol=2e-3), (grips.sum(axis=0), drag)
+    sim.step(2000)  # robot 2 let go at 4 s
+    assert np.all(sim.robot_states()[2, 9:11] == 0.0)
+
+
+def test_a_batch_reports_each_robots_grip_force_as_a_simulation_does():
+    # Two simulations of one scene in a batch, pushed the same way: each one's grip forces are a
+    # lone Simulation's, robot by robot (the Simulation with a Python law that pushes the same).
+    scene = cotransport.Scene.load(SCENES / "grasp_release.ron")
+    batch = cotransport._core.Batch([scene._inner] * 2)
+    push = np.tile([0.08, 0.02], (5, 1))
+    alone = cotransport.Simulation(scene, controller=lambda obs: push)
+    for _ in range(300):
+        batch.act(np.stack([push, push]))
+        alone.step()
+    grips = batch.grip_forces()
+    assert grips.shape == (2, 5, 2)
+    assert np.abs(grips).max() > 0.01
+    assert np.array_equal(grips[0], grips[1])
+    assert np.array_equal(grips[0], alone.robot_states()[:, 9:11])
+
+
 def test_the_numpy_sliding_mode_law_reproduces_the_rust_law():
     scene = cotransport.Scene.load(SCENES / "paper_point_mass.ron")
     rust = cotransport.Simulation(scene)
@@ -211,7 +246,7 @@ def test_a_python_law_drives_a_differential_drive_team_within_its_torque_limit()
     sim = cotransport.Simulation(scene, controller=lambda obs: np.tile(asked, (len(obs), 1)))
     sim.step(200)
     torques = sim.robot_states()[:, 7:9]
-    assert sim.robot_columns[5:] == ["s_h", "s_v", "tau_r", "tau_l"]  # robots.csv's names
+    assert sim.robot_columns[5:] == ["s_h", "s_v", "tau_r", "tau_l", "grip_fx", "grip_fy"]  # robots.csv's names
     # Right wheel as asked (half the limit), left clamped to -max_torque: a turn.
     assert np.allclose(torques[:, 0], 0.5 * limits, rtol=1e-12) and np.allclose(torques[:, 1], -limits, rtol=1e-12)
     assert abs(sim.measurements()[0, 2] - scene.get("load.pose.theta_deg") * np.pi / 180) > 1e-3

@@ -1,6 +1,7 @@
 //! What the window draws with gizmos: a metric grid and scale bar, the desired path and
 //! target direction, the load's outline and heading, each robot's force arrow, the trails,
-//! and a push on the load.
+//! the grasps (grip forces, compliant springs, free robots, broken grasps), and a push on the
+//! load.
 
 use super::state::{Drag, Host, VizState, WorldCamera};
 use crate::sim::control::{ForceCommand, ForceLimit};
@@ -53,6 +54,10 @@ impl Palette {
     }
 }
 
+/// A grip force on the load, and a compliant grasp's spring.
+const GRIP: Color = Color::srgb(0.15, 0.15, 0.15);
+/// Length of a grip-force arrow per newton, m/N.
+const GRIP_M_PER_N: f64 = 2.0;
 /// A contact.
 const CONTACT: Color = Color::srgb(0.9, 0.1, 0.1);
 /// Walls and obstacles.
@@ -188,13 +193,49 @@ pub fn draw_world(
             gizmos.arrow_2d(p.as_vec2(), (p + f * drive * 0.3).as_vec2(), color);
         }
     }
-    // Point masses' force arrows: a robot at its limit gets a 0.3 m arrow.
-    let mut robots = world.query::<(&Robot, &Attachment, &ForceCommand, &ForceLimit, &Actuator)>();
-    for (robot, attachment, command, limit, actuator) in robots.iter(world) {
-        let p = load.body_point_to_world(attachment.in_body);
+    // Point masses' force arrows: a robot at its limit gets a 0.3 m arrow (from the robot: on
+    // the load, or where its own body is).
+    let mut robots = world.query::<(
+        (&Robot, &Attachment, &ForceCommand, &ForceLimit, &Actuator, &RobotKinematics),
+        Option<&crate::sim::grasp::Grasp>,
+    )>();
+    for ((robot, attachment, command, limit, actuator, k), grasp) in robots.iter(world) {
+        let p =
+            if grasp.is_some_and(|g| g.jointed) { k.position } else { load.body_point_to_world(attachment.in_body) };
         let tip = p + command.0 / limit.0.max(1e-12) * 0.3;
         if actuator.working() && (tip - p).length() > 1e-4 {
             gizmos.arrow_2d(p.as_vec2(), tip.as_vec2(), palette.robot(robot.index));
+        }
+    }
+    // The grasps: each grip force on the load (dark arrows at the grip, 2 m per N); a compliant
+    // grasp's spring from the robot to its point on the load; a free robot ringed, and one whose
+    // grasp broke crossed in red.
+    let broken: Vec<usize> = crate::sim::experiment::try_component::<crate::sim::grasp::GraspLog>(world)
+        .map(|log| log.broken.iter().map(|b| b.1).collect())
+        .unwrap_or_default();
+    let mut grasps =
+        world
+            .query::<(&Robot, &Attachment, &RobotKinematics, &crate::sim::grasp::Grasp, &crate::sim::grasp::GripForce)>(
+            );
+    for (robot, attachment, k, grasp, grip) in grasps.iter(world) {
+        let on_load = load.body_point_to_world(attachment.in_body);
+        if grasp.held {
+            if grip.0.length() > 1e-4 {
+                gizmos.arrow_2d(on_load.as_vec2(), (on_load + grip.0 * GRIP_M_PER_N).as_vec2(), GRIP);
+            }
+            if grasp.spec != crate::sim::robot::GraspSpec::Rigid
+                && robot.kind == crate::sim::robot::RobotKind::PointMass
+            {
+                gizmos.line_2d(k.position.as_vec2(), on_load.as_vec2(), GRIP.with_alpha(0.5));
+            }
+        } else {
+            gizmos.circle_2d(k.position.as_vec2(), 0.05, palette.robot(robot.index));
+            if broken.contains(&robot.index) {
+                let (a, b) = (Vec2::new(0.04, 0.04), Vec2::new(0.04, -0.04));
+                let c = k.position.as_vec2();
+                gizmos.line_2d(c - a, c + a, CONTACT);
+                gizmos.line_2d(c - b, c + b, CONTACT);
+            }
         }
     }
     // Where something touched at the last step: a red ring.

@@ -13,6 +13,9 @@
 //! scene's law by its name (`k1`, `kp`, `ki`, `force`, `v_min`, `k_h`, `accel_limit`, ...: a
 //! leader–follower team's leader law's too), `speed` and `direction_deg`
 //! (the target), `load_mass`, `load_inertia`, `robot_mass` and `max_force` (every robot),
+//! `grasp_stiffness` (every robot's grasp `Compliant` with this stiffness, N/m: its damping kept,
+//! or `2 sqrt(k m_i)` for a rigid one; `0` is `Rigid`) and `grasp_damping` (every compliant
+//! grasp's damping, N s/m), `breaks_at_n` by its path (`robots.*.breaks_at_n`),
 //! `noise` (a factor on every sensor error of a scene with `sensors`: the compass's noise,
 //! bias, walk and disturbance, the accelerometer's noise and bias, and the encoders'
 //! quantization step, not their sample rate; `0` is ideal sensors, `noise: false`), `dt`,
@@ -267,6 +270,7 @@ pub fn apply(scene: &Scene, name: &str, value: f64) -> Result<Scene, String> {
     match name {
         "robots" => return resize_team(scene, value),
         "noise" => return scale_noise(scene, value),
+        "grasp_stiffness" | "grasp_damping" => return set_grasps(scene, name, value),
         _ => {}
     }
     let law = scene.controller.law();
@@ -382,6 +386,33 @@ fn set_path(node: &mut Value, segments: &[&str], value: f64, path: &str) -> Resu
         Value::Null => Err(format!("{path}: '{first}' is under a field the scene does not set")),
         _ => Err(format!("{path}: '{first}' is not a field")),
     }
+}
+
+/// `grasp_stiffness`: every robot's grasp `Compliant` with this stiffness (N/m), keeping its
+/// damping if it had one, else critically damped for the robot on a fixed load
+/// (`2 sqrt(k m_i)`, N s/m); 0 makes every grasp `Rigid`. `grasp_damping`: every compliant
+/// grasp's damping (N s/m); an error on a rigid one (set `grasp_stiffness` before it).
+fn set_grasps(scene: &Scene, name: &str, value: f64) -> Result<Scene, String> {
+    use crate::scene::GraspSpec;
+    let mut out = scene.clone();
+    for (i, robot) in out.robots.iter_mut().enumerate() {
+        robot.grasp = match (name, robot.grasp) {
+            ("grasp_stiffness", _) if value == 0.0 => GraspSpec::Rigid,
+            ("grasp_stiffness", GraspSpec::Compliant { damping, .. }) => {
+                GraspSpec::Compliant { stiffness: value, damping }
+            }
+            ("grasp_stiffness", GraspSpec::Rigid) => {
+                GraspSpec::Compliant { stiffness: value, damping: 2.0 * (value * robot.mass).abs().sqrt() }
+            }
+            (_, GraspSpec::Compliant { stiffness, .. }) => GraspSpec::Compliant { stiffness, damping: value },
+            (_, GraspSpec::Rigid) => {
+                return Err(format!(
+                    "grasp_damping: robots[{i}]'s grasp is Rigid (give it a Compliant grasp in the scene, or --set grasp_stiffness before grasp_damping)"
+                ));
+            }
+        };
+    }
+    Ok(out)
 }
 
 /// A team of `n` copies of robot 0, evenly spaced along the load's outline (by arc length,

@@ -242,6 +242,27 @@ pub const METRICS: &[Metric] = &[
         Fixed(4),
         &[Sweep],
     ),
+    metric(
+        "max_grip_force_n",
+        ("max grip force", "N"),
+        Read::Value(|s| s.max_grip_force_n),
+        Fixed(4),
+        &[Printed, Sweep, Compare, Trials, SweepFigure],
+    ),
+    metric(
+        "mean_measured_internal_force_n",
+        ("measured int. force", "N"),
+        Read::Value(|s| s.mean_measured_internal_force_n),
+        Fixed(4),
+        &[Printed, Sweep, Compare],
+    ),
+    metric(
+        "grasps_broken",
+        ("grasps broken", "grasps"),
+        Read::Value(|s| s.grasps_broken as f64),
+        Fixed(0),
+        &[Sweep, Compare],
+    ),
 ];
 
 /// The metric named `name`.

@@ -5,7 +5,8 @@
 //! - a single run (`load.csv`, `robots.csv`, `summary.json`): `trajectories` (the load's and
 //!   robots' paths with the desired path, Figs. 3, 7, 10), `sliding` (every robot's two
 //!   sliding variables over the first seconds with the boundary layers, Figs. 4, 8),
-//!   `rotation_drift` (the load's rotation and lateral drift, Fig. 5);
+//!   `rotation_drift` (the load's rotation and lateral drift, Fig. 5), `grip_forces` (every
+//!   robot's grip force and the internal force, measured and from the commands);
 //! - trials (`trials.csv`): `trials`, the mean with a ±1 std band of the load's speed,
 //!   heading and path (Fig. 11);
 //! - a sweep (`sweep.csv`): `sweep_<param>` (converged and settled times and drift against
@@ -244,6 +245,7 @@ fn read_waypoints(path: &Path) -> Vec<(f64, f64)> {
 fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     let run = RunFiles::read(dir)?;
     let mut figures = vec![trajectories(&run, dir)?, sliding(&run)?, rotation_drift(&run)?];
+    figures.extend(grip_forces(&run)?);
     figures.extend(disagreement(&run)?);
     Ok(figures)
 }
@@ -502,6 +504,52 @@ fn rotation_drift(run: &RunFiles) -> Result<Figure, FigureError> {
         ],
         heatmap: None,
     })
+}
+
+/// The grasps: every robot's grip force `|F_i|` over time, and the team's internal force, measured
+/// from the grip forces beside the one computed from the commands (none for files without grip
+/// forces, written before they were measured).
+fn grip_forces(run: &RunFiles) -> Result<Option<Figure>, FigureError> {
+    let (info, events, load) = (&run.info, &run.events, &run.load);
+    let (Ok(fx), Ok(fy), Ok(measured)) =
+        (run.robots.column("grip_fx"), run.robots.column("grip_fy"), load.column("measured_internal_force"))
+    else {
+        return Ok(None);
+    };
+    let rt = run.robots.column("t")?;
+    let mut each = Panel {
+        title: "grip force |F_i| of every robot (the force its grasp puts on the load)".into(),
+        x_label: "t (s)".into(),
+        y_label: "|F_i| (N)".into(),
+        vlines: events.clone(),
+        ..Panel::default()
+    };
+    for (&i, rows) in &run.per_robot {
+        let pts: Vec<(f64, f64)> = rows.iter().map(|&r| (rt[r], fx[r].hypot(fy[r]))).collect();
+        each.lines.push(Line::solid(thin(pts, MAX_POINTS), robot_colour(i), 2, run.label(i)));
+    }
+    let t = load.column("t")?;
+    let computed = load.column("internal_force")?;
+    let series = |v: &[f64]| -> Vec<(f64, f64)> { t.iter().copied().zip(v.iter().copied()).collect() };
+    let internal = Panel {
+        title: "internal force: measured sum|F_i| - |sum F_i| and from the commands sum|u_i| - |sum u_i|".into(),
+        x_label: "t (s)".into(),
+        y_label: "force (N)".into(),
+        lines: vec![
+            Line::solid(thin(series(measured), MAX_POINTS), BLACK, 2, Some("measured (grip forces)".into())),
+            Line::dashed(thin(series(computed), MAX_POINTS), RED, Some("from the commands".into())),
+        ],
+        vlines: events.clone(),
+        ..Panel::default()
+    };
+    Ok(Some(Figure {
+        name: "grip_forces".into(),
+        caption: format!("{}: grip forces and internal force", info.scene),
+        size: (1000, 800),
+        grid: (2, 1),
+        panels: vec![each, internal],
+        heatmap: None,
+    }))
 }
 
 /// Robots that steer by their own bearings: how far their directions disagree, and how far
