@@ -95,7 +95,7 @@ fn grip_forces_add_up_to_the_load_momentum_change_every_step() {
     let push = |k: u64| if (500..1000).contains(&k) { DVec2::new(0.05, -0.02) } else { DVec2::ZERO };
     let rigid = paper_with(with_push);
     let (worst, largest) = newton_residual(&rigid, 2000, push, 2.0);
-    // Measured: 1.1e-5 N of forces up to 0.55 N, the rounding of rapier's f32 velocities
+    // Measured: 6.0e-6 N of forces up to 0.33 N, the rounding of rapier's f32 velocities
     // (half an ulp of 0.1 m/s is 3.7e-9 m/s; over dt = 1 ms, times the body's 1.5 kg,
     // 5.6e-6 N per rounding): a bound of 3e-5 N, 5e-5 of the forces.
     println!("rigid: worst residual {worst:.3e} N of forces up to {largest:.3} N");
@@ -108,20 +108,24 @@ fn grip_forces_add_up_to_the_load_momentum_change_every_step() {
     let (worst, largest) = newton_residual(&compliant, 2000, push, 2.0);
     println!("compliant: worst residual {worst:.3e} N of forces up to {largest:.3} N");
     assert!(largest > 0.3, "the forces are real: {largest}");
-    assert!(worst < 3e-4, "compliant team: residual {worst:.3e} N");
+    // Measured 4.2e-6 N (the springs' forces are the grip forces, given to both bodies).
+    assert!(worst < 3e-5, "compliant team: residual {worst:.3e} N");
 
     // Pheenos on their arms' pins (rigid, then compliant): their tyres push their own bodies,
     // the pins the load.
     let pheeno = common::scene("paper_pheeno.ron");
     let (worst, largest) = newton_residual(&pheeno, 2000, |_| DVec2::ZERO, 0.0);
     println!("pheenos: worst residual {worst:.3e} N of forces up to {largest:.3} N");
-    assert!(largest > 0.05 && worst < 3e-4, "Pheenos: residual {worst:.3e} N of {largest}");
+    // Measured 8.0e-5 N: rapier's joint solver moves each body's f32 velocity 8 times a step (4
+    // substeps, each a solve and a relaxation) and each move rounds. A bound of 2e-4 N.
+    assert!(largest > 0.05 && worst < 2e-4, "Pheenos: residual {worst:.3e} N of {largest}");
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper_pheeno.ron")).unwrap();
     let text = text.replace("heading_deg: 0.0)", "heading_deg: 0.0, grasp: Compliant(stiffness: 200.0, damping: 2.0))");
     let soft = Scene::from_ron_str(&text, "soft_pheeno.ron").unwrap();
     let (worst, largest) = newton_residual(&soft, 2000, |_| DVec2::ZERO, 0.0);
     println!("compliant pheenos: worst residual {worst:.3e} N of forces up to {largest:.3} N");
-    assert!(largest > 0.05 && worst < 3e-4, "compliant Pheenos: residual {worst:.3e} N of {largest}");
+    // Measured 1.7e-5 N (springs at their pins, no joint); a bound of 5e-5 N.
+    assert!(largest > 0.05 && worst < 5e-5, "compliant Pheenos: residual {worst:.3e} N of {largest}");
 }
 
 #[test]
@@ -219,12 +223,8 @@ fn compliant_grasps_converge_to_the_rigid_run_as_stiffness_grows() {
             .collect::<Vec<DVec2>>()
     };
     let short = |t: String| replace(t, "duration: 120.0", "duration: 3.0");
-    // The rigid grasp held by a joint (a breakable one that never breaks): the same bodies and
-    // solver as the compliant runs. (The compound body differs from it by the solver's
-    // substeps' first-order offset, up to 7.4e-5 m over these 3 s: `tests/grasp.rs`'s joint
-    // test.)
-    let rigid =
-        path(&paper_with(|t| short(t).replace("max_force: 0.1)", "max_force: 0.1, breaks_at_n: Some(1000.0))")));
+    // The rigid run: the compound body (a team of springs has no joint: the same solver).
+    let rigid = path(&paper_with(short));
     let mut errors = Vec::new();
     for k in [1e1f64, 1e2, 1e3, 1e4] {
         let c = 2.0 * (k * 0.1).sqrt();
@@ -238,13 +238,14 @@ fn compliant_grasps_converge_to_the_rigid_run_as_stiffness_grows() {
     }
     // The rate: the slope of log(error) against log(k), decade by decade. Measured: -0.58 from
     // 10 to 100 N/m (the spring's period, 0.63 s at 10 N/m, is longer than the 0.3 s reaching:
-    // not the quasi-static F / k), -1.00 from 100 to 1000 N/m (F / k), -0.62 from 1000 to
-    // 10000 N/m (nearing the 1e-5 m the joint solver leaves between a stiff spring and a
-    // locked joint). The error falls every decade; in the quasi-static decade as 1 / k.
+    // not yet the quasi-static F / k), then -1.01 and -1.02 (F / k). (1e5 N/m, critically
+    // damped, is past what 1 ms can step: validation refuses it.)
     let slopes: Vec<f64> = errors.windows(2).map(|w| (w[1].1 / w[0].1).log10() / (w[1].0 / w[0].0).log10()).collect();
     println!("slopes {slopes:?}");
-    assert!(slopes.iter().all(|&s| s < -0.4), "the error falls with k: {errors:?}");
-    assert!((-1.15..=-0.85).contains(&slopes[1]), "quasi-static decade: k^{:.2}, expected 1/k", slopes[1]);
+    assert!(slopes[0] < -0.4, "the error falls with k: {errors:?}");
+    for &s in &slopes[1..] {
+        assert!((-1.1..=-0.9).contains(&s), "quasi-static: k^{s:.2}, expected 1/k: {errors:?}");
+    }
 }
 
 #[test]
@@ -283,13 +284,15 @@ fn a_soft_grasp_oscillates_at_the_spring_frequency() {
     let period = (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64;
     let predicted = 2.0 * std::f64::consts::PI / (100.0f64 / (0.1 * 1.0 / 1.1)).sqrt();
     println!("period {period:.5} s, predicted {predicted:.5} s");
-    assert!((period / predicted - 1.0).abs() < 0.01, "period {period} s, predicted {predicted} s");
-    // Undamped: the swing keeps its size (rapier's implicit spring damps it a little).
+    // The step is symplectic Euler: its period is longer than the spring's by (w dt)^2 / 24 =
+    // 4.6e-5 (measured 5e-5); a bound of 5e-4.
+    assert!((period / predicted - 1.0).abs() < 5e-4, "period {period} s, predicted {predicted} s");
+    // Undamped: the swing keeps its size (the symplectic step neither damps nor pumps it).
     let swing =
         |part: &[f64]| part.iter().cloned().fold(f64::MIN, f64::max) - part.iter().cloned().fold(f64::MAX, f64::min);
     let (first, last) = (swing(&force[..400]), swing(&force[1600..]));
     println!("swing {first:.4} N first, {last:.4} N last");
-    assert!(first > 0.15 && last > 0.5 * first, "{first} then {last}");
+    assert!(first > 0.15 && (last / first - 1.0).abs() < 1e-3, "{first} then {last}");
 }
 
 #[test]
@@ -407,6 +410,10 @@ fn bad_grasps_are_refused_with_the_field_named() {
         ("grasp: Compliant(stiffness: -1.0, damping: 4.0)", "robots[0].grasp.stiffness: must be"),
         ("grasp: Compliant(stiffness: 10.0, damping: -4.0)", "robots[0].grasp.damping: must be"),
         ("breaks_at_n: Some(0.0)", "robots[0].breaks_at_n: must be"),
+        (
+            "grasp: Compliant(stiffness: 100000.0, damping: 200.0)",
+            "robots[0].grasp: a spring of 100000 N/m and 200 N s/m on this robot (0.1 kg; 0.0728 kg with the load at its grip) is too stiff for sim.dt = 0.001 s: 2 dt c / mu + dt^2 k / mu = 6.864 must stay below 2",
+        ),
         ("grasp: Springy", "Unexpected variant named `Springy` in enum `GraspSpec`"),
     ] {
         let text =
@@ -415,4 +422,125 @@ fn bad_grasps_are_refused_with_the_field_named() {
         let err = Scene::from_ron_str(&text, "bad.ron").expect_err(robot).to_string();
         assert!(err.contains(message), "{robot}: {err}");
     }
+}
+
+#[test]
+fn the_grip_sensor_reads_the_grip_force_with_its_bias_and_noise() {
+    // Robot 1's sensor: white noise of 0.01 N on each axis and a bias of (0.005, -0.002) N;
+    // robot 0's is exact. Over 4000 readings the error's mean is the bias (to 3 standard
+    // errors, 4.7e-4 N) and its spread the noise (to 5 %).
+    use cotransport::sim::grasp::GripForceSensor;
+    let scene = paper_with(|t| {
+        let t = replace(t, "duration: 120.0", "duration: 5.0");
+        replace(
+            t,
+            "(kind: PointMass, attach: (0.45, 0.6), mass: 0.1, max_force: 0.1)",
+            "(kind: PointMass, attach: (0.45, 0.6), mass: 0.1, max_force: 0.1, grip_sensor: Some((noise_n: 0.01, bias_n: (0.005, -0.002))))",
+        )
+    });
+    let readings = |scene: &Scene| {
+        let mut sim = Simulation::new(scene);
+        let mut out = Vec::new();
+        // The sensor reads the grip force as it is measured (the next step senses it).
+        for _ in 0..4000 {
+            sim.step().unwrap();
+            let truth = grips(&mut sim);
+            let world = sim.app.world_mut();
+            let mut read: Vec<(usize, DVec2)> =
+                world.query::<(&Robot, &GripForceSensor)>().iter(world).map(|(r, g)| (r.index, g.reading)).collect();
+            read.sort_by_key(|r| r.0);
+            out.push((read[0].1 - truth[0], read[1].1 - truth[1]));
+        }
+        out
+    };
+    let errors = readings(&scene);
+    assert!(errors.iter().all(|e| e.0 == DVec2::ZERO), "robot 0 reads exactly");
+    let n = errors.len() as f64;
+    let mean = errors.iter().map(|e| e.1).sum::<DVec2>() / n;
+    let spread = (errors.iter().map(|e| (e.1 - mean).length_squared()).sum::<f64>() / (2.0 * n)).sqrt();
+    println!("mean error {mean} N, spread {spread:.5} N");
+    assert!((mean - DVec2::new(0.005, -0.002)).length() < 3.0 * 0.01 / n.sqrt() * 2f64.sqrt(), "{mean}");
+    assert!((spread / 0.01 - 1.0).abs() < 0.05, "{spread}");
+    // Its own stream: the same seed, the same readings; another seed, others.
+    assert_eq!(readings(&scene)[..50], errors[..50]);
+    let mut reseeded = scene.clone();
+    reseeded.sim.seed = 2;
+    assert_ne!(readings(&reseeded)[..50], errors[..50]);
+}
+
+/// A law that reads its own grip-force sensor (pushes back against what it feels).
+fn yield_to_the_grip(
+    mut robots: bevy::prelude::Query<(
+        &cotransport::sim::grasp::GripForceSensor,
+        &mut cotransport::sim::robot::ForceCommand,
+    )>,
+) {
+    for (grip, mut command) in &mut robots {
+        command.0 = -grip.reading;
+    }
+}
+
+/// A law that reads another robot's grip force through the load.
+fn feel_the_load(
+    loads: bevy::prelude::Query<&cotransport::sim::physics::LoadState>,
+    mut robots: bevy::prelude::Query<&mut cotransport::sim::robot::ForceCommand>,
+) {
+    for mut command in &mut robots {
+        command.0 = loads.iter().next().map_or(DVec2::ZERO, |l| l.velocity);
+    }
+}
+
+#[test]
+fn a_law_may_read_its_own_grip_force_sensor() {
+    use cotransport::sim::control::access::check_decentralized;
+    let scene = common::scene("grasp_release.ron");
+    let mut sim = Simulation::new(&scene);
+    sim.run(10).unwrap();
+    let world = sim.app.world_mut();
+    assert_eq!(check_decentralized(world, yield_to_the_grip, &[]), Ok(()));
+    let err = check_decentralized(world, feel_the_load, &[]).unwrap_err();
+    assert!(err.contains("LoadState") || err.contains("that are not robots"), "{err}");
+}
+
+#[test]
+fn compliant_grasps_that_let_go_break_and_take_hold_match_the_exact_reference() {
+    // grasp_release.ron with every grasp compliant (robot 2 lets go at 4 s and takes hold at
+    // 6 s, robot 4's breaks under the shove at 8 s), against the reference's own RK4 of the
+    // body and the five springs in f64.
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/grasp_release.ron")).unwrap();
+    let text = text.replace("max_force: 0.1),", "max_force: 0.1, grasp: Compliant(stiffness: 400.0, damping: 4.0)),");
+    let text = text.replace(
+        "max_force: 0.1,\n         breaks_at_n",
+        "max_force: 0.1, grasp: Compliant(stiffness: 400.0, damping: 4.0),\n         breaks_at_n",
+    );
+    let scene = Scene::from_ron_str(&text, "all_compliant.ron").unwrap_or_else(|e| panic!("{e}"));
+    assert!(scene.robots.iter().all(|r| r.grasp != cotransport::scene::GraspSpec::Rigid));
+    let mut sim = Simulation::new(&scene);
+    let mut reference = Reference::new(&scene, 4);
+    let (mut position, mut grip, mut largest) = (0.0f64, 0.0f64, 0.0f64);
+    let mut freed = None;
+    for k in 0..scene.duration_steps() {
+        sim.step().unwrap();
+        reference.step();
+        let p = sim.load_state().position;
+        let r = reference.load_position();
+        position = position.max((p.x - r.x).hypot(p.y - r.y));
+        for (g, r) in grips(&mut sim).iter().zip(reference.grip_forces()) {
+            grip = grip.max((g.x - r.x).hypot(g.y - r.y));
+            largest = largest.max(r.norm());
+        }
+        if freed.is_none() && !held(&mut sim, 4) {
+            freed = Some(k);
+        }
+    }
+    println!(
+        "compliant team against the reference: load {position:.3e} m, grip forces {grip:.3e} N of {largest:.3} N; robot 4 free from step {freed:?}"
+    );
+    assert!(freed.is_some_and(|k| (8000..8100).contains(&k)), "robot 4 broke at {freed:?}");
+    // Measured: 5.2e-5 m and 2.0e-3 N (of 0.147 N). The simulation steps a spring explicitly
+    // (the force of a step is that of its start), the reference integrates it continuously: over
+    // one step of the shove and the releases a spring's force moves by k v dt, about 2e-3 N at
+    // 400 N/m. Bounds with a 50 % margin.
+    assert!(position < 8e-5, "load {position:.3e} m off the reference");
+    assert!(grip < 3e-3, "grip forces {grip:.3e} N off the reference");
 }

@@ -262,6 +262,7 @@ fn base_scene() -> impl Strategy<Value = Scene> {
                         radius: None,
                         grasp: Default::default(),
                         breaks_at_n: None,
+                        grip_sensor: None,
                     }
                 })
                 .collect();

@@ -17,6 +17,14 @@
 //! simulation's step); the rigid body's continuous motion over the period is integrated
 //! with RK4 in `substeps` sub-steps.
 //!
+//! **Compliant grasps** are point masses of their own: robot `i` at `x_i` on a spring-damper of
+//! rest length zero to its point `a_i` on the body, `m_i xdd_i = u_i + k (p_a - x_i) + c (v_a -
+//! xd_i)` and the body the opposite force at `a_i`, integrated with the body in the same RK4
+//! (the forces continuous over the period, the commands held); `Release` frees such a robot and
+//! `Grasp` takes hold again where it is (at rest), a `breaks_at_n` frees it after the first period
+//! whose grip force exceeds it. Every robot's grip force is its own Newton's law over the period,
+//! `u_i - m_i (v_i(t + dt) - v_i(t)) / dt`.
+//!
 //! **Independent on purpose.** Nothing here calls the code it checks: every point-mass law
 //! (the sliding-mode law (17)–(20) with the boundary layer, PI with conditional integration,
 //! P, the open-loop push, the leader–follower team) with the force limit, the composite mass, CG and
@@ -239,6 +247,25 @@ pub struct Reference {
     robot_mass: Vec<f64>,
     /// Each robot's grip force over the last step, world frame, N (see [`Reference::grip_forces`]).
     grips: Vec<Vector2<f64>>,
+    /// Each robot's compliant grasp and its own motion (`None`: rigidly held).
+    springs: Vec<Option<RefSpring>>,
+}
+
+/// A compliant grasp's robot: a point mass on a spring-damper to its point on the body.
+#[derive(Debug, Clone, Copy)]
+struct RefSpring {
+    /// N/m, N s/m.
+    k: f64,
+    c: f64,
+    /// Its point on the body, from the composite CG, body frame, m.
+    anchor: Vector2<f64>,
+    /// The robot's position and velocity, world, m and m/s.
+    x: Vector2<f64>,
+    v: Vector2<f64>,
+    /// Whether it holds the load.
+    held: bool,
+    /// Its `breaks_at_n`, N.
+    limit: Option<f64>,
 }
 
 /// Average consensus over a lossless radio, implemented again: on every `period`-th step each
@@ -279,13 +306,35 @@ impl Reference {
     /// laws).
     pub fn try_new(scene: &Scene, substeps: u32) -> Result<Reference, String> {
         let r: Vec<Vector2<f64>> = scene.robots.iter().map(|s| Vector2::new(s.attach.0, s.attach.1)).collect();
+        let compliant: Vec<Option<(f64, f64)>> = scene
+            .robots
+            .iter()
+            .map(|r| match r.grasp {
+                crate::scene::GraspSpec::Compliant { stiffness, damping } => Some((stiffness, damping)),
+                crate::scene::GraspSpec::Rigid => None,
+            })
+            .collect();
+        let letting_go = |i: usize| {
+            scene.robots[i].breaks_at_n.is_some()
+                || scene
+                    .events
+                    .iter()
+                    .any(|e| matches!(e.event, EventSpec::Release { robot } | EventSpec::Grasp { robot } if robot == i))
+        };
+        if (0..scene.robots.len()).any(|i| compliant[i].is_none() && letting_go(i)) {
+            return Err("the exact reference lets go of compliant grasps only (a rigid robot that breaks or is released is held by a joint in the simulation)".into());
+        }
+
         let m_o = scene.load.mass;
         let i_o = scene.load.inertia.unwrap_or_else(|| m_o * plate_moment_per_kg(&scene.load.shape).0);
-        let mass = m_o + scene.robots.iter().map(|s| s.mass).sum::<f64>();
-        let c = scene.robots.iter().zip(&r).map(|(s, ri)| ri * s.mass).sum::<Vector2<f64>>() / mass;
+        // The body: the load and its rigidly held robots (a compliant one is a body of its own).
+        let carried: Vec<f64> =
+            scene.robots.iter().zip(&compliant).map(|(s, k)| if k.is_some() { 0.0 } else { s.mass }).collect();
+        let mass = m_o + carried.iter().sum::<f64>();
+        let c = carried.iter().zip(&r).map(|(m, ri)| ri * *m).sum::<Vector2<f64>>() / mass;
         let inertia = i_o
             + m_o * c.norm_squared()
-            + scene.robots.iter().zip(&r).map(|(s, ri)| s.mass * (ri - c).norm_squared()).sum::<f64>();
+            + carried.iter().zip(&r).map(|(m, ri)| m * (ri - c).norm_squared()).sum::<f64>();
         let theta = scene.load.pose.theta_deg.to_radians();
         let p_load = Vector2::new(scene.load.pose.x, scene.load.pose.y);
         let laws = match &scene.controller {
@@ -327,11 +376,6 @@ impl Reference {
         }
         if scene.robots.iter().any(|r| r.max_force.is_none()) {
             return Err("the exact reference models point-mass teams only".into());
-        }
-        if scene.robots.iter().any(|r| r.grasp != crate::scene::GraspSpec::Rigid || r.breaks_at_n.is_some())
-            || scene.events.iter().any(|e| matches!(e.event, EventSpec::Release { .. } | EventSpec::Grasp { .. }))
-        {
-            return Err("the exact reference models rigid grasps that hold (no compliant or breakable grasp, no Release or Grasp)".into());
         }
         let phi0 = scene.target.direction_deg.to_radians();
         let consensus = match (&scene.radio, scene.consensus, &bearings) {
@@ -400,6 +444,22 @@ impl Reference {
             pushes: Vec::new(),
             robot_mass: scene.robots.iter().map(|s| s.mass).collect(),
             grips: vec![Vector2::zeros(); scene.robots.len()],
+            springs: compliant
+                .iter()
+                .zip(&r)
+                .zip(&scene.robots)
+                .map(|((k, ri), spec)| {
+                    k.map(|(stiffness, damping)| RefSpring {
+                        k: stiffness,
+                        c: damping,
+                        anchor: ri - c,
+                        x: p_load + Rotation2::new(theta) * ri,
+                        v: Vector2::zeros(),
+                        held: true,
+                        limit: spec.breaks_at_n,
+                    })
+                })
+                .collect(),
         })
     }
 
@@ -445,7 +505,18 @@ impl Reference {
                     self.state.v += self.state.omega * Vector2::new(-rd.y, rd.x);
                 }
                 EventSpec::SensorBias { .. } => {}
-                EventSpec::Release { .. } | EventSpec::Grasp { .. } => unreachable!("refused by try_new"),
+                EventSpec::Release { robot } => {
+                    if let Some(s) = self.springs[robot].as_mut() {
+                        s.held = false;
+                    }
+                }
+                EventSpec::Grasp { robot } => {
+                    let (p, theta) = (self.state.p, self.state.theta);
+                    if let Some(s) = self.springs[robot].as_mut().filter(|s| !s.held) {
+                        s.anchor = Rotation2::new(-theta) * (s.x - p);
+                        s.held = true;
+                    }
+                }
             }
         }
     }
@@ -457,14 +528,18 @@ impl Reference {
         (scene.load.inertia.unwrap_or(scene.load.mass * j), centroid)
     }
 
-    /// Each robot's velocity at its attachment point, m/s.
+    /// Each robot's velocity, m/s: at its attachment point, or its own (a compliant grasp's).
     pub fn robot_velocities(&self) -> Vec<Vector2<f64>> {
         let rot = Rotation2::new(self.state.theta);
         self.arms
             .iter()
-            .map(|a| {
-                let ra = rot * a;
-                self.state.v + self.state.omega * Vector2::new(-ra.y, ra.x)
+            .zip(&self.springs)
+            .map(|(a, spring)| match spring {
+                Some(s) => s.v,
+                None => {
+                    let ra = rot * a;
+                    self.state.v + self.state.omega * Vector2::new(-ra.y, ra.x)
+                }
             })
             .collect()
     }
@@ -531,7 +606,9 @@ impl Reference {
                 _ => continue,
             };
             forces[i] = u;
-            applied.push((self.arms[i], u));
+            if self.springs[i].is_none() {
+                applied.push((self.arms[i], u));
+            }
         }
         let k = self.steps;
         self.pushes.retain(|p| p.1 > k);
@@ -547,6 +624,39 @@ impl Reference {
             applied.push((self.load_cg, -linear * v_cg));
             torque_extra = -angular * self.state.omega;
         }
+        if self.springs.iter().any(|s| s.is_some()) {
+            let h = self.dt / self.substeps as f64;
+            self.integrate_with_springs(&applied, torque_extra, &forces, h);
+        } else {
+            self.integrate_rigid(&applied, torque_extra);
+        }
+        // Each grasp's force on the load over the period, from Newton's law of its robot (eq. 1):
+        // its force less its mass times the mean acceleration of its point, from the rigid
+        // body's exact motion.
+        let after = self.robot_velocities();
+        for (i, grip) in self.grips.iter_mut().enumerate() {
+            let held = self.springs[i].is_none_or(|s| s.held);
+            *grip = if held {
+                forces[i] - (after[i] - velocities[i]) * (self.robot_mass[i] / self.dt)
+            } else {
+                Vector2::zeros()
+            };
+        }
+        // A compliant grasp past its limit lets go.
+        for (s, grip) in self.springs.iter_mut().zip(&self.grips) {
+            if let Some(s) = s.as_mut()
+                && s.held
+                && s.limit.is_some_and(|f| grip.norm() > f)
+            {
+                s.held = false;
+            }
+        }
+        self.steps += 1;
+    }
+
+    /// RK4 of the rigid body alone under `applied` (arm from the composite CG in the body frame,
+    /// world force) and `torque_extra` (N m).
+    fn integrate_rigid(&mut self, applied: &[(Vector2<f64>, Vector2<f64>)], torque_extra: f64) {
         let total: Vector2<f64> = applied.iter().map(|(_, f)| f).sum();
         let deriv = |s: &RigidState| -> RigidState {
             let rot = Rotation2::new(s.theta);
@@ -573,14 +683,73 @@ impl Reference {
                 omega: s.omega + (k1.omega + 2.0 * k2.omega + 2.0 * k3.omega + k4.omega) * (h / 6.0),
             };
         }
-        // Each grasp's force on the load over the period, from Newton's law of its robot (eq. 1):
-        // its force less its mass times the mean acceleration of its point, from the rigid
-        // body's exact motion.
-        let after = self.robot_velocities();
-        for (i, grip) in self.grips.iter_mut().enumerate() {
-            *grip = forces[i] - (after[i] - velocities[i]) * (self.robot_mass[i] / self.dt);
+    }
+
+    /// RK4 of the body with its compliant robots: `applied` the forces on the body (arm from the
+    /// composite CG in the body frame, world force), `forces` every robot's command (a compliant
+    /// one's acts on it), `h` the sub-step, s.
+    fn integrate_with_springs(
+        &mut self,
+        applied: &[(Vector2<f64>, Vector2<f64>)],
+        torque_extra: f64,
+        forces: &[Vector2<f64>],
+        h: f64,
+    ) {
+        // The state: the body, then each compliant robot's position and velocity.
+        #[derive(Clone)]
+        struct Full {
+            body: RigidState,
+            robots: Vec<(Vector2<f64>, Vector2<f64>)>,
         }
-        self.steps += 1;
+        let springs: Vec<(usize, RefSpring)> =
+            self.springs.iter().enumerate().filter_map(|(i, s)| s.map(|s| (i, s))).collect();
+        let (mass, inertia) = (self.mass, self.inertia);
+        let deriv = |f: &Full| -> Full {
+            let rot = Rotation2::new(f.body.theta);
+            let mut total: Vector2<f64> = applied.iter().map(|(_, f)| f).sum();
+            let mut torque: f64 = applied.iter().map(|(a, f)| cross(&(rot * a), f)).sum::<f64>() + torque_extra;
+            let mut robots = Vec::with_capacity(springs.len());
+            for ((i, s), (x, v)) in springs.iter().zip(&f.robots) {
+                let mut on_robot = forces[*i];
+                if s.held {
+                    let ra = rot * s.anchor;
+                    let (p_a, v_a) = (f.body.p + ra, f.body.v + f.body.omega * Vector2::new(-ra.y, ra.x));
+                    let spring = (p_a - x) * s.k + (v_a - v) * s.c;
+                    on_robot += spring;
+                    total -= spring;
+                    torque -= cross(&ra, &spring);
+                }
+                robots.push((*v, on_robot / self.robot_mass[*i]));
+            }
+            Full {
+                body: RigidState { p: f.body.v, theta: f.body.omega, v: total / mass, omega: torque / inertia },
+                robots,
+            }
+        };
+        let add = |f: &Full, d: &Full, h: f64| Full {
+            body: RigidState {
+                p: f.body.p + d.body.p * h,
+                theta: f.body.theta + d.body.theta * h,
+                v: f.body.v + d.body.v * h,
+                omega: f.body.omega + d.body.omega * h,
+            },
+            robots: f.robots.iter().zip(&d.robots).map(|(a, b)| (a.0 + b.0 * h, a.1 + b.1 * h)).collect(),
+        };
+        let mut state = Full { body: self.state, robots: springs.iter().map(|(_, s)| (s.x, s.v)).collect() };
+        for _ in 0..self.substeps {
+            let k1 = deriv(&state);
+            let k2 = deriv(&add(&state, &k1, h / 2.0));
+            let k3 = deriv(&add(&state, &k2, h / 2.0));
+            let k4 = deriv(&add(&state, &k3, h));
+            let sum = add(&add(&add(&k1, &k2, 2.0), &k3, 2.0), &k4, 1.0);
+            state = add(&state, &sum, h / 6.0);
+        }
+        self.state = state.body;
+        for ((i, _), (x, v)) in springs.iter().zip(state.robots) {
+            if let Some(s) = self.springs[*i].as_mut() {
+                (s.x, s.v) = (x, v);
+            }
+        }
     }
 
     /// Each robot's grip force over the last period, `F_i = u_i - m_i (v_i(t+dt) - v_i(t)) / dt`

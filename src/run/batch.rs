@@ -82,7 +82,7 @@ pub fn world_key(scene: &Scene) -> String {
         c => c.key(),
     };
     format!(
-        "{:?}|{:?}|{}|{}|{:?}|{}|{}|{}|{}|{}",
+        "{:?}|{:?}|{}|{}|{:?}|{}|{}|{}|{}|{}|{}",
         p.dt.to_bits(),
         p.world_radius.to_bits(),
         p.solver_iterations,
@@ -92,7 +92,8 @@ pub fn world_key(scene: &Scene) -> String {
         p.events,
         p.supervisor,
         p.bearings,
-        p.grasps_break
+        p.grasps_break,
+        p.springs
     )
 }
 

@@ -27,6 +27,8 @@ pub struct CotransportPlugins {
     pub bearings: bool,
     /// Some robot's grasp can break (`events.csv` records it, even without events).
     pub grasps_break: bool,
+    /// Some robot's grasp is compliant (the springs' system).
+    pub springs: bool,
 }
 
 impl CotransportPlugins {
@@ -34,7 +36,7 @@ impl CotransportPlugins {
     pub fn for_scene(scene: &scene::Scene) -> Self {
         // Contacts and joints need the solver's iterations; a lone body in open space does not.
         let team = scene.team();
-        let jointed = (0..scene.robots.len()).any(|i| team.own_body(i));
+        let jointed = (0..scene.robots.len()).any(|i| team.jointed(i));
         let solver_iterations = match scene.robot_kind() {
             scene::RobotKind::PointMass if scene.arena.is_none() && !jointed => 1,
             _ => 4,
@@ -52,6 +54,7 @@ impl CotransportPlugins {
             supervisor: scene.supervisor.is_some(),
             bearings: scene.bearing.is_some(),
             grasps_break: scene.robots.iter().any(|r| r.breaks_at_n.is_some()),
+            springs: scene.robots.iter().any(|r| r.grasp != crate::sim::robot::GraspSpec::Rigid),
         }
     }
 }
@@ -74,7 +77,7 @@ impl PluginGroup for CotransportPlugins {
             .add(sensors::SensorPlugin { kind: self.kind })
             .add(radio::RadioPlugin { enabled: self.bearings })
             .add(control::ControlPlugin { controller: self.controller })
-            .add(grasp::GraspPlugin { events: self.events })
+            .add(grasp::GraspPlugin { events: self.events, springs: self.springs, breaks: self.grasps_break })
             .add(telemetry::TelemetryPlugin { events: self.events || self.grasps_break, supervisor: self.supervisor })
     }
 }

@@ -23,6 +23,7 @@ pub fn grid_team(n: usize) -> Scene {
             radius: None,
             grasp: Default::default(),
             breaks_at_n: None,
+            grip_sensor: None,
         })
         .collect();
     Scene {

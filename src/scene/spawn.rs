@@ -72,6 +72,14 @@ pub fn spawn_scene(
         principal_inertia: mass.load_inertia as f32,
     };
     let carried = CarriedMass { mass: mass.robots_mass, com: mass.robots_com, inertia: mass.robots_inertia };
+    let state0 = LoadState {
+        position: p0,
+        theta: theta0,
+        velocity: DVec2::ZERO,
+        omega: 0.0,
+        body_position: body0,
+        body_velocity: DVec2::ZERO,
+    };
     let load_entity = commands
         .spawn((
             (
@@ -90,14 +98,7 @@ pub fn spawn_scene(
             LoadFrame { cg_in_body: -c, com_in_body: DVec2::ZERO, load_mass: mass.load_mass },
             (ExternalDisturbance::default(), LoadWrench::default()),
             (BodyMass { mass: mass.mass, inertia: mass.inertia }, EnergyProbe::default()),
-            LoadState {
-                position: p0,
-                theta: theta0,
-                velocity: DVec2::ZERO,
-                omega: 0.0,
-                body_position: body0,
-                body_velocity: DVec2::ZERO,
-            },
+            (state0, crate::sim::grasp::LoadBefore(state0)),
         ))
         .id();
     if touchable {
@@ -206,7 +207,7 @@ fn spawn_point_mass_team(
         crate::sim::radio::equip(&mut robot, &radio_setup(scene), index);
         law.equip(&mut robot, spec);
         let jointed = scene.team().own_body(index);
-        robot.insert(grasp_parts(spec, jointed, 0.0));
+        robot.insert(grasp_parts(scene, index, jointed, 0.0));
         if jointed {
             // A body of its own at its grip, that does not turn, held by its grasp's joint.
             robot.insert((
@@ -225,8 +226,13 @@ fn spawn_point_mass_team(
                     mass: spec.mass as f32,
                     principal_inertia: 0.0,
                 }),
-                ImpulseJoint::new(load_entity, crate::sim::grasp::grasp_joint(spec.grasp, *arm, None)),
             ));
+            if let Some(joint) = crate::sim::grasp::grasp_joint(spec.grasp, *arm, None) {
+                robot.insert(ImpulseJoint::new(load_entity, joint));
+            }
+            if let Some(spring) = crate::sim::grasp::grasp_spring(spec.grasp, *arm) {
+                robot.insert(spring);
+            }
             let radius = spec.radius.or(scene.arena.as_ref().map(|_| FREE_POINT_MASS_RADIUS_M));
             if let Some(radius) = radius {
                 robot.insert((
@@ -284,11 +290,14 @@ fn spawn_diff_drive_team(
         let layout = DriveLayout::of(scene, spec);
         let DriveLayout { heading, grip, centre, centre_world, base, drive: d } = layout;
         let inertia = base.inertia;
-        let joint = match spec.grasp {
-            crate::sim::robot::spec::GraspSpec::Rigid => layout.arm_joint(theta0),
+        // A compliant grasp: a spring at the pin (the load's body frame is its own here), and a
+        // joint that locks the yaw of a fixed arm.
+        let (joint, spring) = match spec.grasp {
+            crate::sim::robot::spec::GraspSpec::Rigid => (Some(layout.arm_joint(theta0)), None),
             compliant => {
                 let lock_yaw = (!d.arm_yaw).then_some(heading - theta0);
-                crate::sim::grasp::grasp_joint(compliant, centre, lock_yaw)
+                let joint = crate::sim::grasp::grasp_joint(compliant, centre, lock_yaw);
+                (joint, crate::sim::grasp::grasp_spring(compliant, centre))
             }
         };
         let drive = DiffDrive { base, max_torque: d.max_torque, body_radius: d.body_radius };
@@ -318,7 +327,6 @@ fn spawn_diff_drive_team(
                 mass: spec.mass as f32,
                 principal_inertia: inertia as f32,
             }),
-            ImpulseJoint::new(load, joint),
             (drive, Wheels::default(), MotorServo::tuned(&drive, encoder_period)),
             (WheelEncoders::default(), HeadingSensor(heading), VelocitySensor::default(), CompassBias::default()),
             StateEstimate { heading, speed: 0.0 },
@@ -338,21 +346,29 @@ fn spawn_diff_drive_team(
         if let Some(sensors) = sensors {
             robot.insert(sensors);
         }
-        robot.insert(grasp_parts(spec, true, d.arm_length));
+        robot.insert(grasp_parts(scene, index, true, d.arm_length));
+        if let Some(joint) = joint {
+            robot.insert(ImpulseJoint::new(load, joint));
+        }
+        if let Some(spring) = spring {
+            robot.insert(spring);
+        }
         crate::sim::radio::equip(&mut robot, &radio_setup(scene), index);
         law.equip(&mut robot, spec);
     }
 }
 
-/// A robot's grasp and its grip-force sensor, held at the start.
+/// Robot `index`'s grasp (held at the start) and its grip-force sensor.
 fn grasp_parts(
-    spec: &crate::sim::robot::RobotSpec,
+    scene: &Scene,
+    index: usize,
     jointed: bool,
     arm_m: f64,
 ) -> (crate::sim::grasp::Grasp, crate::sim::grasp::GripForce, crate::sim::grasp::GripForceSensor) {
-    let grasp =
-        crate::sim::grasp::Grasp { spec: spec.grasp, breaks_at_n: spec.breaks_at_n, held: true, jointed, arm_m };
-    (grasp, Default::default(), Default::default())
+    use crate::sim::grasp::{Grasp, GripForceSensor};
+    let spec = &scene.robots[index];
+    let grasp = Grasp { spec: spec.grasp, breaks_at_n: spec.breaks_at_n, held: true, jointed, arm_m };
+    (grasp, Default::default(), GripForceSensor::new(spec.grip_sensor, scene.sim.seed, index))
 }
 
 /// The load's collider in the body frame, whose origin is the composite CG: the load's own

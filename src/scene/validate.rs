@@ -75,5 +75,6 @@ pub fn validate(scene: &Scene, steps: Option<u64>) -> Vec<FieldError> {
     crate::sim::radio::validate(&mut c, scene.team(), reader, &super::spawn::radio_setup(scene));
     crate::sim::arena::validate(&mut c, scene.arena.as_ref(), scene.team(), outline.as_ref());
     crate::sim::robot::spec::validate_overlaps(&mut c, scene.team());
+    crate::sim::robot::spec::validate_springs(&mut c, scene.team(), s.dt);
     c.0
 }

@@ -6,12 +6,19 @@
 //! - A rigidly held point mass that can never let go is part of the load's compound body
 //!   (eq. 26, [`crate::sim::physics`]): today's model, unchanged.
 //! - Every other robot is a rapier body of its own held by a joint to the load's body
-//!   ([`crate::sim::robot::Team::own_body`]): a differential-drive robot by its arm's pin (a
-//!   revolute joint at its centre, or a fixed one), a point mass by a joint at its grip (a
-//!   point mass's body does not turn: its rotation is locked). A rigid grasp locks the joint's
-//!   two linear axes; a compliant one frees them and puts rapier's force-based motors on both,
-//!   a spring-damper of rest length zero, `F = k d + c d'` (N), isotropic in the plane; a
-//!   Pheeno's arm keeps its yaw pin (free yaw, or locked for `arm_yaw: false`).
+//!   ([`crate::sim::robot::Team::own_body`]) (a point mass's body does not turn: its rotation is
+//!   locked). A rigid grasp is a rapier joint: a differential-drive robot's arm pin (a revolute
+//!   joint at its centre, or a fixed one), a point mass's joint at its grip locking both linear
+//!   axes. A compliant grasp is a spring-damper of rest length zero between the robot's centre
+//!   (a Pheeno's pin) and its point on the load, isotropic in the plane: the load gets
+//!   `F = -(k d + c d')` (N) at that point and the robot the opposite, `d` the point's offset
+//!   from the robot, integrated in `f64` from the bodies' velocities ([`GraspSpring`]). It is
+//!   explicit (the force of a step is that of its start), so validation asks the step to resolve
+//!   it (`2 dt c / mu + dt^2 k / mu < 2`, `mu` the robot's mass with the load's at its grip); a
+//!   fixed arm (`arm_yaw: false`) keeps a joint that locks the yaw alone. (rapier's own
+//!   force-based joint motors were tried first: its solver's position correction leaves the
+//!   bodies' velocities off their motion, by 1.1e-4 m/s at 1e4 N/m, and the robots, which sense
+//!   those velocities, pushed against each other through the springs.)
 //! - A robot that lets go (a `Release` event) or whose grasp breaks is **free**: its joint is
 //!   disabled, and it moves as its own body under its own actuator (a point mass pushes
 //!   itself, a Pheeno drives on its wheels), its law still running on its own sensors. It
@@ -27,10 +34,11 @@
 //! - for a point mass of the compound body, `u_i` is its applied force and `a_i` the change of
 //!   its grip point's velocity over the step, `(v_p(t_{k+1}) - v_p(t_k)) / dt`, from the load
 //!   body's velocities and orientations before and after rapier's step;
-//! - for a robot of its own body, `u_i` is the force given to its body (a point mass's
-//!   command, a Pheeno's tyre force) and `a_i` the change of its body's velocity: the joint's
-//!   impulse over the step, exactly (rapier writes back only its last substep's impulse). A
-//!   contact of the robot's body with a wall in that step would count as grip force.
+//! - for a robot held by a joint, `u_i` is the force given to its body (a point mass's command, a
+//!   Pheeno's tyre force) and `a_i` the change of its body's velocity: the joint's impulse over
+//!   the step, exactly (rapier writes back only its last substep's impulse). A contact of the
+//!   robot's body with a wall in that step would count as grip force;
+//! - for a compliant grasp, the spring-damper's force of the step (what the load was given).
 //!
 //! Summed with the other forces on the load (pushes, drag) they equal the load's momentum
 //! change over the step, to f32 rounding (`tests/grasp.rs`). A row recorded at `t_k` carries
@@ -71,11 +79,56 @@ pub struct Grasp {
 pub struct GripForce(pub DVec2);
 
 /// The robot's own grip-force sensor: what a law may read of its grasp (its own only), world
-/// frame, N. Ideal: the [`GripForce`].
+/// frame, N: the [`GripForce`] of the step before the one it senses in (read as it is measured,
+/// [`measure_grip_forces`]), plus its errors when the robot has a `grip_sensor`.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
-pub struct GripForceSensor(pub DVec2);
+pub struct GripForceSensor {
+    /// The reading, world frame, N.
+    pub reading: DVec2,
+    /// Its errors and their random stream (`None`: exact).
+    pub errors: Option<(crate::sim::robot::spec::GripSensorSpec, crate::sim::sensors::noise::SplitMix64)>,
+}
 
-/// The load's state before rapier's step (for the grip points' accelerations).
+impl GripForceSensor {
+    /// The sensor of robot `index` in a run seeded `seed`, with these errors (if any).
+    pub fn new(spec: Option<crate::sim::robot::spec::GripSensorSpec>, seed: u64, index: usize) -> GripForceSensor {
+        // Its own stream, apart from the robot's other sensors' (another seed word).
+        let stream = |s| crate::sim::sensors::noise::SplitMix64::stream(seed ^ 0x6772_6970_5f66_6f72, index as u64 + s);
+        GripForceSensor { reading: DVec2::ZERO, errors: spec.map(|g| (g, stream(0))) }
+    }
+
+    /// Reads the grip force `truth` (N) as it is measured, for the next step to sense: exactly,
+    /// or with its bias and white noise (one draw per axis).
+    pub fn read(&mut self, truth: DVec2) {
+        self.reading = match &mut self.errors {
+            None => truth,
+            Some((spec, stream)) => {
+                let noise = DVec2::new(stream.gaussian(), stream.gaussian()) * spec.noise_n;
+                truth + DVec2::new(spec.bias_n.0, spec.bias_n.1) + noise
+            }
+        };
+    }
+}
+
+/// A compliant grasp's spring-damper: where it holds the load, and how far the robot is from
+/// that point.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct GraspSpring {
+    /// Its point on the load, in the load body's frame, m.
+    pub anchor: DVec2,
+    /// `d`, the point's offset from the robot's centre, world frame, m (0 when it takes hold;
+    /// integrated from the velocities after every step).
+    pub offset: DVec2,
+    /// `k`, N/m.
+    pub stiffness: f64,
+    /// `c`, N s/m.
+    pub damping: f64,
+}
+
+/// The load's state before rapier's step (for the grip points' accelerations): spawned with the
+/// load's initial state, and the state a step ends in kept by [`measure_grip_forces`] for the
+/// next (nothing between two steps changes the velocity of a point of the load: an `AddMass`
+/// keeps every point's).
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct LoadBefore(pub LoadState);
 
@@ -94,22 +147,36 @@ pub struct GraspLog {
 pub struct GraspPlugin {
     /// Whether the experiment has events (else `Release` and `Grasp` have nothing to apply).
     pub events: bool,
+    /// Whether some robot's grasp is compliant (else no spring to apply).
+    pub springs: bool,
+    /// Whether some robot's grasp can break (else no limit to check).
+    pub breaks: bool,
 }
+
+/// The grasps' work after rapier's step: the grip forces measured, then the grasps past their
+/// limits broken (before the energy budget's check).
+#[derive(bevy::ecs::schedule::SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct GraspSystems;
 
 impl Plugin for GraspPlugin {
     fn build(&self, app: &mut App) {
         app.register_required_components::<crate::sim::experiment::Experiment, GraspLog>()
-            .register_required_components::<Load, LoadBefore>()
-            .add_systems(SimStep, remember_load_state.in_set(PhysicsSystems::Probe))
-            .add_systems(
+            .configure_sets(
                 SimStep,
-                (measure_grip_forces, break_grasps)
-                    .chain()
-                    .after(PhysicsSystems::WriteBack)
-                    .before(PhysicsSystems::Check)
-                    .in_set(SimSystems::Physics),
+                GraspSystems.after(PhysicsSystems::WriteBack).before(PhysicsSystems::Check).in_set(SimSystems::Physics),
             )
-            .add_systems(SimStep, read_grip_sensors.in_set(crate::sim::sensors::SensorSystems));
+            .add_systems(SimStep, measure_grip_forces.in_set(GraspSystems));
+        if self.breaks {
+            app.add_systems(SimStep, break_grasps.after(measure_grip_forces).in_set(GraspSystems));
+        }
+        if self.springs {
+            app.add_systems(
+                SimStep,
+                apply_grasp_springs
+                    .before(crate::sim::events::apply_pushes)
+                    .in_set(crate::sim::physics::ActuateSystems::Outside),
+            );
+        }
         if self.events {
             app.add_systems(
                 SimStep,
@@ -119,65 +186,133 @@ impl Plugin for GraspPlugin {
     }
 }
 
-/// Keeps each load's state before rapier's step.
-pub fn remember_load_state(mut loads: Query<(&LoadState, &mut LoadBefore), With<Load>>) {
+/// A robot of the load's compound body, as [`measure_grip_forces`] reads and writes it.
+type CompoundRobot<'a> =
+    (&'a InExperiment, &'a Robot, &'a Grasp, &'a Attachment, &'a PointMass, &'a mut GripForce, &'a mut GripForceSensor);
+
+/// A robot of its own body, as [`measure_grip_forces`] reads and writes it.
+type BodyRobot<'a> = (
+    (&'a InExperiment, &'a Grasp),
+    (&'a Velocity, &'a EnergyProbe, &'a BodyMass),
+    &'a mut GripForce,
+    Option<&'a mut GraspSpring>,
+    &'a mut GripForceSensor,
+);
+
+/// An experiment as [`measure_grip_forces`] reads it.
+type GripExperiment<'a> = (&'a SimClock, &'a ExperimentLoad, Option<&'a TeamForceTerms>);
+
+/// Every robot's [`GripForce`] of the step just taken (see the module docs), and its exact
+/// sensor's reading.
+pub fn measure_grip_forces(
+    experiments: Query<GripExperiment>,
+    mut loads: Query<(&LoadState, &mut LoadBefore), With<Load>>,
+    mut compound: Query<CompoundRobot, Without<Velocity>>,
+    mut bodies: Query<BodyRobot, With<Robot>>,
+) {
+    let seen = |of: Entity| experiments.get(of).ok().map(|(clock, load, terms)| (clock.dt, load.0, terms));
+    {
+        let loads = loads.as_readonly();
+        // The robots in the order Bevy's tables hold them, an experiment's together: its step,
+        // its load's states after and before the step (with their `R(theta)`, made once: a sine
+        // and a cosine per robot and state cost a fifth of the paper team's step) and its
+        // robots' forces are looked up when the experiment changes.
+        type Seen<'w> = (f64, &'w LoadState, &'w LoadBefore, [DVec2; 2], Option<&'w TeamForceTerms>);
+        let mut current: Option<(Entity, Option<Seen>)> = None;
+        for (of, robot, grasp, attachment, pm, mut grip, mut sensor) in &mut compound {
+            if current.is_none_or(|(e, _)| e != of.0) {
+                let found = seen(of.0).and_then(|(dt, load, terms)| {
+                    let (after, before) = loads.get(load).ok()?;
+                    Some((
+                        dt,
+                        after,
+                        before,
+                        [DVec2::from_angle(after.theta), DVec2::from_angle(before.0.theta)],
+                        terms,
+                    ))
+                });
+                current = Some((of.0, found));
+            }
+            let Some((_, Some((dt, after, before, [r_after, r_before], terms)))) = current else { continue };
+            grip.0 = if grasp.held {
+                // `u_i - m_i a_i`, `a_i` the grip point's velocity change over the step.
+                let u = terms.and_then(|t| t.0.get(robot.index).copied().flatten()).map_or(DVec2::ZERO, |(u, _)| u);
+                let q = attachment.in_body;
+                let a = (point_velocity(after, r_after, q) - point_velocity(&before.0, r_before, q)) / dt;
+                u - pm.mass_kg * a
+            } else {
+                DVec2::ZERO
+            };
+            sensor.read(grip.0);
+        }
+        for ((of, grasp), (velocity, probe, mass), mut grip, spring, mut sensor) in &mut bodies {
+            let Some((dt, load, _)) = seen(of.0) else { continue };
+            grip.0 = if !grasp.held {
+                DVec2::ZERO
+            } else if let Some(mut spring) = spring {
+                // The spring's force of the step, given at its start; its stretch moves on with
+                // the velocities the step ended with (the same symplectic step rapier takes).
+                if let Ok((after, _)) = loads.get(load) {
+                    let v_anchor = after.body_point_velocity(spring.anchor);
+                    spring.offset += (v_anchor - velocity.linear.as_dvec2()) * dt;
+                }
+                grip.0
+            } else {
+                // Held by a joint: the joint's impulse over the step.
+                probe.force - mass.mass * (velocity.linear.as_dvec2() - probe.velocity) / dt
+            };
+            sensor.read(grip.0);
+        }
+    }
+    // The state this step ended in is the next one's start.
     for (state, mut before) in &mut loads {
         before.0 = *state;
     }
 }
 
-/// A robot's part in [`measure_grip_forces`].
-type GripRobot<'a> = (
-    &'a InExperiment,
-    &'a Robot,
-    &'a Grasp,
-    &'a Attachment,
-    Option<&'a PointMass>,
-    Option<(&'a Velocity, &'a EnergyProbe, &'a BodyMass)>,
-    &'a mut GripForce,
-);
+/// A robot with a compliant grasp, as [`apply_grasp_springs`] reads and writes it.
+type SpringRobot<'a> = (&'a Grasp, &'a GraspSpring, &'a Velocity, &'a mut ExternalForce, &'a mut GripForce);
 
-/// Every robot's [`GripForce`] of the step just taken (see the module docs).
-pub fn measure_grip_forces(
-    experiments: Query<(&SimClock, &ExperimentLoad, Option<&TeamForceTerms>)>,
-    loads: Query<(&LoadState, &LoadBefore), With<Load>>,
-    mut robots: Query<GripRobot>,
+/// Every held compliant grasp's spring-damper force of the step, from the state at its start:
+/// the robot gets `k d + c d'` (added to what its actuator gives its body), the load the
+/// opposite at the grasp's point (its grip force). A team's springs add to the load's wrench in
+/// the order of its robots' indices.
+pub fn apply_grasp_springs(
+    experiments: Query<(&ExperimentLoad, &TeamMembers)>,
+    mut loads: Query<(&LoadState, &mut crate::sim::physics::LoadWrench), With<Load>>,
+    mut robots: Query<SpringRobot>,
 ) {
-    for (of, robot, grasp, attachment, point_mass, body, mut grip) in &mut robots {
-        let Ok((clock, load, terms)) = experiments.get(of.0) else { continue };
-        let dt = clock.dt;
-        grip.0 = if !grasp.held {
-            DVec2::ZERO
-        } else if let Some((velocity, probe, mass)) = body {
-            // Its own body: the joint's impulse over the step.
-            probe.force - mass.mass * (velocity.linear.as_dvec2() - probe.velocity) / dt
-        } else {
-            let (Some(pm), Ok((after, before))) = (point_mass, loads.get(load.0)) else { continue };
-            let u = terms.and_then(|t| t.0.get(robot.index).copied().flatten()).map_or(DVec2::ZERO, |(u, _)| u);
-            let a =
-                (after.body_point_velocity(attachment.in_body) - before.0.body_point_velocity(attachment.in_body)) / dt;
-            u - pm.mass_kg * a
-        };
+    for (load, team) in &experiments {
+        let Ok((state, mut wrench)) = loads.get_mut(load.0) else { continue };
+        let rotation = DVec2::from_angle(state.theta);
+        for &e in &team.0 {
+            let Ok((grasp, spring, velocity, mut external, mut grip)) = robots.get_mut(e) else { continue };
+            if !grasp.held {
+                continue;
+            }
+            let rate = state.body_point_velocity(spring.anchor) - velocity.linear.as_dvec2();
+            let on_robot = spring.offset * spring.stiffness + rate * spring.damping;
+            external.force += on_robot.as_vec2();
+            wrench.add_at(-on_robot, rotation.rotate(spring.anchor));
+            grip.0 = -on_robot;
+        }
     }
 }
 
-/// Each robot's grip-force sensor reads its own grip force (ideal).
-pub fn read_grip_sensors(mut robots: Query<(&GripForce, &mut GripForceSensor)>) {
-    for (truth, mut sensor) in &mut robots {
-        sensor.0 = truth.0;
-    }
+/// The velocity of a body-frame point `q` (m) of the load's body in `state`, `rotation` its
+/// `R(theta)`: `state.body_point_velocity(q)` without the sine and cosine, m/s.
+#[inline]
+fn point_velocity(state: &LoadState, rotation: DVec2, q: DVec2) -> DVec2 {
+    state.body_velocity + state.omega * rotation.rotate(q).perp()
 }
 
 /// The joints of rapier's worlds and the robots' bodies, as letting go and taking hold change
 /// them.
 type JointRobot<'a> = (
-    &'a InExperiment,
-    &'a Robot,
-    &'a mut Grasp,
-    &'a mut Attachment,
-    &'a RapierImpulseJointHandle,
-    &'a RapierContextEntityLink,
-    &'a Transform,
+    (&'a InExperiment, &'a Robot, &'a mut Grasp, &'a mut Attachment),
+    (Option<&'a RapierImpulseJointHandle>, Option<&'a RapierContextEntityLink>),
+    Option<&'a Transform>,
+    Option<&'a mut GraspSpring>,
 );
 
 /// Breaks every grasp whose grip force exceeds its limit in the step just taken: the robot is
@@ -187,13 +322,15 @@ pub fn break_grasps(
     mut robots: Query<(JointRobot, &GripForce)>,
     mut joints: Query<&mut RapierContextJoints>,
 ) {
-    for ((of, robot, mut grasp, _, handle, link, ..), grip) in &mut robots {
+    for (((of, robot, mut grasp, _), (handle, link), ..), grip) in &mut robots {
         let Some(limit) = grasp.breaks_at_n else { continue };
         if !grasp.held || grip.0.length() <= limit {
             continue;
         }
         let Ok((clock, mut log)) = experiments.get_mut(of.0) else { continue };
-        if let Ok(mut set) = joints.get_mut(link.0) {
+        if let (Some(handle), Some(link)) = (handle, link)
+            && let Ok(mut set) = joints.get_mut(link.0)
+        {
             set_joint(&mut set, handle, false);
         }
         grasp.held = false;
@@ -246,17 +383,19 @@ pub fn apply_grasp_events(
                 _ => continue,
             };
             let Some(&e) = team.0.get(i) else { continue };
-            let Ok((_, _, mut grasp, mut attachment, handle, link, transform)) = robots.get_mut(e) else {
+            let Ok(((_, _, mut grasp, mut attachment), (handle, link), transform, spring)) = robots.get_mut(e) else {
                 continue;
             };
-            if !grasp.jointed {
+            let Some(transform) = transform.filter(|_| grasp.jointed) else {
                 applied.outcome = Some("refused: the robot is part of the load's rigid body".into());
                 continue;
-            }
-            let Ok(mut set) = joints.get_mut(link.0) else { continue };
+            };
+            let mut joint_set = link.and_then(|l| joints.get_mut(l.0).ok());
             if !take {
                 if grasp.held {
-                    set_joint(&mut set, handle, false);
+                    if let (Some(set), Some(handle)) = (joint_set.as_mut(), handle) {
+                        set_joint(set, handle, false);
+                    }
                     grasp.held = false;
                     log.released += 1;
                 } else {
@@ -269,7 +408,7 @@ pub fn apply_grasp_events(
                 continue;
             }
             // Where its grip is now: a point mass's body, a Pheeno's gripper at the end of its
-            // arm; the joint is anchored at the body's centre (a Pheeno's pin).
+            // arm; the grasp holds the body's centre (a Pheeno's pin).
             let centre = origin.offset + transform.translation.truncate().as_dvec2();
             let heading = crate::sim::physics::yaw_of(transform);
             let grip = centre + DVec2::from_angle(heading) * grasp.arm_m;
@@ -282,9 +421,10 @@ pub fn apply_grasp_events(
                 ));
                 continue;
             }
-            if let Some(joint) = set.impulse_joints.get_mut(handle.0, true) {
-                let anchor = to_body(centre);
-                joint.data.set_local_anchor1(anchor.as_vec2());
+            if let (Some(set), Some(handle)) = (joint_set.as_mut(), handle)
+                && let Some(joint) = set.impulse_joints.get_mut(handle.0, true)
+            {
+                joint.data.set_local_anchor1(to_body(centre).as_vec2());
                 // A fixed arm is held at the heading it has now (a free pin needs no alignment).
                 if joint.data.locked_axes.contains(bevy_rapier2d::rapier::dynamics::JointAxesMask::ANG_X) {
                     let mut frame1 = joint.data.local_frame1;
@@ -293,6 +433,11 @@ pub fn apply_grasp_events(
                 }
                 joint.data.set_enabled(true);
                 joint.impulses = Default::default();
+            }
+            if let Some(mut spring) = spring {
+                // At rest where it takes hold.
+                spring.anchor = to_body(centre);
+                spring.offset = DVec2::ZERO;
             }
             grasp.held = true;
             attachment.in_body = to_body(grip);
@@ -303,11 +448,12 @@ pub fn apply_grasp_events(
     }
 }
 
-/// The joint that holds a robot of its own body to the load's body: anchored at `anchor1` on
-/// the load's body (body frame, m) and at the robot's centre; `lock_yaw` with `basis1`, the
-/// robot's heading relative to the load (rad), for a fixed arm. Rigid: both linear axes
-/// locked; compliant: both free, with rapier's force-based motors as the spring-damper.
-pub fn grasp_joint(spec: GraspSpec, anchor1: DVec2, lock_yaw: Option<f64>) -> TypedJoint {
+/// The rapier joint that holds a robot of its own body to the load's body, if its grasp has one:
+/// anchored at `anchor1` on the load's body (body frame, m) and at the robot's centre; with
+/// `lock_yaw`, the robot's heading relative to the load (rad), a fixed arm. Rigid: both linear
+/// axes locked (and the yaw for a fixed arm); compliant: the yaw of a fixed arm alone (the
+/// spring is [`GraspSpring`]), none for a free one.
+pub fn grasp_joint(spec: GraspSpec, anchor1: DVec2, lock_yaw: Option<f64>) -> Option<TypedJoint> {
     let mut locked = match spec {
         GraspSpec::Rigid => JointAxesMask::LIN_AXES,
         GraspSpec::Compliant { .. } => JointAxesMask::empty(),
@@ -315,19 +461,23 @@ pub fn grasp_joint(spec: GraspSpec, anchor1: DVec2, lock_yaw: Option<f64>) -> Ty
     if lock_yaw.is_some() {
         locked |= JointAxesMask::ANG_X;
     }
+    if locked.is_empty() {
+        return None;
+    }
     let mut joint = GenericJointBuilder::new(locked).local_anchor1(anchor1.as_vec2()).local_anchor2(Vec2::ZERO);
     if let Some(basis) = lock_yaw {
         joint = joint.local_basis1(basis as f32);
     }
-    if let GraspSpec::Compliant { stiffness, damping } = spec {
-        for axis in [JointAxis::LinX, JointAxis::LinY] {
-            joint = joint.motor_model(axis, MotorModel::ForceBased).motor_position(
-                axis,
-                0.0,
-                stiffness as f32,
-                damping as f32,
-            );
+    Some(TypedJoint::GenericJoint(joint.build()))
+}
+
+/// A compliant grasp's spring-damper at its point on the load (body frame, m), at rest (none
+/// for a rigid grasp).
+pub fn grasp_spring(spec: GraspSpec, anchor: DVec2) -> Option<GraspSpring> {
+    match spec {
+        GraspSpec::Rigid => None,
+        GraspSpec::Compliant { stiffness, damping } => {
+            Some(GraspSpring { anchor, offset: DVec2::ZERO, stiffness, damping })
         }
     }
-    TypedJoint::GenericJoint(joint.build())
 }

@@ -93,6 +93,7 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
                 radius: None,
                 grasp: Default::default(),
                 breaks_at_n: None,
+                grip_sensor: None,
             }
         })
         .collect();

@@ -158,14 +158,14 @@ pub fn apply_wheel_contact(
 /// The ratio `physics::joint_pgs_iterations` needs for a team of separate robot bodies: the larger
 /// of the robots' mass over the load's and their moment `sum m_i |r_i|^2 (+ J_i)` about the
 /// load's CG over its inertia, `r_i` the robot's centre (its arm's pivot, a point mass's grip) in
-/// the load frame, over the robots held by joints ([`Team::own_body`]: every differential-drive
-/// robot, point masses with a compliant or breakable grasp or that let go); a rigid arm
+/// the load frame, over the robots held by rapier joints ([`Team::jointed`]: every rigidly held
+/// differential-drive robot, point masses that can let go, compliant robots on fixed arms); a rigid arm
 /// (`arm_yaw: false`) turns the robot with the load, so its own yaw inertia `J_i` counts too (a
 /// property test found a 1 mm robot of 2e10 kg m^2 on a rigid arm, its joint never converging
 /// at one iteration).
 pub fn joint_mass_ratio<'a>(team: impl Into<Team<'a>>) -> f64 {
     let team = team.into();
-    let jointed = || team.robots.iter().enumerate().filter(|&(i, _)| team.own_body(i)).map(|(_, r)| r);
+    let jointed = || team.robots.iter().enumerate().filter(|&(i, _)| team.jointed(i)).map(|(_, r)| r);
     let mass: f64 = jointed().map(|r| r.mass).sum();
     let moment: f64 = jointed()
         .map(|r| {

@@ -37,10 +37,7 @@ impl Plugin for PointMassPlugin {
 /// that the sum is the same bit for bit alone or beside other experiments.
 pub fn apply_point_mass_forces(
     mut experiments: Query<(&ExperimentLoad, &TeamMembers, &mut TeamForceTerms), With<Experiment>>,
-    mut robots: Query<
-        (&InExperiment, &Robot, &Attachment, &ForceCommand, &mut Actuator, Option<&mut ExternalForce>),
-        With<PointMass>,
-    >,
+    mut robots: Query<PointMassActuator, With<PointMass>>,
     mut loads: Query<(&LoadState, &mut LoadWrench), With<Load>>,
 ) {
     // Each robot's force (world frame, N) and arm (body frame, m) into its experiment's terms
@@ -80,6 +77,11 @@ pub fn apply_point_mass_forces(
         }
     }
 }
+
+/// A point-mass robot as its actuator reads and writes it (its body's force, if it is a body of
+/// its own).
+type PointMassActuator<'a> =
+    (&'a InExperiment, &'a Robot, &'a Attachment, &'a ForceCommand, &'a mut Actuator, Option<&'a mut ExternalForce>);
 
 /// Each robot's force this step (world frame, N) and its arm (body frame, m) by robot index,
 /// `None` for a failed one: the terms of an experiment's wrench, summed in index order.

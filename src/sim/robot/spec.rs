@@ -32,6 +32,17 @@ impl Team<'_> {
             || self.events.iter().any(|e| matches!(e.event, EventSpec::Release { robot } if robot == i))
     }
 
+    /// Whether robot `i` is held by a rapier joint (whose solver needs iterations): every robot
+    /// of its own body with a rigid grasp, and a compliant differential-drive robot on a fixed
+    /// arm (its yaw is locked; a compliant grasp's spring is not a joint).
+    pub fn jointed(&self, i: usize) -> bool {
+        let r = &self.robots[i];
+        match r.grasp {
+            GraspSpec::Rigid => self.own_body(i),
+            GraspSpec::Compliant { .. } => r.kind == RobotKind::DiffDrive && !r.drive.unwrap_or_default().arm_yaw,
+        }
+    }
+
     /// The team's kind (validation makes every robot the same kind; a team of none counts as
     /// point masses).
     pub fn kind(&self) -> RobotKind {
@@ -97,6 +108,22 @@ pub struct RobotSpec {
     /// (default `None`: never); the robot is free from then on.
     #[serde(default)]
     pub breaks_at_n: Option<f64>,
+    /// Errors of its grip-force sensor (default `None`: it reads the grip force exactly).
+    #[serde(default)]
+    pub grip_sensor: Option<GripSensorSpec>,
+}
+
+/// The errors of a robot's grip-force sensor, scene syntax
+/// `grip_sensor: Some((noise_n: 0.005, bias_n: (0.002, 0.0)))`: each reading is the grip force
+/// plus the bias plus white noise on each axis (world frame), from the robot's own random
+/// stream (seeded by `sim.seed` and its index).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GripSensorSpec {
+    /// The white noise's standard deviation on each axis, N.
+    pub noise_n: f64,
+    /// A constant error, world frame, N.
+    pub bias_n: (f64, f64),
 }
 
 /// How a robot holds the load, scene syntax `grasp: Rigid` or
@@ -317,6 +344,11 @@ pub fn validate(c: &mut Check, team: Team<'_>, outline: Option<&Polygon>, law: R
         if let Some(f) = r.breaks_at_n {
             c.positive_within(format!("robots[{i}].breaks_at_n"), f, FORCE);
         }
+        if let Some(g) = r.grip_sensor {
+            c.non_negative_within(format!("robots[{i}].grip_sensor.noise_n"), g.noise_n, (0.0, FORCE.1, "N"));
+            c.within(format!("robots[{i}].grip_sensor.bias_n.0"), g.bias_n.0, (-FORCE.1, FORCE.1, "N"));
+            c.within(format!("robots[{i}].grip_sensor.bias_n.1"), g.bias_n.1, (-FORCE.1, FORCE.1, "N"));
+        }
         let (x, y) = r.attach;
         if !(x.is_finite() && y.is_finite()) {
             c.fail(format!("robots[{i}].attach"), format!("must be finite, got ({x}, {y})"));
@@ -328,6 +360,38 @@ pub fn validate(c: &mut Check, team: Team<'_>, outline: Option<&Polygon>, law: R
                     format!("({x}, {y}) m lies outside the load's shape (by more than {ATTACH_TOLERANCE_M} m)"),
                 );
             }
+        }
+    }
+}
+
+/// The largest `2 dt c / mu + dt^2 k / mu` a compliant grasp may have: half the bound past which
+/// the explicit step of its spring-damper grows without end (4, for a mass `mu` on a spring
+/// stepped as rapier steps bodies, symplectic Euler; `crate::sim::grasp`).
+pub const SPRING_STEP_LIMIT: f64 = 2.0;
+
+/// Every compliant grasp is resolved by the step `dt` (s): `2 dt c / mu + dt^2 k / mu` below
+/// [`SPRING_STEP_LIMIT`], `mu` the robot's mass with the load's own at its grip, the lightest the
+/// spring can meet (`1 / (1 / m_o + |r|^2 / I_o)`, the load alone about its CG, `r` the grip in
+/// its frame).
+pub fn validate_springs(c: &mut Check, team: Team<'_>, dt: f64) {
+    let (m_o, i_o) = (team.load.mass, team.load.inertia());
+    if !(dt > 0.0 && m_o > 0.0 && i_o > 0.0 && dt.is_finite()) {
+        return;
+    }
+    for (i, r) in team.robots.iter().enumerate() {
+        let GraspSpec::Compliant { stiffness: k, damping: damp } = r.grasp else { continue };
+        let grip = DVec2::new(r.attach.0, r.attach.1).length_squared();
+        let load = 1.0 / (1.0 / m_o + grip / i_o);
+        let mu = r.mass * load / (r.mass + load);
+        let stiff = 2.0 * dt * damp / mu + dt * dt * k / mu;
+        if mu > 0.0 && stiff.is_finite() && stiff >= SPRING_STEP_LIMIT {
+            c.fail(
+                format!("robots[{i}].grasp"),
+                format!(
+                    "a spring of {k} N/m and {damp} N s/m on this robot ({} kg; {mu:.4} kg with the load at its grip) is too stiff for sim.dt = {dt} s: 2 dt c / mu + dt^2 k / mu = {stiff:.3} must stay below {SPRING_STEP_LIMIT} (use a smaller dt, a softer or less damped grasp, or Rigid)",
+                    r.mass
+                ),
+            );
         }
     }
 }
@@ -391,6 +455,7 @@ pub(crate) mod fixtures {
                 radius: None,
                 grasp: GraspSpec::Rigid,
                 breaks_at_n: None,
+                grip_sensor: None,
             })
             .collect();
         (load, robots)

@@ -81,17 +81,11 @@ pub struct SensorSystems;
 pub fn sense_attached_robots(
     experiments: Query<(&ExperimentLoad, &WorldOrigin), Without<crate::sim::schedule::Sensed>>,
     loads: Query<&LoadState, With<Load>>,
-    mut robots: Query<
-        (
-            (&InExperiment, &Attachment, &mut VelocitySensor, &mut HeadingSensor, &mut RobotKinematics),
-            Option<(&Transform, &Velocity)>,
-        ),
-        With<PointMass>,
-    >,
+    mut robots: Query<PointMassSensing, With<PointMass>>,
 ) {
-    // The robots in the order Bevy's tables hold them, an experiment's together: its load is
-    // looked up when the experiment changes.
-    let mut current: Option<(Entity, Option<(LoadState, DVec2, DVec2)>)> = None;
+    // The robots in the order Bevy's tables hold them, an experiment's together: its load (its
+    // state, `R(theta)`, the world origin) is looked up when the experiment changes.
+    let mut current: Option<(Entity, Option<LoadSeen>)> = None;
     for ((of, attachment, mut velocity, mut heading, mut truth), own_body) in &mut robots {
         if current.is_none_or(|(e, _)| e != of.0) {
             let state = experiments.get(of.0).ok().and_then(|(load, o)| loads.get(load.0).ok().map(|s| (s, o)));
@@ -107,6 +101,16 @@ pub fn sense_attached_robots(
         heading.0 = truth.heading;
     }
 }
+
+/// An experiment's load as its point masses' sensing looks it up: its state, `R(theta)` and the
+/// world origin (m).
+type LoadSeen = (LoadState, DVec2, DVec2);
+
+/// A point-mass robot as its sensing reads and writes it (its body, if it is one of its own).
+type PointMassSensing<'a> = (
+    (&'a InExperiment, &'a Attachment, &'a mut VelocitySensor, &'a mut HeadingSensor, &'a mut RobotKinematics),
+    Option<(&'a Transform, &'a Velocity)>,
+);
 
 /// The true pose and velocity of a point rigidly attached to the load at `in_body` (body
 /// frame, m), `rotation` being `R(theta)` of `state`: what an attached robot's ideal sensors

@@ -254,7 +254,7 @@ pub const METRICS: &[Metric] = &[
         ("measured int. force", "N"),
         Read::Value(|s| s.mean_measured_internal_force_n),
         Fixed(4),
-        &[Printed, Sweep, Compare],
+        &[Printed, Sweep, Compare, SweepFigure],
     ),
     metric(
         "grasps_broken",

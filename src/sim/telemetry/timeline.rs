@@ -122,12 +122,15 @@ fn step_decimals(dt: f64) -> usize {
 
 type EventRobot<'a> = (&'a Robot, &'a RobotKinematics, &'a BoundaryLayers, &'a Actuator);
 
+/// An experiment as [`record_events`] reads it (its grasps' log, for the grasps that broke).
+type EventExperiment<'a> = (
+    (&'a SimClock, &'a Timeline, &'a BroadcastCommand, &'a mut Recorder, &'a ExperimentLoad, &'a TeamMembers),
+    Option<&'a crate::sim::grasp::GraspLog>,
+);
+
 /// Writes `events.csv`'s rows and updates the metrics after each event.
 pub fn record_events(
-    mut experiments: Query<(
-        (&SimClock, &Timeline, &BroadcastCommand, &mut Recorder, &ExperimentLoad, &TeamMembers),
-        Option<&crate::sim::grasp::GraspLog>,
-    )>,
+    mut experiments: Query<EventExperiment>,
     loads: Query<&LoadState, With<Load>>,
     robots: Query<EventRobot>,
 ) {
