@@ -192,8 +192,9 @@ fn a_stuck_robot_holds_against_what_the_four_push() {
         let g = grips(&mut sim);
         let expected = -0.4 * 100.0 / m_total;
         // rapier's velocities are f32: each step's velocity rounds by up to half an ulp, so the
-        // 100 kg robot's `m a` over 1 ms is known to `100 kg x ulp(v) / 1 ms` (2e-5 N at the
-        // 2 mm/s it reaches), besides the f32 mass and forces (1e-6 N).
+        // 100 kg robot's `m a` over 1 ms is known to `100 kg x ulp(v) / 1 ms` (2.3e-5 N at the
+        // 2 mm/s it reaches after 0.5 s), besides the f32 mass and forces (2e-6 N): the bound,
+        // step by step (measured 1.1e-6 N off at 0.5 s).
         let v = velocities(&mut sim)[0].length() as f32;
         let tolerance = 100.0 * (v.next_up() - v) as f64 / 1e-3 + 2e-6;
         assert!((g[0].x - expected).abs() < tolerance && g[0].y.abs() < 1e-9, "held: {} vs {expected}", g[0]);
@@ -284,9 +285,16 @@ fn a_soft_grasp_oscillates_at_the_spring_frequency() {
     let period = (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64;
     let predicted = 2.0 * std::f64::consts::PI / (100.0f64 / (0.1 * 1.0 / 1.1)).sqrt();
     println!("period {period:.5} s, predicted {predicted:.5} s");
-    // The step is symplectic Euler: its period is longer than the spring's by (w dt)^2 / 24 =
-    // 4.6e-5 (measured 5e-5); a bound of 5e-4.
-    assert!((period / predicted - 1.0).abs() < 5e-4, "period {period} s, predicted {predicted} s");
+    // The step is symplectic Euler: its oscillation runs at (2 / dt) asin(w dt / 2), faster than
+    // the spring's w by about (w dt)^2 / 24 = 4.6e-5: a period of 0.189441 s. Measured: that, to
+    // 1e-6 of it; a bound of 1e-5 (a fifth of the effect, so its direction is checked).
+    let w = (100.0f64 / (0.1 * 1.0 / 1.1)).sqrt();
+    let stepped = 2.0 * std::f64::consts::PI / ((2.0 / 1e-3) * (w * 1e-3 / 2.0).asin());
+    assert!(period < predicted, "period {period} s, the spring's {predicted} s");
+    assert!(
+        (period / stepped - 1.0).abs() < 1e-5,
+        "period {period} s, the step's {stepped} s, the spring's {predicted} s"
+    );
     // Undamped: the swing keeps its size (the symplectic step neither damps nor pumps it).
     let swing =
         |part: &[f64]| part.iter().cloned().fold(f64::MIN, f64::max) - part.iter().cloned().fold(f64::MAX, f64::min);
@@ -361,18 +369,46 @@ fn release_then_grasp_restores_the_team() {
     let dir = common::temp_dir("grasp-release");
     let mut sim = Simulation::with_output(&scene, &dir).unwrap();
     let mut during = Vec::new();
+    let (mut largest, mut measured, mut steps) = (0.0f64, 0.0f64, 0u64);
+    let mut free_speed = DVec2::ZERO;
+    let grip_stats = |g: &[DVec2], largest: &mut f64, measured: &mut f64| {
+        *largest = g.iter().fold(*largest, |m, f| m.max(f.length()));
+        let sum: DVec2 = g.iter().sum();
+        *measured += (g.iter().map(|f| f.length()).sum::<f64>() - sum.length()).max(0.0);
+    };
+    grip_stats(&grips(&mut sim), &mut largest, &mut measured);
     for k in 0..12_000u64 {
         sim.step().unwrap();
+        let g = grips(&mut sim);
+        grip_stats(&g, &mut largest, &mut measured);
+        steps += 1;
         if (3100..5900).contains(&k) {
-            during.push(grips(&mut sim)[2]);
+            during.push(g[2]);
+        }
+        if k == 5800 {
+            free_speed = velocities(&mut sim)[2];
         }
     }
     assert!(during.iter().all(|g| *g == DVec2::ZERO), "a free robot's grip force is zero");
+    // Free, its law still drives it on its own sensors: it moves at v_des along phi (30 deg).
+    let along = free_speed.dot(DVec2::from_angle(30f64.to_radians()));
+    assert!((along - 0.1).abs() < 1e-3, "the free robot moves at {free_speed} m/s");
     let held = grips(&mut sim);
     assert!(held[2].length() > 1e-3, "held again, it carries its share of the drag: {}", held[2]);
     let s = sim.finish().unwrap();
     println!("{:?}", s.events);
     assert_eq!(s.released, 1);
+    // The summary's grip figures are those of every step (the final state's grips counted
+    // twice: the final observation records it again).
+    assert!((s.max_grip_force_n - largest).abs() < 1e-12 && largest > 0.05, "{} vs {largest}", s.max_grip_force_n);
+    let last = grips(&mut Simulation::new(&scene)).len();
+    assert_eq!(last, 5);
+    let mean = measured / (steps + 1) as f64;
+    assert!(
+        (s.mean_measured_internal_force_n - mean).abs() < 1e-4 * mean + 1e-12,
+        "{} vs {mean}",
+        s.mean_measured_internal_force_n
+    );
     for e in &s.events {
         let at = e.recovered_at_s.unwrap_or_else(|| panic!("{} did not recover", e.event));
         assert!(at < e.time_s + 1.0, "{} recovered at {at} s", e.event);
@@ -415,6 +451,8 @@ fn bad_grasps_are_refused_with_the_field_named() {
             "robots[0].grasp: a spring of 100000 N/m and 200 N s/m on this robot (0.1 kg; 0.0728 kg with the load at its grip) is too stiff for sim.dt = 0.001 s: 2 dt c / mu + dt^2 k / mu = 6.864 must stay below 2",
         ),
         ("grasp: Springy", "Unexpected variant named `Springy` in enum `GraspSpec`"),
+        ("grip_sensor: Some((noise_n: -0.1))", "robots[0].grip_sensor.noise_n: must be"),
+        ("grip_sensor: Some((bias_n: (1e9, 0.0)))", "robots[0].grip_sensor.bias_n.0: must be"),
     ] {
         let text =
             std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper_point_mass.ron")).unwrap();
@@ -428,7 +466,7 @@ fn bad_grasps_are_refused_with_the_field_named() {
 fn the_grip_sensor_reads_the_grip_force_with_its_bias_and_noise() {
     // Robot 1's sensor: white noise of 0.01 N on each axis and a bias of (0.005, -0.002) N;
     // robot 0's is exact. Over 4000 readings the error's mean is the bias (to 3 standard
-    // errors, 4.7e-4 N) and its spread the noise (to 5 %).
+    // errors, 4.7e-4 N, on each axis) and its spread the noise (to 5 %).
     use cotransport::sim::grasp::GripForceSensor;
     let scene = paper_with(|t| {
         let t = replace(t, "duration: 120.0", "duration: 5.0");
@@ -459,7 +497,9 @@ fn the_grip_sensor_reads_the_grip_force_with_its_bias_and_noise() {
     let mean = errors.iter().map(|e| e.1).sum::<DVec2>() / n;
     let spread = (errors.iter().map(|e| (e.1 - mean).length_squared()).sum::<f64>() / (2.0 * n)).sqrt();
     println!("mean error {mean} N, spread {spread:.5} N");
-    assert!((mean - DVec2::new(0.005, -0.002)).length() < 3.0 * 0.01 / n.sqrt() * 2f64.sqrt(), "{mean}");
+    let standard_error = 0.01 / n.sqrt();
+    let off = mean - DVec2::new(0.005, -0.002);
+    assert!(off.x.abs() < 3.0 * standard_error && off.y.abs() < 3.0 * standard_error, "{mean}");
     assert!((spread / 0.01 - 1.0).abs() < 0.05, "{spread}");
     // Its own stream: the same seed, the same readings; another seed, others.
     assert_eq!(readings(&scene)[..50], errors[..50]);
@@ -543,4 +583,94 @@ fn compliant_grasps_that_let_go_break_and_take_hold_match_the_exact_reference() 
     // 400 N/m. Bounds with a 50 % margin.
     assert!(position < 8e-5, "load {position:.3e} m off the reference");
     assert!(grip < 3e-3, "grip forces {grip:.3e} N off the reference");
+}
+
+#[test]
+fn a_release_alone_lets_go() {
+    // Robot 2 lets go at 1 s and never takes hold again.
+    let scene = paper_with(|t| {
+        let t = replace(t, "duration: 120.0", "duration: 2.0");
+        replace(t, "    controller:", "    events: [(at: 1.0, event: Release(robot: 2))],\n    controller:")
+    });
+    let mut sim = Simulation::new(&scene);
+    sim.run(scene.duration_steps()).unwrap();
+    assert!(!held(&mut sim, 2) && held(&mut sim, 1));
+    assert_eq!(sim.finish().unwrap().released, 1);
+}
+
+#[test]
+fn the_sweep_sets_the_grasps() {
+    use cotransport::run::sweep::apply;
+    use cotransport::scene::GraspSpec;
+    let scene = common::scene("paper_point_mass.ron");
+    let soft = apply(&scene, "grasp_stiffness", 100.0).unwrap();
+    // From rigid: critically damped for the 0.1 kg robot, 2 sqrt(k m) = 6.32 N s/m.
+    let critical = 2.0 * (100.0f64 * 0.1).sqrt();
+    assert!(soft.robots.iter().all(|r| r.grasp == GraspSpec::Compliant { stiffness: 100.0, damping: critical }));
+    let damped = apply(&soft, "grasp_damping", 0.5).unwrap();
+    assert!(damped.robots.iter().all(|r| r.grasp == GraspSpec::Compliant { stiffness: 100.0, damping: 0.5 }));
+    // Its damping kept when the stiffness changes again; 0 is rigid.
+    assert!(
+        apply(&damped, "grasp_stiffness", 30.0)
+            .unwrap()
+            .robots
+            .iter()
+            .all(|r| r.grasp == GraspSpec::Compliant { stiffness: 30.0, damping: 0.5 })
+    );
+    assert!(apply(&damped, "grasp_stiffness", 0.0).unwrap().robots.iter().all(|r| r.grasp == GraspSpec::Rigid));
+    assert_eq!(
+        apply(&scene, "grasp_damping", 0.5).unwrap_err(),
+        "grasp_damping: robots[0]'s grasp is Rigid (give it a Compliant grasp in the scene, or --set grasp_stiffness before grasp_damping)"
+    );
+    let breakable = apply(&scene, "robots.*.breaks_at_n", 0.3).unwrap();
+    assert!(breakable.robots.iter().all(|r| r.breaks_at_n == Some(0.3)));
+    let stiffer = apply(&soft, "robots.*.grasp.stiffness", 200.0).unwrap();
+    assert!(stiffer.robots.iter().all(|r| r.grasp == GraspSpec::Compliant { stiffness: 200.0, damping: critical }));
+    // A swept stiffness changes the run: the load settles later on softer grasps.
+    let settled = |s: &Scene| {
+        let mut sim = Simulation::new(s);
+        sim.run(3000).unwrap();
+        sim.finish().unwrap().settled_at_s.unwrap()
+    };
+    let short = |s: Scene| apply(&s, "duration", 3.0).unwrap();
+    let (rigid, soft_at) =
+        (settled(&short(scene.clone())), settled(&short(apply(&scene, "grasp_stiffness", 10.0).unwrap())));
+    assert!(soft_at > rigid + 0.3, "settled at {rigid} s rigid, {soft_at} s at 10 N/m");
+}
+
+#[test]
+fn a_pheeno_lets_go_drives_on_and_takes_hold_again() {
+    // Pheeno 0 lets go at 2 s (its pin's joint opens) and takes hold again at 4 s where its
+    // gripper is; a Pheeno on a fixed arm does the same, its yaw held again at its new heading.
+    for arm in ["", ", drive: Some((arm_yaw: false))"] {
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper_pheeno.ron")).unwrap();
+        let text = text.replace("duration: 120.0", "duration: 6.0");
+        let text = text.replace("heading_deg: 0.0)", &format!("heading_deg: 0.0{arm})"));
+        let text = text.replacen(
+            "    controller:",
+            "    events: [(at: 2.0, event: Release(robot: 0)), (at: 4.0, event: Grasp(robot: 0))],\n    controller:",
+            1,
+        );
+        let scene = Scene::from_ron_str(&text, "pheeno_release.ron").unwrap_or_else(|e| panic!("{e}"));
+        let dir = common::temp_dir("pheeno-release");
+        let mut sim = Simulation::with_output(&scene, &dir).unwrap();
+        let mut free = Vec::new();
+        for k in 0..6000u64 {
+            sim.step().unwrap();
+            if (2100..3900).contains(&k) {
+                free.push(grips(&mut sim)[0]);
+                assert!(!held(&mut sim, 0));
+            }
+        }
+        assert!(free.iter().all(|g| *g == DVec2::ZERO));
+        assert!(held(&mut sim, 0) && grips(&mut sim)[0].length() > 1e-4, "held again: {}", grips(&mut sim)[0]);
+        let s = sim.finish().unwrap();
+        assert_eq!(s.released, 1, "{arm}");
+        // (A team on fixed arms cannot turn to phi: its speed is no test of the grasp.)
+        if arm.is_empty() {
+            assert!((s.final_speed_along_m_s - 0.1).abs() < 0.01, "{s:?}");
+        }
+        let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+        assert!(events.contains("4.000,Grasp,0,\"takes hold at ("), "{events}");
+    }
 }

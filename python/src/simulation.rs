@@ -293,7 +293,8 @@ impl Simulation {
     /// The robots' true states, an `(N, 11)` float64 array, row `i` robot `i`: position (m),
     /// velocity (m/s), heading (rad), the sliding variables their laws computed, and their
     /// commands (forces, N, or wheel torques, N m), and the force each one's grasp exerted on the
-    /// load over the last step (world frame, N). See `robot_columns`. These are the rows
+    /// load over the last step taken (world frame, N: one step later than the same row of
+    /// `robots.csv`, whose row at `t_k` has the step that ended at `t_k`). See `robot_columns`. These are the rows
     /// `robots.csv` records: the state as the last sensing saw it (the start of the last
     /// whole step, `time - dt`, or the step `sense()` began), with the commands computed
     /// from it; `load_state()` is the load now.

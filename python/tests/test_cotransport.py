@@ -40,7 +40,7 @@ def test_a_python_run_of_the_paper_scene_writes_the_cli_files_bit_for_bit(tmp_pa
 def test_the_grip_forces_carry_the_drag_once_the_load_is_steady():
     # The paper's team on a load dragged at 2 N s/m: at a steady speed the load's momentum does
     # not change, so the grip forces (robot_states' last two columns, measured from the physics)
-    # add up to the drag's pull, -c v; robot 2 lets go at 1 s: its grip force is zero after.
+    # add up to the drag's pull, -c v; robot 2 lets go at 4 s: its grip force is zero after.
     scene = cotransport.Scene.load(SCENES / "grasp_release.ron")
     scene.set("load.drag.linear", 2.0)
     sim = cotransport.Simulation(scene)

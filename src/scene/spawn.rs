@@ -169,11 +169,6 @@ pub fn spawn_arena_of(world: &mut World) {
     world.flush();
 }
 
-/// The radius of a point mass's body when it is a body of its own (see
-/// [`crate::sim::grasp`]) in an arena and has no `radius`: a disc that meets the walls when it is
-/// free, m.
-pub const FREE_POINT_MASS_RADIUS_M: f64 = 0.02;
-
 /// Point masses: parts of the load's body (their masses are in its [`CarriedMass`]), each
 /// with its sensors and actuator, and its disc when it has a `radius`; or, held by a joint
 /// ([`crate::sim::robot::Team::own_body`]), bodies of their own.
@@ -233,8 +228,7 @@ fn spawn_point_mass_team(
             if let Some(spring) = crate::sim::grasp::grasp_spring(spec.grasp, *arm) {
                 robot.insert(spring);
             }
-            let radius = spec.radius.or(scene.arena.as_ref().map(|_| FREE_POINT_MASS_RADIUS_M));
-            if let Some(radius) = radius {
+            if let Some(radius) = spec.radius {
                 robot.insert((
                     Collider::ball(radius as f32),
                     ColliderMassProperties::Density(0.0),

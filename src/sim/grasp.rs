@@ -345,8 +345,9 @@ fn set_joint(joints: &mut RapierContextJoints, handle: &RapierImpulseJointHandle
     }
 }
 
-/// The load as taking hold reads it: where it is, and its outline (in its own frame).
-type GraspedLoad<'a> = (&'a LoadState, &'a LoadFrame, &'a LoadOutline);
+/// The load as taking hold reads it: where it is, and its outline (in its own frame; a scene
+/// with `Grasp` events gives its load one).
+type GraspedLoad<'a> = (&'a LoadState, &'a LoadFrame, Option<&'a LoadOutline>);
 
 /// The load's outline in its own frame (origin at its CG), for the check that a robot takes
 /// hold of a point on it.
@@ -414,7 +415,9 @@ pub fn apply_grasp_events(
             let grip = centre + DVec2::from_angle(heading) * grasp.arm_m;
             let to_body = |p: DVec2| DVec2::from_angle(-state.theta).rotate(p - state.body_position);
             let grip_load = to_body(grip) - frame.cg_in_body;
-            if !crate::sim::physics::load::inside(&outline.load, &outline.polygon, (grip_load.x, grip_load.y)) {
+            let on_load = outline
+                .is_some_and(|o| crate::sim::physics::load::inside(&o.load, &o.polygon, (grip_load.x, grip_load.y)));
+            if !on_load {
                 applied.outcome = Some(format!(
                     "refused: its grip at ({:.4}, {:.4}) m in the load's frame is not on the load",
                     grip_load.x, grip_load.y

@@ -372,7 +372,8 @@ pub const SPRING_STEP_LIMIT: f64 = 2.0;
 /// Every compliant grasp is resolved by the step `dt` (s): `2 dt c / mu + dt^2 k / mu` below
 /// [`SPRING_STEP_LIMIT`], `mu` the robot's mass with the load's own at its grip, the lightest the
 /// spring can meet (`1 / (1 / m_o + |r|^2 / I_o)`, the load alone about its CG, `r` the grip in
-/// its frame).
+/// its frame); and the springs together (the compliant robots moving as one against the load with
+/// its rigidly held robots, on the sum of the springs) stay below the stability bound itself, 4.
 pub fn validate_springs(c: &mut Check, team: Team<'_>, dt: f64) {
     let (m_o, i_o) = (team.load.mass, team.load.inertia());
     if !(dt > 0.0 && m_o > 0.0 && i_o > 0.0 && dt.is_finite()) {
@@ -393,6 +394,27 @@ pub fn validate_springs(c: &mut Check, team: Team<'_>, dt: f64) {
                 ),
             );
         }
+    }
+    // The springs together: the compliant robots moving as one against the load (its mass with
+    // the rigidly held robots'), on the sum of their springs. This mode must be stable: below the
+    // bound itself, 4.
+    let (mut m, mut k, mut damp) = (0.0, 0.0, 0.0);
+    for r in team.robots {
+        if let GraspSpec::Compliant { stiffness, damping } = r.grasp {
+            (m, k, damp) = (m + r.mass, k + stiffness, damp + damping);
+        }
+    }
+    let body = m_o + team.robots.iter().filter(|r| r.grasp == GraspSpec::Rigid).map(|r| r.mass).sum::<f64>();
+    let mu = m * body / (m + body);
+    let together = 2.0 * dt * damp / mu + dt * dt * k / mu;
+    if m > 0.0 && together.is_finite() && together >= 2.0 * SPRING_STEP_LIMIT {
+        c.fail(
+            "robots",
+            format!(
+                "the compliant grasps together ({k} N/m and {damp} N s/m on {m} kg of robots against {body} kg) are too stiff for sim.dt = {dt} s: 2 dt c / mu + dt^2 k / mu = {together:.3} must stay below {} (use a smaller dt, softer or less damped grasps)",
+                2.0 * SPRING_STEP_LIMIT
+            ),
+        );
     }
 }
 
