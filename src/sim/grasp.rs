@@ -5,27 +5,28 @@
 //! # How a robot holds the load
 //! - A rigidly held point mass that can never let go is part of the load's compound body
 //!   (eq. 26, [`crate::sim::physics`]): today's model, unchanged.
-//! - Every other robot is a rapier body of its own held by a joint to the load's body
+//! - Every other robot is a rapier body of its own
 //!   ([`crate::sim::robot::Team::own_body`]) (a point mass's body does not turn: its rotation is
-//!   locked). A rigid grasp is a rapier joint: a differential-drive robot's arm pin (a revolute
+//!   locked). A rigid grasp is a rapier joint to the load's body: a differential-drive robot's arm pin (a revolute
 //!   joint at its centre, or a fixed one), a point mass's joint at its grip locking both linear
 //!   axes. A compliant grasp is a spring-damper of rest length zero between the robot's centre
 //!   (a Pheeno's pin) and its point on the load, isotropic in the plane: the load gets
 //!   `F = -(k d + c d')` (N) at that point and the robot the opposite, `d` the point's offset
 //!   from the robot, integrated in `f64` from the bodies' velocities ([`GraspSpring`]). It is
 //!   explicit (the force of a step is that of its start), so validation asks the step to resolve
-//!   it (`2 dt c / mu + dt^2 k / mu < 2`, `mu` the robot's mass with the load's at its grip); a
+//!   it (`2 dt c / mu + dt^2 k / mu < 2`, `mu` the robot's mass with the load's at its grip, and
+//!   below 4 for the springs together: `robot::spec::validate_springs`); a
 //!   fixed arm (`arm_yaw: false`) keeps a joint that locks the yaw alone. (rapier's own
 //!   force-based joint motors were tried first: its solver's position correction leaves the
 //!   bodies' velocities off their motion, by 1.1e-4 m/s at 1e4 N/m, and the robots, which sense
 //!   those velocities, pushed against each other through the springs.)
 //! - A robot that lets go (a `Release` event) or whose grasp breaks is **free**: its joint is
-//!   disabled, and it moves as its own body under its own actuator (a point mass pushes
+//!   disabled (its spring no longer acts), and it moves as its own body under its own actuator (a point mass pushes
 //!   itself, a Pheeno drives on its wheels), its law still running on its own sensors. It
 //!   meets what its body meets: a point mass with a `radius` is a disc in the arena's
 //!   robot group (walls, obstacles, other robots, never the load), one without is a point.
 //!   A `Grasp` event joins it again where its grip is now (a compliant grasp at rest), if
-//!   that point is on the load's outline; else `events.csv` says why not.
+//!   that point is inside the load's shape (within 1 mm); else `events.csv` says why not.
 //!
 //! # The grip force
 //! [`GripForce`] is the force robot `i`'s grasp exerted on the load over the last step (world

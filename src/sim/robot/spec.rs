@@ -147,16 +147,6 @@ pub enum GraspSpec {
     },
 }
 
-impl GraspSpec {
-    /// The name used in scene files and outputs.
-    pub fn name(&self) -> &'static str {
-        match self {
-            GraspSpec::Rigid => "Rigid",
-            GraspSpec::Compliant { .. } => "Compliant",
-        }
-    }
-}
-
 impl RobotSpec {
     /// Whether the robot is a body of its own whatever the timeline (a differential-drive
     /// robot, or a compliant grasp); see [`Team::own_body`] for the rest.
