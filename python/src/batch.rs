@@ -284,6 +284,26 @@ impl Batch {
     fn flat<const K: usize>(&self, f: impl Fn(&Report) -> [f64; K]) -> Vec<f64> {
         self.last.iter().flat_map(f).collect()
     }
+
+    /// A per-robot array of every simulation, `(E, N, K)`, from `rows` of its report (zeros for
+    /// a failed simulation, or one whose report lacks its robots).
+    fn per_robot<'py, const K: usize>(
+        &self,
+        py: Python<'py>,
+        rows: impl Fn(&Report) -> &Vec<[f64; K]>,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+        let n = self.robots;
+        let flat: Vec<f64> = self
+            .last
+            .iter()
+            .flat_map(|r| {
+                let rows = rows(r);
+                if r.error.is_some() || rows.len() != n { vec![[0.0; K]; n] } else { rows.clone() }
+            })
+            .flatten()
+            .collect();
+        PyArray1::from_vec(py, flat).reshape([self.last.len(), n, K])
+    }
 }
 
 /// One reply from each worker that was `sent` a job (a stopped worker's is an error).
@@ -427,14 +447,7 @@ impl Batch {
     /// Each robot's sensor rows for the step begun, `(E, N, 5)`: `vx, vy, heading, v_des,
     /// phi` as `Simulation.measurements` gives them (zeros for a failed simulation).
     fn observations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
-        let n = self.robots;
-        let flat: Vec<f64> = self
-            .last
-            .iter()
-            .flat_map(|r| if r.error.is_some() || r.rows.len() != n { vec![[0.0; 5]; n] } else { r.rows.clone() })
-            .flatten()
-            .collect();
-        PyArray1::from_vec(py, flat).reshape([self.last.len(), n, 5])
+        self.per_robot(py, |r| &r.rows)
     }
 
     /// Each simulation's load, `(E, 7)`: `t` (s), `x, y` (m), `theta` (rad), `vx, vy` (m/s),
@@ -452,14 +465,7 @@ impl Batch {
     /// (world frame, N), the force its grasp put on the load, measured from the physics (zeros
     /// for a failed simulation).
     fn grip_forces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
-        let n = self.robots;
-        let flat: Vec<f64> = self
-            .last
-            .iter()
-            .flat_map(|r| if r.error.is_some() || r.grips.len() != n { vec![[0.0; 2]; n] } else { r.grips.clone() })
-            .flatten()
-            .collect();
-        PyArray1::from_vec(py, flat).reshape([self.last.len(), n, 2])
+        self.per_robot(py, |r| &r.grips)
     }
 
     /// Each simulation's internal force of its last step, `(E,)`, N (`load.csv`'s).

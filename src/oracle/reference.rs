@@ -624,12 +624,7 @@ impl Reference {
             applied.push((self.load_cg, -linear * v_cg));
             torque_extra = -angular * self.state.omega;
         }
-        if self.springs.iter().any(|s| s.is_some()) {
-            let h = self.dt / self.substeps as f64;
-            self.integrate_with_springs(&applied, torque_extra, &forces, h);
-        } else {
-            self.integrate_rigid(&applied, torque_extra);
-        }
+        self.integrate(&applied, torque_extra, &forces);
         // Each grasp's force on the load over the period, from Newton's law of its robot (eq. 1):
         // its force less its mass times the mean acceleration of its point, from the rigid
         // body's exact motion.
@@ -654,47 +649,12 @@ impl Reference {
         self.steps += 1;
     }
 
-    /// RK4 of the rigid body alone under `applied` (arm from the composite CG in the body frame,
-    /// world force) and `torque_extra` (N m).
-    fn integrate_rigid(&mut self, applied: &[(Vector2<f64>, Vector2<f64>)], torque_extra: f64) {
-        let total: Vector2<f64> = applied.iter().map(|(_, f)| f).sum();
-        let deriv = |s: &RigidState| -> RigidState {
-            let rot = Rotation2::new(s.theta);
-            let torque: f64 = applied.iter().map(|(a, f)| cross(&(rot * a), f)).sum::<f64>() + torque_extra;
-            RigidState { p: s.v, theta: s.omega, v: total / self.mass, omega: torque / self.inertia }
-        };
-        let add = |s: &RigidState, d: &RigidState, h: f64| RigidState {
-            p: s.p + d.p * h,
-            theta: s.theta + d.theta * h,
-            v: s.v + d.v * h,
-            omega: s.omega + d.omega * h,
-        };
+    /// RK4 over the period, in `substeps` sub-steps, of the body and its compliant robots (none
+    /// for a rigid team): `applied` the forces on the body (arm from the composite CG in the body
+    /// frame, world force), `torque_extra` a torque on it (N m), `forces` every robot's command
+    /// (a compliant one's acts on it).
+    fn integrate(&mut self, applied: &[(Vector2<f64>, Vector2<f64>)], torque_extra: f64, forces: &[Vector2<f64>]) {
         let h = self.dt / self.substeps as f64;
-        for _ in 0..self.substeps {
-            let s = self.state;
-            let k1 = deriv(&s);
-            let k2 = deriv(&add(&s, &k1, h / 2.0));
-            let k3 = deriv(&add(&s, &k2, h / 2.0));
-            let k4 = deriv(&add(&s, &k3, h));
-            self.state = RigidState {
-                p: s.p + (k1.p + k2.p * 2.0 + k3.p * 2.0 + k4.p) * (h / 6.0),
-                theta: s.theta + (k1.theta + 2.0 * k2.theta + 2.0 * k3.theta + k4.theta) * (h / 6.0),
-                v: s.v + (k1.v + k2.v * 2.0 + k3.v * 2.0 + k4.v) * (h / 6.0),
-                omega: s.omega + (k1.omega + 2.0 * k2.omega + 2.0 * k3.omega + k4.omega) * (h / 6.0),
-            };
-        }
-    }
-
-    /// RK4 of the body with its compliant robots: `applied` the forces on the body (arm from the
-    /// composite CG in the body frame, world force), `forces` every robot's command (a compliant
-    /// one's acts on it), `h` the sub-step, s.
-    fn integrate_with_springs(
-        &mut self,
-        applied: &[(Vector2<f64>, Vector2<f64>)],
-        torque_extra: f64,
-        forces: &[Vector2<f64>],
-        h: f64,
-    ) {
         // The state: the body, then each compliant robot's position and velocity.
         #[derive(Clone)]
         struct Full {

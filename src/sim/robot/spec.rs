@@ -21,13 +21,14 @@ pub struct Team<'a> {
 }
 
 impl Team<'_> {
-    /// Whether robot `i` is a body of its own, held by a joint, rather than part of the load's
-    /// compound body: a differential-drive robot, a compliant grasp, and a rigid point mass
-    /// that can let go (its grasp can break, or a `Release` event names it), held by a rigid
-    /// joint (LinX and LinY locked) that can open.
+    /// Whether robot `i` is a body of its own rather than part of the load's compound body: a
+    /// differential-drive robot, a compliant grasp (a spring), and a rigid point mass that can
+    /// let go (its grasp can break, or a `Release` event names it), held by a rigid joint (LinX
+    /// and LinY locked) that can open.
     pub fn own_body(&self, i: usize) -> bool {
         let r = &self.robots[i];
-        r.own_body()
+        r.kind == RobotKind::DiffDrive
+            || r.grasp != GraspSpec::Rigid
             || r.breaks_at_n.is_some()
             || self.events.iter().any(|e| matches!(e.event, EventSpec::Release { robot } if robot == i))
     }
@@ -148,12 +149,6 @@ pub enum GraspSpec {
 }
 
 impl RobotSpec {
-    /// Whether the robot is a body of its own whatever the timeline (a differential-drive
-    /// robot, or a compliant grasp); see [`Team::own_body`] for the rest.
-    pub fn own_body(&self) -> bool {
-        self.kind == RobotKind::DiffDrive || self.grasp != GraspSpec::Rigid
-    }
-
     /// The largest force of a point-mass robot, N (validation requires it of every
     /// point-mass robot; 0 for a robot without one: it cannot push).
     pub fn max_force_n(&self) -> f64 {
