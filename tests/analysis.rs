@@ -25,7 +25,7 @@ fn rot(a: f64) -> Matrix2<f64> {
 /// `P = R P1 R^T` (10), `M_a = m_i I + P^-1` (15).
 fn h_from_reaction(scene: &Scene, i: usize, theta: f64, xdd: Vector2<f64>, u: Vector2<f64>) -> Vector2<f64> {
     let robot = &scene.robots[i];
-    let r = Vector2::new(robot.attach.0, robot.attach.1);
+    let r = Vector2::new(robot.grip().0, robot.grip().1);
     let (m_o, i_o) = (scene.load.mass, scene.load_inertia());
     let rt = rot(theta);
     let p = rt * p1_matrix(r, m_o, i_o) * rt.transpose();
@@ -41,7 +41,7 @@ fn h_from_reaction(scene: &Scene, i: usize, theta: f64, xdd: Vector2<f64>, u: Ve
 /// load CG's acceleration `a_o` and `alpha`, with `Xdd_j = a_o + alpha k x r_j - w^2 r_j`.
 fn accelerations(scene: &Scene, theta: f64, omega: f64, forces: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
     let rt = rot(theta);
-    let r: Vec<Vector2<f64>> = scene.robots.iter().map(|s| rt * Vector2::new(s.attach.0, s.attach.1)).collect();
+    let r: Vec<Vector2<f64>> = scene.robots.iter().map(|s| rt * Vector2::new(s.grip().0, s.grip().1)).collect();
     let m: Vec<f64> = scene.robots.iter().map(|s| s.mass).collect();
     let total = scene.load.mass + m.iter().sum::<f64>();
     let s: Vector2<f64> = r.iter().zip(&m).map(|(r, m)| r * *m).sum();
@@ -275,7 +275,7 @@ fn a_lone_robot_at_the_cg_reaches_its_layer_exactly_when_52_says() {
     // estimate |s1(0)| / (g0 b) times (1 - eps / |s1(0)|). Measured to within one step.
     let mut scene = common::scene("paper_point_mass.ron");
     scene.robots.truncate(1);
-    scene.robots[0].attach = (0.0, 0.0);
+    scene.robots[0].attach = Some((0.0, 0.0));
     scene.load.pose.theta_deg = 10.0;
     let b = 0.05;
     let options = AnalysisOptions { margin: [b, b], ..AnalysisOptions::default() };

@@ -201,7 +201,7 @@ fn on_pheeno_50_no_two_robot_bodies_overlap_by_more_than_a_millimetre() {
 #[test]
 fn robots_whose_bodies_overlap_at_the_start_are_a_one_line_error() {
     let mut scene = common::scene("paper_pheeno.ron");
-    scene.robots[1].attach = (scene.robots[0].attach.0 + 0.05, scene.robots[0].attach.1);
+    scene.robots[1].attach = Some((scene.robots[0].grip().0 + 0.05, scene.robots[0].grip().1));
     scene.robots[1].heading_deg = scene.robots[0].heading_deg;
     let e = Scene::from_ron_str(&scene.to_ron(), "t.ron").unwrap_err().to_string();
     assert_eq!(e, "t.ron: invalid scene (1 error): robots[1]: its body overlaps robots[0]'s by 0.0770 m at the start");
@@ -209,7 +209,7 @@ fn robots_whose_bodies_overlap_at_the_start_are_a_one_line_error() {
     let mut pm = common::scene("post_hit.ron");
     pm.robots[0].radius = Some(0.1);
     pm.robots[4].radius = Some(0.1);
-    pm.robots[4].attach = (0.8, -0.3);
+    pm.robots[4].attach = Some((0.8, -0.3));
     let e = Scene::from_ron_str(&pm.to_ron(), "t.ron").unwrap_err().to_string();
     assert_eq!(e, "t.ron: invalid scene (1 error): robots[4]: its body overlaps robots[0]'s by 0.1000 m at the start");
 }
@@ -220,7 +220,7 @@ fn a_point_mass_robots_disc_moves_with_the_load_and_meets_the_walls() {
     // 0.2 m disc: its rim reaches x = 1.2, past the load's own front (1.1), so carried along x
     // toward the wall at x = 3 it is the robot's disc, not the load, that meets the wall.
     let mut scene = common::scene("post_hit.ron");
-    scene.robots[1].attach = (1.0, 0.39);
+    scene.robots[1].attach = Some((1.0, 0.39));
     scene.robots[1].radius = Some(0.2);
     scene.arena =
         Some(ArenaSpec { walls: Some(WallsSpec::Box(6.0, 4.0)), obstacles: vec![], friction: 0.5, restitution: 0.0 });
@@ -282,12 +282,12 @@ fn a_robot_on_an_obstacle_or_beyond_the_walls_and_a_concave_obstacle_are_errors(
     scene.load.shape = ShapeSpec::Box(0.2, 0.2);
     scene.load.inertia = None;
     scene.robots.truncate(1);
-    scene.robots[0].attach = (0.05, 0.0);
+    scene.robots[0].attach = Some((0.05, 0.0));
     let errors = |s: &Scene| Scene::from_ron_str(&s.to_ron(), "t.ron").unwrap_err().to_string();
     // Its 0.1 m disc at (0.05, 0) is clear; moved to (0.08, 0) with the post at (0.25, 0) of
     // radius 0.1 it overlaps it by 0.03 m; at the walls' x = 0.95 with a 1.9 m box ... .
     let mut on_post = scene.clone();
-    on_post.robots[0].attach = (0.08, 0.0);
+    on_post.robots[0].attach = Some((0.08, 0.0));
     on_post.arena.as_mut().unwrap().obstacles = vec![ObstacleSpec::Circle { center: (0.25, 0.0), radius: 0.1 }];
     assert_eq!(
         errors(&on_post),
@@ -297,7 +297,7 @@ fn a_robot_on_an_obstacle_or_beyond_the_walls_and_a_concave_obstacle_are_errors(
     beyond.arena.as_mut().unwrap().walls = Some(WallsSpec::Box(0.2, 0.2));
     beyond.arena.as_mut().unwrap().obstacles.clear();
     beyond.load.shape = ShapeSpec::Box(0.1, 0.1);
-    beyond.robots[0].attach = (0.05, 0.0);
+    beyond.robots[0].attach = Some((0.05, 0.0));
     assert_eq!(
         errors(&beyond),
         "t.ron: invalid scene (1 error): robots[0]: its body starts beyond the walls, by 0.0500 m"

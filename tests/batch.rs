@@ -8,7 +8,7 @@ mod common;
 use cotransport::run::app::Simulation;
 use cotransport::run::batch::{Batch, Outcome};
 use cotransport::scene::Scene;
-use cotransport::sim::telemetry::{OutputDir, robots_header};
+use cotransport::sim::telemetry::OutputDir;
 use std::path::{Path, PathBuf};
 
 const FILES: [&str; 5] = ["load.csv", "robots.csv", "events.csv", "contacts.csv", "summary.json"];
@@ -20,7 +20,7 @@ fn comparable(dir: &Path, name: &str) -> Vec<u8> {
 }
 
 fn output(scene: &Scene, dir: &Path) -> OutputDir {
-    OutputDir::create(dir, &robots_header(scene.robot_kind(), scene.controller.law().state_columns())).unwrap()
+    OutputDir::create(dir, &scene.robots_header()).unwrap()
 }
 
 /// Three variants of a scene that move differently (another seed, target speed and start), so

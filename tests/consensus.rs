@@ -127,7 +127,7 @@ fn message_counts_follow_the_rate_the_graph_and_the_loss() {
     let scene = common::scene("consensus_lossy_20.ron");
     let theta = scene.load.pose.theta_deg.to_radians();
     let positions: Vec<DVec2> =
-        scene.robots.iter().map(|r| DVec2::from_angle(theta).rotate(DVec2::new(r.attach.0, r.attach.1))).collect();
+        scene.robots.iter().map(|r| DVec2::from_angle(theta).rotate(DVec2::new(r.grip().0, r.grip().1))).collect();
     let links: usize =
         cotransport::sim::radio::neighbours(scene.radio.as_ref().unwrap(), &positions).iter().map(Vec::len).sum();
     let (s, _) = run(&scene, 40_000);

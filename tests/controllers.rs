@@ -115,7 +115,7 @@ fn the_open_loop_push_turns_an_asymmetric_team() {
     let phi = scene.direction_rad();
     let f = bevy::math::DVec2::from_angle(phi) * 0.1;
     let tau: f64 =
-        scene.robots.iter().map(|r| (bevy::math::DVec2::new(r.attach.0, r.attach.1) - m.cg).perp_dot(f)).sum();
+        scene.robots.iter().map(|r| (bevy::math::DVec2::new(r.grip().0, r.grip().1) - m.cg).perp_dot(f)).sum();
     let mut sim = Simulation::new(&scene);
     sim.run(500).unwrap();
     let theta = sim.load_state().theta;
@@ -280,12 +280,14 @@ fn every_registered_laws_systems_pass_the_librarys_decentralization_check() {
     let point = common::scene("compare_drag.ron");
     let pheeno = common::scene("paper_pheeno.ron");
     let with_roles = common::scene("intent_followers.ron");
+    let pushers = common::scene("push_box.ron");
     let clock = |w: &mut World| cotransport::sim::control::access::the_clock(w).unwrap();
     // The clock (the sample period, the step) is the one input a law may share: the rule of
     // `tests/decentralization.rs` too; without it among the shared the PI law fails (below).
     for key in KEYS {
         let spec = ControllerSpec::for_key(key, &point).unwrap();
         let base = match (spec.law().kind(), spec.reads_roles()) {
+            (RobotKind::DiffDrive, _) if spec.law().reads_vision() => &pushers,
             (RobotKind::DiffDrive, _) => &pheeno,
             (_, true) => &with_roles,
             _ => &point,

@@ -257,9 +257,11 @@ fn every_registered_laws_systems_touch_only_their_robots_own_components() {
     let point_mass = common::scene("paper_point_mass.ron");
     let pheeno = common::scene("paper_pheeno.ron");
     let with_roles = common::scene("intent_followers.ron");
+    let pushers = common::scene("push_box.ron");
     for key in KEYS {
         let spec = ControllerSpec::for_key(key, &point_mass).unwrap();
         let mut scene = match (spec.law().kind(), spec.reads_roles()) {
+            (RobotKind::DiffDrive, _) if spec.law().reads_vision() => pushers.clone(),
             (RobotKind::DiffDrive, _) => pheeno.clone(),
             (_, true) => with_roles.clone(),
             _ => point_mass.clone(),

@@ -78,7 +78,7 @@ fn trials_average_headings_on_the_circle() {
     scene.target.direction_deg = 180.0;
     for r in &mut scene.robots {
         r.heading_deg = Some(180.0);
-        r.attach.0 = -r.attach.0;
+        r.attach = Some((-r.grip().0, r.grip().1));
     }
     let trials = run_trials(&scene, 5_000, 4, 3, 2, None).unwrap();
     let end = trials.t.len() - 1;

@@ -142,7 +142,7 @@ fn with_extras(mut scene: Scene, x: Extras) -> Scene {
     let log = |u: f64, lo: f64, hi: f64| (lo.ln() + u * (hi.ln() - lo.ln())).exp().clamp(lo, hi);
     for (at, kind, who, a, b, c) in x.events {
         let robot = ((who * n as f64) as usize).min(n - 1);
-        let point = scene.robots[robot].attach;
+        let point = scene.robots[robot].grip();
         let event = match kind {
             0 => EventSpec::FailRobot { robot },
             1 => EventSpec::StuckRobot { robot },
@@ -190,7 +190,7 @@ fn with_extras(mut scene: Scene, x: Extras) -> Scene {
             .robots
             .iter()
             .map(|r| {
-                let grip = (t.cos() * r.attach.0 - t.sin() * r.attach.1, t.sin() * r.attach.0 + t.cos() * r.attach.1);
+                let grip = (t.cos() * r.grip().0 - t.sin() * r.grip().1, t.sin() * r.grip().0 + t.cos() * r.grip().1);
                 match r.drive {
                     Some(d) => {
                         let h = r.heading_deg.unwrap_or(scene.load.pose.theta_deg).to_radians();
@@ -253,7 +253,8 @@ fn base_scene() -> impl Strategy<Value = Scene> {
                     let r = inscribed * u.sqrt();
                     RobotSpec {
                         kind,
-                        attach: (r * a.cos(), r * a.sin()),
+                        attach: Some((r * a.cos(), r * a.sin())),
+                        start: None,
                         mass: m,
                         max_force: (!diff_drive).then_some(max_force),
                         heading_deg: diff_drive.then_some(heading),
@@ -272,8 +273,8 @@ fn base_scene() -> impl Strategy<Value = Scene> {
                 let centre = |r: &RobotSpec| {
                     let t = theta.to_radians();
                     let (gx, gy) = (
-                        x + t.cos() * r.attach.0 - t.sin() * r.attach.1,
-                        y + t.sin() * r.attach.0 + t.cos() * r.attach.1,
+                        x + t.cos() * r.grip().0 - t.sin() * r.grip().1,
+                        y + t.sin() * r.grip().0 + t.cos() * r.grip().1,
                     );
                     let d = r.drive.unwrap_or_default();
                     let h = r.heading_deg.unwrap_or(theta).to_radians();
@@ -315,7 +316,14 @@ fn base_scene() -> impl Strategy<Value = Scene> {
                     world_radius,
                 },
                 target: TargetSpec { speed, direction_deg: direction },
-                load: LoadSpec { shape, mass, inertia, pose: PoseSpec { x, y, theta_deg: theta }, drag: None },
+                load: LoadSpec {
+                    shape,
+                    mass,
+                    inertia,
+                    pose: PoseSpec { x, y, theta_deg: theta },
+                    drag: None,
+                    ground_friction: None,
+                },
                 robots,
                 controller,
                 sensors: if diff_drive {
@@ -330,6 +338,8 @@ fn base_scene() -> impl Strategy<Value = Scene> {
                 radio: None,
                 consensus: None,
                 arena: None,
+                goal: None,
+                vision: None,
                 custom_laws: Default::default(),
             }
         })

@@ -171,7 +171,7 @@ fn parse_errors_name_line_column_and_cause() {
     assert!(e.starts_with(&format!("s.ron:{}:", line_of(&t, "colour"))), "{e}");
     assert!(
         e.contains(
-            "Unexpected field named `colour` in `LoadSpec`, expected one of `shape`, `mass`, `inertia`, `pose`, or `drag`"
+            "Unexpected field named `colour` in `LoadSpec`, expected one of `shape`, `mass`, `inertia`, `pose`, `drag`, or `ground_friction`"
         ),
         "{e}"
     );

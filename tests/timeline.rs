@@ -114,7 +114,7 @@ fn add_mass_matches_the_composite_body_and_keeps_every_point_moving() {
     let parts: Vec<(f64, DVec2)> = scene
         .robots
         .iter()
-        .map(|r| (r.mass, DVec2::new(r.attach.0, r.attach.1)))
+        .map(|r| (r.mass, DVec2::new(r.grip().0, r.grip().1)))
         .chain([(1.0, DVec2::ZERO), (0.4, DVec2::new(0.3, -0.2))])
         .collect();
     let total: f64 = parts.iter().map(|p| p.0).sum();

@@ -181,7 +181,7 @@ impl BareLoop {
         if let Err(e) = Self::supports(scene) {
             panic!("{e}");
         }
-        let r: Vec<DVec2> = scene.robots.iter().map(|s| DVec2::new(s.attach.0, s.attach.1)).collect();
+        let r: Vec<DVec2> = scene.robots.iter().map(|s| DVec2::from(s.grip())).collect();
         let team = TeamMass::of(scene);
         let compound = matches!(method, AttachmentMethod::Compound | AttachmentMethod::CompoundColliders);
         // The load body's origin: the composite CG for a compound body, the load's CG otherwise.
@@ -524,7 +524,7 @@ impl BareBatch {
         }
         let team = TeamMass::of(scene);
         let c = team.cg;
-        let arms: Vec<DVec2> = scene.robots.iter().map(|s| DVec2::new(s.attach.0, s.attach.1) - c).collect();
+        let arms: Vec<DVec2> = scene.robots.iter().map(|s| DVec2::from(s.grip()) - c).collect();
         let theta0 = scene.load.pose.theta_deg.to_radians();
         let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
         let rotation0 = DVec2::from_angle(theta0);

@@ -10,8 +10,10 @@
 //! I_c wd   = sum (R(theta) (r_i - c)) x u_i
 //! ```
 //!
-//! The scene's events (failures, stuck actuators, new commands, pushes, added masses) and the
-//! load's viscous drag are applied as the simulation documents them (`crate::sim::events`), each
+//! The scene's events (failures, stuck actuators, new commands, pushes, added masses), the
+//! load's viscous drag and its Coulomb friction on the floor (`ground_friction`: the force or
+//! torque that stops it within the period, and takes it back to where it stuck, when within `mu m_o g` (times the footprint's mean
+//! distance from the CG, in closed form here), else the limit against the motion) are applied as the simulation documents them (`crate::sim::events`), each
 //! implemented again here. Each robot's command is computed from its velocity
 //! `pd_c + w x R (r_i - c)` once per control period `dt` and held over it (the robots' controllers are sampled at the
 //! simulation's step); the rigid body's continuous motion over the period is integrated
@@ -189,6 +191,42 @@ fn plate_moment_per_kg(shape: &ShapeSpec) -> (f64, Vector2<f64>) {
     (moment, centroid)
 }
 
+/// The mean distance of a uniform footprint from the load's CG (its frame's origin),
+/// `(1/A) int |r| dA`, m: `2 R / 3` for a disc; else a fan of triangles from the origin, each
+/// `(a x b) / 3 int_0^1 |a + t (b - a)| dt`, the line integral in closed form
+/// (`int sqrt(u^2 + h^2) du = (u sqrt(u^2 + h^2) + h^2 asinh(u / h)) / 2`).
+fn footprint_mean_distance(shape: &ShapeSpec) -> f64 {
+    let vertices: Vec<Vector2<f64>> = match shape {
+        ShapeSpec::Circle(r) => return 2.0 * r / 3.0,
+        ShapeSpec::Box(w, h) => {
+            let (a, b) = (w / 2.0, h / 2.0);
+            vec![Vector2::new(-a, -b), Vector2::new(a, -b), Vector2::new(a, b), Vector2::new(-a, b)]
+        }
+        ShapeSpec::Polygon(v) => v.iter().map(|&(x, y)| Vector2::new(x, y)).collect(),
+    };
+    let primitive = |u: f64, h: f64| {
+        let root = (u * u + h * h).sqrt();
+        (u * root + if h > 0.0 { h * h * (u / h).asinh() } else { 0.0 }) / 2.0
+    };
+    let (mut moment, mut area) = (0.0, 0.0);
+    for k in 0..vertices.len() {
+        let (a, b) = (vertices[k], vertices[(k + 1) % vertices.len()]);
+        let d = b - a;
+        let ab = cross(&a, &b);
+        area += ab / 2.0;
+        let len = d.norm();
+        if len == 0.0 {
+            continue;
+        }
+        // Along the edge, arc length s from a: |a + s d/len| = sqrt((s - s0)^2 + h^2).
+        let s0 = -a.dot(&d) / len;
+        let h = (ab / len).abs();
+        let line = (primitive(len - s0, h) - primitive(-s0, h)) / len;
+        moment += ab / 3.0 * line;
+    }
+    moment / area
+}
+
 /// Rigid-body state about the composite centre of mass.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RigidState {
@@ -236,6 +274,10 @@ pub struct Reference {
     substeps: u32,
     /// Viscous drag `(linear N s/m, angular N m s)`, if any.
     drag: Option<(f64, f64)>,
+    /// Coulomb friction on the floor `(largest force N, largest torque N m)`, if any.
+    floor: Option<(f64, f64)>,
+    /// Where the load's CG stuck on the floor and the angle it stuck at (`None`: sliding, turning).
+    stuck: (Option<Vector2<f64>>, Option<f64>),
     /// The scene's events, `(first step, index, event)`, in the order they take effect.
     events: Vec<(u64, usize, TimedEvent)>,
     next_event: usize,
@@ -305,7 +347,12 @@ impl Reference {
     /// The reference of a scene, or why it cannot model it (differential-drive teams, custom
     /// laws).
     pub fn try_new(scene: &Scene, substeps: u32) -> Result<Reference, String> {
-        let r: Vec<Vector2<f64>> = scene.robots.iter().map(|s| Vector2::new(s.attach.0, s.attach.1)).collect();
+        if let Some(i) = scene.robots.iter().position(|r| r.start.is_some()) {
+            return Err(format!(
+                "the exact reference has no free robots (robots[{i}] starts free and pushes with its body: contacts)"
+            ));
+        }
+        let r: Vec<Vector2<f64>> = scene.robots.iter().map(|s| Vector2::new(s.grip().0, s.grip().1)).collect();
         let compliant: Vec<Option<(f64, f64)>> = scene
             .robots
             .iter()
@@ -429,6 +476,11 @@ impl Reference {
             dt: scene.sim.dt,
             substeps,
             drag: scene.load.drag.map(|d| (d.linear, d.angular)),
+            stuck: (None, None),
+            floor: scene.load.ground_friction.map(|f| {
+                let weight = f.mu * scene.load.mass * 9.81;
+                (weight, weight * footprint_mean_distance(&scene.load.shape))
+            }),
             events: {
                 let mut e: Vec<(u64, usize, TimedEvent)> = scene
                     .events
@@ -623,6 +675,39 @@ impl Reference {
             let v_cg = self.state.v + self.state.omega * Vector2::new(-r.y, r.x);
             applied.push((self.load_cg, -linear * v_cg));
             torque_extra = -angular * self.state.omega;
+        }
+        if let Some((f_max, t_max)) = self.floor {
+            // Coulomb friction at the load's CG with its stick state, from the forces of the
+            // period so far: the force (torque) that stops the load within the period and takes
+            // it back to where it stuck, if within the limit (it sticks there), else the limit
+            // against the motion (it slides, and sticks again where it next can).
+            let rot = Rotation2::new(self.state.theta);
+            let r = rot * self.load_cg;
+            let (p_cg, v_cg) = (self.state.p + r, self.state.v + self.state.omega * Vector2::new(-r.y, r.x));
+            let total: Vector2<f64> = applied.iter().map(|(_, f)| f).sum();
+            let torque: f64 = applied.iter().map(|(a, f)| cross(&(rot * a), f)).sum::<f64>() + torque_extra;
+            let coast = v_cg + total * (self.dt / self.mass);
+            let held = self.stuck.0.map_or(Vector2::zeros(), |p| (p_cg - p) / self.dt);
+            let halt = -(coast + held) * (self.mass / self.dt);
+            let friction = if halt.norm() <= f_max {
+                self.stuck.0.get_or_insert(p_cg);
+                halt
+            } else {
+                self.stuck.0 = None;
+                let along = if v_cg.norm() > 0.0 { v_cg } else { coast };
+                -along / along.norm() * f_max
+            };
+            applied.push((self.load_cg, friction));
+            let spin = self.state.omega + torque * self.dt / self.inertia;
+            let held = self.stuck.1.map_or(0.0, |a| (self.state.theta - a) / self.dt);
+            let halt = -(spin + held) * self.inertia / self.dt;
+            torque_extra += if halt.abs() <= t_max {
+                self.stuck.1.get_or_insert(self.state.theta);
+                halt
+            } else {
+                self.stuck.1 = None;
+                -(if self.state.omega != 0.0 { self.state.omega } else { spin }).signum() * t_max
+            };
         }
         self.integrate(&applied, torque_extra, &forces);
         // Each grasp's force on the load over the period, from Newton's law of its robot (eq. 1):

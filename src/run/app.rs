@@ -23,6 +23,7 @@ pub fn build_app_with(scene: &Scene, output: Option<OutputDir>, plugins: Cotrans
     let mut app = App::new();
     let mut recorder = Recorder::new(scene.record_every_steps(), scene.sim.dt, output);
     recorder.state_columns = scene.controller.law().state_columns().len();
+    recorder.vision = scene.vision.is_some();
     recorder.bearings = scene.bearing.is_some();
     app.add_plugins(MinimalPlugins).add_plugins(plugins);
     // The experiment: its scene and recorder, and (required by the plugins) the rest of its
@@ -206,10 +207,7 @@ impl Simulation {
 
     /// A simulation that streams its rows under `dir` (created if needed).
     pub fn with_output(scene: &Scene, dir: &Path) -> Result<Simulation, OutputError> {
-        let output = OutputDir::create(
-            dir,
-            &crate::sim::telemetry::robots_header(scene.robot_kind(), scene.controller.law().state_columns()),
-        )?;
+        let output = OutputDir::create(dir, &scene.robots_header())?;
         Ok(Simulation::from_app(build_app(scene, Some(output)), scene))
     }
 

@@ -82,7 +82,7 @@ pub fn world_key(scene: &Scene) -> String {
         c => c.key(),
     };
     format!(
-        "{:?}|{:?}|{}|{}|{:?}|{}|{}|{}|{}|{}|{}",
+        "{:?}|{:?}|{}|{}|{:?}|{}|{}|{}|{}|{}|{}|{}|{}|{}",
         p.dt.to_bits(),
         p.world_radius.to_bits(),
         p.solver_iterations,
@@ -93,7 +93,10 @@ pub fn world_key(scene: &Scene) -> String {
         p.supervisor,
         p.bearings,
         p.grasps_break,
-        p.springs
+        p.springs,
+        p.ground_friction,
+        p.vision,
+        p.goal
     )
 }
 
@@ -444,6 +447,7 @@ impl Batch {
 pub fn add_experiment(world: &mut World, scene: &Scene, output: Option<OutputDir>) -> Entity {
     let mut recorder = Recorder::new(scene.record_every_steps(), scene.sim.dt, output);
     recorder.state_columns = scene.controller.law().state_columns().len();
+    recorder.vision = scene.vision.is_some();
     recorder.bearings = scene.bearing.is_some();
     let experiment = world.spawn((Experiment, ActiveScene(scene.clone()), recorder)).id();
     world.flush();

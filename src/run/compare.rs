@@ -269,8 +269,7 @@ fn run_batched(runs: &[(Scene, PathBuf)], steps: u64) -> Option<Vec<Result<Summa
         let mut batch = crate::run::batch::Batch::new(&runs[0].0);
         let mut slots = Vec::with_capacity(runs.len());
         for (scene, dir) in runs {
-            let header =
-                crate::sim::telemetry::robots_header(scene.robot_kind(), scene.controller.law().state_columns());
+            let header = scene.robots_header();
             slots.push(match crate::sim::telemetry::OutputDir::create(dir, &header) {
                 Ok(output) => Ok(batch.add(scene, Some(output))),
                 Err(e) => Err(e.to_string()),

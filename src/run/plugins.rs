@@ -2,7 +2,9 @@
 //! the scene it needs (never the scene itself), in the order of their domains.
 
 use crate::scene;
-use crate::sim::{arena, control, events, grasp, physics, radio, robot, schedule, sensors, supervisor, telemetry};
+use crate::sim::{
+    arena, control, events, goal, grasp, physics, radio, robot, schedule, sensors, supervisor, telemetry,
+};
 use bevy::app::{PluginGroup, PluginGroupBuilder};
 
 /// The simulation's plugins, in the order of their domains.
@@ -29,6 +31,12 @@ pub struct CotransportPlugins {
     pub grasps_break: bool,
     /// Some robot's grasp is compliant (the springs' system).
     pub springs: bool,
+    /// The load rubs on the floor (the friction's system).
+    pub ground_friction: bool,
+    /// The robots have cameras (the vision's system).
+    pub vision: bool,
+    /// The experiment has a goal (its progress is kept).
+    pub goal: bool,
 }
 
 impl CotransportPlugins {
@@ -55,6 +63,9 @@ impl CotransportPlugins {
             bearings: scene.bearing.is_some(),
             grasps_break: scene.robots.iter().any(|r| r.breaks_at_n.is_some()),
             springs: scene.robots.iter().any(|r| r.grasp != crate::sim::robot::GraspSpec::Rigid),
+            ground_friction: scene.load.ground_friction.is_some(),
+            vision: scene.vision.is_some(),
+            goal: scene.goal.is_some(),
         }
     }
 }
@@ -69,15 +80,17 @@ impl PluginGroup for CotransportPlugins {
                 world_radius: self.world_radius,
                 solver_iterations: self.solver_iterations,
                 pgs_iterations: self.pgs_iterations,
+                ground_friction: self.ground_friction,
             })
             .add(arena::ArenaPlugin)
             .add(events::EventsPlugin { enabled: self.events })
             .add(supervisor::SupervisorPlugin { enabled: self.supervisor })
             .add(robot::RobotPlugin { kind: self.kind })
-            .add(sensors::SensorPlugin { kind: self.kind })
+            .add(sensors::SensorPlugin { kind: self.kind, vision: self.vision })
             .add(radio::RadioPlugin { enabled: self.bearings })
             .add(control::ControlPlugin { controller: self.controller })
             .add(grasp::GraspPlugin { events: self.events, springs: self.springs, breaks: self.grasps_break })
+            .add(goal::GoalPlugin { enabled: self.goal })
             .add(telemetry::TelemetryPlugin { events: self.events || self.grasps_break, supervisor: self.supervisor })
     }
 }

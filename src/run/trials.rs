@@ -131,6 +131,68 @@ pub struct Trials {
     pub y: Spread,
 }
 
+/// The Wilson score interval of a proportion, `k` successes in `n` trials, at the normal
+/// quantile `z` (1.96 for 95 %): `(p + z^2/2n -+ z sqrt(p (1 - p) / n + z^2 / 4n^2)) / (1 + z^2/n)`;
+/// `(0, 1)` for no trials.
+///
+/// ```
+/// use cotransport::run::trials::wilson_interval;
+/// let (lo, hi) = wilson_interval(43, 45, 1.96);
+/// assert!((lo - 0.8517).abs() < 1e-4 && (hi - 0.9877).abs() < 1e-4, "{lo} {hi}");
+/// ```
+pub fn wilson_interval(k: usize, n: usize, z: f64) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (n, p) = (n as f64, k as f64 / n as f64);
+    let centre = p + z * z / (2.0 * n);
+    let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    let scale = 1.0 + z * z / n;
+    (((centre - half) / scale).max(0.0), ((centre + half) / scale).min(1.0))
+}
+
+/// The success rate of a scene's trials toward its goal (`crate::sim::goal`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SuccessRate {
+    /// Trials whose load reached the goal.
+    pub successes: usize,
+    /// Complete trials.
+    pub trials: usize,
+    /// `successes / trials` (0 for none).
+    pub rate: f64,
+    /// The 95 % Wilson score interval of the rate.
+    pub wilson_95: [f64; 2],
+    /// The mean and standard deviation of the time to the goal over the successes, s.
+    pub time_to_goal_s: [f64; 2],
+}
+
+impl Trials {
+    /// The complete trials' times to the goal (`None` for a trial that never reached it), if the
+    /// scene has a goal.
+    pub fn goal_times(&self) -> Option<Vec<Option<f64>>> {
+        let complete = self.summaries.iter().filter(|s| s.status == "complete");
+        complete.map(|s| s.goal.as_ref().map(|g| g.goal_reached_at_s)).collect()
+    }
+
+    /// The success rate with its 95 % Wilson interval (scenes with a goal).
+    pub fn success(&self) -> Option<SuccessRate> {
+        let times = self.goal_times()?;
+        let reached: Vec<f64> = times.iter().flatten().copied().collect();
+        let (k, n) = (reached.len(), times.len());
+        let (lo, hi) = wilson_interval(k, n, 1.96);
+        let mean = if k > 0 { reached.iter().sum::<f64>() / k as f64 } else { 0.0 };
+        let sd =
+            if k > 1 { (reached.iter().map(|t| (t - mean).powi(2)).sum::<f64>() / (k - 1) as f64).sqrt() } else { 0.0 };
+        Some(SuccessRate {
+            successes: k,
+            trials: n,
+            rate: if n > 0 { k as f64 / n as f64 } else { 0.0 },
+            wilson_95: [lo, hi],
+            time_to_goal_s: [mean, sd],
+        })
+    }
+}
+
 /// A trial's summary and sampled series, or why it has none.
 type TrialResult = Result<(Summary, Series), RunError>;
 
@@ -168,8 +230,7 @@ fn run_chunk(
         let output = match out {
             Some(d) => {
                 let dir: PathBuf = d.join(format!("trial_{k:03}"));
-                let header =
-                    crate::sim::telemetry::robots_header(trial.robot_kind(), trial.controller.law().state_columns());
+                let header = trial.robots_header();
                 match crate::sim::telemetry::OutputDir::create(&dir, &header) {
                     Ok(o) => Some(o),
                     Err(e) => {
@@ -333,6 +394,9 @@ pub struct TrialsSummary<'a> {
     pub final_x_m: [f64; 2],
     /// m
     pub final_y_m: [f64; 2],
+    /// Scenes with a goal: how many trials reached it, with the rate's 95 % Wilson interval.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub success: Option<SuccessRate>,
 }
 
 impl Trials {
@@ -361,7 +425,11 @@ impl Trials {
                 std::fs::remove_dir_all(&old).map_err(fail(&old, "remove an earlier trial"))?;
             }
         }
-        let mut csv = String::from("t,speed_mean,speed_std,heading_mean,heading_std,x_mean,x_std,y_mean,y_std\n");
+        // With a goal: the share of the trials whose load has reached it by `t`, with its 95 %
+        // Wilson interval (its last row is the run's success rate).
+        let times = self.goal_times();
+        let mut csv = String::from("t,speed_mean,speed_std,heading_mean,heading_std,x_mean,x_std,y_mean,y_std");
+        csv.push_str(if times.is_some() { ",success_rate,success_low,success_high\n" } else { "\n" });
         for i in 0..self.t.len().min(self.speed.mean.len()) {
             let cells: Vec<String> = [
                 self.speed.mean[i],
@@ -376,7 +444,15 @@ impl Trials {
             .iter()
             .map(|&v| crate::sim::telemetry::fixed(v, 9))
             .collect();
-            csv.push_str(&format!("{:.4},{}\n", self.t[i], cells.join(",")));
+            csv.push_str(&format!("{:.4},{}", self.t[i], cells.join(",")));
+            if let Some(times) = &times {
+                // Reached by t: at a step of at most t (to the recorded time's rounding).
+                let k = times.iter().flatten().filter(|&&r| r <= self.t[i] + 1e-9).count();
+                let (lo, hi) = wilson_interval(k, times.len(), 1.96);
+                let rate = if times.is_empty() { 0.0 } else { k as f64 / times.len() as f64 };
+                csv.push_str(&format!(",{:.6},{lo:.6},{hi:.6}", rate));
+            }
+            csv.push('\n');
         }
         let summary = TrialsSummary {
             scene,
@@ -392,6 +468,7 @@ impl Trials {
             final_heading_deg: Self::last(&self.heading_deg),
             final_x_m: Self::last(&self.x),
             final_y_m: Self::last(&self.y),
+            success: self.success(),
         };
         let json = serde_json::to_string_pretty(&summary).expect("serializes") + "\n";
         for (name, text) in [("trials.csv", csv), ("summary.json", json)] {

@@ -11,10 +11,11 @@ pub fn grid_team(n: usize) -> Scene {
     let robots = (0..n)
         .map(|k| RobotSpec {
             kind: RobotKind::PointMass,
-            attach: (
+            attach: Some((
                 -size / 2.0 + 0.1 + 0.2 * (k % side) as f64,
                 -size / 2.0 + 0.1 + 0.2 * (k / side) as f64 + 0.013 * (k % 7) as f64 - 0.04,
-            ),
+            )),
+            start: None,
             mass: 0.1,
             max_force: Some(0.1),
             heading_deg: None,
@@ -37,6 +38,7 @@ pub fn grid_team(n: usize) -> Scene {
             inertia: None,
             pose: PoseSpec::default(),
             drag: None,
+            ground_friction: None,
         },
         robots,
         controller: ControllerSpec::SlidingMode(crate::sim::control::SlidingModeGains {
@@ -54,6 +56,8 @@ pub fn grid_team(n: usize) -> Scene {
         custom_laws: Default::default(),
         consensus: None,
         arena: None,
+        goal: None,
+        vision: None,
     }
 }
 

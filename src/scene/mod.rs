@@ -78,6 +78,14 @@ pub struct Scene {
     /// Walls and obstacles the load can hit (see [`crate::sim::arena`]). Omitted: open space.
     #[serde(default)]
     pub arena: Option<crate::sim::arena::ArenaSpec>,
+    /// Where the load is to be taken (see [`crate::sim::goal`]): the summary reports when it got
+    /// there. Omitted: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal: Option<crate::sim::goal::GoalSpec>,
+    /// The robots' cameras: what each sees of the load and the goal (see
+    /// [`crate::sim::sensors::vision`]). Omitted: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vision: Option<crate::sim::sensors::vision::VisionSpec>,
     /// The custom laws it was read with ([`Scene::parse`]; not part of the file): its
     /// `Custom(name: ..)` controller and the laws it is given later are bound to these.
     #[serde(skip)]
@@ -298,9 +306,12 @@ impl Scene {
     }
 
     /// Whether a run of the scene draws random numbers (so that runs with other seeds
-    /// differ): noisy sensors with a random error.
+    /// differ): noisy sensors with a random error, noisy cameras, a law that draws random
+    /// numbers (a random walk).
     pub fn is_random(&self) -> bool {
         self.sensors.is_some_and(|s| s.is_random())
+            || self.vision.is_some_and(|v| v.is_random())
+            || self.controller.law().draws_random()
     }
 
     /// Gives the team another law (`compare`, a sweep over `controller`, the window's
@@ -317,6 +328,13 @@ impl Scene {
             }
         }
         self.controller = spec;
+    }
+
+    /// The header of its `robots.csv`: its kind's columns, its cameras' (with `vision`), its
+    /// law's state columns.
+    pub fn robots_header(&self) -> String {
+        let law = self.controller.law();
+        crate::sim::telemetry::robots_header(self.robot_kind(), self.vision.is_some(), law.state_columns())
     }
 
     /// The target direction `phi`, rad.

@@ -63,8 +63,9 @@ pub fn spawn_scene(
 
     // A load that nothing can touch (no arena, no robot body) has no collider: its mass is
     // given to rapier with the carried one (see `LoadOwnMass`).
-    let touchable =
-        scene.arena.is_some() || scene.robots.iter().any(|r| r.kind == RobotKind::DiffDrive || r.radius.is_some());
+    let touchable = scene.arena.is_some()
+        || scene.robots.iter().any(|r| r.kind == RobotKind::DiffDrive || r.radius.is_some() || r.is_free());
+    let pushed = scene.robots.iter().any(|r| r.is_free());
     let context = contexts.for_experiment(commands, experiment, touchable);
     let own = MassProperties {
         local_center_of_mass: (-c).as_vec2(),
@@ -109,14 +110,25 @@ pub fn spawn_scene(
     if let Some(drag) = load.drag {
         commands.entity(load_entity).insert(drag);
     }
+    if let Some(f) = load.ground_friction {
+        let friction = crate::sim::physics::friction::GroundFriction::of(f.mu, load.mass, &load.shape);
+        commands.entity(load_entity).insert(friction);
+    }
     if scene.events.iter().any(|e| matches!(e.event, crate::sim::events::EventSpec::Grasp { .. })) {
         let outline = crate::sim::grasp::LoadOutline { load: scene.load.clone(), polygon: scene.load_polygon() };
         commands.entity(load_entity).insert(outline);
     }
-    // The load meets the world's walls and obstacles, never the robots that hold it.
+    // The load meets the world's walls and obstacles, never the robots that hold it (free
+    // robots' bodies push it). With free robots the floating origin is off, as with an arena:
+    // their sensors cast rays in rapier's world between steps, and an origin moved after the
+    // step would leave its colliders a step behind.
+    let groups = if pushed { crate::sim::arena::pushed_load_groups() } else { crate::sim::arena::load_groups() };
+    if pushed {
+        commands.entity(experiment).insert(crate::sim::physics::Anchored);
+    }
     commands.entity(load_entity).insert((
         crate::sim::arena::SceneName("load".into()),
-        crate::sim::arena::load_groups(),
+        groups,
         crate::sim::arena::material(scene.arena.as_ref()),
     ));
     if touchable {
@@ -124,6 +136,10 @@ pub fn spawn_scene(
     }
 
     let target = TransportTarget { speed: scene.target.speed, direction: scene.direction_rad() };
+    if let Some(goal) = scene.goal {
+        let progress = crate::sim::goal::GoalProgress::new(p0);
+        commands.entity(experiment).insert((crate::sim::goal::Goal(goal), progress));
+    }
     commands.entity(experiment).insert((
         BroadcastCommand(target),
         Timeline::new(&scene.events, scene.sim.dt),
@@ -186,21 +202,23 @@ fn spawn_point_mass_team(
     let theta0 = scene.load.pose.theta_deg.to_radians();
     let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
     for (index, (spec, arm)) in scene.robots.iter().zip(&mass.arms).enumerate() {
-        let a = DVec2::new(spec.attach.0, spec.attach.1);
-        let position = p0 + DVec2::from_angle(theta0).rotate(a);
+        let a = DVec2::from(spec.grip());
+        let mut position = p0 + DVec2::from_angle(theta0).rotate(a);
+        let mut heading = theta0;
+        if let Some(start) = spec.start {
+            (position, heading) = (DVec2::new(start.x, start.y), start.heading_deg.to_radians());
+        }
         let mut robot = commands.spawn((
             (InExperiment(experiment), Robot { index, kind: spec.kind }, PointMass { mass_kg: spec.mass }),
-            (
-                Attachment { in_load: a, in_body: *arm },
-                RobotKinematics { position, velocity: DVec2::ZERO, heading: theta0 },
-            ),
-            (VelocitySensor::default(), HeadingSensor(theta0)),
+            (Attachment { in_load: a, in_body: *arm }, RobotKinematics { position, velocity: DVec2::ZERO, heading }),
+            (VelocitySensor::default(), HeadingSensor(heading)),
             (target, ForceLimit(spec.max_force_n()), layers),
             (ForceCommand::default(), SlidingVariables::default(), Actuator::default()),
             crate::sim::arena::SceneName(format!("robots[{index}]")),
         ));
         crate::sim::radio::equip(&mut robot, &radio_setup(scene), index);
         law.equip(&mut robot, spec);
+        equip_camera_and_stream(&mut robot, scene, index, law);
         let jointed = scene.team().own_body(index);
         robot.insert(grasp_parts(scene, index, jointed, 0.0));
         if jointed {
@@ -215,14 +233,16 @@ fn spawn_point_mass_team(
                 (Velocity::zero(), ExternalForce::default()),
                 (BodyMass { mass: spec.mass, inertia: 0.0 }, EnergyProbe::default()),
                 Transform::from_translation((position - offset).as_vec2().extend(0.0))
-                    .with_rotation(Quat::from_rotation_z(theta0 as f32)),
+                    .with_rotation(Quat::from_rotation_z(heading as f32)),
                 AdditionalMassProperties::MassProperties(MassProperties {
                     local_center_of_mass: Vec2::ZERO,
                     mass: spec.mass as f32,
                     principal_inertia: 0.0,
                 }),
             ));
-            if let Some(joint) = crate::sim::grasp::grasp_joint(spec.grasp, *arm, None) {
+            let groups =
+                if spec.is_free() { crate::sim::arena::free_robot_groups() } else { crate::sim::arena::robot_groups() };
+            if let Some(joint) = crate::sim::grasp::grasp_joint(spec.grasp, *arm, None).filter(|_| !spec.is_free()) {
                 robot.insert(ImpulseJoint::new(load_entity, joint));
             }
             if let Some(spring) = crate::sim::grasp::grasp_spring(spec.grasp, *arm) {
@@ -232,7 +252,7 @@ fn spawn_point_mass_team(
                 robot.insert((
                     Collider::ball(radius as f32),
                     ColliderMassProperties::Density(0.0),
-                    crate::sim::arena::robot_groups(),
+                    groups,
                     crate::sim::arena::material(scene.arena.as_ref()),
                 ));
             }
@@ -287,6 +307,7 @@ fn spawn_diff_drive_team(
         // A compliant grasp: a spring at the pin (the load's body frame is its own here), and a
         // joint that locks the yaw of a fixed arm.
         let (joint, spring) = match spec.grasp {
+            _ if spec.is_free() => (None, None),
             crate::sim::robot::spec::GraspSpec::Rigid => (Some(layout.arm_joint(theta0)), None),
             compliant => {
                 let lock_yaw = (!d.arm_yaw).then_some(heading - theta0);
@@ -330,7 +351,7 @@ fn spawn_diff_drive_team(
             (
                 Collider::ball(d.body_radius as f32),
                 ColliderMassProperties::Density(0.0),
-                crate::sim::arena::robot_groups(),
+                if spec.is_free() { crate::sim::arena::free_robot_groups() } else { crate::sim::arena::robot_groups() },
                 crate::sim::arena::material(scene.arena.as_ref()),
                 crate::sim::arena::SceneName(format!("robots[{index}]")),
             ),
@@ -349,10 +370,25 @@ fn spawn_diff_drive_team(
         }
         crate::sim::radio::equip(&mut robot, &radio_setup(scene), index);
         law.equip(&mut robot, spec);
+        equip_camera_and_stream(&mut robot, scene, index, law);
     }
 }
 
-/// Robot `index`'s grasp (held at the start) and its grip-force sensor.
+/// Robot `index`'s camera (when the scene has `vision`) and its law's random stream (when the
+/// law draws random numbers).
+fn equip_camera_and_stream(robot: &mut EntityCommands, scene: &Scene, index: usize, law: &dyn ControlLaw) {
+    use crate::sim::sensors::vision::{Camera, GoalSeen, LoadSeen};
+    if let Some(spec) = scene.vision {
+        let goal = scene.goal.map(|g| g.point());
+        let camera = Camera::new(spec, goal, scene.sim.seed, index, scene.sim.dt);
+        robot.insert((camera, LoadSeen::default(), GoalSeen::default()));
+    }
+    if law.draws_random() {
+        robot.insert(crate::sim::control::law::LawStream::new(scene.sim.seed, index));
+    }
+}
+
+/// Robot `index`'s grasp (held at the start, unless it starts free) and its grip-force sensor.
 fn grasp_parts(
     scene: &Scene,
     index: usize,
@@ -361,7 +397,8 @@ fn grasp_parts(
 ) -> (crate::sim::grasp::Grasp, crate::sim::grasp::GripForce, crate::sim::grasp::GripForceSensor) {
     use crate::sim::grasp::{Grasp, GripForceSensor};
     let spec = &scene.robots[index];
-    let grasp = Grasp { spec: spec.grasp, breaks_at_n: spec.breaks_at_n, held: true, jointed, arm_m };
+    let held = !spec.is_free();
+    let grasp = Grasp { spec: spec.grasp, breaks_at_n: spec.breaks_at_n, held, jointed, arm_m };
     (grasp, Default::default(), GripForceSensor::new(spec.grip_sensor, scene.sim.seed, index))
 }
 

@@ -75,6 +75,49 @@ pub fn validate(scene: &Scene, steps: Option<u64>) -> Vec<FieldError> {
     crate::sim::radio::validate(&mut c, scene.team(), reader, &super::spawn::radio_setup(scene));
     crate::sim::arena::validate(&mut c, scene.arena.as_ref(), scene.team(), outline.as_ref());
     crate::sim::robot::spec::validate_overlaps(&mut c, scene.team());
+    crate::sim::goal::validate(&mut c, scene.goal.as_ref());
+    crate::sim::sensors::vision::validate(&mut c, scene.vision.as_ref(), s.dt);
+    if scene.controller.law().reads_vision() {
+        for (missing, absent) in [("vision", scene.vision.is_none()), ("goal", scene.goal.is_none())] {
+            if absent {
+                c.fail(
+                    missing,
+                    format!(
+                        "required by controller {}: its robots see the load and whether it hides the goal (vision: Some(()) gives the default camera)",
+                        scene.controller.variant()
+                    ),
+                );
+            }
+        }
+    }
+    free_robots_clear_of_the_load(&mut c, scene, outline.as_ref());
     crate::sim::robot::spec::validate_springs(&mut c, scene.team(), s.dt);
     c.0
+}
+
+/// Every free robot's body starts clear of the load (disc against its outline at its pose).
+fn free_robots_clear_of_the_load(c: &mut Check, scene: &Scene, outline: Option<&crate::sim::physics::Polygon>) {
+    use crate::sim::arena::Region;
+    use bevy::math::DVec2;
+    let Some(outline) = outline else { return };
+    let theta = scene.load.pose.theta_deg.to_radians();
+    let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
+    let load = match scene.load.shape {
+        crate::sim::physics::ShapeSpec::Circle(r) => Region::Disc(p0, r),
+        _ => Region::Polygon(
+            outline.vertices.iter().map(|&[x, y]| p0 + DVec2::from_angle(theta).rotate(DVec2::new(x, y))).collect(),
+        ),
+    };
+    for (i, (centre, radius)) in scene.team().discs().into_iter().enumerate() {
+        let Some(r) = radius.filter(|_| scene.robots[i].is_free()) else { continue };
+        if !(centre.is_finite() && r.is_finite() && r > 0.0) {
+            continue;
+        }
+        if let Some(p) = load.overlap(&Region::Disc(centre, r)) {
+            c.fail(
+                format!("robots[{i}].start"),
+                format!("its body starts on the load, at ({:.4}, {:.4}) m (a free robot starts clear of it)", p.x, p.y),
+            );
+        }
+    }
 }

@@ -10,6 +10,7 @@ pub mod arena;
 pub mod control;
 pub mod events;
 pub mod experiment;
+pub mod goal;
 pub mod grasp;
 pub mod physics;
 pub mod radio;

@@ -84,7 +84,8 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
             let attach = box_boundary_point(w, h, rng.random_range(0.0..perimeter));
             RobotSpec {
                 kind: RobotKind::PointMass,
-                attach,
+                attach: Some(attach),
+                start: None,
                 mass: robot_mass,
                 max_force: Some(max_force),
                 heading_deg: None,
@@ -108,6 +109,7 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
             inertia: Some(rng.random_range(0.1..2.0)),
             pose: PoseSpec { x: 0.0, y: 0.0, theta_deg: rng.random_range(-180.0..180.0) },
             drag: None,
+            ground_friction: None,
         },
         robots,
         controller: ControllerSpec::SlidingMode(cotransport::sim::control::SlidingModeGains {
@@ -124,6 +126,8 @@ pub fn random_scene(rng: &mut ChaCha8Rng, duration: f64) -> Scene {
         radio: None,
         consensus: None,
         arena: None,
+        goal: None,
+        vision: None,
         custom_laws: Default::default(),
     }
 }

@@ -452,7 +452,7 @@ fn resize_team(scene: &Scene, n: f64) -> Result<Scene, String> {
                 }
                 u -= len;
             }
-            RobotSpec { attach: (at[0], at[1]), ..template.clone() }
+            RobotSpec { attach: Some((at[0], at[1])), start: None, ..template.clone() }
         })
         .collect();
     // Bodies that would overlap: say so rather than make a team that cannot exist (copies of
@@ -462,7 +462,7 @@ fn resize_team(scene: &Scene, n: f64) -> Result<Scene, String> {
         crate::scene::RobotKind::PointMass => template.radius,
     };
     if let Some(r) = body {
-        let grips: Vec<(f64, f64)> = out.robots.iter().map(|r| r.attach).collect();
+        let grips: Vec<(f64, f64)> = out.robots.iter().map(|r| r.grip()).collect();
         let closest = (0..n)
             .flat_map(|a| ((a + 1)..n).map(move |b| (a, b)))
             .take(2_000_000)

@@ -297,6 +297,18 @@ pub fn load_groups() -> CollisionGroups {
     CollisionGroups::new(LOAD_GROUP, WORLD_GROUP)
 }
 
+/// The collision groups of a load that free robots push: it meets the robots' bodies too
+/// (those that hold it do not meet it: their filter leaves the load out).
+pub fn pushed_load_groups() -> CollisionGroups {
+    CollisionGroups::new(LOAD_GROUP, WORLD_GROUP.union(ROBOT_GROUP))
+}
+
+/// The collision groups of a free robot's body (`start`, no grasp): the walls, the obstacles,
+/// the other robots and the load.
+pub fn free_robot_groups() -> CollisionGroups {
+    CollisionGroups::new(ROBOT_GROUP, WORLD_GROUP.union(ROBOT_GROUP).union(LOAD_GROUP))
+}
+
 /// The contact material of an arena (or rapier's default friction 0.5 and restitution 0).
 pub fn material(arena: Option<&ArenaSpec>) -> (Friction, Restitution) {
     let (f, r) = arena.map_or((0.5, 0.0), |a| (a.friction, a.restitution));

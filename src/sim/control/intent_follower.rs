@@ -253,7 +253,7 @@ impl ControlLaw for IntentFollowerGains {
                 .robots
                 .iter()
                 .filter(|r| r.role == Role::Follower)
-                .map(|r| (DVec2::new(r.attach.0, r.attach.1) - masses.cg).length_squared())
+                .map(|r| (DVec2::from(r.grip()) - masses.cg).length_squared())
                 .sum();
             let turn = f.k / f.eps * (f.tau - 1.0 / f.gamma) * arms;
             if pull < mass && turn >= masses.inertia {

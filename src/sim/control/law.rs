@@ -186,6 +186,27 @@ pub trait ControlLaw: Send + Sync {
     fn can_lead(&self) -> bool {
         true
     }
+    /// Whether it draws random numbers: each robot then gets its own [`LawStream`], seeded by
+    /// `sim.seed` and its index (and runs with other seeds differ).
+    fn draws_random(&self) -> bool {
+        false
+    }
+    /// Whether it reads the robots' cameras (`crate::sim::sensors::vision`): the scene must then
+    /// give `vision` and `goal`.
+    fn reads_vision(&self) -> bool {
+        false
+    }
+}
+
+/// A robot's own random stream for its law (laws that [`ControlLaw::draws_random`]).
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct LawStream(pub crate::sim::sensors::noise::SplitMix64);
+
+impl LawStream {
+    /// Robot `index`'s stream in a run seeded `seed` (apart from its sensors' streams).
+    pub fn new(seed: u64, index: usize) -> LawStream {
+        LawStream(crate::sim::sensors::noise::SplitMix64::stream(seed ^ 0x6c61_775f_7374_7265, index as u64))
+    }
 }
 
 /// The convergence band of laws without boundary layers: the paper's `eps = 0.01 m/s` on

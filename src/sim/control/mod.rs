@@ -13,6 +13,7 @@ pub mod heading_speed_pi;
 pub mod intent_follower;
 pub mod law;
 pub mod leader_follower;
+pub mod occlusion_push;
 pub mod pi;
 pub mod proportional;
 pub mod registry;

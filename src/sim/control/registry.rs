@@ -183,6 +183,7 @@ laws! {
     HeadingSpeedPI => heading_speed_pi::HeadingSpeedPiGains,
     IntentFollower => intent_follower::IntentFollowerSpec<ControllerSpec>,
     BangBang => bang_bang::BangBangGains,
+    OcclusionPush => occlusion_push::OcclusionPushGains,
 }
 
 impl AnyLaw for ControllerSpec {

@@ -17,7 +17,7 @@ pub struct LoadDrag {
     pub angular: f64,
 }
 
-/// The payload: a rigid body held above the ground (no friction).
+/// The payload: a rigid body held above the ground (no friction), or sliding on it (`ground_friction`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoadSpec {
@@ -36,6 +36,19 @@ pub struct LoadSpec {
     /// (N m s). Omitted: none (the paper's load is held above the ground).
     #[serde(default)]
     pub drag: Option<LoadDrag>,
+    /// Coulomb friction of the load on the floor, scene syntax `ground_friction: Some((mu: 0.4))`
+    /// (see [`GroundFriction`](super::friction::GroundFriction)). Omitted: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_friction: Option<GroundFrictionSpec>,
+}
+
+/// The load's friction on the floor (`load.ground_friction`): Coulomb friction of coefficient
+/// `mu` with the load's own weight `m_o g` (g = 9.81 m/s²) as the normal force.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroundFrictionSpec {
+    /// Coulomb coefficient `mu` of the load on the floor.
+    pub mu: f64,
 }
 
 /// A planar pose.
@@ -104,8 +117,11 @@ pub fn validate(c: &mut Check, load: &LoadSpec) -> Option<Polygon> {
     shape_ok.then(|| load.polygon())
 }
 
-/// Checks `load.drag`.
+/// Checks `load.drag` and `load.ground_friction`.
 pub fn validate_drag(c: &mut Check, load: &LoadSpec) {
+    if let Some(f) = load.ground_friction {
+        c.positive_within("load.ground_friction.mu", f.mu, ranges::FRICTION);
+    }
     if let Some(d) = load.drag {
         c.non_negative_within("load.drag.linear", d.linear, (0.0, 1e6, "N s/m"));
         c.non_negative_within("load.drag.angular", d.angular, (0.0, 1e6, "N m s"));

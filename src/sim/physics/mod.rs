@@ -35,6 +35,7 @@
 
 pub mod energy;
 mod failure;
+pub mod friction;
 pub mod load;
 pub mod shape;
 
@@ -42,7 +43,7 @@ pub use failure::{SimFailure, WorldBounds};
 pub use load::{LoadDrag, LoadSpec, PoseSpec};
 pub use shape::{Polygon, ShapeProperties, ShapeSpec};
 
-use crate::sim::experiment::{Experiment, ExperimentLoad};
+use crate::sim::experiment::{Experiment, ExperimentLoad, InExperiment};
 use crate::sim::schedule::{SimClock, SimStep, SimSystems};
 use bevy::math::DVec2;
 use bevy::prelude::*;
@@ -196,6 +197,8 @@ pub struct PhysicsPlugin {
     pub pgs_iterations: usize,
     /// See [`WorldBounds`], m.
     pub world_radius: f64,
+    /// Whether the load rubs on the floor ([`friction`]: its system is scheduled).
+    pub ground_friction: bool,
 }
 
 impl Plugin for PhysicsPlugin {
@@ -257,7 +260,13 @@ impl Plugin for PhysicsPlugin {
         })
         .configure_sets(
             SimStep,
-            (ActuateSystems::StartWrench, ActuateSystems::Robots, ActuateSystems::Outside, ActuateSystems::ApplyWrench)
+            (
+                ActuateSystems::StartWrench,
+                ActuateSystems::Robots,
+                ActuateSystems::Outside,
+                ActuateSystems::Friction,
+                ActuateSystems::ApplyWrench,
+            )
                 .chain()
                 .in_set(SimSystems::Actuate),
         )
@@ -279,6 +288,9 @@ impl Plugin for PhysicsPlugin {
         .add_systems(SimStep, step_bodies.in_set(PhysicsSystems::Step))
         .add_systems(SimStep, write_back_bodies.in_set(PhysicsSystems::WriteBack))
         .add_systems(SimStep, energy::check_energy.in_set(PhysicsSystems::Check));
+        if self.ground_friction {
+            app.add_systems(SimStep, apply_ground_friction.in_set(ActuateSystems::Friction));
+        }
     }
 }
 
@@ -333,6 +345,8 @@ pub enum ActuateSystems {
     Robots,
     /// Forces from outside the team (pushes).
     Outside,
+    /// The load's friction on the floor ([`friction`]), against all of the above.
+    Friction,
     /// [`apply_load_wrench`].
     ApplyWrench,
 }
@@ -374,6 +388,33 @@ pub fn start_load_wrench(mut loads: Query<LoadWrenchStart, With<Load>>) {
             wrench.add_at(-drag.linear * state.velocity, rotation.rotate(frame.cg_in_body));
             wrench.torque -= drag.angular * state.omega;
         }
+    }
+}
+
+/// Adds the load's friction on the floor ([`friction::ground_friction`]) to the step's wrench,
+/// against every force already in it.
+pub fn apply_ground_friction(
+    mut loads: Query<
+        (&LoadState, &LoadFrame, &energy::BodyMass, &mut friction::GroundFriction, &InExperiment, &mut LoadWrench),
+        With<Load>,
+    >,
+    clocks: Query<&SimClock>,
+) {
+    for (state, frame, mass, mut limits, of, mut wrench) in &mut loads {
+        let Ok(clock) = clocks.get(of.0) else { continue };
+        let rotation = DVec2::from_angle(state.theta);
+        let com = rotation.rotate(frame.com_in_body);
+        let torque = wrench.torque - com.perp_dot(wrench.force);
+        let motion = friction::Motion {
+            position: state.position,
+            velocity: state.velocity,
+            theta: state.theta,
+            omega: state.omega,
+        };
+        let (f, t) =
+            friction::ground_friction(motion, wrench.force, torque, mass.mass, mass.inertia, clock.dt, &mut limits);
+        wrench.add_at(f, rotation.rotate(frame.cg_in_body));
+        wrench.torque += t;
     }
 }
 

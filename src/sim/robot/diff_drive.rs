@@ -51,9 +51,13 @@ impl DriveLayout {
         let p0 = DVec2::new(team.load.pose.x, team.load.pose.y);
         let d = spec.drive.unwrap_or_default();
         let heading = spec.heading_deg.map(f64::to_radians).unwrap_or(theta0);
-        let grip = DVec2::new(spec.attach.0, spec.attach.1);
+        let grip = DVec2::from(spec.grip());
         let centre = grip - DVec2::from_angle(heading - theta0) * d.arm_length;
-        let share = team.load.mass / team.robots.len() as f64;
+        // A load on the floor (`ground_friction`) bears its own weight; a free robot bears only
+        // its own.
+        let holders = team.robots.iter().filter(|r| !r.is_free()).count().max(1);
+        let on_floor = team.load.ground_friction.is_some() || spec.is_free();
+        let share = if on_floor { 0.0 } else { team.load.mass / holders as f64 };
         let base = WheelBase {
             mass: spec.mass,
             inertia: d.inertia.unwrap_or(0.5 * spec.mass * d.body_radius * d.body_radius),
@@ -65,6 +69,14 @@ impl DriveLayout {
             // The robot's weight and an equal share of the load's, on two drive wheels.
             wheel_load: (spec.mass + share) * super::wheels::GRAVITY / 2.0,
         };
+        if let Some(start) = spec.start {
+            // A free robot: its centre and heading where it starts (its "grip" the same point,
+            // in the load frame, as nothing holds it).
+            let centre_world = DVec2::new(start.x, start.y);
+            let centre = DVec2::from_angle(-theta0).rotate(centre_world - p0);
+            let heading = start.heading_deg.to_radians();
+            return DriveLayout { heading, grip: centre, centre, centre_world, base, drive: d };
+        }
         let centre_world = p0 + DVec2::from_angle(theta0).rotate(centre);
         DriveLayout { heading, grip, centre, centre_world, base, drive: d }
     }
@@ -170,7 +182,7 @@ pub fn joint_mass_ratio<'a>(team: impl Into<Team<'a>>) -> f64 {
     let moment: f64 = jointed()
         .map(|r| {
             if r.kind == super::spec::RobotKind::PointMass {
-                return r.mass * DVec2::new(r.attach.0, r.attach.1).length_squared();
+                return r.mass * DVec2::from(r.grip()).length_squared();
             }
             let layout = DriveLayout::of(team, r);
             let own = if layout.drive.arm_yaw { 0.0 } else { layout.base.inertia };

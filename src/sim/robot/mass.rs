@@ -43,7 +43,7 @@ impl TeamMass {
         let team = team.into();
         let load_mass = team.load.mass;
         let load_inertia = team.load.inertia();
-        let attach: Vec<DVec2> = team.robots.iter().map(|r| DVec2::new(r.attach.0, r.attach.1)).collect();
+        let attach: Vec<DVec2> = team.robots.iter().map(|r| DVec2::from(r.grip())).collect();
         // Rigidly held point masses are part of the body; robots of their own (differential
         // drive, compliant grasps) are not.
         let masses: Vec<f64> =

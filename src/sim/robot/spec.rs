@@ -28,6 +28,7 @@ impl Team<'_> {
     pub fn own_body(&self, i: usize) -> bool {
         let r = &self.robots[i];
         r.kind == RobotKind::DiffDrive
+            || r.is_free()
             || r.grasp != GraspSpec::Rigid
             || r.breaks_at_n.is_some()
             || self.events.iter().any(|e| matches!(e.event, EventSpec::Release { robot } if robot == i))
@@ -38,6 +39,9 @@ impl Team<'_> {
     /// arm (its yaw is locked; a compliant grasp's spring is not a joint).
     pub fn jointed(&self, i: usize) -> bool {
         let r = &self.robots[i];
+        if r.is_free() {
+            return false;
+        }
         match r.grasp {
             GraspSpec::Rigid => self.own_body(i),
             GraspSpec::Compliant { .. } => r.kind == RobotKind::DiffDrive && !r.drive.unwrap_or_default().arm_yaw,
@@ -51,7 +55,7 @@ impl Team<'_> {
     }
 
     /// Every robot's body at the start: its centre in the world (m) and its radius (m;
-    /// `None`: a point). A point mass sits at its grip; a differential-drive robot's centre is
+    /// `None`: a point). A free robot sits at its `start`; a point mass at its grip; a differential-drive robot's centre is
     /// `arm_length` behind its grip along its heading.
     pub fn discs(&self) -> Vec<(DVec2, Option<f64>)> {
         let theta = self.load.pose.theta_deg.to_radians();
@@ -59,7 +63,15 @@ impl Team<'_> {
         self.robots
             .iter()
             .map(|s| {
-                let grip = p0 + DVec2::from_angle(theta).rotate(DVec2::new(s.attach.0, s.attach.1));
+                if let Some(start) = s.start {
+                    let r = match s.kind {
+                        RobotKind::PointMass => s.radius,
+                        RobotKind::DiffDrive => Some(s.drive.unwrap_or_default().body_radius),
+                    };
+                    return (DVec2::new(start.x, start.y), r);
+                }
+                let (x, y) = s.grip();
+                let grip = p0 + DVec2::from_angle(theta).rotate(DVec2::new(x, y));
                 match s.kind {
                     RobotKind::PointMass => (grip, s.radius),
                     RobotKind::DiffDrive => {
@@ -79,8 +91,14 @@ impl Team<'_> {
 pub struct RobotSpec {
     /// What kind of robot this is.
     pub kind: RobotKind,
-    /// Where it grasps the load: its attachment point `r_i^B` in the load frame, m.
-    pub attach: (f64, f64),
+    /// Where it grasps the load: its attachment point `r_i^B` in the load frame, m. Exclusive
+    /// with `start`: a robot is either attached (`attach`) or free (`start`); one is required.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attach: Option<(f64, f64)>,
+    /// A free robot (no grasp, it pushes the load with its body, `crate::sim::grasp`): where
+    /// its centre starts and its heading, world frame (m, m, deg). Exclusive with `attach`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<StartSpec>,
     /// Mass `m_i`, kg.
     pub mass: f64,
     /// `PointMass` only (required): largest force it can apply, N (the command's norm is
@@ -112,6 +130,19 @@ pub struct RobotSpec {
     /// Errors of its grip-force sensor (default `None`: it reads the grip force exactly).
     #[serde(default)]
     pub grip_sensor: Option<GripSensorSpec>,
+}
+
+/// Where a free robot starts, scene syntax `start: (x: -1.0, y: 0.6, heading_deg: -20.0)`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartSpec {
+    /// Its centre, world frame, m.
+    pub x: f64,
+    /// m
+    pub y: f64,
+    /// Its heading, degrees counter-clockwise from the world x axis (default 0).
+    #[serde(default)]
+    pub heading_deg: f64,
 }
 
 /// The errors of a robot's grip-force sensor, scene syntax
@@ -149,6 +180,17 @@ pub enum GraspSpec {
 }
 
 impl RobotSpec {
+    /// Its attachment point in the load frame, m: `attach`, or the load's CG `(0, 0)` for a
+    /// free robot (which holds nothing: every use of the point is for robots that hold).
+    pub fn grip(&self) -> (f64, f64) {
+        self.attach.unwrap_or((0.0, 0.0))
+    }
+
+    /// Whether it starts free (`start`), holding nothing.
+    pub fn is_free(&self) -> bool {
+        self.start.is_some()
+    }
+
     /// The largest force of a point-mass robot, N (validation requires it of every
     /// point-mass robot; 0 for a robot without one: it cannot push).
     pub fn max_force_n(&self) -> f64 {
@@ -334,7 +376,40 @@ pub fn validate(c: &mut Check, team: Team<'_>, outline: Option<&Polygon>, law: R
             c.within(format!("robots[{i}].grip_sensor.bias_n.0"), g.bias_n.0, (-FORCE.1, FORCE.1, "N"));
             c.within(format!("robots[{i}].grip_sensor.bias_n.1"), g.bias_n.1, (-FORCE.1, FORCE.1, "N"));
         }
-        let (x, y) = r.attach;
+        match (r.attach, r.start) {
+            (Some(_), Some(_)) => c.fail(
+                format!("robots[{i}].start"),
+                "attach and start are exclusive: an attached robot grasps the load at attach, a free one starts at start (give one)",
+            ),
+            (None, None) => c.fail(
+                format!("robots[{i}].attach"),
+                "required (or start, for a free robot that pushes the load with its body)",
+            ),
+            (None, Some(s)) => {
+                c.within(format!("robots[{i}].start.x"), s.x, POSITION);
+                c.within(format!("robots[{i}].start.y"), s.y, POSITION);
+                c.within(format!("robots[{i}].start.heading_deg"), s.heading_deg, ANGLE_DEG);
+                if r.heading_deg.is_some() {
+                    c.fail(format!("robots[{i}].heading_deg"), "a free robot's heading is its start.heading_deg");
+                }
+                if r.kind == RobotKind::PointMass && r.radius.is_none() {
+                    c.fail(format!("robots[{i}].radius"), "required for a free PointMass robot (its body, a disc)");
+                }
+                if r.grasp != GraspSpec::Rigid || r.breaks_at_n.is_some() {
+                    c.fail(format!("robots[{i}].grasp"), "a free robot holds nothing: no grasp, no breaks_at_n");
+                }
+                if let Some(e) = team.events.iter().find(|e| {
+                    matches!(e.event, EventSpec::Release { robot } | EventSpec::Grasp { robot } if robot == i)
+                }) {
+                    c.fail(
+                        format!("robots[{i}].start"),
+                        format!("a free robot has no grasp to let go or take hold of, but an event at {} s names it", e.at),
+                    );
+                }
+            }
+            (Some(_), None) => {}
+        }
+        let Some((x, y)) = r.attach else { continue };
         if !(x.is_finite() && y.is_finite()) {
             c.fail(format!("robots[{i}].attach"), format!("must be finite, got ({x}, {y})"));
         } else if let Some(poly) = outline {
@@ -366,7 +441,7 @@ pub fn validate_springs(c: &mut Check, team: Team<'_>, dt: f64) {
     }
     for (i, r) in team.robots.iter().enumerate() {
         let GraspSpec::Compliant { stiffness: k, damping: damp } = r.grasp else { continue };
-        let grip = DVec2::new(r.attach.0, r.attach.1).length_squared();
+        let grip = DVec2::from(r.grip()).length_squared();
         let load = 1.0 / (1.0 / m_o + grip / i_o);
         let mu = r.mass * load / (r.mass + load);
         let stiff = 2.0 * dt * damp / mu + dt * dt * k / mu;
@@ -448,12 +523,14 @@ pub(crate) mod fixtures {
             inertia: Some(0.33),
             pose: PoseSpec::default(),
             drag: None,
+            ground_friction: None,
         };
         let robots = [(0.9, -0.3), (0.45, 0.6), (-0.6, 0.45), (-0.75, -0.4), (0.15, -0.5)]
             .into_iter()
             .map(|attach| RobotSpec {
                 kind: RobotKind::PointMass,
-                attach,
+                attach: Some(attach),
+                start: None,
                 mass: 0.1,
                 max_force: Some(0.1),
                 heading_deg: None,

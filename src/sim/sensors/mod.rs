@@ -5,6 +5,7 @@
 //! complementary filter's output when noisy).
 
 pub mod noise;
+pub mod vision;
 
 use crate::sim::experiment::{ExperimentLoad, InExperiment};
 use crate::sim::physics::{Load, LoadState, WorldOrigin, wrap_angle, yaw_of};
@@ -57,6 +58,8 @@ pub struct NoisySensors {
 pub struct SensorPlugin {
     /// The team's kind.
     pub kind: RobotKind,
+    /// Whether the robots have cameras ([`vision`]).
+    pub vision: bool,
 }
 
 impl Plugin for SensorPlugin {
@@ -66,6 +69,9 @@ impl Plugin for SensorPlugin {
             RobotKind::PointMass => app.add_systems(SimStep, sense_attached_robots.in_set(SensorSystems)),
             RobotKind::DiffDrive => app.add_systems(SimStep, sense_diff_drive.in_set(SensorSystems)),
         };
+        if self.vision {
+            app.add_systems(SimStep, vision::sense_vision.after(SensorSystems).in_set(SimSystems::Sense));
+        }
     }
 }
 

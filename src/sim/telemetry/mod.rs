@@ -73,16 +73,25 @@ pub const ROBOTS_HEADER: &str = "t,robot,x,y,vx,vy,heading,s1,s2,ux,uy";
 pub const DIFF_DRIVE_ROBOTS_HEADER: &str =
     "t,robot,x,y,vx,vy,heading,s_h,s_v,omega_r,omega_l,tau_r,tau_l,slip_r,slip_l,est_heading,est_speed";
 
-/// The `robots.csv` header of a team of `kind` under a law with these `state_columns` (its
+/// `robots.csv`'s columns of what a robot's camera reads (scenes with `vision`, after the grip
+/// force): whether it sees the load (1 or 0), its bearing from the robot's heading (rad) and its
+/// range from the robot's centre (m) (0 when not seen), and whether it sees the goal (1, or 0:
+/// the load hides it); see `crate::sim::sensors::vision`.
+pub const VISION_COLUMNS: &str = ",load_seen,load_bearing,load_range,goal_seen";
+
+/// The `robots.csv` header of a team of `kind` (with cameras when `vision`) under a law with these `state_columns` (its
 /// kind's columns, then the ones the law declares,
 /// [`crate::sim::control::ControlLaw::state_columns`], e.g. a PI law's integrals `z1,z2`).
-pub fn robots_header(kind: crate::sim::robot::RobotKind, state_columns: &[&str]) -> String {
+pub fn robots_header(kind: crate::sim::robot::RobotKind, vision: bool, state_columns: &[&str]) -> String {
     let mut header = match kind {
         crate::sim::robot::RobotKind::PointMass => ROBOTS_HEADER,
         crate::sim::robot::RobotKind::DiffDrive => DIFF_DRIVE_ROBOTS_HEADER,
     }
     .to_string();
     header.push_str(",grip_fx,grip_fy");
+    if vision {
+        header.push_str(VISION_COLUMNS);
+    }
     for column in state_columns {
         header.push(',');
         header.push_str(column);
@@ -401,6 +410,8 @@ pub struct Recorder {
     pub timeline: TimelineMetrics,
     /// How many of [`LawState`]'s values `robots.csv` carries (the law's state columns).
     pub state_columns: usize,
+    /// Whether `robots.csv` carries the cameras' columns ([`VISION_COLUMNS`]).
+    pub vision: bool,
     /// Whether the robots steer by bearings of their own (else their directions cannot
     /// disagree and are not compared every step).
     pub bearings: bool,
@@ -423,6 +434,7 @@ impl Recorder {
             samples: None,
             timeline: TimelineMetrics::default(),
             state_columns: 0,
+            vision: false,
             bearings: false,
             time_decimals,
             row_order: Vec::new(),
@@ -474,6 +486,7 @@ type RobotRow<'a> = (
     Option<(&'a Wheels, &'a WheelTorques, &'a TyreState, &'a crate::sim::sensors::StateEstimate)>,
     Option<&'a LawState>,
     Option<&'a crate::sim::grasp::GripForce>,
+    Option<(&'a crate::sim::sensors::vision::LoadSeen, &'a crate::sim::sensors::vision::GoalSeen)>,
 );
 
 /// The force a robot's grasp exerted on the load over the last step (0 without a grasp), N.
@@ -660,7 +673,7 @@ fn write_rows<'a>(
             measured
         )
     });
-    let state_columns = recorder.state_columns;
+    let (state_columns, vision) = (recorder.state_columns, recorder.vision);
     if recorder.row_order.is_empty() {
         let mut order: Vec<(usize, Entity)> =
             members.iter().filter_map(|&e| robot(e).map(|row| (row.0.0.index, e))).collect();
@@ -669,7 +682,7 @@ fn write_rows<'a>(
     }
     let order = &recorder.row_order;
     out.write_robots(|w| {
-        for ((robot, k, _, sv, ..), force, drive, law, grip) in order.iter().filter_map(|&e| robot(e)) {
+        for ((robot, k, _, sv, ..), force, drive, law, grip, seen) in order.iter().filter_map(|&e| robot(e)) {
             match (force, drive) {
                 (Some(u), _) => write!(
                     w,
@@ -709,6 +722,10 @@ fn write_rows<'a>(
             }
             let g = grip.map_or(DVec2::ZERO, |g| g.0);
             write!(w, ",{:.9},{:.9}", g.x, g.y)?;
+            if vision {
+                let (load, goal) = seen.map_or((Default::default(), Default::default()), |(l, g)| (*l, *g));
+                write!(w, ",{},{:.9},{:.9},{}", load.seen as u8, load.bearing, load.range, goal.0 as u8)?;
+            }
             let z = law.map(|l| l.0).unwrap_or_default();
             for v in &z[..state_columns] {
                 write!(w, ",{v:.9}")?;
@@ -839,6 +856,7 @@ pub fn summarize(world: &World, experiment: Entity, facts: RunFacts) -> Summary 
         max_grip_force_n: m.max_grip_force_n,
         mean_measured_internal_force_n: m.mean_measured_internal_force_n(),
         grasps_broken: grasps.map_or(0, |g| g.broken.len()),
+        goal: goal_summary(world, experiment),
         released: grasps.map_or(0, |g| g.released),
         final_disagreement_deg: m.disagreement_deg,
         // Only robots with bearings of their own can disagree.
@@ -865,13 +883,33 @@ pub fn summarize(world: &World, experiment: Entity, facts: RunFacts) -> Summary 
     }
 }
 
+/// The goal's figures of `experiment`, if it has a goal: when the load reached it, the path
+/// and its efficiency, and how long each robot pushed (laws that push).
+fn goal_summary(world: &World, experiment: Entity) -> Option<summary::GoalSummary> {
+    let of = world.entity(experiment);
+    let progress = of.get::<crate::sim::goal::GoalProgress>()?;
+    let dt = of.get::<SimClock>().map_or(0.0, |c| c.dt);
+    let team = of.get::<TeamMembers>().map_or(&[][..], |t| &t.0[..]);
+    let push_time_s = team
+        .iter()
+        .filter_map(|&e| world.entity(e).get::<crate::sim::control::occlusion_push::PushTime>().map(|p| p.0))
+        .collect();
+    Some(summary::GoalSummary {
+        goal_reached_at_s: progress.reached_step.map(|k| k as f64 * dt),
+        success: progress.reached_step.is_some(),
+        path_length_m: progress.reached_step.map_or(progress.path_m, |_| progress.path_at_goal_m),
+        path_efficiency: progress.efficiency(),
+        push_time_s,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
     fn a_robots_state_columns_are_robots_csv_names() {
         use crate::sim::robot::RobotKind;
         for kind in [RobotKind::PointMass, RobotKind::DiffDrive] {
-            let header = robots_header(kind, &[]);
+            let header = robots_header(kind, false, &[]);
             let names: Vec<&str> = header.split(',').collect();
             for c in robot_state_columns(kind) {
                 assert!(names.contains(&c), "{c} is not a robots.csv column of a {kind:?} team");

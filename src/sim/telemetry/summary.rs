@@ -83,6 +83,9 @@ pub struct Summary {
     pub grasps_broken: usize,
     /// How many times a robot let go by a `Release` event.
     pub released: usize,
+    /// The goal's figures (scenes with a `goal`; left out of `summary.json` otherwise).
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub goal: Option<GoalSummary>,
     /// The robots' directions' disagreement `max_ij |phi_i - phi_j|` at the end, deg (0 when
     /// every robot is told `phi`; see `crate::sim::radio`).
     pub final_disagreement_deg: f64,
@@ -133,4 +136,21 @@ impl Summary {
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("a summary always serializes") + "\n"
     }
+}
+
+/// What `summary.json` says of a scene's goal (see `crate::sim::goal`).
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct GoalSummary {
+    /// When the load's CG first came within the goal's radius, s (`null`: never).
+    pub goal_reached_at_s: Option<f64>,
+    /// Whether it did within the run.
+    pub success: bool,
+    /// The length of the path the load's CG took, to the goal when it reached it, m.
+    pub path_length_m: f64,
+    /// The straight distance from its start to where it reached the goal (or ended) over the
+    /// path's length (`null`: it never moved).
+    pub path_efficiency: Option<f64>,
+    /// How long each robot pushed, in index order, s (laws that push, `OcclusionPush`; else
+    /// empty).
+    pub push_time_s: Vec<f64>,
 }

@@ -320,7 +320,14 @@ impl Team {
     pub fn of(scene: &Scene) -> Team {
         let team = TeamMass::of(scene);
         let (m_o, i_o) = (team.load_mass, team.load_inertia);
-        let attach: Vec<Vector2<f64>> = scene.robots.iter().map(|r| Vector2::new(r.attach.0, r.attach.1)).collect();
+        let attach: Vec<Vector2<f64>> = scene
+            .robots
+            .iter()
+            .map(|r| {
+                let (x, y) = r.grip();
+                Vector2::new(x, y)
+            })
+            .collect();
         let masses: Vec<f64> = scene.robots.iter().map(|r| r.mass).collect();
         let (mass, inertia) = (team.mass, team.inertia);
         let cg = Vector2::new(team.cg.x, team.cg.y);
