@@ -195,6 +195,12 @@ class Simulation:
         ``grip_fx, grip_fy``: the force its grasp exerted on the load over the last step, N)."""
         return self._inner.robot_states()
 
+    def camera_readings(self) -> np.ndarray:
+        """``(N, 4)``: what each robot's camera read last (scenes with ``vision``):
+        ``load_seen`` (1/0), ``load_bearing`` (rad, from its heading), ``load_range`` (m) and
+        ``goal_seen`` (1/0: 0 when the load hides the goal); zeros without a camera."""
+        return self._inner.camera_readings()
+
     def measurements(self) -> np.ndarray:
         """``(N, 5)``: what each robot's sensors hold, ``vx, vy, heading, v_des, phi`` (the
         rows a law is given): after ``sense()``, the step begun; after a whole step, the

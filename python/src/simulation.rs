@@ -337,6 +337,25 @@ impl Simulation {
         array2(py, by_index(rows), 11)
     }
 
+    /// What each robot's camera read last (scenes with `vision`), an `(N, 4)` float64 array,
+    /// row `i` robot `i`: `load_seen` (1 or 0), `load_bearing` (rad, from its heading),
+    /// `load_range` (m, from its centre; both 0 when not seen) and `goal_seen` (1, or 0: the load
+    /// hides the goal), `robots.csv`'s camera columns. A robot without a camera reads zeros.
+    fn camera_readings<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        use cotransport::sim::sensors::vision::{GoalSeen, LoadSeen};
+        let sim = self.sim()?;
+        let world = sim.app.world_mut();
+        let rows: Vec<(usize, Vec<f64>)> = world
+            .query::<(&Robot, Option<(&LoadSeen, &GoalSeen)>)>()
+            .iter(world)
+            .map(|(r, seen)| {
+                let (l, g) = seen.map_or((LoadSeen::default(), false), |(l, g)| (*l, g.0));
+                (r.index, vec![l.seen as u8 as f64, l.bearing, l.range, g as u8 as f64])
+            })
+            .collect();
+        array2(py, by_index(rows), 4)
+    }
+
     /// What each robot's sensors hold, an `(N, 5)` float64 array `vx, vy, heading, v_des,
     /// phi` (row `i` robot `i`): the rows a Python law is given. After `sense()`, the readings
     /// of the step begun (the state at `time`); after a whole step, those that step began

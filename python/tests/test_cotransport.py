@@ -755,3 +755,29 @@ def test_the_readme_python_examples_run(tmp_path, monkeypatch):
         exec(compile(block, name, "exec"), namespace)
     assert (tmp_path / "runs" / "py" / "summary.json").exists()
     assert (tmp_path / "runs" / "trials" / "trials.csv").exists()
+
+
+def test_a_push_scene_from_python_writes_the_cli_files_and_reads_its_cameras(tmp_path):
+    steps = 3000
+    cli, py = tmp_path / "cli", tmp_path / "py"
+    scene_path = SCENES / "push_box.ron"
+    subprocess.run(
+        [str(BINARY), "--scene", str(scene_path), "--steps", str(steps), "--out", str(cli)],
+        check=True,
+        capture_output=True,
+    )
+    sim = cotransport.Simulation(cotransport.Scene.load(scene_path), out=py)
+    sim.run(steps)
+    cams = sim.camera_readings()
+    summary = sim.finish()
+    assert filecmp.cmp(cli / "robots.csv", py / "robots.csv", shallow=False)
+    assert summary["success"] is False and len(summary["push_time_s"]) == 20
+    # The camera's columns are robots.csv's at the last recorded row (3 s: 3000 steps, the
+    # readings then held since step 2901).
+    assert cams.shape == (20, 4)
+    header = (py / "robots.csv").read_text().splitlines()[0].split(",")
+    last = [l.split(",") for l in (py / "robots.csv").read_text().splitlines()[-20:]]
+    cols = [header.index(c) for c in ("load_seen", "load_bearing", "load_range", "goal_seen")]
+    recorded = np.array([[float(r[c]) for c in cols] for r in last])
+    assert np.allclose(cams, recorded, atol=1e-8)
+    assert cams[:, 0].sum() > 0 and set(np.unique(cams[:, 3])) <= {0.0, 1.0}

@@ -1,7 +1,7 @@
 //! What the window draws with gizmos: a metric grid and scale bar, the desired path and
 //! target direction, the load's outline and heading, each robot's force arrow, the trails,
-//! the grasps (grip forces, compliant springs, free robots, broken grasps), and a push on the
-//! load.
+//! the grasps (grip forces, compliant springs, free robots, broken grasps), a goal with the robots
+//! that push and what their cameras see, and a push on the load.
 
 use super::state::{Drag, Host, VizState, WorldCamera};
 use crate::sim::control::{ForceCommand, ForceLimit};
@@ -53,6 +53,11 @@ impl Palette {
         self.0[i % self.0.len()]
     }
 }
+
+/// The goal a pushed load is taken to, and what the cameras see.
+const GOAL: Color = Color::srgb(0.15, 0.6, 0.25);
+/// A robot that pushes now.
+const PUSHING: Color = Color::srgb(0.85, 0.15, 0.15);
 
 /// A grip force on the load, and a compliant grasp's spring.
 const GRIP: Color = Color::srgb(0.15, 0.15, 0.15);
@@ -236,6 +241,27 @@ pub fn draw_world(
                 gizmos.line_2d(c - a, c + a, CONTACT);
                 gizmos.line_2d(c - b, c + b, CONTACT);
             }
+        }
+    }
+    // A goal: its circle and centre (green). Robots that push (`OcclusionPush`) ringed red while
+    // they push; every camera's sight of the load, a faint line to where it sees it.
+    if let Some(goal) = crate::sim::experiment::try_component::<crate::sim::goal::Goal>(world) {
+        let c = goal.0.point().as_vec2();
+        gizmos.circle_2d(c, goal.0.radius as f32, GOAL);
+        gizmos.line_2d(c - Vec2::X * 0.05, c + Vec2::X * 0.05, GOAL);
+        gizmos.line_2d(c - Vec2::Y * 0.05, c + Vec2::Y * 0.05, GOAL);
+    }
+    let mut pushers = world.query::<(&RobotKinematics, &crate::sim::control::occlusion_push::OcclusionState)>();
+    for (k, law) in pushers.iter(world) {
+        if law.mode == crate::sim::control::occlusion_push::Mode::Push {
+            gizmos.circle_2d(k.position.as_vec2(), 0.03, PUSHING);
+        }
+    }
+    let mut cameras = world.query::<(&RobotKinematics, &crate::sim::sensors::vision::LoadSeen)>();
+    for (k, seen) in cameras.iter(world) {
+        if seen.seen {
+            let to = k.position + DVec2::from_angle(k.heading + seen.bearing) * seen.range;
+            gizmos.line_2d(k.position.as_vec2(), to.as_vec2(), GOAL.with_alpha(0.25));
         }
     }
     // Where something touched at the last step: a red ring.

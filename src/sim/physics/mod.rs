@@ -391,15 +391,19 @@ pub fn start_load_wrench(mut loads: Query<LoadWrenchStart, With<Load>>) {
     }
 }
 
+/// A load as [`apply_ground_friction`] reads and writes it.
+type FrictionLoad<'a> = (
+    &'a LoadState,
+    &'a LoadFrame,
+    &'a energy::BodyMass,
+    &'a mut friction::GroundFriction,
+    &'a InExperiment,
+    &'a mut LoadWrench,
+);
+
 /// Adds the load's friction on the floor ([`friction::ground_friction`]) to the step's wrench,
 /// against every force already in it.
-pub fn apply_ground_friction(
-    mut loads: Query<
-        (&LoadState, &LoadFrame, &energy::BodyMass, &mut friction::GroundFriction, &InExperiment, &mut LoadWrench),
-        With<Load>,
-    >,
-    clocks: Query<&SimClock>,
-) {
+pub fn apply_ground_friction(mut loads: Query<FrictionLoad, With<Load>>, clocks: Query<&SimClock>) {
     for (state, frame, mass, mut limits, of, mut wrench) in &mut loads {
         let Ok(clock) = clocks.get(of.0) else { continue };
         let rotation = DVec2::from_angle(state.theta);

@@ -23,7 +23,8 @@
 //! ```
 //!
 //! A missed reading of the goal reads as occluded (the robot does not see it). Readings are held
-//! between samples; the noise comes from the robot's own stream, seeded by `sim.seed` and its
+//! between samples, the first taken after the first step (rapier's scene queries know where the
+//! colliders are once it has stepped: at step 0 a robot sees nothing), then every period; the noise comes from the robot's own stream, seeded by `sim.seed` and its
 //! index.
 
 use super::noise::SplitMix64;
@@ -151,7 +152,9 @@ pub fn sense_vision(
     let load_only = QueryFilter::new().groups(CollisionGroups::new(Group::ALL, crate::sim::arena::LOAD_GROUP));
     for (of, link, pose, mut camera, mut load, mut goal) in &mut robots {
         let Ok((origin, clock)) = experiments.get(of.0) else { continue };
-        if !clock.step.is_multiple_of(camera.period) {
+        // Rapier's scene queries know where the colliders are once it has stepped: the first
+        // reading comes after the first step (at step 1), then every period.
+        if clock.step == 0 || !(clock.step - 1).is_multiple_of(camera.period) {
             continue;
         }
         let Ok((simulation, colliders, bodies)) = spaces.get(link.0) else { continue };

@@ -888,6 +888,7 @@ pub fn summarize(world: &World, experiment: Entity, facts: RunFacts) -> Summary 
 fn goal_summary(world: &World, experiment: Entity) -> Option<summary::GoalSummary> {
     let of = world.entity(experiment);
     let progress = of.get::<crate::sim::goal::GoalProgress>()?;
+    let goal = of.get::<crate::sim::goal::Goal>()?.0;
     let dt = of.get::<SimClock>().map_or(0.0, |c| c.dt);
     let team = of.get::<TeamMembers>().map_or(&[][..], |t| &t.0[..]);
     let push_time_s = team
@@ -895,6 +896,7 @@ fn goal_summary(world: &World, experiment: Entity) -> Option<summary::GoalSummar
         .filter_map(|&e| world.entity(e).get::<crate::sim::control::occlusion_push::PushTime>().map(|p| p.0))
         .collect();
     Some(summary::GoalSummary {
+        goal,
         goal_reached_at_s: progress.reached_step.map(|k| k as f64 * dt),
         success: progress.reached_step.is_some(),
         path_length_m: progress.reached_step.map_or(progress.path_m, |_| progress.path_at_goal_m),

@@ -141,6 +141,8 @@ impl Summary {
 /// What `summary.json` says of a scene's goal (see `crate::sim::goal`).
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct GoalSummary {
+    /// The scene's goal: its point and radius, m.
+    pub goal: crate::sim::goal::GoalSpec,
     /// When the load's CG first came within the goal's radius, s (`null`: never).
     pub goal_reached_at_s: Option<f64>,
     /// Whether it did within the run.

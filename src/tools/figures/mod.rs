@@ -5,7 +5,9 @@
 //! - a single run (`load.csv`, `robots.csv`, `summary.json`): `trajectories` (the load's and
 //!   robots' paths with the desired path, Figs. 3, 7, 10), `sliding` (every robot's two
 //!   sliding variables over the first seconds with the boundary layers, Figs. 4, 8),
-//!   `rotation_drift` (the load's rotation and lateral drift, Fig. 5), `grip_forces` (every
+//!   `rotation_drift` (the load's rotation and lateral drift, Fig. 5), `pushing` (runs of robots
+//!   that push: the load's path to the goal, the robots coloured by pushing or moving, how many
+//!   pushed over time), `grip_forces` (every
 //!   robot's grip force and the internal force, measured and from the commands);
 //! - trials (`trials.csv`): `trials`, the mean with a ±1 std band of the load's speed,
 //!   heading and path (Fig. 11);
@@ -247,6 +249,7 @@ fn run_figures(dir: &Path) -> Result<Vec<Figure>, FigureError> {
     let mut figures = vec![trajectories(&run, dir)?, sliding(&run)?, rotation_drift(&run)?];
     figures.extend(grip_forces(&run)?);
     figures.extend(disagreement(&run)?);
+    figures.extend(pushing(&run, dir)?);
     Ok(figures)
 }
 
@@ -548,6 +551,86 @@ fn grip_forces(run: &RunFiles) -> Result<Option<Figure>, FigureError> {
         size: (1000, 800),
         grid: (2, 1),
         panels: vec![each, internal],
+        heatmap: None,
+    }))
+}
+
+/// A run of robots that push (`robots.csv` has `OcclusionPush`'s `mode`, the summary a goal): the
+/// load's path to the goal with every robot's sampled places coloured by what it was doing
+/// (red pushing, grey moving), and how many pushed and how far the load was from the goal over
+/// time.
+fn pushing(run: &RunFiles, dir: &Path) -> Result<Option<Figure>, FigureError> {
+    let Ok(mode) = run.robots.column("mode") else { return Ok(None) };
+    let text = std::fs::read_to_string(dir.join("summary.json")).map_err(err)?;
+    let summary: serde_json::Value = serde_json::from_str(&text).map_err(err)?;
+    let goal = &summary["goal"];
+    let (Some(gx), Some(gy), Some(gr)) = (goal["x"].as_f64(), goal["y"].as_f64(), goal["radius"].as_f64()) else {
+        return Ok(None);
+    };
+    let (rt, rx, ry) = (run.robots.column("t")?, run.robots.column("x")?, run.robots.column("y")?);
+    let (t, x, y) = (run.load.column("t")?, run.load.column("x")?, run.load.column("y")?);
+    const PUSHING: RGBColor = RGBColor(220, 40, 40);
+    const MOVING: RGBColor = RGBColor(170, 170, 170);
+    let mut paths = Panel {
+        title: "the load's path (black) to the goal (green); robots where they were: red pushing, grey moving".into(),
+        x_label: "x (m)".into(),
+        y_label: "y (m)".into(),
+        equal_aspect: true,
+        ..Panel::default()
+    };
+    // At most ~6,000 dots: every k-th recorded row of each robot.
+    let every = (rt.len() / 6000).max(1);
+    for rows in run.per_robot.values() {
+        for &r in rows.iter().step_by(every) {
+            paths.markers.push((rx[r], ry[r], if mode[r] == 2.0 { PUSHING } else { MOVING }));
+        }
+    }
+    let circle: Vec<(f64, f64)> = (0..=64)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::TAU / 64.0;
+            (gx + gr * a.cos(), gy + gr * a.sin())
+        })
+        .collect();
+    paths.lines.push(Line::solid(circle, RGBColor(40, 160, 60), 2, Some("goal".into())));
+    let load_path: Vec<(f64, f64)> = x.iter().zip(y).map(|(&a, &b)| (a, b)).collect();
+    paths.markers.push((x[0], y[0], BLACK));
+    paths.lines.push(Line::solid(thin(load_path, MAX_POINTS), BLACK, 3, Some("load CG".into())));
+    // How many pushed, and the load's distance to the goal, at each recorded time.
+    let mut count: BTreeMap<u64, usize> = BTreeMap::new();
+    for (r, &m) in mode.iter().enumerate() {
+        *count.entry((rt[r] * 1e6).round() as u64).or_default() += (m == 2.0) as usize;
+    }
+    let pushers: Vec<(f64, f64)> = count.iter().map(|(&k, &n)| (k as f64 / 1e6, n as f64)).collect();
+    let distance: Vec<(f64, f64)> =
+        t.iter().zip(x.iter().zip(y)).map(|(&tk, (&a, &b))| (tk, (a - gx).hypot(b - gy))).collect();
+    let reached = summary["goal_reached_at_s"].as_f64();
+    let over_time = Panel {
+        title: match reached {
+            Some(at) => {
+                format!("robots pushing (red) and the load's distance to the goal (m, black): reached at {at:.1} s")
+            }
+            None => "robots pushing (red) and the load's distance to the goal (m, black): not reached".into(),
+        },
+        x_label: "t (s)".into(),
+        y_label: "robots / m".into(),
+        lines: vec![
+            Line::solid(thin(pushers, MAX_POINTS), PUSHING, 2, Some("robots pushing".into())),
+            Line::solid(thin(distance, MAX_POINTS), BLACK, 2, Some("distance to the goal (m)".into())),
+            Line::dashed(
+                vec![(t[0], gr), (*t.last().expect("rows"), gr)],
+                RGBColor(40, 160, 60),
+                Some("goal radius".into()),
+            ),
+        ],
+        vlines: run.events.clone(),
+        ..Panel::default()
+    };
+    Ok(Some(Figure {
+        name: "pushing".into(),
+        caption: format!("{}: occlusion-based transport", run.info.scene),
+        size: (1000, 1000),
+        grid: (2, 1),
+        panels: vec![paths, over_time],
         heatmap: None,
     }))
 }
