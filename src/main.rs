@@ -369,15 +369,18 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
             fixed(last(&trials.y.std), 4)
         );
         if let Some(rate) = trials.success() {
+            let time = if rate.successes > 0 {
+                format!("time to goal {} ± {} s", fixed(rate.time_to_goal_s[0], 1), fixed(rate.time_to_goal_s[1], 1))
+            } else {
+                "no trial reached it".to_string()
+            };
             println!(
-                "goal reached in {} of {} trials: {:.1} % (95 % Wilson interval {:.1} to {:.1} %), time to goal {} ± {} s",
+                "goal reached in {} of {} trials: {:.1} % (95 % Wilson interval {:.1} to {:.1} %), {time}",
                 rate.successes,
                 rate.trials,
                 100.0 * rate.rate,
                 100.0 * rate.wilson_95[0],
                 100.0 * rate.wilson_95[1],
-                fixed(rate.time_to_goal_s[0], 1),
-                fixed(rate.time_to_goal_s[1], 1)
             );
         }
         if let Some(dir) = &cli.out {

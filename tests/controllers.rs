@@ -346,11 +346,11 @@ fn compare_runs_every_law_on_one_scene_and_writes_a_row_each() {
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(
         lines[0],
-        "controller,status,runs,converged_at_s,settled_at_s,speed_error_along_m_s,speed_error_across_m_s,max_lateral_drift_m,max_rotation_rad,mean_internal_force_n,max_internal_force_n,mean_effort_n,max_grip_force_n,mean_measured_internal_force_n,grasps_broken,gains,recovery_0_Push_s,error"
+        "controller,status,runs,converged_at_s,settled_at_s,speed_error_along_m_s,speed_error_across_m_s,max_lateral_drift_m,max_rotation_rad,mean_internal_force_n,max_internal_force_n,mean_effort_n,max_grip_force_n,mean_measured_internal_force_n,goal_reached_at_s,grasps_broken,gains,recovery_0_Push_s,error"
     );
     assert_eq!(lines.len(), 5, "{csv}");
     let cell = |row: usize, col: usize| cotransport::tools::figures::split_csv_line(lines[row])[col].clone();
-    assert_eq!((cell(1, 0), cell(2, 0), cell(2, 15)), ("sliding_mode".into(), "pi".into(), "kp=3, ki=4".into()));
+    assert_eq!((cell(1, 0), cell(2, 0), cell(2, 16)), ("sliding_mode".into(), "pi".into(), "kp=3, ki=4".into()));
     // Each row is its own run's summary: 5 s after the push PI's error is the smallest
     // (measured 1.6e-5 m/s, against the layer's 1.48e-3 and P's 1.31e-2).
     let err = |row: usize| cell(row, 5).parse::<f64>().unwrap().abs();

@@ -208,7 +208,7 @@ fn a_four_point_sweep_gives_four_rows_with_their_parameters() {
     let header = text.lines().next().unwrap();
     assert_eq!(
         header,
-        "point,k,speed,team_size,status,converged_at_s,settled_at_s,final_speed_along_m_s,final_speed_across_m_s,max_lateral_drift_m,max_rotation_rad,mean_internal_force_n,agreed_at_s,final_disagreement_deg,max_grip_force_n,mean_measured_internal_force_n,grasps_broken,error"
+        "point,k,speed,team_size,status,converged_at_s,settled_at_s,final_speed_along_m_s,final_speed_across_m_s,max_lateral_drift_m,max_rotation_rad,mean_internal_force_n,agreed_at_s,final_disagreement_deg,max_grip_force_n,mean_measured_internal_force_n,goal_reached_at_s,grasps_broken,error"
     );
     let rows = rows(&dir);
     assert_eq!(rows.len(), 4);
@@ -320,7 +320,7 @@ fn a_killed_sweep_keeps_its_rows_and_resume_completes_it() {
     // (The kill may land while a batch's rows are being written: each row kept is whole.)
     assert!(kept.len() >= 2 && kept.len() < total, "{} rows kept", kept.len());
     for row in &kept {
-        assert_eq!(row.split(',').count(), 17, "a whole row: {row}");
+        assert_eq!(row.split(',').count(), 18, "a whole row: {row}");
     }
     let mut resume = args(&dir);
     resume.push("--resume".into());
@@ -375,7 +375,7 @@ fn a_failed_run_is_a_row_that_says_why_and_the_sweep_goes_on() {
     let rows = rows(&dir);
     assert_eq!(
         rows[0],
-        "0,0.05,5,failed,,,,,,,,,,,,,\"simulation failed at step 650: load: left the world: 0.050 m from the origin (sim.world_radius = 0.05 m)\""
+        "0,0.05,5,failed,,,,,,,,,,,,,,\"simulation failed at step 650: load: left the world: 0.050 m from the origin (sim.world_radius = 0.05 m)\""
     );
     assert!(rows[1].starts_with("1,100,5,ok,0.272,"), "{}", rows[1]);
     let svg = std::fs::read_to_string(dir.join("figures").join("sweep_sim_world_radius.svg")).unwrap();
@@ -392,7 +392,7 @@ fn heatmap_labels_stay_on_the_figure() {
     let mut csv = format!("point,k,load.pose.theta_deg,{}\n", cotransport::run::sweep::METRIC_COLUMNS.join(","));
     let ys = [-0.000123456789, 0.15000000000000002, 0.000987654321];
     for (p, (k, y)) in [0.1, 0.2].iter().flat_map(|k| ys.iter().map(move |y| (*k, *y))).enumerate() {
-        csv.push_str(&format!("{p},{k},{y},5,ok,0.3,0.4,0.1,0,1e-6,1e-4,0.001,0,0,0.07,0,0,\n"));
+        csv.push_str(&format!("{p},{k},{y},5,ok,0.3,0.4,0.1,0,1e-6,1e-4,0.001,0,0,0.07,0,,0,\n"));
     }
     std::fs::write(dir.join("sweep.csv"), csv).unwrap();
     plot_dir(&dir, Formats::default()).unwrap();

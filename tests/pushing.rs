@@ -170,22 +170,25 @@ fn a_lone_robot_behind_a_box_on_the_goal_line_pushes_it_toward_the_goal() {
     let w = (2.0 * 0.006 / r - 0.1 * 0.3 * 9.81) * r / (2.0 * 9.6e-4);
     assert!((v.x - w * r).abs() < 0.03 * w * r, "{v} against w r = {}", w * r);
     assert!(v.y.abs() < 1e-3 && s.position.x > -0.9, "{v} {:?}", s.position);
-    // On mu = 0.4 (1.18 N) it cannot: the box stays where it stuck, within the contact's give.
-    let scene = box_scene(0.4, &[epuck(-1.6, 0.0, 0.0)], "");
+    // On mu = 0.25 (0.736 N, the push scenes' floor) it cannot: the box stays where it stuck,
+    // within the contact's give. (Above half the limit: a friction that decided on the force to
+    // stop and hold the box counted each push twice and let this one creep.)
+    let scene = box_scene(0.25, &[epuck(-1.6, 0.0, 0.0)], "");
     let mut sim = Simulation::new(&scene);
     sim.run(10_000).unwrap();
     let p1 = sim.load_state().position;
     sim.run(10_000).unwrap();
     assert!((sim.load_state().position - p1).length() < 1e-6, "it crept");
-    assert!((p1 - DVec2::new(-1.25, 0.0)).length() < 1e-3);
+    // (The robot's arrival at 0.06 m/s shoves it 1.08 mm: its impact is above the limit.)
+    assert!((p1 - DVec2::new(-1.25, 0.0)).length() < 2e-3, "{p1}");
 }
 
 #[test]
 fn the_swarm_takes_the_three_shapes_to_the_goal_in_most_trials() {
     // Four trials of each shape, seeded from sim.seed = 1 as `--trials 4` seeds them (each
-    // deterministic): 3 (box), 1 (cylinder) and 2 (cross) reach the goal within the scenes' 300 s,
-    // 6 of 12; over 45 trials each the rates are near 70 % (README), which predicts 8 +- 1.6 of
-    // 12. The test fails if the law or the physics falls to 4 of 12, or to none on a shape.
+    // deterministic): 3 (box), 4 (cylinder) and 2 (cross) reach the goal within the scenes' 300 s,
+    // 9 of 12 (the 45-trial rates are in the README). The test fails if the law or the physics
+    // falls to 5 of 12, or to none on a shape.
     let mut total = 0;
     for name in ["push_box.ron", "push_cylinder.ron", "push_cross.ron"] {
         let scene = common::scene(name);
@@ -195,7 +198,7 @@ fn the_swarm_takes_the_three_shapes_to_the_goal_in_most_trials() {
         assert!(rate.successes >= 1, "{name}: {} of 4", rate.successes);
         total += rate.successes;
     }
-    assert!(total >= 5, "{total} of 12");
+    assert!(total >= 6, "{total} of 12");
 }
 
 #[test]
@@ -245,4 +248,33 @@ fn bad_free_robots_goals_and_cameras_are_refused_with_the_field_named() {
     assert!(e.contains("goal.radius: must be > 0, got -1"), "{e}");
     let e = invalid(&base.replacen("mu: 0.25", "mu: -0.5", 1));
     assert!(e.contains("load.ground_friction.mu: must be > 0, got -0.5"), "{e}");
+    // A free robot holds nothing and has its heading at its start.
+    let with =
+        |extra: &str| base.replacen(&first, &first.replacen("mass: 0.2,", &format!("mass: 0.2, {extra},"), 1), 1);
+    let e = invalid(&with("heading_deg: Some(10.0)"));
+    assert!(e.contains("robots[0].heading_deg: a free robot's heading is its start.heading_deg"), "{e}");
+    let e = invalid(&with("grasp: Compliant(stiffness: 100.0, damping: 1.0)"));
+    assert!(e.contains("robots[0].grasp: a free robot holds nothing"), "{e}");
+    let e = invalid(&with("breaks_at_n: Some(1.0)"));
+    assert!(e.contains("robots[0].breaks_at_n: a free robot holds nothing"), "{e}");
+    let e = invalid(&base.replacen("    goal:", "    events: [(at: 1.0, event: Release(robot: 0))],\n    goal:", 1));
+    assert!(
+        e.contains(
+            "robots[0].start: a free robot has no grasp to let go or take hold of, but an event at 1 s names it"
+        ),
+        "{e}"
+    );
+    let e = invalid(&base.replacen("turn_gain: 0.004)", "turn_gain: 0.004, touch_m: 0.03)", 1));
+    assert!(e.contains("controller.touch_m: must exceed the robots' body radius (0.0375 m)"), "{e}");
+    // A free point mass needs a body; cameras need free robots to look from.
+    let pm = "(name: \"p\", sim: (duration: 1.0), target: (speed: 0.1, direction_deg: 0.0),
+        load: (shape: Box(0.5, 0.5), mass: 1.0),
+        robots: [(kind: PointMass, start: (x: 1.0, y: 0.0), mass: 0.1, max_force: 0.1)],
+        controller: SlidingMode(k1: 0.1, k2: 0.1, eps1: 0.01, eps2: 0.01))";
+    let e = invalid(pm);
+    assert!(e.contains("robots[0].radius: required for a free PointMass robot"), "{e}");
+    let held =
+        cotransport::scene::DEFAULT_SCENE_RON.replacen("    controller:", "    vision: Some(()),\n    controller:", 1);
+    let e = invalid(&held);
+    assert!(e.contains("vision: cameras cast rays in the world of free robots"), "{e}");
 }

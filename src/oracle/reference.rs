@@ -278,6 +278,9 @@ pub struct Reference {
     floor: Option<(f64, f64)>,
     /// Where the load's CG stuck on the floor and the angle it stuck at (`None`: sliding, turning).
     stuck: (Option<Vector2<f64>>, Option<f64>),
+    /// The last period's start (CG velocity, angular velocity) and what the load was given in it
+    /// (force, torque about the composite CG).
+    floor_last: Option<(Vector2<f64>, f64, Vector2<f64>, f64)>,
     /// The scene's events, `(first step, index, event)`, in the order they take effect.
     events: Vec<(u64, usize, TimedEvent)>,
     next_event: usize,
@@ -477,6 +480,7 @@ impl Reference {
             substeps,
             drag: scene.load.drag.map(|d| (d.linear, d.angular)),
             stuck: (None, None),
+            floor_last: None,
             floor: scene.load.ground_friction.map(|f| {
                 let weight = f.mu * scene.load.mass * 9.81;
                 (weight, weight * footprint_mean_distance(&scene.load.shape))
@@ -678,36 +682,49 @@ impl Reference {
         }
         if let Some((f_max, t_max)) = self.floor {
             // Coulomb friction at the load's CG with its stick state, from the forces of the
-            // period so far: the force (torque) that stops the load within the period and takes
-            // it back to where it stuck, if within the limit (it sticks there), else the limit
-            // against the motion (it slides, and sticks again where it next can).
+            // period so far and what else moved the load over the last one (its momentum change
+            // less what it was given: nothing, here, but f64's rounding and the turning of a
+            // carried CG). Stuck, it stays so while those forces are within the limit, the
+            // force that stops it and takes it back where it stuck within the period, limited;
+            // else it slides against its motion at the limit, and sticks again where it next
+            // can stop within a period.
             let rot = Rotation2::new(self.state.theta);
             let r = rot * self.load_cg;
             let (p_cg, v_cg) = (self.state.p + r, self.state.v + self.state.omega * Vector2::new(-r.y, r.x));
             let total: Vector2<f64> = applied.iter().map(|(_, f)| f).sum();
             let torque: f64 = applied.iter().map(|(a, f)| cross(&(rot * a), f)).sum::<f64>() + torque_extra;
-            let coast = v_cg + total * (self.dt / self.mass);
-            let held = self.stuck.0.map_or(Vector2::zeros(), |p| (p_cg - p) / self.dt);
-            let halt = -(coast + held) * (self.mass / self.dt);
-            let friction = if halt.norm() <= f_max {
+            let (m, i, dt) = (self.mass, self.inertia, self.dt);
+            let (extra, extra_torque) = match self.floor_last {
+                Some((v0, w0, f0, t0)) => ((v_cg - v0) * (m / dt) - f0, (self.state.omega - w0) * (i / dt) - t0),
+                None => (Vector2::zeros(), 0.0),
+            };
+            let others = total + extra;
+            let halt =
+                -(v_cg + total * (dt / m) + self.stuck.0.map_or(Vector2::zeros(), |s| (p_cg - s) / dt)) * (m / dt);
+            let holds = if self.stuck.0.is_some() { others.norm() } else { (others + v_cg * (m / dt)).norm() };
+            let friction = if holds <= f_max {
                 self.stuck.0.get_or_insert(p_cg);
-                halt
+                if halt.norm() > f_max { halt * (f_max / halt.norm()) } else { halt }
             } else {
                 self.stuck.0 = None;
-                let along = if v_cg.norm() > 0.0 { v_cg } else { coast };
+                let along = if v_cg.norm() > 0.0 { v_cg } else { others };
                 -along / along.norm() * f_max
             };
             applied.push((self.load_cg, friction));
-            let spin = self.state.omega + torque * self.dt / self.inertia;
-            let held = self.stuck.1.map_or(0.0, |a| (self.state.theta - a) / self.dt);
-            let halt = -(spin + held) * self.inertia / self.dt;
-            torque_extra += if halt.abs() <= t_max {
+            let others = torque + extra_torque;
+            let halt =
+                -(self.state.omega + torque * dt / i + self.stuck.1.map_or(0.0, |a| (self.state.theta - a) / dt)) * i
+                    / dt;
+            let holds = if self.stuck.1.is_some() { others.abs() } else { (others + self.state.omega * i / dt).abs() };
+            let spin = if holds <= t_max {
                 self.stuck.1.get_or_insert(self.state.theta);
-                halt
+                halt.clamp(-t_max, t_max)
             } else {
                 self.stuck.1 = None;
-                -(if self.state.omega != 0.0 { self.state.omega } else { spin }).signum() * t_max
+                -(if self.state.omega != 0.0 { self.state.omega } else { others }).signum() * t_max
             };
+            torque_extra += spin;
+            self.floor_last = Some((v_cg, self.state.omega, total + friction, torque + spin + cross(&r, &friction)));
         }
         self.integrate(&applied, torque_extra, &forces);
         // Each grasp's force on the load over the period, from Newton's law of its robot (eq. 1):

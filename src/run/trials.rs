@@ -170,6 +170,9 @@ impl Trials {
     /// The complete trials' times to the goal (`None` for a trial that never reached it), if the
     /// scene has a goal.
     pub fn goal_times(&self) -> Option<Vec<Option<f64>>> {
+        if !self.summaries.iter().any(|s| s.goal.is_some()) {
+            return None;
+        }
         let complete = self.summaries.iter().filter(|s| s.status == "complete");
         complete.map(|s| s.goal.as_ref().map(|g| g.goal_reached_at_s)).collect()
     }

@@ -78,17 +78,27 @@ pub fn validate(scene: &Scene, steps: Option<u64>) -> Vec<FieldError> {
     crate::sim::goal::validate(&mut c, scene.goal.as_ref());
     crate::sim::sensors::vision::validate(&mut c, scene.vision.as_ref(), s.dt);
     if scene.controller.law().reads_vision() {
-        for (missing, absent) in [("vision", scene.vision.is_none()), ("goal", scene.goal.is_none())] {
-            if absent {
-                c.fail(
-                    missing,
-                    format!(
-                        "required by controller {}: its robots see the load and whether it hides the goal (vision: Some(()) gives the default camera)",
-                        scene.controller.variant()
-                    ),
-                );
-            }
+        let law = scene.controller.variant();
+        if scene.vision.is_none() {
+            c.fail(
+                "vision",
+                format!(
+                    "required by controller {law}: its robots see the load (vision: Some(()) gives the default camera)"
+                ),
+            );
         }
+        if scene.goal.is_none() {
+            c.fail(
+                "goal",
+                format!("required by controller {law}: its robots look for whether the load hides the goal"),
+            );
+        }
+    }
+    if scene.vision.is_some() && !scene.robots.iter().any(|r| r.is_free()) {
+        c.fail(
+            "vision",
+            "cameras cast rays in the world of free robots (start): a team that only holds the load has none to look from (its floating origin moves the world under the rays)",
+        );
     }
     free_robots_clear_of_the_load(&mut c, scene, outline.as_ref());
     crate::sim::robot::spec::validate_springs(&mut c, scene.team(), s.dt);

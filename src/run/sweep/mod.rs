@@ -424,6 +424,12 @@ fn resize_team(scene: &Scene, n: f64) -> Result<Scene, String> {
             scene.controller.variant()
         ));
     }
+    if scene.robots.iter().any(|r| r.is_free()) {
+        return Err(
+            "robots: a resize puts copies of robot 0 on the load's outline as grasps; free robots (start) have no place there: write the team in the scene"
+                .into(),
+        );
+    }
     if scene.radio.as_ref().is_some_and(|r| r.graph.is_some()) {
         return Err(
             "robots: the radio's graph names robots by index; a resized team needs its own graph (or use range_m)"

@@ -9,14 +9,16 @@
 //! **The law, per robot** (its modes, `robots.csv`'s `mode` column):
 //! - `0` **search**: a random walk at `speed`: a heading drawn uniformly, held for an
 //!   exponentially distributed time of mean `walk_s`, until it sees the load;
-//! - `1` **approach**: toward the load's bearing at `speed` until its range is at most `touch_m`;
+//! - `1` **approach**: toward the load's bearing at `speed` until its range is at most `touch_m`
+//!   (a pusher whose range grows past `touch_m` approaches again);
 //! - `2` **push**: the goal is hidden: it drives into the load at `speed`, straight on while the
 //!   load is within 45 degrees of its heading, else turning toward it;
 //! - `3` **around**: the goal is in sight: it moves along the load's boundary (the load kept on
 //!   one side, drawn at random, at `touch_m`) for at most `around_s`, pushing as soon as the goal
 //!   is hidden;
 //! - `4` **leave**: it has gone round for `around_s` without finding an occluded point, or it has
-//!   been blocked (approaching or going around, driving forward at under a quarter of `speed`)
+//!   been blocked (approaching or going around, within 0.5 rad of its aim and driving at under a
+//!   quarter of `speed`)
 //!   for `stall_s`: it drives away from the load for `leave_s` (backing away when the way out
 //!   lies behind it: it faced the load, and turning round it would stand in the load's way), then walks one leg blind to the
 //!   load (a random heading for an exponential time of mean `walk_s`), then searches again.
@@ -29,10 +31,12 @@
 //! **Where it departs from Chen et al.** Their e-pucks look with a forward camera and turn on the
 //! spot to check the goal; here the goal's occlusion is read all round and the load within the
 //! camera's field of view (360 degrees by default, as the e-puck's ring of proximity sensors
-//! sees). Their walk's timings are not given here: `walk_s`, `around_s` and `leave_s` are this
+//! sees). Their walk's timings are not given here: `walk_s`, `leave_s` and `stall_s` are this
 //! project's. Their robots move around the object by following its boundary with proximity
-//! sensors; here by keeping the load's bearing at +-90 degrees, corrected toward it in proportion
-//! to the range error. Where they turn away once the goal is seen, these robots go on around.
+//! sensors; here `around` keeps the load's bearing at +-90 degrees, corrected toward it in
+//! proportion to the range error, and it is off by default (`around_s: 0`): a robot that sees the
+//! goal leaves at once, as theirs turn away (going round, these pressed the load from the goal's
+//! side).
 
 use super::command::TransportTarget;
 use super::heading_speed::{HeadingSpeedGains, heading_speed_torques};
@@ -325,6 +329,21 @@ impl ControlLaw for OcclusionPushGains {
             LawParam::new("stall_s", self.stall_s, "s", time),
         ]
     }
+    fn check(&self, team: crate::sim::robot::Team<'_>) -> Vec<(String, String)> {
+        // A robot's centre comes no nearer the load than its body's radius: a touch_m within it
+        // would never be reached (and it would never push).
+        let widest = team.robots.iter().map(|r| r.drive.unwrap_or_default().body_radius).fold(0.0, f64::max);
+        if self.touch_m <= widest {
+            return vec![(
+                "touch_m".into(),
+                format!(
+                    "must exceed the robots' body radius ({widest} m): a robot's centre comes no nearer the load, got {}",
+                    self.touch_m
+                ),
+            )];
+        }
+        Vec::new()
+    }
     fn state_columns(&self) -> &'static [&'static str] {
         &["mode", "push_time_s"]
     }
@@ -395,20 +414,35 @@ mod tests {
         for _ in 0..14_000 {
             let aim = occlusion_push(MOVING, load, true, &G, &mut s, &mut || 0.25, 1e-3);
             assert_eq!(s.mode, Mode::Around);
-            // The load ahead, kept on its left: it turns right, less than 90 degrees (it is
-            // closer than touch_m: turned away a little).
+            // The load ahead, kept on its left: it turns right, more than 90 degrees (it is
+            // closer than touch_m: turned away a little more).
             assert!(aim.direction < -FRAC_PI_2 && aim.direction > -FRAC_PI_2 - PI / 3.0, "{}", aim.direction);
         }
-        // After around_s it leaves, away from the load, then searches.
+        // After around_s it leaves, away from the load: backing away (the way out is behind it),
+        // for leave_s = 2 s, then one leg of the walk blind to the load, then it searches.
         for _ in 0..1_100 {
             occlusion_push(MOVING, load, true, &G, &mut s, &mut || 0.25, 1e-3);
         }
         assert_eq!(s.mode, Mode::Leave);
         assert_eq!(s.heading, PI);
-        for _ in 0..2_001 {
+        for _ in 0..1_890 {
+            let aim = occlusion_push(MOVING, load, true, &G, &mut s, &mut || 0.25, 1e-3);
+            assert!(aim.speed < 0.0 && !s.leg, "{aim:?}");
+        }
+        for _ in 0..20 {
             occlusion_push(MOVING, load, true, &G, &mut s, &mut || 0.25, 1e-3);
         }
-        assert_ne!(s.mode, Mode::Push);
+        // The leg: heading (2 * 0.25 - 1) pi, for -3 ln 0.25 = 4.16 s, blind to the load ahead.
+        assert!(s.leg && s.mode == Mode::Leave && s.heading == -0.5 * PI);
+        for _ in 0..4_100 {
+            occlusion_push(MOVING, load, true, &G, &mut s, &mut || 0.25, 1e-3);
+        }
+        assert_eq!(s.mode, Mode::Leave);
+        // Then it searches, sees the load, comes to it and finds the goal in sight: around again.
+        for _ in 0..100 {
+            occlusion_push(MOVING, load, true, &G, &mut s, &mut || 0.25, 1e-3);
+        }
+        assert_eq!(s.mode, Mode::Around);
     }
 
     #[test]

@@ -6,26 +6,32 @@
 //!
 //! **The law, per step `dt`** (explicit, as the simulation's other forces: computed from the
 //! state at the step's start and the forces already on the load that step, `F`, `tau`):
-//! - translation: `v* = v + dt F / M` is the velocity the load's CG would have at the step's end
-//!   without friction (`M` the body's mass, the load's with any robots it carries). A load that
-//!   **sticks** is held where it stuck, `p_s`: the force that stops it and takes it back there
-//!   within the step, `-M (v* + (p - p_s) / dt) / dt`, is applied when its norm is at most
-//!   `F_max = mu m_o g`; else the load **slides** and friction is `-F_max v / |v|` (along `v*`
-//!   when `v = 0`), and it sticks again (at the point it is then) at the first step the force
-//!   that stops it is within `F_max`. A load at rest pushed by `F > F_max` accelerates at
-//!   `(F - F_max) / M`. The hold at `p_s` matters for pushes by contacts: they act within
-//!   rapier's step, after the friction is set, so a push below `F_max` moves the load by
-//!   `F dt^2 / M` in each step, which a friction that only stopped the velocity would let add
-//!   up to a creep at `F dt / M` (2 mm/s under one e-puck's 0.6 N on 0.3 kg at 1 ms).
-//! - rotation: the same with `omega* = omega + dt tau / I` (`I` the body's inertia), held at the
-//!   angle it stuck at, and the largest friction torque `T_max = mu m_o g rho`, `rho` the mean distance of the load's
-//!   footprint from its CG, `(1/A) int |r| dA` (uniform pressure under the load; `2 R / 3` for a
-//!   disc, 0.3826 a for a square of side a).
+//! - what else pushes the load is estimated from the last step: its momentum change less what it
+//!   was given, `C = M (v - v_prev) / dt - (F_prev + f_prev)` (contacts of free robots, joints of
+//!   held ones: forces rapier's solver finds within its step, after the friction is set); `P = F
+//!   + C` is every force on the load but friction, as known or estimated (`M` the body's mass,
+//!   the load's with the robots it carries);
+//! - a load that **sticks** (held at `p_s`, where it stuck) goes on sticking while `|P| <=
+//!   F_max = mu m_o g`: friction is the force that stops it and takes it back to `p_s` within
+//!   the step, `-M (v + F dt / M + (p - p_s) / dt) / dt`, within `F_max`; a load that slides (or
+//!   starts) sticks, at the point it is, once `|P + M v / dt| <= F_max` (it would stop within the
+//!   step);
+//! - else it **slides**: friction is `-F_max v / |v|` (along `P` when `v = 0`), so a load at rest
+//!   pushed by `F > F_max` accelerates at `(F - F_max) / M`.
+//! - rotation: the same with torques and `I` (the body's inertia), held at the angle it stuck
+//!   at, and the largest friction torque `T_max = mu m_o g rho`, `rho` the mean distance of the
+//!   load's footprint from its CG, `(1/A) int |r| dA` (uniform pressure under the load; `2 R / 3`
+//!   for a disc, 0.3826 a for a square of side a).
 //!
+//! Why the estimate and the hold: a push by a contact shows a step late, in the velocity and in
+//! the displacement. A friction that only stopped the velocity let an e-puck's 0.6 N creep a
+//! 1.18 N-friction box at `F dt / M` (2 mm/s at 1 ms); one that decided stick or slide on the
+//! force it takes to stop and hold the load counted a new push twice (its velocity and its
+//! displacement) and let anything above `F_max / 2` creep. Deciding on `P` and holding within
+//! `F_max` leaves neither.
 //! Translation and rotation are treated apart: a load that slides and turns at once meets the
 //! full `F_max` and the full `T_max` (a patch's true friction shares them out; the coupling is
-//! left out). A push by a contact (a free robot's body) is not among the step's known forces:
-//! it shows in the velocity, which the next step's friction answers. The exact reference
+//! left out). The exact reference
 //! (`src/oracle/reference.rs`) implements the same law for point-mass teams.
 
 use super::shape::{Polygon, ShapeSpec};
@@ -46,6 +52,22 @@ pub struct GroundFriction {
     pub stuck_at: Option<DVec2>,
     /// The angle it stuck at (`None`: it turns), rad.
     pub stuck_theta: Option<f64>,
+    /// What the last step began with and was given (`None` before the first).
+    pub last: Option<Given>,
+}
+
+/// A step's start and what the load was given in it, for the next step's estimate of the forces
+/// rapier's solver added (contacts, joints).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Given {
+    /// The CG's velocity at the step's start, m/s.
+    pub velocity: DVec2,
+    /// The angular velocity then, rad/s.
+    pub omega: f64,
+    /// The force given (the step's known forces and the friction), N.
+    pub force: DVec2,
+    /// The torque given, N m.
+    pub torque: f64,
 }
 
 impl GroundFriction {
@@ -53,7 +75,7 @@ impl GroundFriction {
     pub fn of(mu: f64, load_mass: f64, shape: &ShapeSpec) -> GroundFriction {
         let max_force = mu * load_mass * G;
         let max_torque = max_force * mean_distance_from_cg(shape);
-        GroundFriction { max_force, max_torque, stuck_at: None, stuck_theta: None }
+        GroundFriction { max_force, max_torque, stuck_at: None, stuck_theta: None, last: None }
     }
 }
 
@@ -109,6 +131,9 @@ pub struct Motion {
     pub theta: f64,
     /// rad/s
     pub omega: f64,
+    /// The CG from the body's centre of mass, world frame, m (0 unless the body carries robots):
+    /// the friction's force at the CG turns the body by `arm x f` too.
+    pub arm: DVec2,
 }
 
 /// The step's friction force (N, world frame, at the load's CG) and torque (N m) from the load's
@@ -119,7 +144,7 @@ pub struct Motion {
 /// ```
 /// use bevy::math::DVec2;
 /// use cotransport::sim::physics::friction::{GroundFriction, Motion, ground_friction};
-/// let mut limits = GroundFriction { max_force: 3.924, max_torque: 0.3, stuck_at: None, stuck_theta: None };
+/// let mut limits = GroundFriction { max_force: 3.924, max_torque: 0.3, stuck_at: None, stuck_theta: None, last: None };
 /// // At rest under 2 N: it sticks, friction cancels the push.
 /// let (f, _) = ground_friction(Motion::default(), DVec2::new(2.0, 0.0), 0.0, 1.0, 0.1, 1e-3, &mut limits);
 /// assert!((f + DVec2::new(2.0, 0.0)).length() < 1e-12);
@@ -138,29 +163,49 @@ pub fn ground_friction(
     dt: f64,
     limits: &mut GroundFriction,
 ) -> (DVec2, f64) {
-    let coast = m.velocity + force * (dt / mass);
-    let back = limits.stuck_at.map_or(DVec2::ZERO, |p| (m.position - p) / dt);
-    let stop = -(coast + back) * (mass / dt);
-    let f = if stop.length() <= limits.max_force {
+    // What else pushed the load over the last step (contacts, joints: forces rapier's solver
+    // found): its momentum change less the forces it was given.
+    let (unseen, unseen_torque) = limits.last.map_or((DVec2::ZERO, 0.0), |l| {
+        ((m.velocity - l.velocity) * (mass / dt) - l.force, (m.omega - l.omega) * (inertia / dt) - l.torque)
+    });
+    let pushed = force + unseen;
+    let hold = limits.stuck_at.map_or(DVec2::ZERO, |p| (m.position - p) / dt);
+    let stop = -(m.velocity + force * (dt / mass) + hold) * (mass / dt);
+    let sticks = match limits.stuck_at {
+        Some(_) => pushed.length() <= limits.max_force,
+        None => (pushed + m.velocity * (mass / dt)).length() <= limits.max_force,
+    };
+    let f = if sticks {
         limits.stuck_at.get_or_insert(m.position);
-        stop
+        clamp(stop, limits.max_force)
     } else {
         limits.stuck_at = None;
-        let along = if m.velocity != DVec2::ZERO { m.velocity } else { coast };
+        let along = if m.velocity != DVec2::ZERO { m.velocity } else { pushed };
         -along.normalize_or_zero() * limits.max_force
     };
-    let spin = m.omega + torque * dt / inertia;
-    let back = limits.stuck_theta.map_or(0.0, |a| (m.theta - a) / dt);
-    let stop = -(spin + back) * inertia / dt;
-    let t = if stop.abs() <= limits.max_torque {
+    let pushed = torque + unseen_torque;
+    let hold = limits.stuck_theta.map_or(0.0, |a| (m.theta - a) / dt);
+    let stop = -(m.omega + torque * dt / inertia + hold) * inertia / dt;
+    let sticks = match limits.stuck_theta {
+        Some(_) => pushed.abs() <= limits.max_torque,
+        None => (pushed + m.omega * inertia / dt).abs() <= limits.max_torque,
+    };
+    let t = if sticks {
         limits.stuck_theta.get_or_insert(m.theta);
-        stop
+        stop.clamp(-limits.max_torque, limits.max_torque)
     } else {
         limits.stuck_theta = None;
-        let along = if m.omega != 0.0 { m.omega } else { spin };
+        let along = if m.omega != 0.0 { m.omega } else { pushed };
         -along.signum() * limits.max_torque
     };
+    let given = torque + t + m.arm.perp_dot(f);
+    limits.last = Some(Given { velocity: m.velocity, omega: m.omega, force: force + f, torque: given });
     (f, t)
+}
+
+/// `v` scaled down to norm `limit` if longer.
+fn clamp(v: DVec2, limit: f64) -> DVec2 {
+    if v.length() > limit { v * (limit / v.length()) } else { v }
 }
 
 #[cfg(test)]
@@ -178,7 +223,8 @@ mod tests {
 
     #[test]
     fn a_sliding_load_stops_without_reversing_and_a_stuck_one_is_held_where_it_stuck() {
-        let mut limits = GroundFriction { max_force: 1.0, max_torque: 1.0, stuck_at: None, stuck_theta: None };
+        let mut limits =
+            GroundFriction { max_force: 1.0, max_torque: 1.0, stuck_at: None, stuck_theta: None, last: None };
         // 0.5 mm/s is stopped within a 1 ms step by 0.5 N < 1 N: stick, v back to 0 exactly.
         let m = Motion { velocity: DVec2::new(5e-4, 0.0), ..Default::default() };
         let (f, _) = ground_friction(m, DVec2::ZERO, 0.0, 1.0, 1.0, 1e-3, &mut limits);

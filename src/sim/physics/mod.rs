@@ -414,6 +414,7 @@ pub fn apply_ground_friction(mut loads: Query<FrictionLoad, With<Load>>, clocks:
             velocity: state.velocity,
             theta: state.theta,
             omega: state.omega,
+            arm: rotation.rotate(frame.cg_in_body) - com,
         };
         let (f, t) =
             friction::ground_friction(motion, wrench.force, torque, mass.mass, mass.inertia, clock.dt, &mut limits);

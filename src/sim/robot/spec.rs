@@ -395,8 +395,11 @@ pub fn validate(c: &mut Check, team: Team<'_>, outline: Option<&Polygon>, law: R
                 if r.kind == RobotKind::PointMass && r.radius.is_none() {
                     c.fail(format!("robots[{i}].radius"), "required for a free PointMass robot (its body, a disc)");
                 }
-                if r.grasp != GraspSpec::Rigid || r.breaks_at_n.is_some() {
-                    c.fail(format!("robots[{i}].grasp"), "a free robot holds nothing: no grasp, no breaks_at_n");
+                if r.grasp != GraspSpec::Rigid {
+                    c.fail(format!("robots[{i}].grasp"), "a free robot holds nothing: it has no grasp");
+                }
+                if r.breaks_at_n.is_some() {
+                    c.fail(format!("robots[{i}].breaks_at_n"), "a free robot holds nothing: it has no grasp to break");
                 }
                 if let Some(e) = team.events.iter().find(|e| {
                     matches!(e.event, EventSpec::Release { robot } | EventSpec::Grasp { robot } if robot == i)

@@ -257,6 +257,13 @@ pub const METRICS: &[Metric] = &[
         &[Printed, Sweep, Compare, SweepFigure],
     ),
     metric(
+        "goal_reached_at_s",
+        ("goal reached at", "s"),
+        Read::Time(|s| s.goal.as_ref().and_then(|g| g.goal_reached_at_s)),
+        Fixed(3),
+        &[Sweep, Compare, Trials],
+    ),
+    metric(
         "grasps_broken",
         ("grasps broken", "grasps"),
         Read::Value(|s| s.grasps_broken as f64),
