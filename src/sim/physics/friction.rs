@@ -8,9 +8,9 @@
 //! state at the step's start and the forces already on the load that step, `F`, `tau`):
 //! - what else pushes the load is estimated from the last step: its momentum change less what it
 //!   was given, `C = M (v - v_prev) / dt - (F_prev + f_prev)` (contacts of free robots, joints of
-//!   held ones: forces rapier's solver finds within its step, after the friction is set); `P = F
-//!   + C` is every force on the load but friction, as known or estimated (`M` the body's mass,
-//!   the load's with the robots it carries);
+//!   held ones: forces rapier's solver finds within its step, after the friction is set);
+//!   `P = F + C` is every force on the load but friction, as known or estimated (`M` the body's
+//!   mass, the load's with the robots it carries);
 //! - a load that **sticks** (held at `p_s`, where it stuck) goes on sticking while `|P| <=
 //!   F_max = mu m_o g`: friction is the force that stops it and takes it back to `p_s` within
 //!   the step, `-M (v + F dt / M + (p - p_s) / dt) / dt`, within `F_max`; a load that slides (or
