@@ -341,7 +341,9 @@ fn run_trials(cli: &Cli, scene: &Scene, count: usize) -> Result<(), (u8, String)
         use cotransport::sim::telemetry::metrics::{Show, shown_in};
         // The metrics the table of trials shows (the metrics table says which), then the
         // load's final place.
-        let metrics: Vec<_> = shown_in(Show::Trials).collect();
+        // (The goal's column only for a scene with a goal.)
+        let metrics: Vec<_> =
+            shown_in(Show::Trials).filter(|m| m.name != "goal_reached_at_s" || scene.goal.is_some()).collect();
         let widths: Vec<usize> = metrics.iter().map(|m| m.axis().len().max(12)).collect();
         let mut header = format!("{:>6} {:>20}", "trial", "seed");
         for (m, w) in metrics.iter().zip(&widths) {
