@@ -331,6 +331,7 @@ mod tests {
             agreed_at_s: Some(10.0),
             final_disagreement_deg: 11.0,
             target_speed_m_s: 0.5,
+            goal: Some(super::super::summary::GoalSummary { goal_reached_at_s: Some(12.0), ..Default::default() }),
             ..Summary::default()
         };
         let json = serde_json::to_value(&summary).unwrap();
