@@ -108,16 +108,8 @@ pub fn validate(scene: &Scene, steps: Option<u64>) -> Vec<FieldError> {
 /// Every free robot's body starts clear of the load (disc against its outline at its pose).
 fn free_robots_clear_of_the_load(c: &mut Check, scene: &Scene, outline: Option<&crate::sim::physics::Polygon>) {
     use crate::sim::arena::Region;
-    use bevy::math::DVec2;
     let Some(outline) = outline else { return };
-    let theta = scene.load.pose.theta_deg.to_radians();
-    let p0 = DVec2::new(scene.load.pose.x, scene.load.pose.y);
-    let load = match scene.load.shape {
-        crate::sim::physics::ShapeSpec::Circle(r) => Region::Disc(p0, r),
-        _ => Region::Polygon(
-            outline.vertices.iter().map(|&[x, y]| p0 + DVec2::from_angle(theta).rotate(DVec2::new(x, y))).collect(),
-        ),
-    };
+    let load = crate::sim::arena::load_region(scene.team(), outline);
     for (i, (centre, radius)) in scene.team().discs().into_iter().enumerate() {
         let Some(r) = radius.filter(|_| scene.robots[i].is_free()) else { continue };
         if !(centre.is_finite() && r.is_finite() && r > 0.0) {

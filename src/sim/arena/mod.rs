@@ -458,6 +458,19 @@ impl Plugin for ArenaPlugin {
     }
 }
 
+/// The load at its starting pose as its collider is (a disc is a ball, not the 64-gon inscribed
+/// in it), world frame, m: what the start checks hold walls, obstacles and free robots against.
+pub fn load_region(team: Team<'_>, outline: &Polygon) -> Region {
+    let theta = team.load.pose.theta_deg.to_radians();
+    let p0 = DVec2::new(team.load.pose.x, team.load.pose.y);
+    match team.load.shape {
+        ShapeSpec::Circle(r) => Region::Disc(p0, r),
+        _ => Region::Polygon(
+            outline.vertices.iter().map(|&[x, y]| p0 + DVec2::from_angle(theta).rotate(DVec2::new(x, y))).collect(),
+        ),
+    }
+}
+
 /// The walls and obstacles, and the load at its start clear of them.
 pub fn validate(c: &mut Check, arena: Option<&ArenaSpec>, team: Team<'_>, outline: Option<&Polygon>) {
     use crate::sim::spec::ranges::*;
@@ -567,15 +580,7 @@ pub fn validate(c: &mut Check, arena: Option<&ArenaSpec>, team: Team<'_>, outlin
     // The load's outline at its starting pose: inside the walls, clear of every obstacle,
     // shape against shape (an edge crossing counts, not only a vertex inside the other).
     let Some(outline) = outline else { return };
-    let theta = team.load.pose.theta_deg.to_radians();
-    let p0 = DVec2::new(team.load.pose.x, team.load.pose.y);
-    // As its collider is: a disc is a ball, not the 64-gon inscribed in it.
-    let load = match team.load.shape {
-        ShapeSpec::Circle(r) => Region::Disc(p0, r),
-        _ => Region::Polygon(
-            outline.vertices.iter().map(|&[x, y]| p0 + DVec2::from_angle(theta).rotate(DVec2::new(x, y))).collect(),
-        ),
-    };
+    let load = load_region(team, outline);
     if let Some(w) = &walls
         && let Some(v) = load.escape(w)
     {
