@@ -40,6 +40,27 @@ enum Command {
     /// Run one scene (events, drag, noise, seeds and all) once per controller, in parallel:
     /// one row per controller in DIR/compare.csv, each run's files under DIR/<controller>/.
     Compare(CompareArgs),
+    /// Go on with a run started with `--checkpoint-every` from its last checkpoint in
+    /// DIR/checkpoint/ (after SIGKILL, SIGTERM, SIGINT or a crash), appending to its files
+    /// from the checkpoint's step: it ends as the uninterrupted run would have, bit for bit.
+    Resume(ResumeArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ResumeArgs {
+    /// The run's output directory (`--out DIR` of the run).
+    #[arg(value_name = "DIR")]
+    dir: PathBuf,
+    /// Steps to reach, counted from the run's start (default: the run's own, the scene's end
+    /// or its `--steps`).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100_000_000_000))]
+    steps: Option<u64>,
+    /// Also draw the run's figures into DIR/figures/ when it completes.
+    #[arg(long)]
+    plots: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    quiet: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -140,6 +161,14 @@ struct SweepArgs {
     inject_panic: Option<u64>,
 }
 
+/// A checkpoint period: a positive, finite number of seconds.
+fn parse_period(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s.is_finite() && s > 0.0 => Ok(s),
+        _ => Err(format!("'{text}' is not a positive number of seconds")),
+    }
+}
+
 fn parse_shard(text: &str) -> Result<(usize, usize), String> {
     let (i, n) = text.split_once('/').ok_or_else(|| format!("'{text}': expected I/N, e.g. 1/4"))?;
     let (i, n): (usize, usize) = match (i.trim().parse(), n.trim().parse()) {
@@ -211,6 +240,11 @@ struct Cli {
     /// Directory for load.csv, robots.csv, events.csv and summary.json (created if needed).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Write a checkpoint into DIR/checkpoint/ every SECONDS of simulated time (needs --out),
+    /// and once more when SIGTERM or SIGINT stops the run: `cotransport resume DIR` goes on
+    /// from the last one.
+    #[arg(long, value_name = "SECONDS", value_parser = parse_period)]
+    checkpoint_every: Option<f64>,
     /// Run K trials of the scene with seeds derived from --seed (headless, in parallel).
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..=100_000))]
     trials: Option<u64>,
@@ -276,6 +310,7 @@ fn main() -> ExitCode {
         Some(Command::Sweep(a)) => sweep(a),
         Some(Command::Merge(a)) => merge(a),
         Some(Command::Compare(a)) => compare(a),
+        Some(Command::Resume(a)) => resume(a),
         None => run(args.run),
     };
     match result {
@@ -560,6 +595,12 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
     if cli.threads.is_some() && cli.trials.is_none() {
         return Err((2, "--threads needs --trials K (a single run steps on one thread)".into()));
     }
+    if cli.checkpoint_every.is_some() && cli.out.is_none() {
+        return Err((2, "--checkpoint-every needs --out DIR (the checkpoint goes to DIR/checkpoint/)".into()));
+    }
+    if cli.checkpoint_every.is_some() && cli.trials.is_some() {
+        return Err((2, "--checkpoint-every checkpoints a single run, not --trials".into()));
+    }
     let mut scene = load_scene(cli.scene.as_deref(), cli.steps, cli.quiet)?;
     if let Some(count) = cli.trials {
         if count > 1 && !scene.is_random() && !cli.quiet {
@@ -592,11 +633,37 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
         Some(dir) => Simulation::with_output(&scene, dir).map_err(|e| (2, e.to_string()))?,
         None => Simulation::new(&scene),
     };
+    let checkpointer = match (cli.checkpoint_every, &cli.out) {
+        (Some(seconds), Some(dir)) => {
+            use cotransport::run::checkpoint::{Checkpointer, SceneSource, remove};
+            let source = SceneSource::new(cli.scene.as_deref(), cli.seed, cli.steps).map_err(|e| (2, e))?;
+            remove(dir).map_err(|e| (1, e.to_string()))?;
+            let every = ((seconds / scene.sim.dt).round() as u64).max(1);
+            Some(Checkpointer { dir: dir.clone(), scene: source, every, asked: steps })
+        }
+        _ => None,
+    };
     if let Some(k) = cli.inject_panic {
         sim.inject_panic_at(k);
     }
-    let bar = cotransport::run::sweep::progress_bar(steps, !cli.quiet && steps >= 10_000, "steps");
-    let result = sim.run_with_progress(steps, |done| bar.set_position(done));
+    drive(sim, steps, checkpointer, cli.out.as_deref(), cli.plots, cli.quiet)
+}
+
+/// Steps a single run to `steps` (from the start), checkpointing it if asked, and finishes
+/// it: its summary printed, its figures drawn if `plots`, an interrupt's exit code and line.
+fn drive(
+    mut sim: Simulation,
+    steps: u64,
+    checkpointer: Option<cotransport::run::checkpoint::Checkpointer>,
+    out: Option<&std::path::Path>,
+    plots: bool,
+    quiet: bool,
+) -> Result<(), (u8, String)> {
+    let remaining = steps.saturating_sub(sim.steps());
+    let bar = cotransport::run::sweep::progress_bar(remaining, !quiet && remaining >= 10_000, "steps");
+    let mut save = |sim: &mut Simulation| checkpointer.as_ref().map_or(Ok(()), |c| c.save(sim).map(|_| ()));
+    let periodic = checkpointer.as_ref().map(|c| (c.every, &mut save as &mut dyn FnMut(&mut Simulation) -> _));
+    let result = sim.run_with_checkpoints(remaining, |done| bar.set_position(done), periodic);
     bar.finish_and_clear();
     let status = match result {
         Ok(status) => status,
@@ -605,18 +672,26 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
             return Err((1, e.to_string()));
         }
     };
+    if let (RunStatus::Interrupted(_), Some(c)) = (status, &checkpointer) {
+        // The state at the signal, before the final observation (which senses, and draws).
+        if let Err(e) = c.save(&mut sim) {
+            sim.abort();
+            return Err((1, e.to_string()));
+        }
+        sim.mark_resumable();
+    }
     let summary = sim.finish().map_err(|e| match e {
         RunError::Sim(e) => (1, e.to_string()),
         RunError::Output(e) => (1, e.to_string()),
     })?;
-    if !cli.quiet {
+    if !quiet {
         print!("{summary}");
-        if let Some(dir) = &cli.out {
+        if let Some(dir) = out {
             println!("{:>20}  {}", "written to", dir.display());
         }
     }
-    if let (true, Some(dir)) = (cli.plots, &cli.out) {
-        plot(dir, Default::default(), cli.quiet)?;
+    if let (true, Some(dir)) = (plots, out) {
+        plot(dir, Default::default(), quiet)?;
     }
     match status {
         RunStatus::Complete => Ok(()),
@@ -626,13 +701,50 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
                 "interrupted by {} after {} of {steps} steps; {}",
                 signal_name(signal),
                 summary.completed_steps,
-                match &cli.out {
-                    Some(dir) => format!("the run so far is in {} (status: interrupted)", dir.display()),
-                    None => "nothing was to be written".into(),
+                match (out, summary.resumable) {
+                    (Some(dir), true) => format!(
+                        "the run so far is in {} (status: interrupted); `cotransport resume {}` goes on from it",
+                        dir.display(),
+                        dir.display()
+                    ),
+                    (Some(dir), false) => format!("the run so far is in {} (status: interrupted)", dir.display()),
+                    (None, _) => "nothing was to be written".into(),
                 }
             ),
         )),
     }
+}
+
+/// `cotransport resume DIR [--steps N]`: the run in DIR goes on from its checkpoint.
+fn resume(args: ResumeArgs) -> Result<(), (u8, String)> {
+    use cotransport::run::checkpoint::{Checkpointer, read, scene_of};
+    let checkpoint = read(&args.dir).map_err(|e| (2, e.to_string()))?;
+    let scene = scene_of(&checkpoint.scene, args.steps).map_err(|e| (2, e.to_string()))?;
+    let at = checkpoint.state.step;
+    let steps = args.steps.unwrap_or(checkpoint.asked);
+    if steps < at {
+        return Err((2, format!("--steps {steps} is before the checkpoint's step {at}: the run is already past it")));
+    }
+    cotransport::lifecycle::set_context(&scene.name);
+    let mut sim = Simulation::restore(&scene, &checkpoint.state, None)
+        .map_err(|e| (2, format!("{}: {e}", cotransport::run::checkpoint::path(&args.dir).display())))?;
+    let output =
+        cotransport::sim::telemetry::OutputDir::resume(&args.dir, checkpoint.files).map_err(|e| (2, e.to_string()))?;
+    sim.attach_output(output);
+    if !args.quiet {
+        eprintln!(
+            "resuming {} from step {at} (t = {} s) to step {steps}",
+            args.dir.display(),
+            at as f64 * scene.sim.dt
+        );
+    }
+    handle_interrupts();
+    // The wall-clock time of the run before this process counts in its summary (and so in
+    // the next checkpoint's).
+    sim.add_wall_time(checkpoint.wall_s);
+    let checkpointer =
+        Checkpointer { dir: args.dir.clone(), scene: checkpoint.scene.clone(), every: checkpoint.every, asked: steps };
+    drive(sim, steps, Some(checkpointer), Some(&args.dir), args.plots, args.quiet)
 }
 
 /// `compare --controllers`'s help: the registry's keys, by the kind each drives.

@@ -5,6 +5,7 @@ use super::plugins::CotransportPlugins;
 use crate::scene::{ActiveScene, Scene};
 use crate::sim::physics::{LoadState, SimFailure};
 use crate::sim::schedule::{SimClock, SimStep, StepMode, StepPart};
+use crate::sim::snapshot::{self, ExperimentState, StateError};
 use crate::sim::telemetry::{OutputDir, OutputError, Recorder, Summary};
 use bevy::prelude::*;
 use std::fmt;
@@ -160,6 +161,8 @@ pub struct Simulation {
     mid_step: bool,
     /// [`Self::observe_final`] has run: [`Self::finish`] does not observe again.
     observed: bool,
+    /// An interrupt's checkpoint was written: the summary says the run is resumable.
+    resumable: bool,
     /// The experiment's entity: its per-run components are read from it directly (a query
     /// made for each look-up cost a third of the paper team's step).
     experiment: Entity,
@@ -197,6 +200,7 @@ impl Simulation {
             asked: None,
             mid_step: false,
             observed: false,
+            resumable: false,
         }
     }
 
@@ -342,9 +346,23 @@ impl Simulation {
 
     /// Advances `n` fixed steps, calling `progress(done)` now and then (every 1% or so), and
     /// stopping at a step boundary when an interrupt ([`crate::lifecycle::interrupt`]) arrives.
-    pub fn run_with_progress(&mut self, n: u64, mut progress: impl FnMut(u64)) -> Result<RunStatus, SimError> {
+    pub fn run_with_progress(&mut self, n: u64, progress: impl FnMut(u64)) -> Result<RunStatus, SimError> {
+        self.run_with_checkpoints(n, progress, None).map_err(|e| match e {
+            RunError::Sim(e) => e,
+            RunError::Output(e) => unreachable!("no checkpoint was asked for: {e}"),
+        })
+    }
+
+    /// [`Self::run_with_progress`], calling `checkpoint` (when given, with its period in steps)
+    /// after every step whose number is a multiple of the period; its error ends the run.
+    pub fn run_with_checkpoints(
+        &mut self,
+        n: u64,
+        mut progress: impl FnMut(u64),
+        mut checkpoint: Option<(u64, &mut dyn FnMut(&mut Simulation) -> Result<(), OutputError>)>,
+    ) -> Result<RunStatus, RunError> {
         self.asked = Some(self.steps() + n);
-        let start = Instant::now();
+        let mut start = Instant::now();
         let every = (n / 100).max(1);
         let mut result = Ok(RunStatus::Complete);
         for k in 0..n {
@@ -354,11 +372,23 @@ impl Simulation {
                 break;
             }
             if let Err(e) = self.step() {
-                result = Err(e);
+                result = Err(RunError::Sim(e));
                 break;
             }
             if (k + 1).is_multiple_of(every) {
                 progress(k + 1);
+            }
+            if let Some((period, save)) = checkpoint.as_mut()
+                && self.steps().is_multiple_of(*period)
+            {
+                // (The stepping's wall-clock time, without the checkpoint's.)
+                self.wall_s += start.elapsed().as_secs_f64();
+                let saved = save(self);
+                start = Instant::now();
+                if let Err(e) = saved {
+                    result = Err(RunError::Output(e));
+                    break;
+                }
             }
         }
         self.wall_s += start.elapsed().as_secs_f64();
@@ -390,7 +420,9 @@ impl Simulation {
     /// The run's figures so far (up to the last observed state), as telemetry gathers them.
     pub fn summary(&self) -> Summary {
         let facts = run_facts(&self.scene, self.interrupted.is_some(), self.asked, self.wall_s);
-        crate::sim::telemetry::summarize(self.app.world(), self.experiment, facts)
+        let mut summary = crate::sim::telemetry::summarize(self.app.world(), self.experiment, facts);
+        summary.resumable = self.resumable && self.interrupted.is_some();
+        summary
     }
 
     /// Runs the observation half of a step (sense, control, record) without advancing; after
@@ -454,6 +486,65 @@ impl Simulation {
     /// Adds wall-clock time spent stepping outside [`Self::run`] (a window's frames), s.
     pub fn add_wall_time(&mut self, seconds: f64) {
         self.wall_s += seconds;
+    }
+
+    /// The experiment's whole state now, between two steps (`crate::sim::snapshot`): what a
+    /// checkpoint holds, and Python's `Simulation.snapshot()`.
+    pub fn state(&mut self) -> Result<ExperimentState, StateError> {
+        if self.mid_step {
+            return Err(StateError(
+                "a state is taken between two steps: this one was begun (sense) and not finished (act)".into(),
+            ));
+        }
+        if self.observed {
+            return Err(StateError("the run is over: its final state was observed (observe_final)".into()));
+        }
+        let recorder = self.experiment_state::<Recorder>().running();
+        let experiment = self.experiment;
+        snapshot::take(self.app.world_mut(), experiment, snapshot::to_cbor(&recorder))
+    }
+
+    /// A simulation of `scene` that goes on from `state` (taken from a simulation of the same
+    /// scene by [`Self::state`]) exactly as the one it was taken from would: built from the
+    /// scene, then given the state. Its rows go to `output` (a checkpoint's resumed files), if
+    /// any.
+    pub fn restore(
+        scene: &Scene,
+        state: &ExperimentState,
+        output: Option<OutputDir>,
+    ) -> Result<Simulation, StateError> {
+        let mut sim = Simulation::from_app(build_app(scene, output), scene);
+        let experiment = sim.experiment;
+        snapshot::restore(sim.app.world_mut(), experiment, state)?;
+        let running = snapshot::from_cbor(&state.recorder, "the recorder's metrics")?;
+        sim.experiment_state_mut::<Recorder>().set_running(running).map_err(StateError)?;
+        Ok(sim)
+    }
+
+    /// Gives the simulation its output files (a resumed run's, [`OutputDir::resume`]), in place
+    /// of none.
+    pub fn attach_output(&mut self, output: OutputDir) {
+        self.experiment_state_mut::<Recorder>().output = Some(output);
+    }
+
+    /// Marks an interrupted run as resumable (its checkpoint was written at the signal).
+    pub fn mark_resumable(&mut self) {
+        self.resumable = true;
+    }
+
+    /// Wall-clock time spent stepping so far, s (a checkpoint keeps it for the resumed run).
+    pub fn wall_s(&self) -> f64 {
+        self.wall_s
+    }
+
+    /// The recorder's output files' lengths now, flushed and synced to disk, bytes (what a
+    /// checkpoint is to resume from), if the run records to disk.
+    pub fn sync_output(&mut self) -> Result<Option<[u64; 4]>, OutputError> {
+        let mut recorder = self.experiment_state_mut::<Recorder>();
+        match recorder.output.as_mut() {
+            Some(out) => out.sync().map(Some),
+            None => Ok(None),
+        }
     }
 
     /// Abandons the run, removing any partial output.

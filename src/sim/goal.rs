@@ -43,7 +43,7 @@ pub fn validate(c: &mut Check, goal: Option<&GoalSpec>) {
 pub struct Goal(pub GoalSpec);
 
 /// The load's progress toward the goal so far (on the experiment's entity).
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct GoalProgress {
     /// The load's CG at the start, m.
     pub start: DVec2,

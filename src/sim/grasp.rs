@@ -58,7 +58,7 @@ use bevy_rapier2d::plugin::context::RapierContextJoints;
 use bevy_rapier2d::prelude::*;
 
 /// How a robot holds the load now.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Grasp {
     /// Its grasp, as the scene gives it.
     pub spec: GraspSpec,
@@ -76,13 +76,13 @@ pub struct Grasp {
 
 /// The force the robot's grasp exerted on the load over the last step, world frame, N (0 when
 /// free, and at the start): the truth, from the physics (see the module docs).
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct GripForce(pub DVec2);
 
 /// The robot's own grip-force sensor: what a law may read of its grasp (its own only), world
 /// frame, N: the [`GripForce`] of the step before the one it senses in (read as it is measured,
 /// [`measure_grip_forces`]), plus its errors when the robot has a `grip_sensor`.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct GripForceSensor {
     /// The reading, world frame, N.
     pub reading: DVec2,
@@ -113,7 +113,7 @@ impl GripForceSensor {
 
 /// A compliant grasp's spring-damper: where it holds the load, and how far the robot is from
 /// that point.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GraspSpring {
     /// Its point on the load, in the load body's frame, m.
     pub anchor: DVec2,
@@ -130,12 +130,12 @@ pub struct GraspSpring {
 /// load's initial state, and the state a step ends in kept by [`measure_grip_forces`] for the
 /// next (nothing between two steps changes the velocity of a point of the load: an `AddMass`
 /// keeps every point's).
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LoadBefore(pub LoadState);
 
 /// What an experiment's grasps did: the rows `events.csv` gets besides the timeline's (a grasp
 /// that broke), and the counts the summary reports.
-#[derive(Component, Debug, Clone, Default, PartialEq)]
+#[derive(Component, Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GraspLog {
     /// `(step, robot, force)` of each grasp that broke, N: the robot is free from `step` on.
     pub broken: Vec<(u64, usize, DVec2)>,

@@ -3,7 +3,7 @@
 //! load's body) are the ground; `robot` (the kinds and their actuators), `sensors`, `control`
 //! (the laws) stand on them; `grasp` (what each grasp transmits, how it gives, breaks, lets go
 //! and takes hold) joins robots to the load; `events`, `supervisor`, `radio` and `arena` act on the team from
-//! outside; `telemetry` records it all. A domain imports only the ones below it, and none
+//! outside; `telemetry` records it all; `snapshot` takes an experiment's whole state and gives it back (checkpoints). A domain imports only the ones below it, and none
 //! imports the scene files that describe an experiment (the scene module gathers and spawns).
 
 pub mod arena;
@@ -17,6 +17,7 @@ pub mod radio;
 pub mod robot;
 pub mod schedule;
 pub mod sensors;
+pub mod snapshot;
 pub mod spec;
 pub mod supervisor;
 pub mod telemetry;

@@ -100,11 +100,11 @@ pub fn split(schedule: &mut Schedule, world: &mut World) {
 /// world has not (one put into a batch between the halves of a step): the systems of the
 /// step's first half (events, supervisor, broadcast, sensing) skip it, so that the new one is
 /// sensed alone (`run::batch::Batch::sense`). No experiment carries it otherwise.
-#[derive(Component, Debug, Clone, Copy, Default)]
+#[derive(Component, Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Sensed;
 
 /// Simulated time, counted in whole steps.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SimClock {
     /// Completed steps.
     pub step: u64,

@@ -55,7 +55,7 @@ impl SupervisorSpec {
 }
 
 /// The supervisor: its waypoints, where it is on them, and the positions it has seen.
-#[derive(Component, Debug, Clone, PartialEq)]
+#[derive(Component, Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Supervisor {
     /// Waypoints, world frame, m.
     pub points: Vec<DVec2>,

@@ -266,7 +266,7 @@ pub struct Contacting;
 pub struct SceneName(pub String);
 
 /// The run's contacts so far.
-#[derive(Component, Debug, Clone, Default, PartialEq)]
+#[derive(Component, Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ContactMetrics {
     /// Contacts begun (a pair touching at a step where it did not at the step before).
     pub contacts: u64,
@@ -373,7 +373,7 @@ pub fn spawn_arena(commands: &mut Commands, experiment: Entity, origin: &WorldOr
 
 /// One touching pair of the step: the two colliders' entities (rapier's order), its total
 /// normal impulse (N s) and a contact point (world frame, m).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ContactRow {
     /// The first collider's entity.
     pub a: Entity,

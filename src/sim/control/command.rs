@@ -8,7 +8,7 @@ use bevy::math::DVec2;
 use bevy::prelude::*;
 
 /// The broadcast command every robot receives: the target speed and direction.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TransportTarget {
     /// Desired speed `v_des`, m/s.
     pub speed: f64,
@@ -20,12 +20,12 @@ pub struct TransportTarget {
 /// belongs to the environment (a resource), not to any robot: [`deliver_broadcast`] puts it
 /// into every robot's own [`TransportTarget`] (its receiver) when it changes, and telemetry
 /// measures the run against it. The scene sets it; the window's panel changes it.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BroadcastCommand(pub TransportTarget);
 
 /// Who the last command was addressed to: every robot with a receiver (`None`), or these
 /// robots' only (a `SetTarget` event's `robots`).
-#[derive(Component, Debug, Clone, PartialEq, Default)]
+#[derive(Component, Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Addressees(pub Option<Vec<usize>>);
 
 /// Copies the command in force into its addressees' receivers when it changed (a test of
@@ -56,7 +56,7 @@ pub fn deliver_broadcast(
 
 /// A law's own state for telemetry (`robots.csv` columns the law declares, e.g. a PI law's
 /// integrals), in the law's units.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LawState(pub [f64; 2]);
 
 /// Scales `force` down to norm `limit` when it is longer, keeping its direction (every

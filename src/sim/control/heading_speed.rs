@@ -109,7 +109,7 @@ pub fn scale_into(pair: [f64; 2], limit: f64) -> [f64; 2] {
 }
 
 /// A robot's motor driver in acceleration mode: its wheel-speed loop and set-points.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct MotorServo {
     /// Wheel-speed set-points (right, left), rad/s.
     pub setpoint: [f64; 2],

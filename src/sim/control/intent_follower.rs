@@ -115,7 +115,7 @@ pub struct IntentFollowerGains {
 }
 
 /// A follower's estimator and law (see the module docs).
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct IntentGains {
     /// Sliding-mode gain `k`, N.
     pub k: f64,
@@ -134,7 +134,7 @@ pub struct IntentGains {
 /// A follower's estimate: `w_k` (m/s), the last velocity it measured, and the step it was last
 /// updated at with the values it started from (an observation that repeats a step does not
 /// adapt twice).
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct IntentEstimate {
     /// `w`, world frame, m/s.
     pub w: DVec2,

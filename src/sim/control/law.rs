@@ -199,7 +199,7 @@ pub trait ControlLaw: Send + Sync {
 }
 
 /// A robot's own random stream for its law (laws that [`ControlLaw::draws_random`]).
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LawStream(pub crate::sim::sensors::noise::SplitMix64);
 
 impl LawStream {

@@ -58,7 +58,7 @@ pub struct LeaderFollowerGains {
 }
 
 /// A follower's push and threshold.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FollowerGains {
     /// Push, N.
     pub force: f64,

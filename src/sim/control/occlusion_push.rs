@@ -119,7 +119,7 @@ fn default_stall_s() -> f64 {
 pub const PUSH_CONE_RAD: f64 = std::f64::consts::FRAC_PI_4;
 
 /// What a robot is doing (see the module docs; the number is `robots.csv`'s `mode`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Mode {
     /// Random walk.
     #[default]
@@ -135,7 +135,7 @@ pub enum Mode {
 }
 
 /// A robot's own state of the law.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct OcclusionState {
     /// Its mode.
     pub mode: Mode,
@@ -153,7 +153,7 @@ pub struct OcclusionState {
 }
 
 /// How long a robot has pushed so far, s (the summary's `push_time_s`).
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct PushTime(pub f64);
 
 /// The law (see the module docs) for one robot over a step `dt` (s): from its heading (rad) and

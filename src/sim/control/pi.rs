@@ -35,7 +35,7 @@ pub struct PiGains {
 
 /// A robot's integrator: `z_k` in the target frame (m), and the step it was last used at
 /// (an observation that repeats a step does not integrate twice).
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct PiIntegral {
     /// The integral to use at the next new step, `(z1, z2)`, m.
     pub z: DVec2,

@@ -38,7 +38,7 @@ pub struct SlidingModeGains {
 }
 
 /// The robot's sliding variables, kept for telemetry.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct SlidingVariables {
     /// `s1 = xd* - v_des` (17), m/s.
     pub s1: f64,

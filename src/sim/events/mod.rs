@@ -46,7 +46,7 @@ pub fn event_step(at: f64, dt: f64) -> u64 {
 }
 
 /// A push in progress: the steps it acts on, `[from, until)`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ActivePush {
     /// First step, inclusive.
     pub from: u64,
@@ -59,7 +59,7 @@ pub struct ActivePush {
 }
 
 /// An event that has taken effect (for telemetry: `events.csv` and the summary's metrics).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AppliedEvent {
     /// Its index in the scene's `events`.
     pub index: usize,
@@ -73,7 +73,7 @@ pub struct AppliedEvent {
 }
 
 /// The scene's timeline, in the order events take effect (ties in scene order).
-#[derive(Component, Debug, Clone, Default)]
+#[derive(Component, Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Timeline {
     /// `(step, index in the scene, the event)`, sorted.
     pub events: Vec<(u64, usize, TimedEvent)>,
@@ -97,7 +97,7 @@ impl Timeline {
 
 /// The mass the load's body carries besides the load itself (its point-mass robots and any
 /// added masses), in `f64`: what rapier's `AdditionalMassProperties` is made from.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CarriedMass {
     /// kg
     pub mass: f64,

@@ -82,6 +82,10 @@ pub enum EventSpec {
 }
 
 impl EventSpec {
+    /// Every event's name ([`Self::name`]).
+    pub const NAMES: [&'static str; 9] =
+        ["FailRobot", "StuckRobot", "RecoverRobot", "SetTarget", "Push", "AddMass", "SensorBias", "Release", "Grasp"];
+
     /// The event's name, as in the scene and `events.csv`.
     pub fn name(&self) -> &'static str {
         match self {

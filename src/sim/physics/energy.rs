@@ -47,7 +47,7 @@ pub const ABSOLUTE_TOLERANCE_J: f64 = 1e-6;
 
 /// A rapier body's mass and its inertia about its centre of mass (rapier's velocities are
 /// those of that point), for the energy budget; an `AddMass` event updates both.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BodyMass {
     /// kg
     pub mass: f64,
@@ -56,7 +56,7 @@ pub struct BodyMass {
 }
 
 /// A body's velocity and the external force on it at the start of a step.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct EnergyProbe {
     /// m/s
     pub velocity: DVec2,
@@ -69,7 +69,7 @@ pub struct EnergyProbe {
 }
 
 /// The run's energy account.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct EnergyBudget {
     /// Kinetic energy at the start, J.
     pub initial_j: f64,

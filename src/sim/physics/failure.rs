@@ -4,7 +4,7 @@
 use bevy::prelude::*;
 
 /// Set when a step produced a non-finite or out-of-bounds state: the run must stop.
-#[derive(Component, Debug, Clone, PartialEq, Default)]
+#[derive(Component, Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct SimFailure {
     /// The first failure: (step, entity named as in the scene, what happened).
     pub first: Option<(u64, String, String)>,

@@ -42,7 +42,7 @@ use bevy::prelude::*;
 pub const G: f64 = 9.81;
 
 /// The load's friction on the floor: its limits and its stick state (see the module docs).
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GroundFriction {
     /// `F_max = mu m_o g`, N.
     pub max_force: f64,
@@ -58,7 +58,7 @@ pub struct GroundFriction {
 
 /// A step's start and what the load was given in it, for the next step's estimate of the forces
 /// rapier's solver added (contacts, joints).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Given {
     /// The CG's velocity at the step's start, m/s.
     pub velocity: DVec2,

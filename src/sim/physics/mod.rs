@@ -66,7 +66,7 @@ pub struct Load;
 pub struct LoadOwnMass(pub MassProperties);
 
 /// Where the load's own frame and the body's centre of mass sit in the rapier body's frame.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LoadFrame {
     /// The load's CG in the body frame (whose origin is the initial composite CG), m.
     pub cg_in_body: DVec2,
@@ -78,7 +78,7 @@ pub struct LoadFrame {
 }
 
 /// The load's state in the world frame, `f64`, written after every physics step.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LoadState {
     /// Position of the load's own CG, m.
     pub position: DVec2,
@@ -110,7 +110,7 @@ impl LoadState {
 /// The force and torque on the load's body this step, accumulated in `f64` during
 /// [`SimSystems::Actuate`]: [`start_load_wrench`] puts the outside disturbance in, each robot
 /// kind adds what acts on the body, and [`apply_load_wrench`] hands the sum to rapier.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LoadWrench {
     /// Force, world frame, N.
     pub force: DVec2,
@@ -129,7 +129,7 @@ impl LoadWrench {
 }
 
 /// A force from outside the team on the load (a push by hand in the window), world frame.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ExternalDisturbance {
     /// Force, world frame, N.
     pub force: DVec2,
@@ -138,7 +138,7 @@ pub struct ExternalDisturbance {
 }
 
 /// The world position of the physics world's origin, m: true position = origin + rapier's.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct WorldOrigin {
     /// m
     pub offset: DVec2,

@@ -94,7 +94,7 @@ pub struct ConsensusGains {
 }
 
 /// A robot's bearing sensor: its bias, its latest reading and its own random stream.
-#[derive(Component, Debug, Clone, PartialEq)]
+#[derive(Component, Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BearingSensor {
     /// The constant bias `b_i`, rad.
     pub bias: f64,
@@ -108,7 +108,7 @@ pub struct BearingSensor {
 }
 
 /// A robot's own estimate of the direction: `x_i` and `phi_i = atan2(x_i)`.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct OwnDirection {
     /// `x_i` (a unit vector at the start).
     pub x: DVec2,
@@ -117,15 +117,15 @@ pub struct OwnDirection {
 }
 
 /// What a robot's radio sends: its current `x_i`.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct RadioTx(pub DVec2);
 
 /// What a robot's radio received since its last update: the senders' `x_j`.
-#[derive(Component, Debug, Clone, PartialEq, Default)]
+#[derive(Component, Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Inbox(pub Vec<DVec2>);
 
 /// Counts of the medium, over the run.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct MessageCounts {
     /// Copies put on a link.
     pub sent: u64,
@@ -136,7 +136,7 @@ pub struct MessageCounts {
 }
 
 /// The medium: an entity of the environment.
-#[derive(Component, Debug, Clone)]
+#[derive(Component, Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Radio {
     /// Its settings.
     pub spec: RadioSpec,

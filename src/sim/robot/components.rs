@@ -7,16 +7,16 @@ use bevy::prelude::*;
 
 /// A point-mass robot's actuator limit: the largest force it can apply, N (its law clamps its
 /// command to it).
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ForceLimit(pub f64);
 
 /// The force a point-mass robot commands at its attachment point, world frame, N: what its
 /// law writes and its actuator applies.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ForceCommand(pub DVec2);
 
 /// A robot of the team: its index in the scene (`robots[i]`) and its kind.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Robot {
     /// Index in the scene's `robots` list.
     pub index: usize,
@@ -25,7 +25,7 @@ pub struct Robot {
 }
 
 /// Where a robot grasps the load.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Attachment {
     /// The attachment point `r_i^B` in the load frame (origin at the load's CG), m.
     pub in_load: DVec2,
@@ -34,7 +34,7 @@ pub struct Attachment {
 }
 
 /// What a robot's actuator does with its controller's command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum ActuatorState {
     /// It applies the command.
     #[default]
@@ -46,7 +46,7 @@ pub enum ActuatorState {
 }
 
 /// A robot's actuator: its state and the command it applied last while working.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Actuator {
     /// Working, failed or stuck.
     pub state: ActuatorState,
@@ -77,11 +77,11 @@ impl Actuator {
 
 /// The boundary layers of the robot's two sliding variables (for telemetry: whether it
 /// has converged), m/s or rad as the controller's variables are.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BoundaryLayers(pub [f64; 2]);
 
 /// The robot's true pose and velocity (for telemetry and drawing; no controller reads it).
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct RobotKinematics {
     /// Centre, world frame, m.
     pub position: DVec2,

@@ -14,7 +14,7 @@ use bevy::prelude::*;
 use bevy_rapier2d::prelude::{ExternalForce, Velocity};
 
 /// A differential-drive robot's own physical parameters.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DiffDrive {
     /// Wheels, body and tyres.
     pub base: WheelBase,
@@ -102,11 +102,11 @@ impl DriveLayout {
 pub struct ArmPivot(pub DVec2);
 
 /// The wheels' speeds: state of the robot, integrated by [`apply_wheel_contact`].
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Wheels(pub WheelSpeeds);
 
 /// The motor torques the controller commands, N m.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct WheelTorques {
     /// Right wheel, N m.
     pub right: f64,
@@ -115,7 +115,7 @@ pub struct WheelTorques {
 }
 
 /// The tyres: their slip now (for telemetry) and what the ground did in the last step.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct TyreState {
     /// Longitudinal slip `r thd - u` of the right and left wheel at the current state, m/s
     /// (written when the robot is sensed, so that a recorded row holds the slip of its time).

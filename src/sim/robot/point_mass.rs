@@ -13,7 +13,7 @@ use bevy::prelude::*;
 use bevy_rapier2d::prelude::ExternalForce;
 
 /// A point-mass robot's own physical properties.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PointMass {
     /// Mass `m_i`, kg.
     pub mass_kg: f64,
@@ -85,5 +85,5 @@ type PointMassActuator<'a> =
 
 /// Each robot's force this step (world frame, N) and its arm (body frame, m) by robot index,
 /// `None` for a failed one: the terms of an experiment's wrench, summed in index order.
-#[derive(Component, Debug, Clone, Default, PartialEq)]
+#[derive(Component, Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TeamForceTerms(pub Vec<Option<(DVec2, DVec2)>>);

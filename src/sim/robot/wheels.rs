@@ -43,7 +43,7 @@ use bevy::math::DVec2;
 pub const GRAVITY: f64 = 9.81;
 
 /// A differential-drive robot's physical parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WheelBase {
     /// Robot mass `m`, kg.
     pub mass: f64,
@@ -64,7 +64,7 @@ pub struct WheelBase {
 }
 
 /// The state of the two wheels.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct WheelSpeeds {
     /// Right wheel angular speed, rad/s.
     pub right: f64,

@@ -18,26 +18,26 @@ use bevy::prelude::*;
 use bevy_rapier2d::prelude::Velocity;
 
 /// The robot's own velocity, world frame, m/s.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct VelocitySensor(pub DVec2);
 
 /// The robot's own heading, counter-clockwise from the world x axis, rad. A rigidly
 /// attached point-mass robot turns with the load.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct HeadingSensor(pub f64);
 
 /// A constant error of a differential-drive robot's compass, rad (a `SensorBias` event sets
 /// it; 0 by default): its heading reading, ideal or noisy, is off by this much.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct CompassBias(pub f64);
 
 /// A differential-drive robot's wheel encoders: its wheel speeds, rad/s.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct WheelEncoders(pub WheelSpeeds);
 
 /// What a differential-drive robot's controller reads: its heading and forward speed as
 /// its sensors (and, with noisy sensors, its complementary filter) estimate them.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct StateEstimate {
     /// Heading, rad (unwrapped).
     pub heading: f64,
@@ -46,7 +46,7 @@ pub struct StateEstimate {
 }
 
 /// A robot's noisy sensors and its filter (scenes with `sensors`).
-#[derive(Component, Debug, Clone, PartialEq)]
+#[derive(Component, Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NoisySensors {
     /// The sensors and their random stream.
     pub suite: noise::SensorSuite,

@@ -96,7 +96,7 @@ impl SensorSpec {
 }
 
 /// SplitMix64: a small, fast, seedable generator (one stream per robot and trial).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct SplitMix64(pub u64);
 
 impl SplitMix64 {
@@ -129,7 +129,7 @@ impl SplitMix64 {
 }
 
 /// The filter's state: the estimate the controller reads.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ComplementaryFilter {
     /// Estimated heading, rad (unwrapped).
     pub heading: f64,
@@ -149,7 +149,7 @@ impl ComplementaryFilter {
 }
 
 /// One robot's sensors: their state and random stream.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SensorSuite {
     /// Parameters.
     pub spec: SensorSpec,

@@ -95,7 +95,7 @@ pub fn validate(c: &mut Check, vision: Option<&VisionSpec>, dt: f64) {
 }
 
 /// What the robot sees of the load at its last reading.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LoadSeen {
     /// Whether it sees it.
     pub seen: bool,
@@ -107,11 +107,11 @@ pub struct LoadSeen {
 
 /// Whether the robot sees the goal at its last reading (`false`: the load hides it, or the
 /// reading missed it).
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct GoalSeen(pub bool);
 
 /// A robot's camera: its spec, its period in steps, the goal it looks for and its random stream.
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Camera {
     /// The scene's `vision`.
     pub spec: VisionSpec,

@@ -152,7 +152,7 @@ impl TeamForces {
 }
 
 /// Metrics of a run, updated at every observed step.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunMetrics {
     /// The command in force at the last observed step.
     pub command: TransportTarget,
@@ -439,6 +439,28 @@ impl Recorder {
             time_decimals,
             row_order: Vec::new(),
         }
+    }
+}
+
+/// What a [`Recorder`] carries from one step to the next besides its files: its running
+/// metrics (kept by a checkpoint).
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, PartialEq)]
+pub struct RecorderRunning {
+    metrics: RunMetrics,
+    timeline: timeline::TimelineMetricsState,
+}
+
+impl Recorder {
+    /// The running metrics (for a checkpoint).
+    pub fn running(&self) -> RecorderRunning {
+        RecorderRunning { metrics: self.metrics.clone(), timeline: self.timeline.state() }
+    }
+
+    /// Takes back the running metrics a checkpoint kept ([`Self::running`]).
+    pub fn set_running(&mut self, running: RecorderRunning) -> Result<(), String> {
+        self.timeline = TimelineMetrics::from_state(running.timeline)?;
+        self.metrics = running.metrics;
+        Ok(())
     }
 }
 
@@ -825,6 +847,7 @@ pub fn summarize(world: &World, experiment: Entity, facts: RunFacts) -> Summary 
     let wall_s = facts.wall_s;
     Summary {
         status: facts.status,
+        resumable: false,
         completed_steps: steps,
         // (What a run was asked for; what it ran when it was asked for less, stepped on.)
         steps: facts.asked.unwrap_or(steps).max(steps),

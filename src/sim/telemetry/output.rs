@@ -307,6 +307,86 @@ impl OutputDir {
         copy(None, "summary.json")
     }
 
+    /// Flushes the four CSV files and syncs them to disk; their lengths, bytes, in the order
+    /// `load.csv`, `robots.csv`, `events.csv`, `contacts.csv` (a checkpoint's).
+    pub fn sync(&mut self) -> Result<[u64; 4], OutputError> {
+        if let Some(e) = &self.error {
+            return Err(OutputError {
+                path: e.path.clone(),
+                action: e.action,
+                source: io::Error::new(e.source.kind(), e.source.to_string()),
+            });
+        }
+        let mut lengths = [0; 4];
+        for (s, length) in
+            [&mut self.load, &mut self.robots, &mut self.events, &mut self.contacts].into_iter().zip(&mut lengths)
+        {
+            let fail = |source| OutputError { path: s.temp.clone(), action: "write", source };
+            s.writer.flush().map_err(fail)?;
+            let file = s.writer.get_ref();
+            file.sync_data().map_err(|source| OutputError { path: s.temp.clone(), action: "sync", source })?;
+            *length =
+                file.metadata().map_err(|source| OutputError { path: s.temp.clone(), action: "read", source })?.len();
+        }
+        Ok(lengths)
+    }
+
+    /// The output of a run that goes on from a checkpoint: its four CSV files under `dir`
+    /// (under their temporary names if the run was killed, else under their own), cut to
+    /// `lengths` (what the checkpoint's step had written: rows after it are dropped) and
+    /// appended to from there. Nothing is changed when one of them is missing or shorter.
+    pub fn resume(dir: &Path, lengths: [u64; 4]) -> Result<OutputDir, OutputError> {
+        let names = ["load.csv", "robots.csv", "events.csv", "contacts.csv"];
+        let mut found = Vec::new();
+        for (name, length) in names.into_iter().zip(lengths) {
+            let target = dir.join(name);
+            let temp = dir.join(format!(".{name}.partial"));
+            let from = if temp.is_file() { temp.clone() } else { target.clone() };
+            let len = fs::metadata(&from)
+                .map_err(|source| OutputError { path: from.clone(), action: "resume from", source })?
+                .len();
+            if len < length {
+                return Err(OutputError {
+                    path: from,
+                    action: "resume from",
+                    source: io::Error::other(format!(
+                        "it holds {len} bytes, the checkpoint's step had written {length}"
+                    )),
+                });
+            }
+            found.push((from, temp, target, length));
+        }
+        let mut streams = Vec::new();
+        for (from, temp, target, length) in found {
+            crate::lifecycle::register_partial(&temp);
+            if from != temp {
+                fs::rename(&from, &temp).map_err(|source| OutputError {
+                    path: temp.clone(),
+                    action: "rename",
+                    source,
+                })?;
+            }
+            let file = fs::OpenOptions::new().write(true).open(&temp).map_err(|source| OutputError {
+                path: temp.clone(),
+                action: "open",
+                source,
+            })?;
+            file.set_len(length).map_err(|source| OutputError { path: temp.clone(), action: "cut", source })?;
+            let mut file = file;
+            io::Seek::seek(&mut file, io::SeekFrom::End(0)).map_err(|source| OutputError {
+                path: temp.clone(),
+                action: "open",
+                source,
+            })?;
+            streams.push(Stream { temp, target, writer: BufWriter::with_capacity(1 << 16, file) });
+        }
+        let contacts = streams.pop().expect("four streams");
+        let events = streams.pop().expect("four streams");
+        let robots = streams.pop().expect("four streams");
+        let load = streams.pop().expect("four streams");
+        Ok(OutputDir { dir: dir.to_path_buf(), created: None, load, robots, events, contacts, error: None })
+    }
+
     /// Removes the temporary files, and the folder if this run created it (the run failed).
     pub fn abort(self) {
         self.remove_temps();

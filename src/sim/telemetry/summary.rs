@@ -8,6 +8,10 @@ pub struct Summary {
     /// `"complete"`, or `"interrupted"` when a signal stopped the run at a step boundary (its
     /// files then hold the run up to `completed_steps`).
     pub status: &'static str,
+    /// An interrupted run that wrote a checkpoint at its signal (`--checkpoint-every`):
+    /// `cotransport resume DIR` goes on from it. Written only when true.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub resumable: bool,
     /// Steps run.
     pub completed_steps: u64,
     /// Scene name.

@@ -103,7 +103,128 @@ pub struct TimelineMetrics {
     pub supervisor: Option<SupervisorMetrics>,
 }
 
+/// Everything an [`EventMetrics`] holds, its running counters too (a checkpoint's).
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, PartialEq)]
+struct EventMetricsState(usize, String, Option<usize>, f64, Option<f64>, f64, f64, u64, u64, Option<u64>, bool);
+
+/// Everything a [`SupervisorMetrics`] holds, its running sums too (a checkpoint's).
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, PartialEq)]
+#[allow(clippy::type_complexity)]
+struct SupervisorMetricsState(
+    Vec<[f64; 2]>,
+    Vec<Option<f64>>,
+    bool,
+    f64,
+    f64,
+    Option<[f64; 3]>,
+    Vec<DVec2>,
+    Option<(f64, f64)>,
+    f64,
+    u64,
+);
+
+/// [`TimelineMetrics`] as a checkpoint keeps it: every field, the hidden ones too.
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, PartialEq)]
+pub struct TimelineMetricsState {
+    events: Vec<EventMetricsState>,
+    supervisor: Option<SupervisorMetricsState>,
+}
+
 impl TimelineMetrics {
+    /// Its whole state (a checkpoint's).
+    pub fn state(&self) -> TimelineMetricsState {
+        TimelineMetricsState {
+            events: self
+                .events
+                .iter()
+                .map(|e| {
+                    EventMetricsState(
+                        e.index,
+                        e.event.to_string(),
+                        e.robot,
+                        e.time_s,
+                        e.recovered_at_s,
+                        e.max_speed_error_m_s,
+                        e.max_lateral_offset_m,
+                        e.from_step,
+                        e.last_step,
+                        e.last_outside,
+                        e.open,
+                    )
+                })
+                .collect(),
+            supervisor: self.supervisor.as_ref().map(|s| {
+                SupervisorMetricsState(
+                    s.waypoints.clone(),
+                    s.reached_at_s.clone(),
+                    s.last_reached,
+                    s.max_cross_track_m,
+                    s.rms_cross_track_m,
+                    s.last_broadcast,
+                    s.polyline.clone(),
+                    s.logged,
+                    s.sum_squares,
+                    s.samples,
+                )
+            }),
+        }
+    }
+
+    /// The metrics of a state ([`Self::state`]); an event name this build does not know is an
+    /// error.
+    pub fn from_state(state: TimelineMetricsState) -> Result<TimelineMetrics, String> {
+        let mut events = Vec::new();
+        for EventMetricsState(index, name, robot, time_s, recovered_at_s, speed, lateral, from, last, outside, open) in
+            state.events
+        {
+            let event = crate::sim::events::EventSpec::NAMES
+                .iter()
+                .find(|n| **n == name)
+                .ok_or_else(|| format!("unknown event {name:?} in the timeline's metrics"))?;
+            events.push(EventMetrics {
+                index,
+                event,
+                robot,
+                time_s,
+                recovered_at_s,
+                max_speed_error_m_s: speed,
+                max_lateral_offset_m: lateral,
+                from_step: from,
+                last_step: last,
+                last_outside: outside,
+                open,
+            });
+        }
+        let supervisor = state.supervisor.map(
+            |SupervisorMetricsState(
+                waypoints,
+                reached_at_s,
+                last_reached,
+                max,
+                rms,
+                last_broadcast,
+                polyline,
+                logged,
+                sum,
+                n,
+            )| {
+                SupervisorMetrics {
+                    waypoints,
+                    reached_at_s,
+                    last_reached,
+                    max_cross_track_m: max,
+                    rms_cross_track_m: rms,
+                    last_broadcast,
+                    polyline,
+                    logged,
+                    sum_squares: sum,
+                    samples: n,
+                }
+            },
+        );
+        Ok(TimelineMetrics { events, supervisor })
+    }
+
     /// The event metrics with the windows still open closed at the last observed step.
     pub fn finished(&self, dt: f64) -> Vec<EventMetrics> {
         let mut out = self.events.clone();
