@@ -41,7 +41,7 @@ enum Command {
     /// one row per controller in DIR/compare.csv, each run's files under DIR/<controller>/.
     Compare(CompareArgs),
     /// Go on with a run started with `--checkpoint-every` from its last checkpoint in
-    /// DIR/checkpoint/ (after SIGKILL, SIGTERM, SIGINT or a crash), appending to its files
+    /// DIR/checkpoint/ (after SIGKILL, SIGTERM, SIGINT or a machine's crash), appending to its files
     /// from the checkpoint's step: it ends as the uninterrupted run would have, bit for bit.
     Resume(ResumeArgs),
 }
@@ -61,6 +61,9 @@ struct ResumeArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     quiet: bool,
+    /// Testing aid: the process sends itself SIGNAL (KILL, TERM or INT) at step K.
+    #[arg(long, value_name = "SIGNAL@K", hide = true, value_parser = parse_injected_signal)]
+    inject_signal: Option<(i32, u64)>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -274,6 +277,21 @@ struct Cli {
     /// Testing aid: panic at step K, as a bug would.
     #[arg(long, value_name = "K", hide = true)]
     inject_panic: Option<u64>,
+    /// Testing aid: the process sends itself SIGNAL (KILL, TERM or INT) at step K.
+    #[arg(long, value_name = "SIGNAL@K", hide = true, value_parser = parse_injected_signal)]
+    inject_signal: Option<(i32, u64)>,
+}
+
+/// `KILL@K`, `TERM@K` or `INT@K`: a signal and a step.
+fn parse_injected_signal(text: &str) -> Result<(i32, u64), String> {
+    let (name, step) = text.split_once('@').ok_or_else(|| format!("'{text}' is not SIGNAL@STEP"))?;
+    let signal = match name {
+        "KILL" => 9,
+        "TERM" => cotransport::lifecycle::SIGTERM,
+        "INT" => cotransport::lifecycle::SIGINT,
+        _ => return Err(format!("'{name}' is not KILL, TERM or INT")),
+    };
+    Ok((signal, step.parse().map_err(|_| format!("'{step}' is not a step"))?))
 }
 
 fn main() -> ExitCode {
@@ -629,28 +647,33 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
     let steps = cli.steps.unwrap_or_else(|| scene.duration_steps());
     cotransport::lifecycle::set_context(&scene.name);
     handle_interrupts();
-    let mut sim = match &cli.out {
-        Some(dir) => Simulation::with_output(&scene, dir).map_err(|e| (2, e.to_string()))?,
-        None => Simulation::new(&scene),
-    };
     let checkpointer = match (cli.checkpoint_every, &cli.out) {
         (Some(seconds), Some(dir)) => {
-            use cotransport::run::checkpoint::{Checkpointer, SceneSource, remove};
+            use cotransport::run::checkpoint::{Checkpointer, SceneSource};
             let source = SceneSource::new(cli.scene.as_deref(), cli.seed, cli.steps).map_err(|e| (2, e))?;
-            remove(dir).map_err(|e| (1, e.to_string()))?;
             let every = ((seconds / scene.sim.dt).round() as u64).max(1);
             Some(Checkpointer { dir: dir.clone(), scene: source, every, asked: steps })
         }
         _ => None,
     };
+    // (An earlier run's checkpoint in the folder goes with `with_output`.)
+    let mut sim = match &cli.out {
+        Some(dir) => Simulation::with_output(&scene, dir).map_err(|e| (2, e.to_string()))?,
+        None => Simulation::new(&scene),
+    };
     if let Some(k) = cli.inject_panic {
         sim.inject_panic_at(k);
+    }
+    if let Some((signal, k)) = cli.inject_signal {
+        sim.inject_signal_at(signal, k);
     }
     drive(sim, steps, checkpointer, cli.out.as_deref(), cli.plots, cli.quiet)
 }
 
 /// Steps a single run to `steps` (from the start), checkpointing it if asked, and finishes
 /// it: its summary printed, its figures drawn if `plots`, an interrupt's exit code and line.
+use cotransport::run::checkpoint;
+
 fn drive(
     mut sim: Simulation,
     steps: u64,
@@ -667,18 +690,28 @@ fn drive(
     bar.finish_and_clear();
     let status = match result {
         Ok(status) => status,
+        Err(RunError::Output(e)) if checkpointer.as_ref().is_some_and(|c| checkpoint::path(&c.dir).is_file()) => {
+            return Err((1, checkpoint_failed(e)));
+        }
         Err(e) => {
+            // A simulation that fails would fail again from its checkpoint: both go.
             sim.abort();
+            if let Some(c) = &checkpointer {
+                let _ = checkpoint::remove(&c.dir);
+            }
             return Err((1, e.to_string()));
         }
     };
     if let (RunStatus::Interrupted(_), Some(c)) = (status, &checkpointer) {
         // The state at the signal, before the final observation (which senses, and draws).
-        if let Err(e) = c.save(&mut sim) {
-            sim.abort();
-            return Err((1, e.to_string()));
+        match c.save(&mut sim) {
+            Ok(_) => sim.mark_resumable(),
+            Err(e) if checkpoint::path(&c.dir).is_file() => return Err((1, checkpoint_failed(e))),
+            Err(e) => {
+                sim.abort();
+                return Err((1, e.to_string()));
+            }
         }
-        sim.mark_resumable();
     }
     let summary = sim.finish().map_err(|e| match e {
         RunError::Sim(e) => (1, e.to_string()),
@@ -715,6 +748,12 @@ fn drive(
     }
 }
 
+/// A checkpoint that could not be written, with an earlier one in place: the run stops, its
+/// files and that checkpoint kept for `resume`.
+fn checkpoint_failed(e: cotransport::sim::telemetry::OutputError) -> String {
+    format!("{e}; the run stopped, its files and its last checkpoint kept: `cotransport resume` goes on from that one")
+}
+
 /// `cotransport resume DIR [--steps N]`: the run in DIR goes on from its checkpoint.
 fn resume(args: ResumeArgs) -> Result<(), (u8, String)> {
     use cotransport::run::checkpoint::{Checkpointer, read, scene_of};
@@ -731,6 +770,9 @@ fn resume(args: ResumeArgs) -> Result<(), (u8, String)> {
     let output =
         cotransport::sim::telemetry::OutputDir::resume(&args.dir, checkpoint.files).map_err(|e| (2, e.to_string()))?;
     sim.attach_output(output);
+    if let Some((signal, k)) = args.inject_signal {
+        sim.inject_signal_at(signal, k);
+    }
     if !args.quiet {
         eprintln!(
             "resuming {} from step {at} (t = {} s) to step {steps}",

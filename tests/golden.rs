@@ -7,6 +7,8 @@
 
 mod common;
 
+use common::fnv1a;
+
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::Command;
@@ -15,11 +17,6 @@ const FILES: [&str; 5] = ["load.csv", "robots.csv", "events.csv", "contacts.csv"
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// FNV-1a, 64 bits: enough to tell two outputs apart, and stable across builds and machines.
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
 }
 
 /// `scene file -> hash` lines for every shipped scene's outputs.

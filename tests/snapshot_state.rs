@@ -1,6 +1,7 @@
 //! In-process: the state of every shipped scene's experiment, taken at a step and given to a
-//! simulation built afresh from the scene, steps on exactly as the original does (the load,
-//! every robot's row, the summary), and a state survives its bytes.
+//! simulation built afresh from the scene, steps on exactly as the original does (the load at
+//! every step, the summary at the end; `tests/checkpoint.rs` compares every output file), and
+//! a state survives its bytes.
 
 use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;

@@ -162,6 +162,31 @@ class Simulation:
 
         self._inner = _Simulation(scene._inner, law, None if out is None else str(out), external)
 
+    def snapshot(self) -> bytes:
+        """The simulation's whole state now (between two steps) as bytes: ``restore`` goes on
+        from it exactly as this simulation would, as often as asked (branching). Holds the
+        scene; not the rows already written to ``out``, nor a Python law's own state."""
+        return self._inner.snapshot()
+
+    @staticmethod
+    def restore(data: bytes, out=None, controller=None) -> "Simulation":
+        """A simulation that goes on from ``data`` (a ``snapshot()``) exactly as the original
+        would. ``out``: its rows from the snapshot's step on go to that folder. A team that ran
+        a Python function needs it again (``controller``); an ``"external"`` one steps with
+        ``sense``/``act``."""
+        law = None
+        if controller is not None:
+            if not callable(controller):
+                raise TypeError(f"controller must be a function, got {type(controller).__name__}")
+
+            def law(obs, f=controller):
+                return np.ascontiguousarray(f(obs), dtype=np.float64)
+
+        sim = Simulation.__new__(Simulation)
+        sim._inner = _Simulation.restore(bytes(data), None if out is None else str(out), law)
+        sim.scene = Scene(sim._inner.scene)
+        return sim
+
     def step(self, n: int = 1) -> None:
         """Advances ``n`` steps (finishing first a step ``sense`` began). Ctrl-C stops it at
         a step boundary with KeyboardInterrupt; the summary then says "interrupted"."""

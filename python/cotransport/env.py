@@ -112,6 +112,19 @@ class CotransportParallelEnv(ParallelEnv):
             self.agents = []
         return obs, rewards, terminations, truncations, infos
 
+    def save_state(self) -> dict:
+        """This environment's state: its simulation's ``snapshot()`` (taken where ``step``
+        left it, the next step sensed) and its live agents. ``load_state`` goes on from it
+        exactly as this environment would, as often as asked."""
+        if self.sim is None:
+            raise RuntimeError("save_state() before reset(): there is no episode to save")
+        return {"simulation": self.sim.snapshot(), "agents": list(self.agents)}
+
+    def load_state(self, state: dict) -> None:
+        """Goes on from ``state`` (a ``save_state()`` of an environment of the same scene)."""
+        self.sim = Simulation.restore(state["simulation"])
+        self.agents = list(state["agents"])
+
 
 if gymnasium is not None:
 
@@ -238,6 +251,24 @@ class CotransportVecEnv(VectorEnv):
         scenes = [self._seeded(k, s) for k, s in enumerate(self._seeds)]
         self._batch = _core.Batch(scenes, self.threads)
         return self._batch.observations(), {}
+
+    def save_state(self, k: int) -> dict:
+        """Environment ``k``'s state: its simulation's state (as ``Simulation.snapshot()``
+        gives it, the next step sensed) and its seed. ``load_state`` (here, in another
+        ``CotransportVecEnv`` of a scene of this shape, or ``Simulation.restore`` of its
+        ``"simulation"``) goes on from it exactly as environment ``k`` would."""
+        if self._batch is None:
+            raise RuntimeError("save_state() before reset(): there is no episode to save")
+        return {"simulation": self._batch.save_state(int(k)), "seed": int(self._seeds[k])}
+
+    def load_state(self, k: int, state: dict) -> np.ndarray:
+        """Environment ``k`` goes on from ``state`` (a ``save_state``); the others are left as
+        they are. Returns the batch's observations (``k``'s the state's)."""
+        if self._batch is None:
+            raise RuntimeError("load_state() before reset(): reset() builds the environments first")
+        self._batch.load_state(int(k), bytes(state["simulation"]))
+        self._seeds[k] = state["seed"]
+        return self._batch.observations()
 
     def step(self, actions):
         if self._batch is None:

@@ -46,6 +46,10 @@ enum Job {
     Act(Vec<Vec<[f64; 2]>>),
     /// Rebuild these simulations from their scenes (seeded anew) and sense.
     Reset(Vec<(usize, RustScene)>),
+    /// The whole state of this simulation, sent back on its own channel.
+    Save(usize, Sender<Result<cotransport::sim::snapshot::ExperimentState, String>>),
+    /// Put in this slot a simulation of the scene that goes on from the state, and sense.
+    Load(usize, Box<RustScene>, Box<cotransport::sim::snapshot::ExperimentState>),
 }
 
 /// A worker thread and its share of the simulations (`first..first + count`).
@@ -121,6 +125,22 @@ impl Share {
             self.envs[k].failed = Some(e.clone());
             return Err(e);
         }
+        let experiment = self.batch.experiment(k);
+        PythonLaw::install_in(self.batch.world_mut(), experiment, None);
+        self.envs[k].failed = None;
+        Ok(())
+    }
+
+    /// Puts in slot `k` a simulation of `scene` that goes on from `state`.
+    fn load(
+        &mut self,
+        k: usize,
+        scene: &RustScene,
+        state: &cotransport::sim::snapshot::ExperimentState,
+    ) -> Result<(), String> {
+        let scene = external(scene);
+        // (A state refused leaves simulation `k` as it was.)
+        self.batch.restore(k, &scene, state).map_err(|e| e.to_string())?;
         let experiment = self.batch.experiment(k);
         PythonLaw::install_in(self.batch.world_mut(), experiment, None);
         self.envs[k].failed = None;
@@ -249,6 +269,15 @@ fn work(scenes: Vec<RustScene>, jobs: Receiver<Job>, replies: Sender<Result<Vec<
                 let reports = share.report();
                 out.map(|_| reports)
             }
+            Job::Save(k, reply) => {
+                let _ = reply.send(share.batch.state(k).map_err(|e| e.to_string()));
+                continue;
+            }
+            Job::Load(k, scene, state) => {
+                let out = share.load(k, &scene, &state);
+                let reports = share.report();
+                out.map(|_| reports)
+            }
         };
         if replies.send(reply).is_err() {
             break;
@@ -279,6 +308,15 @@ impl Batch {
         }
         self.last = last;
         Ok(())
+    }
+
+    /// The worker of simulation `k`, and its index there.
+    fn locate(&self, k: usize) -> PyResult<(usize, usize)> {
+        self.workers
+            .iter()
+            .position(|w| (w.first..w.first + w.count).contains(&k))
+            .map(|w| (w, k - self.workers[w].first))
+            .ok_or_else(|| PyValueError::new_err(format!("no simulation {k} in a batch of {}", self.scenes.len())))
     }
 
     fn flat<const K: usize>(&self, f: impl Fn(&Report) -> [f64; K]) -> Vec<f64> {
@@ -442,6 +480,67 @@ impl Batch {
         }
         let mut jobs = jobs.into_iter();
         self.call(py, |_| Job::Reset(jobs.next().unwrap_or_default()))
+    }
+
+    /// Simulation `k`'s whole state, as `Simulation.snapshot()` gives it (its next step
+    /// sensed): `load_state(k, data)` here, in another batch, or `Simulation.restore(data)`
+    /// goes on from it exactly as it would.
+    fn save_state<'py>(&mut self, py: Python<'py>, k: usize) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        let (w, local) = self.locate(k)?;
+        let (tx, rx) = channel();
+        self.workers[w]
+            .jobs
+            .send(Job::Save(local, tx))
+            .map_err(|_| PyRuntimeError::new_err("a batch worker stopped"))?;
+        // SAFETY: a channel: nothing tied to the GIL.
+        let state = unsafe { crate::simulation::detached(py, rx, |rx| rx.recv()) }
+            .map_err(|_| PyRuntimeError::new_err("a batch worker stopped"))?
+            .map_err(PyRuntimeError::new_err)?;
+        let scene = external(&self.scenes[k]);
+        let snapshot = crate::simulation::Snapshot {
+            scene: scene.to_ron(),
+            name: scene.name.clone(),
+            python_law: true,
+            external: true,
+            state,
+        };
+        Ok(pyo3::types::PyBytes::new(py, &cotransport::run::checkpoint::seal(&snapshot)))
+    }
+
+    /// Puts in slot `k` a simulation that goes on from `data` (a `save_state` or a
+    /// `Simulation.snapshot()` of an `"external"` simulation whose scene fits this batch),
+    /// and reports it (its next step sensed, as after `reset`).
+    fn load_state(&mut self, py: Python<'_>, k: usize, data: &[u8]) -> PyResult<()> {
+        let (w, local) = self.locate(k)?;
+        let snapshot: crate::simulation::Snapshot = cotransport::run::checkpoint::unseal(data, "the state")
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        if !snapshot.external {
+            return Err(PyValueError::new_err(
+                "the state is of a simulation whose team ran its own law: a batch's take their commands from outside",
+            ));
+        }
+        let scene = cotransport::scene::Scene::parse(&snapshot.scene, &snapshot.name, None, &crate::law::python_laws())
+            .map_err(|e| PyValueError::new_err(format!("the state's scene: {e}")))?;
+        let key = cotransport::run::batch::world_key(&external(&scene));
+        if key != cotransport::run::batch::world_key(&external(&self.scenes[0])) {
+            return Err(PyValueError::new_err(format!(
+                "the state's scene {} cannot share this batch's world (another step, kind, law, events, supervisor or bearings)",
+                scene.name
+            )));
+        }
+        if scene.robots.len() != self.robots {
+            return Err(PyValueError::new_err(format!(
+                "the state's scene has {} robots, this batch's {}",
+                scene.robots.len(),
+                self.robots
+            )));
+        }
+        let mut jobs: Vec<Option<Job>> = (0..self.workers.len()).map(|_| Some(Job::Sense)).collect();
+        jobs[w] = Some(Job::Load(local, Box::new(scene.clone()), Box::new(snapshot.state)));
+        let mut jobs = jobs.into_iter();
+        self.call(py, |_| jobs.next().flatten().unwrap_or(Job::Sense))?;
+        self.scenes[k] = scene;
+        Ok(())
     }
 
     /// Each robot's sensor rows for the step begun, `(E, N, 5)`: `vx, vy, heading, v_des,

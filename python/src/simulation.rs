@@ -461,6 +461,90 @@ impl Simulation {
     fn robots(&mut self) -> PyResult<usize> {
         Ok(self.sim()?.scene().robots.len())
     }
+
+    /// The simulation's whole state now, between two steps, as bytes: the scene, whether the
+    /// team runs a Python law, and everything its future depends on (rapier's bodies, contacts
+    /// and joints, every component, every random stream, the running metrics). The rows
+    /// already written to `out`, and a Python law's own state, are not in it.
+    fn snapshot<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        let (python_law, external) = (self.python_law, self.external);
+        if self.failed {
+            return Err(PyRuntimeError::new_err("this simulation failed: its state is not one to go on from"));
+        }
+        let sim = self.sim()?;
+        let state = sim.state().map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let snapshot =
+            Snapshot { scene: sim.scene().to_ron(), name: sim.scene().name.clone(), python_law, external, state };
+        Ok(pyo3::types::PyBytes::new(py, &cotransport::run::checkpoint::seal(&snapshot)))
+    }
+
+    /// A simulation that goes on from `data` (a `snapshot()`) exactly as the one it was taken
+    /// from would: built from the snapshot's scene and given its state. `out`: its rows from
+    /// the snapshot's step on stream into that folder. A team that ran a Python function
+    /// needs it again (`controller`); an `"external"` one takes its commands from `act`.
+    #[staticmethod]
+    #[pyo3(signature = (data, out = None, controller = None))]
+    fn restore(data: &[u8], out: Option<PathBuf>, controller: Option<Py<PyAny>>) -> PyResult<Simulation> {
+        let snapshot: Snapshot = cotransport::run::checkpoint::unseal(data, "the snapshot")
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let ran_a_function = snapshot.python_law && !snapshot.external;
+        if ran_a_function && controller.is_none() {
+            return Err(PyValueError::new_err(
+                "this snapshot's team ran a Python function: restore(data, controller=fn) gives it back",
+            ));
+        }
+        if controller.is_some() && !ran_a_function {
+            return Err(PyValueError::new_err(
+                "restore(controller=...) is for a snapshot of a team that ran a Python function",
+            ));
+        }
+        let mut scene =
+            cotransport::scene::Scene::parse(&snapshot.scene, &snapshot.name, None, &crate::law::python_laws())
+                .map_err(|e| PyValueError::new_err(format!("the snapshot's scene: {e}")))?;
+        if snapshot.python_law {
+            use_python_law(&mut scene);
+        }
+        let output = match out {
+            Some(dir) => Some(
+                cotransport::sim::telemetry::OutputDir::create(&dir, &scene.robots_header())
+                    .map_err(|e| PyValueError::new_err(e.to_string()))?,
+            ),
+            None => None,
+        };
+        let mut sim = RustSimulation::restore(&scene, &snapshot.state, output)
+            .map_err(|e| PyValueError::new_err(format!("the snapshot: {e}")))?;
+        if snapshot.python_law {
+            PythonLaw::install(&mut sim, if snapshot.external { None } else { controller });
+        }
+        Ok(Simulation {
+            inner: Some(sim),
+            kind: scene.robot_kind(),
+            python_law: snapshot.python_law,
+            external: snapshot.external,
+            failed: false,
+        })
+    }
+
+    /// The scene it runs (with a Python law, the scene as that law made it).
+    #[getter]
+    fn scene(&mut self) -> PyResult<Scene> {
+        Ok(Scene { inner: self.sim()?.scene().clone() })
+    }
+}
+
+/// What `Simulation.snapshot()` holds (sealed as a checkpoint is: `run::checkpoint::seal`).
+#[derive(serde::Serialize, serde::Deserialize)]
+pub(crate) struct Snapshot {
+    /// The scene's RON.
+    pub(crate) scene: String,
+    /// Its name.
+    pub(crate) name: String,
+    /// The team ran a Python law.
+    pub(crate) python_law: bool,
+    /// Its commands came from `act`.
+    pub(crate) external: bool,
+    /// The experiment's state.
+    pub(crate) state: cotransport::sim::snapshot::ExperimentState,
 }
 
 /// `threads`, or every core.

@@ -144,6 +144,9 @@ impl fmt::Display for RunError {
 
 impl std::error::Error for RunError {}
 
+/// What [`Simulation::run_with_checkpoints`] calls to write a checkpoint.
+pub type CheckpointHook<'a> = dyn FnMut(&mut Simulation) -> Result<(), OutputError> + 'a;
+
 /// A scene's app and the stepping of it.
 pub struct Simulation {
     /// The Bevy app; its world holds every entity of the scene.
@@ -210,6 +213,7 @@ impl Simulation {
     }
 
     /// A simulation that streams its rows under `dir` (created if needed).
+    /// An earlier run's checkpoint in `dir` is removed: it is not this run's.
     pub fn with_output(scene: &Scene, dir: &Path) -> Result<Simulation, OutputError> {
         let output = OutputDir::create(dir, &scene.robots_header())?;
         Ok(Simulation::from_app(build_app(scene, Some(output)), scene))
@@ -359,7 +363,7 @@ impl Simulation {
         &mut self,
         n: u64,
         mut progress: impl FnMut(u64),
-        mut checkpoint: Option<(u64, &mut dyn FnMut(&mut Simulation) -> Result<(), OutputError>)>,
+        mut checkpoint: Option<(u64, &mut CheckpointHook<'_>)>,
     ) -> Result<RunStatus, RunError> {
         self.asked = Some(self.steps() + n);
         let mut start = Instant::now();
@@ -399,6 +403,19 @@ impl Simulation {
     /// the command line's hidden `--inject-panic K`).
     pub fn inject_panic_at(&mut self, k: u64) {
         inject_panic(&mut self.step_schedule, k);
+    }
+
+    /// Makes the process send itself `signal` at step `k` (the tests of checkpoints: the
+    /// command line's hidden `--inject-signal`; SIGKILL kills it where it stands).
+    pub fn inject_signal_at(&mut self, signal: i32, k: u64) {
+        self.step_schedule.add_systems(
+            (move |clocks: Query<&SimClock>| {
+                if clocks.iter().any(|clock| clock.step == k) {
+                    let _ = signal_hook::low_level::raise(signal);
+                }
+            })
+            .in_set(crate::sim::schedule::SimSystems::Control),
+        );
     }
 
     /// Records that an interrupt (`signal`) stopped this run (for loops that step it one
@@ -488,20 +505,18 @@ impl Simulation {
         self.wall_s += seconds;
     }
 
-    /// The experiment's whole state now, between two steps (`crate::sim::snapshot`): what a
-    /// checkpoint holds, and Python's `Simulation.snapshot()`.
+    /// The experiment's whole state now (`crate::sim::snapshot`): what a checkpoint holds, and
+    /// Python's `Simulation.snapshot()`. Between two steps, or after [`Self::sense`] (the state
+    /// then says so: the restored simulation goes on with [`Self::act`]).
     pub fn state(&mut self) -> Result<ExperimentState, StateError> {
-        if self.mid_step {
-            return Err(StateError(
-                "a state is taken between two steps: this one was begun (sense) and not finished (act)".into(),
-            ));
-        }
         if self.observed {
             return Err(StateError("the run is over: its final state was observed (observe_final)".into()));
         }
         let recorder = self.experiment_state::<Recorder>().running();
         let experiment = self.experiment;
-        snapshot::take(self.app.world_mut(), experiment, snapshot::to_cbor(&recorder))
+        let mut state = snapshot::take(self.app.world_mut(), experiment, snapshot::to_cbor(&recorder))?;
+        state.mid_step = self.mid_step;
+        Ok(state)
     }
 
     /// A simulation of `scene` that goes on from `state` (taken from a simulation of the same
@@ -518,6 +533,10 @@ impl Simulation {
         snapshot::restore(sim.app.world_mut(), experiment, state)?;
         let running = snapshot::from_cbor(&state.recorder, "the recorder's metrics")?;
         sim.experiment_state_mut::<Recorder>().set_running(running).map_err(StateError)?;
+        if state.mid_step {
+            crate::sim::schedule::split(&mut sim.step_schedule, sim.app.world_mut());
+            sim.mid_step = true;
+        }
         Ok(sim)
     }
 

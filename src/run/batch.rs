@@ -17,6 +17,7 @@ use crate::scene::{ActiveScene, Scene};
 use crate::sim::experiment::{Experiment, ExperimentLoad, InExperiment};
 use crate::sim::physics::{LoadState, SimFailure, WorldOrigin};
 use crate::sim::schedule::{SimClock, SimStep, StepMode, StepPart};
+use crate::sim::snapshot::{self, ExperimentState, StateError};
 use crate::sim::telemetry::{OutputDir, Recorder, Summary};
 use bevy::prelude::*;
 use std::panic::AssertUnwindSafe;
@@ -160,6 +161,62 @@ impl Batch {
         let unsensed = self.mid_step;
         self.slots[k] =
             Slot { experiment, scene: scene.clone(), outcome: Outcome::Running, asked: None, frozen: None, unsensed };
+    }
+
+    /// Experiment `k`'s whole state now (`crate::sim::snapshot`): between two steps, or after
+    /// [`Self::sense`] sensed it (the state then says so).
+    pub fn state(&mut self, k: usize) -> Result<ExperimentState, StateError> {
+        let slot = &self.slots[k];
+        if !matches!(slot.outcome, Outcome::Running) {
+            return Err(StateError(format!("experiment {k} is not running: it has no state to go on from")));
+        }
+        let (experiment, sensed) = (slot.experiment, self.mid_step && !slot.unsensed);
+        let world = self.app.world_mut();
+        let recorder =
+            world.get::<Recorder>(experiment).map(|r| r.running()).ok_or_else(|| StateError("no recorder".into()))?;
+        let mut state = snapshot::take(world, experiment, snapshot::to_cbor(&recorder))?;
+        state.mid_step = sensed;
+        Ok(state)
+    }
+
+    /// Puts in slot `k` a new experiment of `scene` that goes on from `state` (taken from an
+    /// experiment of the same scene, here or in another batch or simulation) exactly as that
+    /// one would; a state refused leaves slot `k` as it was. A state taken after its step was sensed goes in only between the halves of
+    /// a step (after [`Self::sense`]); one taken between steps is then sensed at the next
+    /// `sense`, alone.
+    pub fn restore(&mut self, k: usize, scene: &Scene, state: &ExperimentState) -> Result<(), StateError> {
+        if state.mid_step && !self.mid_step {
+            return Err(StateError(
+                "the state was taken after its step was sensed; the batch is between two steps".into(),
+            ));
+        }
+        if !self.fits(scene) {
+            return Err(StateError(format!("scene {} does not fit this batch's world", scene.name)));
+        }
+        let recorder: crate::sim::telemetry::RecorderRunning =
+            snapshot::from_cbor(&state.recorder, "the recorder's metrics")?;
+        // Built beside the others and given the state first: a state refused leaves slot `k`
+        // as it was.
+        let j = self.add(scene, None);
+        let experiment = self.slots[j].experiment;
+        let world = self.app.world_mut();
+        let given = snapshot::restore(world, experiment, state).and_then(|()| {
+            world
+                .get_mut::<Recorder>(experiment)
+                .ok_or_else(|| StateError("no recorder".into()))?
+                .set_running(recorder)
+                .map_err(StateError)
+        });
+        if let Err(e) = given {
+            self.remove(j);
+            self.slots.pop();
+            return Err(e);
+        }
+        self.remove(k);
+        self.slots.swap(k, j);
+        self.slots.pop();
+        self.slots[k].unsensed = self.mid_step && !state.mid_step;
+        Ok(())
     }
 
     /// The world, to change an experiment's components (a law's input).

@@ -18,7 +18,8 @@
 use super::app::Simulation;
 use crate::scene::Scene;
 use crate::sim::snapshot::{ExperimentState, from_cbor, to_cbor};
-use crate::sim::telemetry::OutputError;
+use crate::sim::telemetry::{CHECKPOINT_DIR, OutputError};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::fs;
 use std::io::{self, Write};
@@ -98,7 +99,7 @@ impl std::error::Error for CheckpointError {}
 
 /// The checkpoint file of the run in `dir`.
 pub fn path(dir: &Path) -> PathBuf {
-    dir.join("checkpoint").join("state.cbor")
+    dir.join(CHECKPOINT_DIR).join("state.cbor")
 }
 
 /// The build identity as a number (`BUILD` is its hex).
@@ -108,7 +109,18 @@ fn build_id() -> u64 {
 
 /// The file's bytes for `checkpoint`.
 pub fn encode(checkpoint: &Checkpoint) -> Vec<u8> {
-    let payload = to_cbor(checkpoint);
+    seal(checkpoint)
+}
+
+/// The checkpoint in `bytes` (read from `file`, named in the errors).
+pub fn decode(bytes: &[u8], file: &Path) -> Result<Checkpoint, CheckpointError> {
+    unseal(bytes, &file.display().to_string())
+}
+
+/// `value` (a checkpoint, or a Python simulation's snapshot) behind the header: the magic
+/// line, the format, the build's identity, the payload's length and checksum.
+pub fn seal<T: Serialize>(value: &T) -> Vec<u8> {
+    let payload = to_cbor(value);
     let mut bytes = Vec::with_capacity(payload.len() + 64);
     bytes.extend_from_slice(MAGIC);
     bytes.extend_from_slice(&FORMAT.to_le_bytes());
@@ -119,10 +131,14 @@ pub fn encode(checkpoint: &Checkpoint) -> Vec<u8> {
     bytes
 }
 
-/// The checkpoint in `bytes` (read from `file`, named in the errors).
-pub fn decode(bytes: &[u8], file: &Path) -> Result<Checkpoint, CheckpointError> {
-    let fail = |why: String| CheckpointError(format!("{}: {why}", file.display()));
+/// The value [`seal`] sealed in `bytes`, every part of the header checked; `name` (a file)
+/// begins each error.
+pub fn unseal<T: DeserializeOwned>(bytes: &[u8], name: &str) -> Result<T, CheckpointError> {
+    let fail = |why: String| CheckpointError(format!("{name}: {why}"));
     let header = MAGIC.len() + 4 + 8 + 8 + 8;
+    if bytes.len() < MAGIC.len() && MAGIC.starts_with(bytes) && !bytes.is_empty() {
+        return Err(fail(format!("truncated: {} bytes, shorter than the header", bytes.len())));
+    }
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
         return Err(fail("not a cotransport checkpoint".into()));
     }
@@ -146,7 +162,7 @@ pub fn decode(bytes: &[u8], file: &Path) -> Result<Checkpoint, CheckpointError> 
     if payload.len() as u64 != length || fnv1a(payload) != hash {
         return Err(fail("corrupt: its state does not match its checksum".into()));
     }
-    from_cbor(payload, "the checkpoint").map_err(|e| fail(e.0))
+    from_cbor(payload, "its state").map_err(|e| fail(e.0))
 }
 
 /// Reads the checkpoint of the run in `dir`.
@@ -165,7 +181,7 @@ pub fn read(dir: &Path) -> Result<Checkpoint, CheckpointError> {
 /// Writes `bytes` as the checkpoint of the run in `dir`: to a temporary file, synced, renamed
 /// over the old one, the folder synced.
 pub fn write_file(dir: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let folder = dir.join("checkpoint");
+    let folder = dir.join(CHECKPOINT_DIR);
     let fail = |path: &Path, action: &'static str| {
         let path = path.to_path_buf();
         move |source| OutputError { path, action, source }
@@ -191,16 +207,9 @@ pub fn write_file(dir: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     written
 }
 
-/// Removes an earlier run's checkpoint from `dir` (a new run starts there).
-pub fn remove(dir: &Path) -> Result<(), OutputError> {
-    let folder = dir.join("checkpoint");
-    match fs::remove_dir_all(&folder) {
-        Err(e) if e.kind() != io::ErrorKind::NotFound => {
-            Err(OutputError { path: folder, action: "remove the earlier checkpoint", source: e })
-        }
-        _ => Ok(()),
-    }
-}
+/// Removes an earlier run's checkpoint from `dir` (a new run starts there, or a failed one
+/// leaves nothing to resume).
+pub use crate::sim::telemetry::remove_checkpoint as remove;
 
 /// Checkpoints a run into its output folder: [`Checkpointer::save`] after every `every` steps
 /// and at an interrupt.

@@ -26,6 +26,7 @@
 //! A state is CBOR (`ciborium`), versioned by [`FORMAT`]; the checkpoint files around it are
 //! `crate::run::checkpoint`'s.
 
+use crate::sim::arena::{ContactMetrics, ContactMetricsState, SceneName};
 use crate::sim::experiment::{ExperimentLoad, InExperiment, TeamMembers};
 use bevy::prelude::*;
 use bevy_rapier2d::prelude::*;
@@ -35,6 +36,16 @@ use serde::{Deserialize, Serialize};
 /// The version of the state's layout: a state of another version is refused.
 pub const FORMAT: u32 = 1;
 
+/// One saved value: the index of its entity's role, and its CBOR.
+pub type Row = (u32, Vec<u8>);
+
+/// How [`Saved`] reads a value off an entity (the roles' entities, for values that name
+/// entities).
+type SaveFn = fn(&World, Entity, &[Entity]) -> Option<Vec<u8>>;
+/// How [`Saved`] puts a value back on an entity (or takes it off: `None`), with this world's
+/// entities of the roles.
+type LoadFn = fn(&mut World, Entity, Option<&[u8]>, &[Entity]) -> Result<(), StateError>;
+
 /// One experiment's state (see the module docs).
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct ExperimentState {
@@ -42,15 +53,28 @@ pub struct ExperimentState {
     pub format: u32,
     /// The step the experiment had completed.
     pub step: u64,
+    /// Taken between the two halves of the next step (after its sensing, before its control:
+    /// `Simulation::sense`); set by the simulation that takes it.
+    pub mid_step: bool,
     /// The roles of the saved entities, in the order the components' rows name them.
     pub roles: Vec<String>,
     /// Per saved component type (by name, in [`SAVED`]'s order): the rows of the entities
     /// that had it, `(role's index, CBOR of the value)`.
-    pub components: Vec<(String, Vec<(u32, Vec<u8>)>)>,
+    pub components: Vec<(String, Vec<Row>)>,
     /// The experiment's rapier world (CBOR of [`RapierState`]).
     pub rapier: Vec<u8>,
     /// The recorder's running metrics (CBOR).
     pub recorder: Vec<u8>,
+}
+
+/// What a state keeps of rapier: the experiment's whole rapier world, or (when it shares the
+/// world's rapier world with other experiments, as a batch's point-mass teams do: bodies with
+/// no collider and no joint) its bodies alone, by role.
+#[derive(Serialize, Deserialize)]
+enum RapierPart {
+    /// The whole world, and the handles of the roles' bodies in it.
+    World(Box<RapierState>, Vec<(u32, bevy_rapier2d::rapier::dynamics::RigidBodyHandle)>),
+    Bodies(Vec<(u32, bevy_rapier2d::rapier::dynamics::RigidBody)>),
 }
 
 /// The parts of a rapier world that carry state from one step to the next.
@@ -93,11 +117,11 @@ pub fn from_cbor<T: DeserializeOwned>(bytes: &[u8], what: &str) -> Result<T, Sta
 /// A component kept in a state: how to read it off an entity and put it back.
 struct Saved {
     name: &'static str,
-    save: fn(&World, Entity) -> Option<Vec<u8>>,
-    load: fn(&mut World, Entity, Option<&[u8]>) -> Result<(), StateError>,
+    save: SaveFn,
+    load: LoadFn,
 }
 
-fn save_as<T: Component + Serialize>(world: &World, e: Entity) -> Option<Vec<u8>> {
+fn save_as<T: Component + Serialize>(world: &World, e: Entity, _: &[Entity]) -> Option<Vec<u8>> {
     world.get::<T>(e).map(to_cbor)
 }
 
@@ -107,27 +131,57 @@ fn load_as<T: Component<Mutability = bevy::ecs::component::Mutable> + Deserializ
     world: &mut World,
     e: Entity,
     bytes: Option<&[u8]>,
+    _: &[Entity],
 ) -> Result<(), StateError> {
-    match bytes {
-        Some(bytes) => {
-            let value: T = from_cbor(bytes, std::any::type_name::<T>())?;
-            match world.get_mut::<T>(e) {
-                Some(mut now) => {
-                    if *now != value {
-                        *now = value;
-                    }
-                }
-                None => {
-                    world.entity_mut(e).insert(value);
+    put(world, e, bytes.map(|b| from_cbor::<T>(b, std::any::type_name::<T>())).transpose()?);
+    Ok(())
+}
+
+/// Puts `value` on `e` (written only where it differs), or takes `T` off when `None`.
+fn put<T: Component<Mutability = bevy::ecs::component::Mutable> + PartialEq>(
+    world: &mut World,
+    e: Entity,
+    value: Option<T>,
+) {
+    match value {
+        Some(value) => match world.get_mut::<T>(e) {
+            Some(mut now) => {
+                if *now != value {
+                    *now = value;
                 }
             }
-        }
+            None => {
+                world.entity_mut(e).insert(value);
+            }
+        },
         None => {
             if world.get::<T>(e).is_some() {
                 world.entity_mut(e).remove::<T>();
             }
         }
     }
+}
+
+/// The arena's contact metrics, their entities by role.
+fn save_contacts(world: &World, e: Entity, roles: &[Entity]) -> Option<Vec<u8>> {
+    let state = world.get::<ContactMetrics>(e)?.state(|x| roles.iter().position(|r| *r == x).map(|i| i as u32));
+    // (A pair with an entity of no role cannot be: every collider's entity has one.)
+    Some(to_cbor(&state))
+}
+
+fn load_contacts(world: &mut World, e: Entity, bytes: Option<&[u8]>, roles: &[Entity]) -> Result<(), StateError> {
+    let value = match bytes {
+        Some(bytes) => {
+            let state: Option<ContactMetricsState> = from_cbor(bytes, "ContactMetrics")?;
+            let state = state.ok_or_else(|| StateError("the state's contacts name an entity of no role".into()))?;
+            Some(
+                ContactMetrics::from_state(state, |i| roles.get(i as usize).copied())
+                    .ok_or_else(|| StateError("the state's contacts name an entity it has not".into()))?,
+            )
+        }
+        None => None,
+    };
+    put(world, e, value);
     Ok(())
 }
 
@@ -135,11 +189,11 @@ fn load_as<T: Component<Mutability = bevy::ecs::component::Mutable> + Deserializ
 #[derive(Serialize, Deserialize, PartialEq)]
 struct SavedForce(Vec2, f32);
 
-fn save_force(world: &World, e: Entity) -> Option<Vec<u8>> {
+fn save_force(world: &World, e: Entity, _: &[Entity]) -> Option<Vec<u8>> {
     world.get::<ExternalForce>(e).map(|f| to_cbor(&SavedForce(f.force, f.torque)))
 }
 
-fn load_force(world: &mut World, e: Entity, bytes: Option<&[u8]>) -> Result<(), StateError> {
+fn load_force(world: &mut World, e: Entity, bytes: Option<&[u8]>, _: &[Entity]) -> Result<(), StateError> {
     let Some(bytes) = bytes else { return Ok(()) };
     let SavedForce(force, torque) = from_cbor(bytes, "ExternalForce")?;
     if let Some(mut now) = world.get_mut::<ExternalForce>(e) {
@@ -158,7 +212,7 @@ enum SavedMass {
     Properties { com: Vec2, mass: f32, inertia: f32 },
 }
 
-fn save_mass(world: &World, e: Entity) -> Option<Vec<u8>> {
+fn save_mass(world: &World, e: Entity, _: &[Entity]) -> Option<Vec<u8>> {
     world.get::<AdditionalMassProperties>(e).map(|m| {
         to_cbor(&match *m {
             AdditionalMassProperties::Mass(m) => SavedMass::Mass(m),
@@ -169,7 +223,7 @@ fn save_mass(world: &World, e: Entity) -> Option<Vec<u8>> {
     })
 }
 
-fn load_mass(world: &mut World, e: Entity, bytes: Option<&[u8]>) -> Result<(), StateError> {
+fn load_mass(world: &mut World, e: Entity, bytes: Option<&[u8]>, _: &[Entity]) -> Result<(), StateError> {
     let Some(bytes) = bytes else { return Ok(()) };
     let value = match from_cbor(bytes, "AdditionalMassProperties")? {
         SavedMass::Mass(m) => AdditionalMassProperties::Mass(m),
@@ -196,7 +250,6 @@ macro_rules! saved {
 /// Every component a step can change, and those an event can (gains, limits, attachment
 /// points): the one list of what a state keeps of the ECS.
 const SAVED: &[Saved] = {
-    use crate::sim::arena::ContactMetrics;
     use crate::sim::control::command::{Addressees, BroadcastCommand, LawState, TransportTarget};
     use crate::sim::control::heading_speed::MotorServo;
     use crate::sim::control::intent_follower::{IntentEstimate, IntentGains};
@@ -227,7 +280,6 @@ const SAVED: &[Saved] = {
         Addressees,
         Timeline,
         CarriedMass,
-        ContactMetrics,
         GraspLog,
         EnergyBudget,
         WorldOrigin,
@@ -288,8 +340,10 @@ const SAVED: &[Saved] = {
     ]
 };
 
-/// The two bevy_rapier components without serde of their own.
+/// The two bevy_rapier components without serde of their own, and the one that names
+/// entities.
 const SAVED_RAPIER: &[Saved] = &[
+    Saved { name: "ContactMetrics", save: save_contacts, load: load_contacts },
     Saved { name: "ExternalForce", save: save_force, load: load_force },
     Saved { name: "AdditionalMassProperties", save: save_mass, load: load_mass },
 ];
@@ -317,6 +371,15 @@ fn roles(world: &mut World, experiment: Entity) -> Result<Vec<(String, Entity)>,
             roles.push(("radio".into(), e));
         }
     }
+    // The arena's walls and obstacles, by their names (contacts name them).
+    let mut named: Vec<(String, Entity)> = world
+        .query::<(Entity, &InExperiment, &SceneName)>()
+        .iter(world)
+        .filter(|(e, of, _)| of.0 == experiment && !roles.iter().any(|(_, r)| r == e))
+        .map(|(e, _, name)| (name.0.clone(), e))
+        .collect();
+    named.sort();
+    roles.extend(named);
     Ok(roles)
 }
 
@@ -337,29 +400,36 @@ fn shared_with_others(world: &mut World, experiment: Entity, context: Entity) ->
     loads.iter(world).any(|(of, link)| of.0 != experiment && link.0 == context)
 }
 
-/// The state of `experiment` now (between two steps), with `recorder` the CBOR of its
-/// recorder's running metrics.
-pub fn take(world: &mut World, experiment: Entity, recorder: Vec<u8>) -> Result<ExperimentState, StateError> {
-    let roles = roles(world, experiment)?;
-    let context = context_of(world, experiment)?;
-    if shared_with_others(world, experiment, context) {
-        return Err(StateError(
-            "the experiment's bodies share a rapier world with other experiments' (a batch of point-mass teams): its state cannot be taken alone".into(),
-        ));
+/// The experiment's bodies in a rapier world it shares, by role.
+fn bodies_of(world: &World, roles: &[(String, Entity)], context: Entity) -> Result<RapierPart, StateError> {
+    let set = world
+        .get::<RapierRigidBodySet>(context)
+        .ok_or_else(|| StateError("the experiment's rapier world is incomplete".into()))?;
+    let mut bodies = Vec::new();
+    for (i, (role, e)) in roles.iter().enumerate() {
+        if world.get::<RapierColliderHandle>(*e).is_some() || world.get::<RapierImpulseJointHandle>(*e).is_some() {
+            return Err(StateError(format!(
+                "{role} has a collider or a joint in a rapier world shared with other experiments"
+            )));
+        }
+        if let Some(handle) = world.get::<RapierRigidBodyHandle>(*e) {
+            let body = set
+                .bodies
+                .get(handle.0)
+                .ok_or_else(|| StateError(format!("{role}'s body is not in its rapier world")))?;
+            bodies.push((i as u32, body.clone()));
+        }
     }
-    let mut components = Vec::new();
-    for saved in SAVED.iter().chain(SAVED_RAPIER) {
-        let rows: Vec<(u32, Vec<u8>)> = roles
-            .iter()
-            .enumerate()
-            .filter_map(|(i, (_, e))| (saved.save)(world, *e).map(|bytes| (i as u32, bytes)))
-            .collect();
-        components.push((saved.name.to_string(), rows));
-    }
-    let step = world
-        .get::<crate::sim::schedule::SimClock>(experiment)
-        .ok_or_else(|| StateError("the experiment has no clock".into()))?
-        .step;
+    Ok(RapierPart::Bodies(bodies))
+}
+
+/// The experiment's own rapier world, whole (CBOR of a [`RapierPart::World`]).
+fn world_of(world: &World, roles: &[(String, Entity)], context: Entity) -> Result<Vec<u8>, StateError> {
+    let handles: Vec<(u32, bevy_rapier2d::rapier::dynamics::RigidBodyHandle)> = roles
+        .iter()
+        .enumerate()
+        .filter_map(|(i, (_, e))| world.get::<RapierRigidBodyHandle>(*e).map(|h| (i as u32, h.0)))
+        .collect();
     let of = world.entity(context);
     let (Some(simulation), Some(colliders), Some(joints), Some(bodies)) = (
         of.get::<RapierContextSimulation>(),
@@ -369,7 +439,11 @@ pub fn take(world: &mut World, experiment: Entity, recorder: Vec<u8>) -> Result<
     ) else {
         return Err(StateError("the experiment's rapier world is incomplete".into()));
     };
-    // Serialized field by field, borrowed: rapier's sets implement `Serialize` directly.
+    // Serialized borrowed, in the layout of `RapierPart::World(RapierState)`.
+    #[derive(Serialize)]
+    enum PartRef<'a> {
+        World(RapierRef<'a>, Vec<(u32, bevy_rapier2d::rapier::dynamics::RigidBodyHandle)>),
+    }
     #[derive(Serialize)]
     struct RapierRef<'a> {
         islands: &'a bevy_rapier2d::rapier::dynamics::IslandManager,
@@ -381,19 +455,46 @@ pub fn take(world: &mut World, experiment: Entity, recorder: Vec<u8>) -> Result<
         impulse_joints: &'a bevy_rapier2d::rapier::dynamics::ImpulseJointSet,
         multibody_joints: &'a bevy_rapier2d::rapier::dynamics::MultibodyJointSet,
     }
-    let rapier = to_cbor(&RapierRef {
-        islands: &simulation.islands,
-        broad_phase: &simulation.broad_phase,
-        narrow_phase: &simulation.narrow_phase,
-        ccd_solver: &simulation.ccd_solver,
-        bodies: &bodies.bodies,
-        colliders: &colliders.colliders,
-        impulse_joints: &joints.impulse_joints,
-        multibody_joints: &joints.multibody_joints,
-    });
+    Ok(to_cbor(&PartRef::World(
+        RapierRef {
+            islands: &simulation.islands,
+            broad_phase: &simulation.broad_phase,
+            narrow_phase: &simulation.narrow_phase,
+            ccd_solver: &simulation.ccd_solver,
+            bodies: &bodies.bodies,
+            colliders: &colliders.colliders,
+            impulse_joints: &joints.impulse_joints,
+            multibody_joints: &joints.multibody_joints,
+        },
+        handles,
+    )))
+}
+
+/// The state of `experiment` now (between two steps), with `recorder` the CBOR of its
+/// recorder's running metrics.
+pub fn take(world: &mut World, experiment: Entity, recorder: Vec<u8>) -> Result<ExperimentState, StateError> {
+    let roles = roles(world, experiment)?;
+    let context = context_of(world, experiment)?;
+    let shared = shared_with_others(world, experiment, context);
+    let entities: Vec<Entity> = roles.iter().map(|(_, e)| *e).collect();
+    let mut components = Vec::new();
+    for saved in SAVED.iter().chain(SAVED_RAPIER) {
+        let rows: Vec<(u32, Vec<u8>)> = roles
+            .iter()
+            .enumerate()
+            .filter_map(|(i, (_, e))| (saved.save)(world, *e, &entities).map(|bytes| (i as u32, bytes)))
+            .collect();
+        components.push((saved.name.to_string(), rows));
+    }
+    let step = world
+        .get::<crate::sim::schedule::SimClock>(experiment)
+        .ok_or_else(|| StateError("the experiment has no clock".into()))?
+        .step;
+    let rapier = if shared { to_cbor(&bodies_of(world, &roles, context)?) } else { world_of(world, &roles, context)? };
     Ok(ExperimentState {
         format: FORMAT,
         step,
+        mid_step: false,
         roles: roles.into_iter().map(|(r, _)| r).collect(),
         components,
         rapier,
@@ -421,15 +522,34 @@ pub fn restore(world: &mut World, experiment: Entity, state: &ExperimentState) -
         )));
     }
     let context = context_of(world, experiment)?;
-    if shared_with_others(world, experiment, context) {
-        return Err(StateError(
-            "the experiment's bodies share a rapier world with other experiments' (a batch of point-mass teams): a state cannot be given to it alone".into(),
-        ));
-    }
     // rapier first: its bodies' handles are the scene's, so the entity maps bevy_rapier keeps
     // beside the sets stay right; the user data (the entities) is this world's.
-    let saved: RapierState = from_cbor(&state.rapier, "the rapier state")?;
-    restore_rapier(world, context, saved)?;
+    match from_cbor(&state.rapier, "the rapier state")? {
+        RapierPart::World(saved, handles) => {
+            if shared_with_others(world, experiment, context) {
+                // (A point-mass team's state from a simulation alone, given to a batch's.)
+                if !saved.colliders.is_empty()
+                    || !saved.impulse_joints.is_empty()
+                    || saved.multibody_joints.iter().next().is_some()
+                {
+                    return Err(StateError(
+                        "the state's bodies collide or are jointed; this experiment shares a rapier world with others"
+                            .into(),
+                    ));
+                }
+                let bodies = handles
+                    .into_iter()
+                    .map(|(i, h)| saved.bodies.get(h).cloned().map(|b| (i, b)))
+                    .collect::<Option<Vec<_>>>()
+                    .ok_or_else(|| StateError("the state's bodies are not the scene's".into()))?;
+                restore_bodies(world, &roles, context, bodies)?
+            } else {
+                restore_rapier(world, context, *saved)?
+            }
+        }
+        RapierPart::Bodies(bodies) => restore_bodies(world, &roles, context, bodies)?,
+    }
+    let entities: Vec<Entity> = roles.iter().map(|(_, e)| *e).collect();
     let all: Vec<&Saved> = SAVED.iter().chain(SAVED_RAPIER).collect();
     if state.components.len() != all.len() || state.components.iter().zip(&all).any(|((n, _), s)| n != s.name) {
         return Err(StateError("the state's components are not this build's".into()));
@@ -442,9 +562,46 @@ pub fn restore(world: &mut World, experiment: Entity, state: &ExperimentState) -
                 .ok_or_else(|| StateError(format!("{} names an entity the state has not", saved.name)))?;
             *slot = Some(bytes);
         }
-        for ((_, e), bytes) in roles.iter().zip(by_role) {
-            (saved.load)(world, *e, bytes)?;
+        for (e, bytes) in entities.iter().zip(by_role) {
+            (saved.load)(world, *e, bytes, &entities)?;
         }
+    }
+    Ok(())
+}
+
+/// Gives the experiment's bodies, in a rapier world it may share, their saved state: every
+/// field of each body but those that place it in the world's sets (its island and active-set
+/// indices, its colliders, its pending changes), which stay the new body's.
+fn restore_bodies(
+    world: &mut World,
+    roles: &[(String, Entity)],
+    context: Entity,
+    bodies: Vec<(u32, bevy_rapier2d::rapier::dynamics::RigidBody)>,
+) -> Result<(), StateError> {
+    let mut handles = Vec::new();
+    for (i, saved) in bodies {
+        let (role, e) =
+            roles.get(i as usize).ok_or_else(|| StateError("the state's bodies are not the scene's".into()))?;
+        let handle =
+            world.get::<RapierRigidBodyHandle>(*e).ok_or_else(|| StateError(format!("{role} has no body here")))?;
+        handles.push((handle.0, saved));
+    }
+    let mut set = world.get_mut::<RapierRigidBodySet>(context).ok_or_else(|| StateError("no rapier world".into()))?;
+    for (handle, saved) in handles {
+        let now = set.bodies.get_mut(handle).ok_or_else(|| StateError("a body is not in its rapier world".into()))?;
+        let keep = ciborium::Value::serialized(&*now).map_err(|e| StateError(e.to_string()))?;
+        let mut value = ciborium::Value::serialized(&saved).map_err(|e| StateError(e.to_string()))?;
+        let (Some(keep), Some(fields)) = (keep.as_map(), value.as_map_mut()) else {
+            return Err(StateError("a rapier body is not a map of fields".into()));
+        };
+        for (key, field) in fields.iter_mut() {
+            if matches!(key.as_text(), Some("ids" | "colliders" | "changes" | "user_data"))
+                && let Some((_, kept)) = keep.iter().find(|(k, _)| k == key)
+            {
+                *field = kept.clone();
+            }
+        }
+        *now = value.deserialized().map_err(|e| StateError(format!("a rapier body: {e}")))?;
     }
     Ok(())
 }

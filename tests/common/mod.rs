@@ -179,3 +179,41 @@ pub fn without_wall_clock(name: &str, bytes: Vec<u8>) -> Vec<u8> {
     }
     serde_json::to_vec(&v).unwrap()
 }
+
+/// FNV-1a, 64 bits: enough to tell two outputs apart, and stable across builds and machines
+/// (the golden hashes').
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+}
+
+/// The files a single run writes, as the golden hashes name them.
+pub const RUN_FILES: [&str; 5] = ["load.csv", "robots.csv", "events.csv", "contacts.csv", "summary.json"];
+
+/// `tests/golden/hashes.txt`: `scene/file -> hash` of every shipped scene's uninterrupted run.
+pub fn golden_hashes() -> std::collections::BTreeMap<String, String> {
+    std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden/hashes.txt"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.split_once(' ').map(|(k, v)| (k.to_string(), v.to_string())))
+        .collect()
+}
+
+/// The golden hash of a run's file in `dir` (the summary without its wall-clock fields).
+pub fn output_hash(dir: &std::path::Path, file: &str) -> String {
+    let bytes = without_wall_clock(
+        file,
+        std::fs::read(dir.join(file)).unwrap_or_else(|e| panic!("{}: {e}", dir.join(file).display())),
+    );
+    format!("{:016x}", fnv1a(&bytes))
+}
+
+/// Every shipped scene file, sorted.
+pub fn shipped_scenes() -> Vec<PathBuf> {
+    let mut scenes: Vec<PathBuf> = std::fs::read_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
+        .collect();
+    scenes.sort();
+    scenes
+}

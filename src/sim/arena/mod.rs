@@ -266,7 +266,7 @@ pub struct Contacting;
 pub struct SceneName(pub String);
 
 /// The run's contacts so far.
-#[derive(Component, Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Component, Debug, Clone, Default, PartialEq)]
 pub struct ContactMetrics {
     /// Contacts begun (a pair touching at a step where it did not at the step before).
     pub contacts: u64,
@@ -280,6 +280,53 @@ pub struct ContactMetrics {
     pub last_points: Vec<DVec2>,
     /// The pairs touching at the last step.
     pub rows: Vec<ContactRow>,
+}
+
+/// [`ContactMetrics`] as a checkpoint keeps it: its entities named by their index in a list
+/// the caller keeps (its roles), so that it can be given to an experiment of other entities.
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, PartialEq)]
+pub struct ContactMetricsState {
+    contacts: u64,
+    max_impulse_n_s: f64,
+    max_penetration_m: f64,
+    touching: Vec<(u32, u32)>,
+    last_points: Vec<DVec2>,
+    rows: Vec<(u32, u32, f64, DVec2)>,
+}
+
+impl ContactMetrics {
+    /// Its state, each entity as `index(entity)`; `None` if one has no index.
+    pub fn state(&self, index: impl Fn(Entity) -> Option<u32>) -> Option<ContactMetricsState> {
+        Some(ContactMetricsState {
+            contacts: self.contacts,
+            max_impulse_n_s: self.max_impulse_n_s,
+            max_penetration_m: self.max_penetration_m,
+            touching: self.touching.iter().map(|&(a, b)| Some((index(a)?, index(b)?))).collect::<Option<_>>()?,
+            last_points: self.last_points.clone(),
+            rows: self
+                .rows
+                .iter()
+                .map(|r| Some((index(r.a)?, index(r.b)?, r.impulse_n_s, r.point)))
+                .collect::<Option<_>>()?,
+        })
+    }
+
+    /// The metrics of a state ([`Self::state`]), each index as `entity(index)`; `None` if one
+    /// has no entity.
+    pub fn from_state(state: ContactMetricsState, entity: impl Fn(u32) -> Option<Entity>) -> Option<ContactMetrics> {
+        Some(ContactMetrics {
+            contacts: state.contacts,
+            max_impulse_n_s: state.max_impulse_n_s,
+            max_penetration_m: state.max_penetration_m,
+            touching: state.touching.iter().map(|&(a, b)| Some((entity(a)?, entity(b)?))).collect::<Option<_>>()?,
+            last_points: state.last_points,
+            rows: state
+                .rows
+                .into_iter()
+                .map(|(a, b, impulse_n_s, point)| Some(ContactRow { a: entity(a)?, b: entity(b)?, impulse_n_s, point }))
+                .collect::<Option<_>>()?,
+        })
+    }
 }
 
 /// Header of `contacts.csv` (a pair is in contact when one of its points touches or pushes,
@@ -373,7 +420,7 @@ pub fn spawn_arena(commands: &mut Commands, experiment: Entity, origin: &WorldOr
 
 /// One touching pair of the step: the two colliders' entities (rapier's order), its total
 /// normal impulse (N s) and a contact point (world frame, m).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactRow {
     /// The first collider's entity.
     pub a: Entity,

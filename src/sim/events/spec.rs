@@ -134,3 +134,25 @@ impl EventSpec {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::EventSpec;
+
+    #[test]
+    fn names_lists_every_events_name_once() {
+        let all = [
+            EventSpec::FailRobot { robot: 0 },
+            EventSpec::StuckRobot { robot: 0 },
+            EventSpec::RecoverRobot { robot: 0 },
+            EventSpec::SetTarget { speed: 0.1, direction_deg: 0.0, robots: None },
+            EventSpec::Push { force: (1.0, 0.0), point: (0.0, 0.0), duration: 1.0 },
+            EventSpec::AddMass { mass: 1.0, point: (0.0, 0.0) },
+            EventSpec::SensorBias { robot: 0, heading_deg: 1.0 },
+            EventSpec::Release { robot: 0 },
+            EventSpec::Grasp { robot: 0 },
+        ];
+        let names: Vec<&str> = all.iter().map(EventSpec::name).collect();
+        assert_eq!(names, EventSpec::NAMES);
+    }
+}

@@ -29,7 +29,10 @@ mod summary;
 mod timeline;
 
 pub mod metrics;
-pub use output::{LOAD_HEADER, OutputDir, OutputError, claim, clear_figures, create_dir, earlier, remove_created};
+pub use output::{
+    CHECKPOINT_DIR, LOAD_HEADER, OutputDir, OutputError, claim, clear_figures, create_dir, earlier, remove_checkpoint,
+    remove_created,
+};
 pub use summary::Summary;
 pub use timeline::{EVENTS_HEADER, EventMetrics, SupervisorMetrics, TimelineMetrics, record_events, record_supervisor};
 

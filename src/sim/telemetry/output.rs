@@ -115,6 +115,28 @@ pub fn clear_figures(dir: &Path, kind: &str) -> Result<(), OutputError> {
     Ok(())
 }
 
+/// The folder of a run's checkpoint, under its output folder (`crate::run::checkpoint`).
+pub const CHECKPOINT_DIR: &str = "checkpoint";
+
+/// Removes the checkpoint of an earlier run from the run folder `dir`, if there is one.
+pub fn remove_checkpoint(dir: &Path) -> Result<(), OutputError> {
+    let folder = dir.join(CHECKPOINT_DIR);
+    match fs::remove_dir_all(&folder) {
+        Err(e) if e.kind() != io::ErrorKind::NotFound => {
+            Err(OutputError { path: folder, action: "remove the earlier checkpoint", source: e })
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Makes the folder's entries (files made or renamed in it) durable, as far as the system
+/// lets a folder be synced.
+fn sync_folder(dir: &Path) {
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
+}
+
 struct Stream {
     temp: PathBuf,
     target: PathBuf,
@@ -152,7 +174,8 @@ impl OutputDir {
     /// Creates the directory (and its parents) and the temporary CSV files; `robots_header`
     /// is the team's `robots.csv` header (`telemetry::robots_header`). A folder holding another
     /// kind of result (trials, a sweep, a comparison) is refused ([`claim`]); one of an
-    /// earlier run is replaced when this one commits (its figures removed with it).
+    /// earlier run is replaced when this one commits (its figures removed with it), and its
+    /// checkpoint ([`CHECKPOINT_DIR`]) is removed now.
     pub fn create(dir: &Path, robots_header: &str) -> Result<OutputDir, OutputError> {
         claim(dir, "a single run")?;
         let created = create_dir(dir)?;
@@ -161,7 +184,13 @@ impl OutputDir {
             remove_created(dir, created.as_deref());
         }
         let [load, robots, events, contacts] = made?;
-        Ok(OutputDir { dir: dir.to_path_buf(), created, load, robots, events, contacts, error: None })
+        let out = OutputDir { dir: dir.to_path_buf(), created, load, robots, events, contacts, error: None };
+        // An earlier run's checkpoint is not this run's: resumed, it would splice the two.
+        if let Err(e) = remove_checkpoint(dir) {
+            out.abort();
+            return Err(e);
+        }
+        Ok(out)
     }
 
     fn streams(dir: &Path, robots_header: &str) -> Result<[Stream; 4], OutputError> {
@@ -307,8 +336,10 @@ impl OutputDir {
         copy(None, "summary.json")
     }
 
-    /// Flushes the four CSV files and syncs them to disk; their lengths, bytes, in the order
-    /// `load.csv`, `robots.csv`, `events.csv`, `contacts.csv` (a checkpoint's).
+    /// Flushes the four CSV files and syncs them (and the folder) to disk; their lengths,
+    /// bytes, in the order `load.csv`, `robots.csv`, `events.csv`, `contacts.csv` (a
+    /// checkpoint's). From then on the files outlive the process whatever ends it (a panic, a
+    /// second signal): a checkpoint refers to them.
     pub fn sync(&mut self) -> Result<[u64; 4], OutputError> {
         if let Some(e) = &self.error {
             return Err(OutputError {
@@ -334,7 +365,9 @@ impl OutputDir {
     /// The output of a run that goes on from a checkpoint: its four CSV files under `dir`
     /// (under their temporary names if the run was killed, else under their own), cut to
     /// `lengths` (what the checkpoint's step had written: rows after it are dropped) and
-    /// appended to from there. Nothing is changed when one of them is missing or shorter.
+    /// appended to from there; an interrupted run's `summary.json` is removed (the run goes
+    /// on). Nothing is changed when one of them is missing or shorter. The files are not
+    /// registered as temporary: they belong to the checkpoint, whatever ends this process.
     pub fn resume(dir: &Path, lengths: [u64; 4]) -> Result<OutputDir, OutputError> {
         let names = ["load.csv", "robots.csv", "events.csv", "contacts.csv"];
         let mut found = Vec::new();
@@ -358,7 +391,6 @@ impl OutputDir {
         }
         let mut streams = Vec::new();
         for (from, temp, target, length) in found {
-            crate::lifecycle::register_partial(&temp);
             if from != temp {
                 fs::rename(&from, &temp).map_err(|source| OutputError {
                     path: temp.clone(),
@@ -380,6 +412,11 @@ impl OutputDir {
             })?;
             streams.push(Stream { temp, target, writer: BufWriter::with_capacity(1 << 16, file) });
         }
+        let summary = dir.join("summary.json");
+        if summary.is_file() {
+            fs::remove_file(&summary).map_err(|source| OutputError { path: summary, action: "remove", source })?;
+        }
+        sync_folder(dir);
         let contacts = streams.pop().expect("four streams");
         let events = streams.pop().expect("four streams");
         let robots = streams.pop().expect("four streams");
