@@ -35,12 +35,12 @@ child=$!
 # A SIGTERM sent to the whole job (scancel, a pre-emption) reaches cotransport from Slurm
 # itself: this shell only waits on (the trap keeps it alive, and interrupts `wait`).
 trap 'echo "SIGTERM: cotransport checkpoints and stops"' TERM
-code=0
-while true; do
+# (`wait` returns early when the trap runs; the last `wait` gives the child's own status.)
+while kill -0 "$child" 2>/dev/null; do
     wait "$child"
-    code=$?
-    kill -0 "$child" 2>/dev/null || break
 done
+wait "$child"
+code=$?
 case $code in
     0) exit 0 ;;
     130 | 143) scontrol requeue "$SLURM_JOB_ID" || true; exit 0 ;;

@@ -670,10 +670,10 @@ fn run(cli: Cli) -> Result<(), (u8, String)> {
     drive(sim, steps, checkpointer, cli.out.as_deref(), cli.plots, cli.quiet)
 }
 
-/// Steps a single run to `steps` (from the start), checkpointing it if asked, and finishes
-/// it: its summary printed, its figures drawn if `plots`, an interrupt's exit code and line.
 use cotransport::run::checkpoint;
 
+/// Steps a single run to `steps` (from the start), checkpointing it if asked, and finishes
+/// it: its summary printed, its figures drawn if `plots`, an interrupt's exit code and line.
 fn drive(
     mut sim: Simulation,
     steps: u64,
@@ -694,11 +694,12 @@ fn drive(
             return Err((1, checkpoint_failed(e)));
         }
         Err(e) => {
-            // A simulation that fails would fail again from its checkpoint: both go.
-            sim.abort();
+            // A simulation that fails would fail again from its checkpoint: both go (the
+            // checkpoint first, so that a folder the run made can go too).
             if let Some(c) = &checkpointer {
                 let _ = checkpoint::remove(&c.dir);
             }
+            sim.abort();
             return Err((1, e.to_string()));
         }
     };

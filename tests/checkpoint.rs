@@ -25,7 +25,7 @@ fn interrupted_twice(path: &Path, golden: &std::collections::BTreeMap<String, St
     // About six checkpoints a run; the kill after the first, the signal after the kill.
     let every = (total / 6).max(1);
     let seconds = format!("{}", every as f64 * scene.sim.dt);
-    let kill = rng.random_range(every + 1..total - 20);
+    let kill = rng.random_range(every + 1..total * 4 / 5);
     // (The signal is seen at a step boundary a little after it is raised: a tenth of the run
     // is left for it.)
     let term = rng.random_range(kill + 1..total - total / 10);
@@ -234,6 +234,48 @@ fn checkpoint_options_are_checked() {
     let (code, ..) = common::run(&["--steps", "100", "--out", &dir.display().to_string(), "--quiet"]);
     assert_eq!(code, 0);
     assert!(!dir.join("checkpoint").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&fresh);
+}
+
+#[test]
+fn a_second_signal_after_a_checkpoint_keeps_the_files_and_resume_ends_the_run() {
+    // Two SIGTERMs in a row: the second quits at once, as the command line does, but once a
+    // checkpoint exists it removes none of the run's files: `resume` ends the run as an
+    // uninterrupted one.
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/pheeno_50.ron");
+    let (dir, fresh) = (common::temp_dir("ckpt-twice"), common::temp_dir("ckpt-twice-fresh"));
+    let mut child = common::bin()
+        .args(["--scene".to_string(), scene.display().to_string(), "--out".into(), dir.display().to_string()])
+        .args(["--steps", "40000", "--checkpoint-every", "2", "--quiet"])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let file = dir.join("checkpoint/state.cbor");
+    while !file.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before its first checkpoint");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    for _ in 0..2 {
+        std::process::Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    }
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(143), "{status:?}");
+    let (code, _, stderr) = common::run(&["resume", &dir.display().to_string(), "--quiet"]);
+    assert_eq!((code, stderr.as_str()), (0, ""));
+    let (code, ..) = common::run(&[
+        "--scene",
+        &scene.display().to_string(),
+        "--steps",
+        "40000",
+        "--out",
+        &fresh.display().to_string(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0);
+    for f in common::RUN_FILES {
+        assert_eq!(common::output_hash(&dir, f), common::output_hash(&fresh, f), "{f}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&fresh);
 }

@@ -140,7 +140,7 @@ impl Share {
     ) -> Result<(), String> {
         let scene = external(scene);
         // (A state refused leaves simulation `k` as it was.)
-        self.batch.restore(k, &scene, state).map_err(|e| e.to_string())?;
+        caught(&scene, || self.batch.restore(k, &scene, state))?.map_err(|e| e.to_string())?;
         let experiment = self.batch.experiment(k);
         PythonLaw::install_in(self.batch.world_mut(), experiment, None);
         self.envs[k].failed = None;

@@ -504,15 +504,14 @@ impl Simulation {
         if snapshot.python_law {
             use_python_law(&mut scene);
         }
-        let output = match out {
-            Some(dir) => Some(
-                cotransport::sim::telemetry::OutputDir::create(&dir, &scene.robots_header())
-                    .map_err(|e| PyValueError::new_err(e.to_string()))?,
-            ),
-            None => None,
-        };
-        let mut sim = RustSimulation::restore(&scene, &snapshot.state, output)
+        let mut sim = RustSimulation::restore(&scene, &snapshot.state, None)
             .map_err(|e| PyValueError::new_err(format!("the snapshot: {e}")))?;
+        // (The folder only once the state is given: a refused snapshot writes nothing.)
+        if let Some(dir) = out {
+            let output = cotransport::sim::telemetry::OutputDir::create(&dir, &scene.robots_header())
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            sim.attach_output(output);
+        }
         if snapshot.python_law {
             PythonLaw::install(&mut sim, if snapshot.external { None } else { controller });
         }

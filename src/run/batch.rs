@@ -185,6 +185,9 @@ impl Batch {
     /// a step (after [`Self::sense`]); one taken between steps is then sensed at the next
     /// `sense`, alone.
     pub fn restore(&mut self, k: usize, scene: &Scene, state: &ExperimentState) -> Result<(), StateError> {
+        if k >= self.slots.len() {
+            return Err(StateError(format!("no experiment {k} in a batch of {}", self.slots.len())));
+        }
         if state.mid_step && !self.mid_step {
             return Err(StateError(
                 "the state was taken after its step was sensed; the batch is between two steps".into(),

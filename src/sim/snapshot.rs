@@ -544,6 +544,13 @@ pub fn restore(world: &mut World, experiment: Entity, state: &ExperimentState) -
                     .ok_or_else(|| StateError("the state's bodies are not the scene's".into()))?;
                 restore_bodies(world, &roles, context, bodies)?
             } else {
+                // The handles are the scene's (the world rebuilt alike): checked, never assumed.
+                for (i, h) in &handles {
+                    let now = roles.get(*i as usize).and_then(|(_, e)| world.get::<RapierRigidBodyHandle>(*e));
+                    if now.map(|n| n.0) != Some(*h) {
+                        return Err(StateError("the state's bodies are not the scene's".into()));
+                    }
+                }
                 restore_rapier(world, context, *saved)?
             }
         }

@@ -168,6 +168,8 @@ pub struct OutputDir {
     events: Stream,
     contacts: Stream,
     error: Option<OutputError>,
+    /// A checkpoint refers to the files ([`Self::sync`]): a commit that fails keeps them.
+    kept: bool,
 }
 
 impl OutputDir {
@@ -178,19 +180,15 @@ impl OutputDir {
     /// checkpoint ([`CHECKPOINT_DIR`]) is removed now.
     pub fn create(dir: &Path, robots_header: &str) -> Result<OutputDir, OutputError> {
         claim(dir, "a single run")?;
+        // An earlier run's checkpoint is not this run's: resumed, it would splice the two.
+        remove_checkpoint(dir)?;
         let created = create_dir(dir)?;
         let made = Self::streams(dir, robots_header);
         if made.is_err() {
             remove_created(dir, created.as_deref());
         }
         let [load, robots, events, contacts] = made?;
-        let out = OutputDir { dir: dir.to_path_buf(), created, load, robots, events, contacts, error: None };
-        // An earlier run's checkpoint is not this run's: resumed, it would splice the two.
-        if let Err(e) = remove_checkpoint(dir) {
-            out.abort();
-            return Err(e);
-        }
-        Ok(out)
+        Ok(OutputDir { dir: dir.to_path_buf(), created, load, robots, events, contacts, error: None, kept: false })
     }
 
     fn streams(dir: &Path, robots_header: &str) -> Result<[Stream; 4], OutputError> {
@@ -255,7 +253,7 @@ impl OutputDir {
     /// Flushes the CSV files, writes `summary.json`, and renames them all into place.
     pub fn commit(mut self, summary_json: &str) -> Result<(), OutputError> {
         let result = self.try_commit(summary_json);
-        if result.is_err() {
+        if result.is_err() && !self.kept {
             self.remove_temps();
         }
         result
@@ -358,7 +356,10 @@ impl OutputDir {
             file.sync_data().map_err(|source| OutputError { path: s.temp.clone(), action: "sync", source })?;
             *length =
                 file.metadata().map_err(|source| OutputError { path: s.temp.clone(), action: "read", source })?.len();
+            crate::lifecycle::unregister_partial(&s.temp);
         }
+        sync_folder(&self.dir);
+        self.kept = true;
         Ok(lengths)
     }
 
@@ -421,7 +422,7 @@ impl OutputDir {
         let events = streams.pop().expect("four streams");
         let robots = streams.pop().expect("four streams");
         let load = streams.pop().expect("four streams");
-        Ok(OutputDir { dir: dir.to_path_buf(), created: None, load, robots, events, contacts, error: None })
+        Ok(OutputDir { dir: dir.to_path_buf(), created: None, load, robots, events, contacts, error: None, kept: true })
     }
 
     /// Removes the temporary files, and the folder if this run created it (the run failed).
