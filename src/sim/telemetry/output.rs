@@ -121,6 +121,10 @@ pub const CHECKPOINT_DIR: &str = "checkpoint";
 /// Removes the checkpoint of an earlier run from the run folder `dir`, if there is one.
 pub fn remove_checkpoint(dir: &Path) -> Result<(), OutputError> {
     let folder = dir.join(CHECKPOINT_DIR);
+    if !folder.is_dir() {
+        // (None there, or `dir` is not a folder: creating it says why.)
+        return Ok(());
+    }
     match fs::remove_dir_all(&folder) {
         Err(e) if e.kind() != io::ErrorKind::NotFound => {
             Err(OutputError { path: folder, action: "remove the earlier checkpoint", source: e })
