@@ -3,19 +3,10 @@
 //! every step, the summary at the end; `tests/checkpoint.rs` compares every output file), and
 //! a state survives its bytes.
 
+mod common;
+
 use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;
-use std::path::PathBuf;
-
-fn scenes() -> Vec<PathBuf> {
-    let mut scenes: Vec<PathBuf> = std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
-        .collect();
-    scenes.sort();
-    scenes
-}
 
 fn summary_without_wall(sim: &Simulation) -> String {
     let mut s = sim.summary();
@@ -28,7 +19,7 @@ fn summary_without_wall(sim: &Simulation) -> String {
 #[test]
 fn every_shipped_scene_steps_on_from_its_state_bit_for_bit() {
     let mut failures = Vec::new();
-    for path in scenes() {
+    for path in common::shipped_scenes() {
         let scene = Scene::load(&path).unwrap();
         let total = scene.duration_steps().min(3000);
         let k = total / 3 + 7;

@@ -138,6 +138,20 @@ class Scene:
         return repr(self._inner)
 
 
+def _function_law(controller):
+    """``controller`` (a function of the rows, or None) as the Rust side calls a law: its
+    commands as contiguous float64 (lists, ints and float32 arrays accepted)."""
+    if controller is None:
+        return None
+    if not callable(controller):
+        raise TypeError(f"controller must be a function, got {type(controller).__name__}")
+
+    def law(obs, f=controller):
+        return np.ascontiguousarray(f(obs), dtype=np.float64)
+
+    return law
+
+
 class Simulation:
     """A running simulation. ``out``: stream the command line's files into that folder
     (``finish()`` commits them). ``controller``: a Python law (see the module's docs), or
@@ -174,14 +188,7 @@ class Simulation:
         would. ``out``: its rows from the snapshot's step on go to that folder. A team that ran
         a Python function needs it again (``controller``); an ``"external"`` one steps with
         ``sense``/``act``."""
-        law = None
-        if controller is not None:
-            if not callable(controller):
-                raise TypeError(f"controller must be a function, got {type(controller).__name__}")
-
-            def law(obs, f=controller):
-                return np.ascontiguousarray(f(obs), dtype=np.float64)
-
+        law = _function_law(controller)
         sim = Simulation.__new__(Simulation)
         sim._inner = _Simulation.restore(bytes(data), None if out is None else str(out), law)
         sim.scene = Scene(sim._inner.scene)
@@ -258,14 +265,7 @@ class Simulation:
         observation: ``controller`` (a function of the rows, as a Python law) gives the
         commands ``robots.csv``'s last row records, so that the files equal a run of that law
         bit for bit; without it they are zeros."""
-        law = None
-        if controller is not None:
-            if not callable(controller):
-                raise TypeError(f"controller must be a function, got {type(controller).__name__}")
-
-            def law(obs, f=controller):
-                return np.ascontiguousarray(f(obs), dtype=np.float64)
-
+        law = _function_law(controller)
         return json.loads(self._inner.finish(law))
 
 
