@@ -43,6 +43,7 @@ from ._core import SimulationError
 #: The issue's name for it: a failed step, with `.step`, `.entity` and `.internal`.
 SimError = SimulationError
 from . import _core
+from .policy import policy_law
 
 __all__ = [
     "Scene",
@@ -53,6 +54,8 @@ __all__ = [
     "OBSERVATION_COLUMNS",
     "trials",
     "sweep",
+    "compare",
+    "policy_law",
     "analyze",
     "plot",
 ]
@@ -152,6 +155,22 @@ def _function_law(controller):
     return law
 
 
+#: A law object's ``kind`` (``policy_law``'s) against the scene's robot kind.
+_LAW_KINDS = {"point_mass": "PointMass", "diff_drive": "DiffDrive"}
+
+
+def _check_law_kind(scene: "Scene", controller) -> None:
+    """A law that says which robots it drives (``kind``, as ``policy_law``'s objects do) is
+    refused on a team of another kind, with a one-line ValueError."""
+    kind = getattr(controller, "kind", None)
+    if not isinstance(kind, str) or kind not in _LAW_KINDS:
+        return
+    kinds = sorted({r["kind"] for r in scene.get("robots")})
+    if kinds != [_LAW_KINDS[kind]]:
+        raise ValueError(f"controller: this law drives {_LAW_KINDS[kind]} robots; the scene's robots are "
+                         f"{', '.join(kinds)}")
+
+
 class Simulation:
     """A running simulation. ``out``: stream the command line's files into that folder
     (``finish()`` commits them). ``controller``: a Python law (see the module's docs), or
@@ -165,6 +184,7 @@ class Simulation:
             raise ValueError(f"controller={controller!r}: give a function or \"external\"")
         if controller is not None and not external and not callable(controller):
             raise TypeError(f"controller must be a function or \"external\", got {type(controller).__name__}")
+        _check_law_kind(scene, controller)
         self.scene = scene
         if controller is not None:
             _warn_roles(scene)
@@ -285,6 +305,7 @@ def sliding_mode(k1: float = 0.4, k2: float = 0.4, eps1: float = 0.01, eps2: flo
         cw, sw = np.cos(phi), np.sin(phi)
         return np.stack([cw * u1 - sw * u2, sw * u1 + cw * u2], axis=1)
 
+    law.gains = f"k1={k1}, k2={k2}, eps1={eps1}, eps2={eps2} (numpy)"
     return law
 
 
@@ -300,31 +321,164 @@ def _no_python_law(scene: Scene) -> None:
         raise ValueError("trials and sweeps run the Rust laws: this scene's controller is 'external' (a Python law)")
 
 
-def trials(scene: Scene, count: int, out=None, steps=None, seed=None, threads=None):
+_BACKENDS = ("local", "ray")
+
+
+def _backend(backend: str) -> str:
+    if backend not in _BACKENDS:
+        raise ValueError(f"backend={backend!r}: give \"local\" (this machine's threads) or \"ray\" (a Ray cluster)")
+    return backend
+
+
+def trials(scene: Scene, count: int, out=None, steps=None, seed=None, threads=None, backend="local", chunks=None):
     """``count`` trials of ``scene`` in parallel, as ``cotransport --trials``: the files go
     under ``out`` (a new temporary folder by default). Returns ``(frame, summary)``: the
-    ``trials.csv`` statistics over time as a pandas DataFrame, and ``summary.json``."""
+    ``trials.csv`` statistics over time as a pandas DataFrame, and ``summary.json``.
+
+    ``backend="ray"``: the trials in ``chunks`` Ray tasks (default one per CPU of the cluster),
+    each a contiguous run of trials side by side in one world; the same ``trials.csv``, row
+    for row, and the same statistics; the trials' own folders are not written (see
+    ``cotransport.ray_backend``)."""
     import pandas as pd
 
     _no_python_law(scene)
     folder = _folder(out)
-    summary = json.loads(_core.trials(scene._inner, count, str(folder), steps, seed, threads))
-    return pd.read_csv(folder / "trials.csv"), summary
+    if _backend(backend) == "ray":
+        from . import ray_backend
+
+        if count < 1:
+            raise ValueError("trials: count must be at least 1")
+        text = ray_backend.trials(scene, count, folder, steps, seed, chunks)
+    else:
+        text = _core.trials(scene._inner, count, str(folder), steps, seed, threads)
+    return pd.read_csv(folder / "trials.csv"), json.loads(text)
 
 
-def sweep(scene: Scene, sets, out=None, steps=None, threads=None):
+def sweep(scene: Scene, sets, out=None, steps=None, threads=None, backend="local", chunks=None):
     """A sweep, as ``cotransport sweep``: ``sets`` maps names to values
     (``{"k": "0.1:0.5:0.1", "seed": [1, 2]}``) or is a list of ``NAME=VALUES`` texts. Returns
     ``sweep.csv`` (one row per run, in grid order) as a pandas DataFrame; the files stay under
-    ``out``."""
+    ``out``.
+
+    ``backend="ray"``: the grid in ``chunks`` shards (default one per CPU of the cluster), each
+    a Ray task, as ``--shard I/N``, joined as ``cotransport merge`` joins them: the same frame,
+    row for row."""
     import pandas as pd
 
     _no_python_law(scene)
     if isinstance(sets, dict):
         sets = [f"{k}={v if isinstance(v, str) else ','.join(str(x) for x in v)}" for k, v in sets.items()]
-    csv = _core.sweep(scene._inner, list(sets), str(_folder(out)), steps, threads)
+    sets = list(sets)
+    folder = _folder(out)
+    if _backend(backend) == "ray":
+        from . import ray_backend
+
+        csv = ray_backend.sweep(scene, sets, folder, steps, chunks)
+    else:
+        csv = _core.sweep(scene._inner, sets, str(folder), steps, threads)
     # sweep.csv lists rows as runs end; the frame is in grid order.
     return pd.read_csv(csv).sort_values("point").reset_index(drop=True)
+
+
+def _law_gains(law) -> str:
+    """A Python law's words for ``compare.csv``'s gains column."""
+    gains = getattr(law, "gains", None)
+    if isinstance(gains, str):
+        return gains
+    if not hasattr(law, "__qualname__") and type(law).__repr__ is not object.__repr__:
+        return repr(law)  # a law object that describes itself (policy_law's)
+    return f"python: {getattr(law, '__qualname__', type(law).__name__)}"
+
+
+def python_law_row(scene: Scene, name: str, law, trials: int = 1, steps=None, out=None) -> tuple:
+    """A comparison's row of the Python law ``law`` on ``scene``: ``trials`` runs (seeds as
+    ``compare --trials`` gives them when more than one), ``steps`` steps each (default the
+    duration), each run's files under ``out/name/`` (``.../trial_NNN/``) when ``out`` is
+    given. ``(name, gains, summaries, error)``, as ``_core.compare_rows`` gives a Rust law's."""
+    seed = int(scene.get("sim.seed"))
+    runs = []
+    for t in range(max(1, trials)):
+        run = scene.copy()
+        if trials > 1:
+            run.set("sim.seed", _core.trial_seed(seed, t))
+        folder = None
+        if out is not None:
+            folder = Path(out) / name / (f"trial_{t:03}" if trials > 1 else "")
+        sim = Simulation(run, controller=law, out=folder)
+        try:
+            sim.run(steps)
+            sim.finish()
+        except Exception as e:  # the row says why, as a Rust law's failed run's does
+            try:
+                sim.finish()  # removes what the failed run wrote, as the command line does
+            except Exception:
+                pass
+            return (name, _law_gains(law), [], str(e) if isinstance(e, SimulationError) else f"{type(e).__name__}: {e}")
+        runs.append(sim._inner.summary_bytes())
+    return (name, _law_gains(law), runs, None)
+
+
+def _compare_entries(controllers) -> list:
+    """``controllers`` as ``(name, key_or_law)``: a text is a Rust law's key; ``(name, law)``
+    or a dict's item names a Python law (a function of the ``(N, 5)`` rows)."""
+    if isinstance(controllers, dict):
+        controllers = list(controllers.items())
+    if isinstance(controllers, str):
+        controllers = [c for c in controllers.split(",")]
+    entries = []
+    for c in controllers:
+        if isinstance(c, str):
+            entries.append((c.strip(), c.strip()))
+        elif isinstance(c, tuple) and len(c) == 2 and isinstance(c[0], str) and (isinstance(c[1], str) or callable(c[1])):
+            entries.append((c[0], c[1].strip() if isinstance(c[1], str) else c[1]))
+        else:
+            raise TypeError(f"compare: a controller is a Rust law's key or (name, law), got {c!r}")
+    names = [n for n, _ in entries]
+    if not names:
+        raise ValueError("compare: name at least one controller")
+    for n in names:
+        if names.count(n) > 1:
+            raise ValueError(f"compare: {n} is named twice")
+        if not n or "/" in n or n in (".", ".."):
+            raise ValueError(f"compare: {n!r} cannot name a controller's folder")
+    for n, law in entries:
+        if law in ("python", "python_diff_drive"):
+            raise ValueError(f"compare: {law!r} is a Python law's slot: give the law itself, as (name, law)")
+        if isinstance(law, str) and law != n:
+            raise ValueError(f"compare: a Rust law is named by its key ({law!r}, not {n!r})")
+    return entries
+
+
+def compare(scene: Scene, controllers, out=None, trials: int = 1, steps=None, threads=None, backend="local"):
+    """``scene`` run once per controller (its events, drag, noise and seeds), as ``cotransport
+    compare``: returns ``compare.csv`` (one row per controller, in the order given) as a pandas
+    DataFrame; the files stay under ``out`` (a new temporary folder by default).
+
+    ``controllers``: Rust laws by their keys (``"sliding_mode"``, ``"pi"``, ``"p"``, ...; see
+    ``cotransport compare --help``) and Python laws as ``(name, law)`` pairs (or a dict
+    ``{name: law}``), side by side: ``[("learned", policy_law(path)), "sliding_mode", "pi"]``.
+    ``trials``: runs per controller, seeded as ``--trials`` seeds them; the row is their mean.
+    Each run's files go under ``out/<name>/`` on the local backend. ``backend="ray"``: one
+    Ray task per controller (a Python law must pickle), the same frame row for row."""
+    import pandas as pd
+
+    entries = _compare_entries(controllers)
+    for _, law in entries:
+        _check_law_kind(scene, law)
+    rust = [law for _, law in entries if isinstance(law, str)]
+    if rust:
+        _core.compare_check(scene._inner, rust, steps)
+    folder = _folder(out)
+    if _backend(backend) == "ray":
+        from . import ray_backend
+
+        rows = ray_backend.compare(scene, entries, trials, steps)
+    else:
+        rust_rows = iter(_core.compare_rows(scene._inner, rust, str(folder), trials, steps, threads) if rust else [])
+        rows = [next(rust_rows) if isinstance(law, str) else python_law_row(scene, name, law, trials, steps, folder)
+                for name, law in entries]
+    csv = _core.compare_table(scene._inner, rows, str(folder))
+    return pd.read_csv(csv, keep_default_na=False, na_values=[""])
 
 
 def analyze(scene: Scene, margin=(1e-3, 1e-3)) -> dict:

@@ -52,13 +52,14 @@ fn trials(
 /// Runs a sweep of `scene` over `sets` (each `NAME=VALUES`, as `cotransport sweep --set`)
 /// into `out/sweep.csv` and `sweep.json`; returns the path of `sweep.csv`.
 #[pyfunction]
-#[pyo3(signature = (scene, sets, out, steps = None, threads = None))]
+#[pyo3(signature = (scene, sets, out, steps = None, threads = None, shard = None))]
 fn sweep(
     scene: &Scene,
     sets: Vec<String>,
     out: PathBuf,
     steps: Option<u64>,
     threads: Option<usize>,
+    shard: Option<(usize, usize)>,
 ) -> PyResult<PathBuf> {
     let params = sets
         .iter()
@@ -69,12 +70,142 @@ fn sweep(
         steps,
         threads: threads_or_cores(threads),
         resume: false,
-        shard: None,
+        shard,
         progress: false,
         inject_panic: None,
     };
     cotransport::run::sweep::run_sweep(&scene.inner, params, &options).map_err(value_error)?;
     Ok(out.join("sweep.csv"))
+}
+
+/// Joins the sweep folders `parts` (shards of one sweep, as `cotransport merge`) into
+/// `out/sweep.csv` and `sweep.json`; returns the number of rows.
+#[pyfunction]
+fn merge(parts: Vec<PathBuf>, out: PathBuf) -> PyResult<usize> {
+    let options = cotransport::run::sweep::MergeOptions { out, allow_missing: false };
+    cotransport::run::sweep::merge(&parts, &options).map_err(value_error)
+}
+
+/// The seed of trial `k` of a run seeded `seed` (as `--trials` seeds its trials).
+#[pyfunction]
+fn trial_seed(seed: u64, k: usize) -> u64 {
+    cotransport::run::trials::trial_seed(seed, k)
+}
+
+/// One share of `count` trials of `scene` seeded from `seed` (default the scene's): the trials
+/// `ks`, each `steps` steps (default the duration), in one world on this thread, no files
+/// written. Returns bytes (each trial's summary and sampled load, or its error) that
+/// `trials_join` makes into the trials' files, the same as `trials` writes.
+#[pyfunction]
+#[pyo3(signature = (scene, count, ks, steps = None, seed = None))]
+fn trial_chunk<'py>(
+    py: Python<'py>,
+    scene: &Scene,
+    count: usize,
+    ks: Vec<usize>,
+    steps: Option<u64>,
+    seed: Option<u64>,
+) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+    if let Some(k) = ks.iter().find(|&&k| k >= count) {
+        return Err(PyValueError::new_err(format!("trial {k} of {count} trials: the trials are 0 to {}", count - 1)));
+    }
+    let scene = &scene.inner;
+    let steps = steps.unwrap_or_else(|| scene.duration_steps());
+    let seed = seed.unwrap_or(scene.sim.seed);
+    let results = py.detach(|| cotransport::run::trials::run_trial_chunk(scene, steps, count, seed, &ks));
+    let mut bytes = Vec::new();
+    ciborium::into_writer(&results, &mut bytes).map_err(value_error)?;
+    Ok(pyo3::types::PyBytes::new(py, &bytes))
+}
+
+/// The trials of `trial_chunk` shares (every trial of `0..count` in one of them) as `trials`
+/// writes them: `trials.csv` and `summary.json` under `out` (no trial folders: the shares ran
+/// elsewhere). Returns the summary JSON; a trial's failure is raised as `trials` raises it.
+#[pyfunction]
+#[pyo3(signature = (scene, count, chunks, out, seed = None))]
+fn trials_join(scene: &Scene, count: usize, chunks: Vec<Vec<u8>>, out: PathBuf, seed: Option<u64>) -> PyResult<String> {
+    let scene = &scene.inner;
+    let seed = seed.unwrap_or(scene.sim.seed);
+    let mut results: Vec<Option<Result<_, String>>> = (0..count).map(|_| None).collect();
+    for bytes in &chunks {
+        let chunk: cotransport::run::trials::TrialChunk = ciborium::from_reader(bytes.as_slice())
+            .map_err(|e| PyValueError::new_err(format!("not a share of trials (trial_chunk's bytes): {e}")))?;
+        for (k, r) in chunk {
+            let slot = results
+                .get_mut(k)
+                .ok_or_else(|| PyValueError::new_err(format!("a share holds trial {k} of {count} trials")))?;
+            *slot = Some(r);
+        }
+    }
+    if let Some(k) = results.iter().position(Option::is_none) {
+        return Err(PyValueError::new_err(format!("trial {k} is in no share: every trial of 0..{count} must be")));
+    }
+    let seeds = (0..count).map(|k| cotransport::run::trials::trial_seed(seed, k)).collect();
+    let trials = cotransport::run::trials::join(seeds, results).map_err(SimulationError::new_err)?;
+    cotransport::sim::telemetry::claim(&out, "trials").map_err(value_error)?;
+    trials.write(&out, &scene.name, seed).map_err(value_error)?;
+    std::fs::read_to_string(out.join("summary.json")).map_err(value_error)
+}
+
+/// A comparison's row as Python holds it: the controller's name, its gains in one line, each
+/// trial's summary (`Summary::to_bytes`) and the error, if its runs failed.
+type Row = (String, String, Vec<Vec<u8>>, Option<String>);
+
+/// The rows of the Rust laws `controllers` (registry keys, as `cotransport compare
+/// --controllers`) on `scene`: `trials` trials each, `steps` steps (default the duration), on
+/// `threads` threads; each run's files under `out/<controller>/` when `out` is given.
+#[pyfunction]
+#[pyo3(signature = (scene, controllers, out = None, trials = 1, steps = None, threads = None))]
+fn compare_rows(
+    py: Python<'_>,
+    scene: &Scene,
+    controllers: Vec<String>,
+    out: Option<PathBuf>,
+    trials: usize,
+    steps: Option<u64>,
+    threads: Option<usize>,
+) -> PyResult<Vec<Row>> {
+    use cotransport::run::compare;
+    let runs = compare::scenes(&scene.inner, &controllers, steps).map_err(value_error)?;
+    if let Some(out) = &out {
+        compare::prepare(out).map_err(value_error)?;
+    }
+    let threads = threads_or_cores(threads);
+    let rows = py.detach(|| compare::run_rows(&runs, trials, steps, threads, out.as_deref()));
+    Ok(rows
+        .into_iter()
+        .map(|r| (r.controller, r.gains, r.runs.iter().map(|s| s.to_bytes()).collect(), r.error))
+        .collect())
+}
+
+/// Checks the Rust laws `controllers` for `scene` (runs of `steps` steps) as `compare_rows`
+/// would, running nothing: a ValueError names the first bad one.
+#[pyfunction]
+#[pyo3(signature = (scene, controllers, steps = None))]
+fn compare_check(scene: &Scene, controllers: Vec<String>, steps: Option<u64>) -> PyResult<()> {
+    cotransport::run::compare::scenes(&scene.inner, &controllers, steps).map(|_| ()).map_err(value_error)
+}
+
+/// Writes `out/compare.csv` of `rows` (`compare_rows`' and Python laws' alike), in their
+/// order, as `cotransport compare` writes it; returns its path.
+#[pyfunction]
+fn compare_table(scene: &Scene, rows: Vec<Row>, out: PathBuf) -> PyResult<PathBuf> {
+    use cotransport::run::compare;
+    let rows = rows
+        .into_iter()
+        .map(|(controller, gains, runs, error)| {
+            let runs = runs
+                .iter()
+                .map(|b| cotransport::sim::telemetry::Summary::from_bytes(b))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| PyValueError::new_err(format!("{controller}: {e}")))?;
+            let runs = if error.is_some() { Vec::new() } else { runs };
+            Ok(compare::CompareRow { controller, gains, runs, error })
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    compare::prepare(&out).map_err(value_error)?;
+    compare::write_table(&scene.inner, &rows, &out).map_err(value_error)?;
+    Ok(out.join("compare.csv"))
 }
 
 /// The stability analysis of Sec. V of a point-mass scene, as the JSON `cotransport analyze`
@@ -103,6 +234,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(trials, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(analyze, m)?)?;
+    m.add_function(wrap_pyfunction!(merge, m)?)?;
+    m.add_function(wrap_pyfunction!(trial_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(trial_chunk, m)?)?;
+    m.add_function(wrap_pyfunction!(trials_join, m)?)?;
+    m.add_function(wrap_pyfunction!(compare_rows, m)?)?;
+    m.add_function(wrap_pyfunction!(compare_table, m)?)?;
+    m.add_function(wrap_pyfunction!(compare_check, m)?)?;
     m.add_function(wrap_pyfunction!(plot, m)?)?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     Ok(())

@@ -62,6 +62,8 @@ pub(crate) struct Simulation {
     /// A step failed (or the Python law raised): `finish()` removes the output, as the CLI
     /// does, instead of committing it.
     pub(crate) failed: bool,
+    /// The summary `finish()` returned (its bytes are `summary_bytes()`'s after it).
+    pub(crate) finished: Option<cotransport::sim::telemetry::Summary>,
 }
 
 /// Steps run between two looks for Ctrl-C (Python's pending signals) in `run` and `step`.
@@ -199,7 +201,7 @@ impl Simulation {
         if python_law {
             PythonLaw::install(&mut sim, if external { None } else { controller });
         }
-        Ok(Simulation { inner: Some(sim), kind, python_law, external, failed: false })
+        Ok(Simulation { inner: Some(sim), kind, python_law, external, failed: false, finished: None })
     }
 
     /// Advances `n` fixed steps (the first from its control on, after `sense()`); stops at
@@ -453,7 +455,21 @@ impl Simulation {
                 "this simulation failed: its output was removed, as the command line does",
             ));
         }
-        sim.finish().map(|s| s.to_json()).map_err(|e| SimulationError::new_err(e.to_string()))
+        let summary = sim.finish().map_err(|e| SimulationError::new_err(e.to_string()))?;
+        let json = summary.to_json();
+        self.finished = Some(summary);
+        Ok(json)
+    }
+
+    /// The summary as bytes, every number exact (`Summary::to_bytes`): the one `finish()`
+    /// returned once it has run, else the summary so far. What a comparison's row is made of
+    /// (`compare_table`).
+    fn summary_bytes<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        let bytes = match &self.finished {
+            Some(summary) => summary.to_bytes(),
+            None => self.sim()?.summary().to_bytes(),
+        };
+        Ok(pyo3::types::PyBytes::new(py, &bytes))
     }
 
     /// The number of robots.
@@ -521,6 +537,7 @@ impl Simulation {
             python_law: snapshot.python_law,
             external: snapshot.external,
             failed: false,
+            finished: None,
         })
     }
 

@@ -735,18 +735,20 @@ def test_under_a_python_law_every_robot_has_the_broadcast_target_whatever_its_ro
 
 
 def test_the_readme_python_examples_run(tmp_path, monkeypatch):
-    # Every ```python block of the README, docs/python.md and docs/checkpoints.md, in order, in one namespace (a later block uses what
-    # an earlier one made), from a folder with the repository's scenes; figures off screen.
+    # Every ```python block of the README, docs/python.md, docs/checkpoints.md, docs/clusters.md (a local
+    # Ray) and docs/learned_policy.md, in order, in one namespace (a later block uses what an earlier one made), from a folder with the
+    # repository's scenes; figures off screen.
     import re
 
     pytest.importorskip("matplotlib")
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.chdir(tmp_path)
     (tmp_path / "scenes").symlink_to(SCENES)
-    # The README's example, then docs/python.md's and docs/checkpoints.md's, in order.
+    (tmp_path / "assets").symlink_to(ROOT / "assets")
+    # The README's example, then the pages', in order.
     blocks = [
         (name, block)
-        for name in ("README.md", "docs/python.md", "docs/checkpoints.md")
+        for name in ("README.md", "docs/python.md", "docs/checkpoints.md", "docs/clusters.md", "docs/learned_policy.md")
         for block in re.findall(r"```python\n(.*?)```", (ROOT / name).read_text(), flags=re.S)
     ]
     assert [name for name, _ in blocks].count("README.md") == 1 and len(blocks) >= 4

@@ -58,10 +58,10 @@ fn input(message: String) -> CompareError {
 /// One controller's row.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CompareRow {
-    /// Its key.
+    /// Its key (or a Python law's name).
     pub controller: String,
-    /// The law as it ran (its gains).
-    pub spec: ControllerSpec,
+    /// The law's gains as it ran, in one line ([`gains_text`]; a Python law's own words).
+    pub gains: String,
     /// The summaries of its runs (one per trial), in trial order; empty when it failed.
     pub runs: Vec<Summary>,
     /// Why its runs failed, if they did.
@@ -109,7 +109,7 @@ impl CompareRow {
             r.len().to_string(),
         ];
         cells.extend(crate::sim::telemetry::metrics::compare().map(|metric| cell(metric.mean(r))));
-        cells.push(quote(&gains_text(&self.spec)));
+        cells.push(quote(&self.gains));
         for k in 0..events {
             cells.push(cell(mean_all(
                 r.iter().map(|s| s.events.get(k).and_then(|e| e.recovered_at_s.map(|t| t - e.time_s))),
@@ -157,22 +157,46 @@ pub fn scenes(scene: &Scene, controllers: &[String], steps: Option<u64>) -> Resu
     Ok(out)
 }
 
+fn io(path: &Path, e: std::io::Error) -> CompareError {
+    CompareError { message: format!("{}: {e}", path.display()), output: true }
+}
+
+/// Makes `out` a comparison's folder: claimed (not another kind of run's), an earlier
+/// comparison's figures removed (they show its rows, not these; `--plots` draws them anew).
+pub fn prepare(out: &Path) -> Result<(), CompareError> {
+    crate::sim::telemetry::claim(out, "a comparison").map_err(|e| input(e.to_string()))?;
+    crate::sim::telemetry::clear_figures(out, "a comparison")
+        .map_err(|e| CompareError { message: e.to_string(), output: true })?;
+    std::fs::create_dir_all(out).map_err(|e| io(out, e))
+}
+
 /// Runs the comparison; writes `compare.csv` (and each run's files) under `options.out`.
 pub fn run_compare(scene: &Scene, options: &CompareOptions) -> Result<Vec<CompareRow>, CompareError> {
     let runs = scenes(scene, &options.controllers, options.steps)?;
     let out = &options.out;
-    let io =
-        |path: &Path, e: std::io::Error| CompareError { message: format!("{}: {e}", path.display()), output: true };
-    crate::sim::telemetry::claim(out, "a comparison").map_err(|e| input(e.to_string()))?;
-    // An earlier comparison's figures show its rows, not these (--plots draws them anew).
-    crate::sim::telemetry::clear_figures(out, "a comparison")
-        .map_err(|e| CompareError { message: e.to_string(), output: true })?;
-    std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
-    let trials = options.trials.max(1);
+    prepare(out)?;
+    let rows = run_rows(&runs, options.trials, options.steps, options.threads, Some(out));
+    write_table(scene, &rows, out)?;
+    Ok(rows)
+}
+
+/// The rows of `runs` (each controller's key and scene, from [`scenes`]): `trials` trials each
+/// (seeds [`crate::run::trials::trial_seed`]`(seed, t)` when more than one), `steps` steps (default
+/// the scene's duration), on `threads` threads; with `out`, each run's files under
+/// `out/<controller>/` (`.../trial_NNN/` with trials). A controller's trials run side by side
+/// in one world; its row does not depend on `threads` or on the other controllers.
+pub fn run_rows(
+    runs: &[(String, Scene)],
+    trials: usize,
+    steps: Option<u64>,
+    threads: usize,
+    out: Option<&Path>,
+) -> Vec<CompareRow> {
+    let trials = trials.max(1);
     // Every (controller, trial) is one run; a job is a controller's share of its trials (as
     // many shares as threads), run side by side in one world. The workers take jobs in turn.
     let jobs: Vec<(usize, usize)> = (0..runs.len()).flat_map(|c| (0..trials).map(move |t| (c, t))).collect();
-    let threads = options.threads.max(1);
+    let threads = threads.max(1);
     let share = trials.div_ceil(threads).max(1);
     let chunks: Vec<(usize, Vec<usize>)> = (0..runs.len())
         .flat_map(|c| (0..trials).step_by(share).map(move |t0| (c, (t0..(t0 + share).min(trials)).collect())))
@@ -193,26 +217,28 @@ pub fn run_compare(scene: &Scene, options: &CompareOptions) -> Result<Vec<Compar
                     let (key, base) = &runs[*c];
                     let trial = |t: usize| {
                         let mut scene = base.clone();
-                        let dir = if trials > 1 {
+                        if trials > 1 {
                             scene.sim.seed = crate::run::trials::trial_seed(base.sim.seed, t);
-                            out.join(key).join(format!("trial_{t:03}"))
-                        } else {
-                            out.join(key)
-                        };
+                        }
+                        let dir = out.map(|out| {
+                            if trials > 1 { out.join(key).join(format!("trial_{t:03}")) } else { out.join(key) }
+                        });
                         (scene, dir)
                     };
-                    let runs: Vec<(Scene, PathBuf)> = ts.iter().map(|&t| trial(t)).collect();
-                    let steps = options.steps.unwrap_or_else(|| runs[0].0.duration_steps());
+                    let runs: Vec<(Scene, Option<PathBuf>)> = ts.iter().map(|&t| trial(t)).collect();
+                    let steps = steps.unwrap_or_else(|| runs[0].0.duration_steps());
                     let outcomes = run_batched(&runs, steps).unwrap_or_else(|| {
                         // Something panicked (a bug): each trial alone, a panic its error.
                         runs.iter()
                             .map(|(scene, dir)| {
-                                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_one(scene, steps, dir)))
-                                    .unwrap_or_else(|_| {
-                                        let message =
-                                            crate::lifecycle::take_panic_message().unwrap_or_else(|| "a panic".into());
-                                        Err(crate::lifecycle::internal_error_line(&message))
-                                    })
+                                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                                    run_one(scene, steps, dir.as_deref())
+                                }))
+                                .unwrap_or_else(|_| {
+                                    let message =
+                                        crate::lifecycle::take_panic_message().unwrap_or_else(|| "a panic".into());
+                                    Err(crate::lifecycle::internal_error_line(&message))
+                                })
                             })
                             .collect()
                     });
@@ -227,7 +253,8 @@ pub fn run_compare(scene: &Scene, options: &CompareOptions) -> Result<Vec<Compar
     let results = results.into_inner().unwrap_or_else(|e| e.into_inner());
     let mut rows = Vec::new();
     for (c, (key, s)) in runs.iter().enumerate() {
-        let mut row = CompareRow { controller: key.clone(), spec: s.controller.clone(), runs: Vec::new(), error: None };
+        let mut row =
+            CompareRow { controller: key.clone(), gains: gains_text(&s.controller), runs: Vec::new(), error: None };
         for (j, &(jc, _)) in jobs.iter().enumerate() {
             if jc != c {
                 continue;
@@ -247,32 +274,38 @@ pub fn run_compare(scene: &Scene, options: &CompareOptions) -> Result<Vec<Compar
         }
         rows.push(row);
     }
+    rows
+}
+
+/// Writes `compare.csv` of `rows` (of `scene`'s runs: its events give the recovery columns)
+/// under `out`, whole or not at all (a temporary name, then renamed).
+pub fn write_table(scene: &Scene, rows: &[CompareRow], out: &Path) -> Result<(), CompareError> {
     let path = out.join("compare.csv");
     let mut text = header(scene) + "\n";
-    for row in &rows {
+    for row in rows {
         text += &(row.cells(scene.events.len()).join(",") + "\n");
     }
     let partial = out.join("compare.csv.partial");
     std::fs::File::create(&partial)
         .and_then(|mut f| f.write_all(text.as_bytes()))
         .and_then(|()| std::fs::rename(&partial, &path))
-        .map_err(|e| io(&path, e))?;
-    Ok(rows)
+        .map_err(|e| io(&path, e))
 }
 
 /// The trials `runs` (scene, output folder) of one law side by side in one world
 /// ([`crate::run::batch::Batch`]), each for `steps` steps: their summaries or errors, `None`
 /// when something panicked (a bug: they are then run alone).
-fn run_batched(runs: &[(Scene, PathBuf)], steps: u64) -> Option<Vec<Result<Summary, String>>> {
+fn run_batched(runs: &[(Scene, Option<PathBuf>)], steps: u64) -> Option<Vec<Result<Summary, String>>> {
     let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         crate::lifecycle::set_context(&runs[0].0.name);
         let mut batch = crate::run::batch::Batch::new(&runs[0].0);
         let mut slots = Vec::with_capacity(runs.len());
         for (scene, dir) in runs {
             let header = scene.robots_header();
-            slots.push(match crate::sim::telemetry::OutputDir::create(dir, &header) {
-                Ok(output) => Ok(batch.add(scene, Some(output))),
-                Err(e) => Err(e.to_string()),
+            slots.push(match dir.as_deref().map(|dir| crate::sim::telemetry::OutputDir::create(dir, &header)) {
+                None => Ok(batch.add(scene, None)),
+                Some(Ok(output)) => Ok(batch.add(scene, Some(output))),
+                Some(Err(e)) => Err(e.to_string()),
             });
         }
         if batch.is_empty() {
@@ -287,9 +320,12 @@ fn run_batched(runs: &[(Scene, PathBuf)], steps: u64) -> Option<Vec<Result<Summa
     ran.ok().flatten()
 }
 
-fn run_one(scene: &Scene, steps: u64, dir: &Path) -> Result<Summary, String> {
+fn run_one(scene: &Scene, steps: u64, dir: Option<&Path>) -> Result<Summary, String> {
     crate::lifecycle::set_context(&scene.name);
-    let mut sim = Simulation::with_output(scene, dir).map_err(|e| e.to_string())?;
+    let mut sim = match dir {
+        Some(dir) => Simulation::with_output(scene, dir).map_err(|e| e.to_string())?,
+        None => Simulation::new(scene),
+    };
     match sim.run(steps).map_err(|e| e.to_string())? {
         RunStatus::Complete | RunStatus::Interrupted(_) => sim.finish().map_err(|e| e.to_string()),
     }

@@ -21,7 +21,7 @@ pub fn trial_seed(seed: u64, k: usize) -> u64 {
 }
 
 /// The load's state sampled over one trial.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, serde::Deserialize)]
 pub struct Series {
     /// Times, s.
     pub t: Vec<f64>,
@@ -337,10 +337,33 @@ pub fn run_trials_with_progress(
             });
         }
     });
+    join(seeds, results.into_inner().expect("threads joined"))
+}
+
+/// A share of trials as [`run_trial_chunk`] gives it: each trial's index with its summary and
+/// series, or its error's line.
+pub type TrialChunk = Vec<(usize, Result<(Summary, Series), String>)>;
+
+/// The trials `ks` of a run of `count` trials seeded `seed` (trial `k` seeded
+/// [`trial_seed`]`(seed, k)`), each `steps` steps, side by side in one world on this thread, no
+/// files written: each trial's index with its summary and series, or its error's line. A
+/// share of [`run_trials`] for a machine of a cluster (Python's `trials(..., backend="ray")`);
+/// [`join`] makes the trials of the shares, the same as [`run_trials`]'s.
+pub fn run_trial_chunk(scene: &Scene, steps: u64, count: usize, seed: u64, ks: &[usize]) -> TrialChunk {
+    let seeds: Vec<u64> = (0..count).map(|k| trial_seed(seed, k)).collect();
+    run_chunk(scene, steps, ks, &seeds, None, None)
+        .into_iter()
+        .map(|(k, r)| (k, r.map_err(|e| e.to_string())))
+        .collect()
+}
+
+/// The trials of a run from each trial's result (by index; `None`: it never began), seeded
+/// `seeds`: the first error if a trial failed, else the statistics over the complete ones.
+pub fn join<E>(seeds: Vec<u64>, results: Vec<Option<Result<(Summary, Series), E>>>) -> Result<Trials, E> {
     // Trials an interrupt cut short keep their files (status "interrupted") and are listed;
     // the statistics are over the complete ones.
     let (mut summaries, mut series, mut ran, mut cut) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for (k, r) in results.into_inner().expect("threads joined").into_iter().enumerate() {
+    for (k, r) in results.into_iter().enumerate() {
         let Some(r) = r else { continue };
         let (s, x) = r?;
         if s.status != "complete" {

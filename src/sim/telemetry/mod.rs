@@ -23,6 +23,7 @@
 //!   force through where the load was when that command was given (its start, unless the
 //!   command changed).
 
+mod names;
 mod output;
 mod printed;
 mod summary;

@@ -1,16 +1,18 @@
 //! The run's summary: what `summary.json` holds (its printed table is in `printed.rs`).
 
-use serde::Serialize;
+use super::names::{Name, interned, interned_pair};
+use serde::{Deserialize, Serialize};
 
 /// The figures of one run.
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct Summary {
     /// `"complete"`, or `"interrupted"` when a signal stopped the run at a step boundary (its
     /// files then hold the run up to `completed_steps`).
-    pub status: &'static str,
+    #[serde(deserialize_with = "interned")]
+    pub status: Name,
     /// An interrupted run that wrote a checkpoint at its signal (`--checkpoint-every`):
     /// `cotransport resume DIR` goes on from it. Written only when true.
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub resumable: bool,
     /// Steps run.
     pub completed_steps: u64,
@@ -34,6 +36,7 @@ pub struct Summary {
     pub controller: String,
     /// The team's two sliding variables: `["s1", "s2"]` (point masses, eq. 17–18) or
     /// `["s_h", "s_v"]` (differential drive, eq. 55).
+    #[serde(deserialize_with = "interned_pair")]
     pub sliding_variables: [&'static str; 2],
     /// Their boundary layers (m/s, or rad for `s_h`); for a law without any, the band
     /// convergence is judged in (`crate::sim::control::registry::CONVERGENCE_BAND`).
@@ -88,7 +91,7 @@ pub struct Summary {
     /// How many times a robot let go by a `Release` event.
     pub released: usize,
     /// The goal's figures (scenes with a `goal`; left out of `summary.json` otherwise).
-    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
     pub goal: Option<GoalSummary>,
     /// The robots' directions' disagreement `max_ij |phi_i - phi_j|` at the end, deg (0 when
     /// every robot is told `phi`; see `crate::sim::radio`).
@@ -136,6 +139,21 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// The summary as bytes (CBOR: every number exact, NaN and infinities too), for moving it
+    /// between processes (a Ray worker's trials, a Python law's comparison row);
+    /// [`Summary::from_bytes`] reads it back. The fields `summary.json` leaves out (`colliders`,
+    /// the timeline's counters) are not carried.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        ciborium::into_writer(self, &mut out).expect("a summary always serializes");
+        out
+    }
+
+    /// A summary from [`Summary::to_bytes`]; an error names what is wrong.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Summary, String> {
+        ciborium::from_reader(bytes).map_err(|e| format!("not a run's summary: {e}"))
+    }
+
     /// `summary.json`'s text.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("a summary always serializes") + "\n"
@@ -143,7 +161,7 @@ impl Summary {
 }
 
 /// What `summary.json` says of a scene's goal (see `crate::sim::goal`).
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct GoalSummary {
     /// The scene's goal: its point and radius, m.
     pub goal: crate::sim::goal::GoalSpec,

@@ -31,12 +31,13 @@ use std::io::Write;
 pub const EVENTS_HEADER: &str = "t,event,robot,details";
 
 /// How the team did after one event (see the module docs).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct EventMetrics {
     /// The event's index in the scene's `events`.
     pub index: usize,
     /// Its name (`FailRobot`, ...).
-    pub event: &'static str,
+    #[serde(deserialize_with = "super::names::interned")]
+    pub event: super::names::Name,
     /// The robot it addresses, if one.
     pub robot: Option<usize>,
     /// When it took effect, s.
@@ -70,7 +71,7 @@ impl EventMetrics {
 }
 
 /// The supervisor's metrics (see the module docs).
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize, Default)]
 pub struct SupervisorMetrics {
     /// The waypoints, m.
     pub waypoints: Vec<[f64; 2]>,
