@@ -324,10 +324,25 @@ def _no_python_law(scene: Scene) -> None:
 _BACKENDS = ("local", "ray")
 
 
-def _backend(backend: str) -> str:
+def _backend(backend: str, threads=None, chunks=None, steps=None) -> str:
+    """The backend, with its own parallelism only: ``threads`` for the local one, ``chunks`` for Ray."""
     if backend not in _BACKENDS:
         raise ValueError(f"backend={backend!r}: give \"local\" (this machine's threads) or \"ray\" (a Ray cluster)")
+    if backend == "local" and chunks is not None:
+        raise ValueError("chunks= is for backend=\"ray\" (the local backend's parallelism is threads=)")
+    if backend == "ray" and threads is not None:
+        raise ValueError("threads= is for the local backend (on Ray each chunk is one task on one CPU: chunks=)")
+    for name, value in (("threads", threads), ("chunks", chunks), ("steps", steps)):
+        if value is not None:
+            _at_least_one(name, value)
     return backend
+
+
+def _at_least_one(name: str, value) -> int:
+    """``value`` as a count of at least 1, or a one-line ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be a whole number of at least 1, got {value!r}")
+    return int(value)
 
 
 def trials(scene: Scene, count: int, out=None, steps=None, seed=None, threads=None, backend="local", chunks=None):
@@ -342,12 +357,12 @@ def trials(scene: Scene, count: int, out=None, steps=None, seed=None, threads=No
     import pandas as pd
 
     _no_python_law(scene)
+    count = _at_least_one("count", count)
     folder = _folder(out)
-    if _backend(backend) == "ray":
+    if _backend(backend, threads, chunks, steps) == "ray":
         from . import ray_backend
 
-        if count < 1:
-            raise ValueError("trials: count must be at least 1")
+        _core.claim_output(str(folder), "trials")
         text = ray_backend.trials(scene, count, folder, steps, seed, chunks)
     else:
         text = _core.trials(scene._inner, count, str(folder), steps, seed, threads)
@@ -370,9 +385,10 @@ def sweep(scene: Scene, sets, out=None, steps=None, threads=None, backend="local
         sets = [f"{k}={v if isinstance(v, str) else ','.join(str(x) for x in v)}" for k, v in sets.items()]
     sets = list(sets)
     folder = _folder(out)
-    if _backend(backend) == "ray":
+    if _backend(backend, threads, chunks, steps) == "ray":
         from . import ray_backend
 
+        _core.claim_output(str(folder), "sweep")
         csv = ray_backend.sweep(scene, sets, folder, steps, chunks)
     else:
         csv = _core.sweep(scene._inner, sets, str(folder), steps, threads)
@@ -385,9 +401,8 @@ def _law_gains(law) -> str:
     gains = getattr(law, "gains", None)
     if isinstance(gains, str):
         return gains
-    if not hasattr(law, "__qualname__") and type(law).__repr__ is not object.__repr__:
-        return repr(law)  # a law object that describes itself (policy_law's)
-    return f"python: {getattr(law, '__qualname__', type(law).__name__)}"
+    # A function's name, or a law object's class (never a repr: it may hold an address).
+    return f"python: {getattr(law, '__qualname__', None) or type(law).__qualname__}"
 
 
 def python_law_row(scene: Scene, name: str, law, trials: int = 1, steps=None, out=None) -> tuple:
@@ -439,8 +454,9 @@ def _compare_entries(controllers) -> list:
     for n in names:
         if names.count(n) > 1:
             raise ValueError(f"compare: {n} is named twice")
-        if not n or "/" in n or n in (".", ".."):
-            raise ValueError(f"compare: {n!r} cannot name a controller's folder")
+        if not n or "/" in n or n in (".", "..") or any(c in n for c in ',"\\') or not n.isprintable():
+            raise ValueError(f"compare: {n!r} cannot name a controller (a folder and a cell of compare.csv: "
+                             "no '/', ',', '\"', '\\' or control characters)")
     for n, law in entries:
         if law in ("python", "python_diff_drive"):
             raise ValueError(f"compare: {law!r} is a Python law's slot: give the law itself, as (name, law)")
@@ -463,13 +479,16 @@ def compare(scene: Scene, controllers, out=None, trials: int = 1, steps=None, th
     import pandas as pd
 
     entries = _compare_entries(controllers)
+    trials = _at_least_one("trials", trials)
+    ray = _backend(backend, threads, steps=steps) == "ray"
     for _, law in entries:
         _check_law_kind(scene, law)
     rust = [law for _, law in entries if isinstance(law, str)]
     if rust:
         _core.compare_check(scene._inner, rust, steps)
     folder = _folder(out)
-    if _backend(backend) == "ray":
+    _core.claim_output(str(folder), "compare")  # before anything runs or is written
+    if ray:
         from . import ray_backend
 
         rows = ray_backend.compare(scene, entries, trials, steps)

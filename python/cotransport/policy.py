@@ -126,6 +126,13 @@ class PolicyLaw:
             raise ValueError(f"policy_law: rows of shape (N, 5) expected, got {obs.shape}")
         return forces(obs, self.W1, self.b1, self.W2, self.b2, self.speed_scale, self.force_scale)
 
+    @property
+    def gains(self) -> str:
+        """The law in one line, for ``compare.csv``'s gains column: its file's name and its
+        form (no path, so a comparison's table is the same wherever the file lies)."""
+        return (f"policy {Path(self.path).name}: {self.features} / {self.speed_scale:g} m/s -> "
+                f"{self.W1.shape[1]} tanh -> 2 tanh x {self.force_scale:g} N")
+
     def __repr__(self) -> str:
         return (f"PolicyLaw({self.path!r}: {self.features} / {self.speed_scale:g} m/s -> "
                 f"{self.W1.shape[1]} tanh -> 2 tanh x {self.force_scale:g} N)")

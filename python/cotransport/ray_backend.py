@@ -47,6 +47,18 @@ def _remote(ray, f):
     return ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False)(f)
 
 
+def _get(ray, refs):
+    """``ray.get(refs)``, an exception a task raised raised as itself (the one-line error the
+    local backend gives), not wrapped in Ray's multi-line ``RayTaskError``."""
+    try:
+        return ray.get(refs)
+    except ray.exceptions.RayTaskError as e:
+        cause = getattr(e, "cause", None)
+        if isinstance(cause, Exception):
+            raise cause from None
+        raise
+
+
 def default_chunks(ray) -> int:
     """One chunk per CPU of the cluster, at least 1."""
     return max(1, int(ray.cluster_resources().get("CPU", 1)))
@@ -101,7 +113,7 @@ def trials(scene, count: int, folder: Path, steps, seed, chunks) -> str:
     ron = scene.to_ron()
     # Contiguous runs of trials, as the local backend gives its threads.
     shares = [list(range(c * count // chunks, (c + 1) * count // chunks)) for c in range(chunks)]
-    parts = ray.get([task.remote(ron, count, ks, steps, seed) for ks in shares if ks])
+    parts = _get(ray, [task.remote(ron, count, ks, steps, seed) for ks in shares if ks])
     return _core.trials_join(scene._inner, count, parts, str(folder), seed)
 
 
@@ -112,7 +124,7 @@ def sweep(scene, sets: list, folder: Path, steps, chunks) -> Path:
     chunks = chunks or default_chunks(ray)
     task = _remote(ray, sweep_shard_task)
     ron = scene.to_ron()
-    parts = ray.get([task.remote(ron, sets, steps, (i + 1, chunks)) for i in range(chunks)])
+    parts = _get(ray, [task.remote(ron, sets, steps, (i + 1, chunks)) for i in range(chunks)])
     staging = Path(tempfile.mkdtemp(prefix="cotransport-shards-"))
     try:
         dirs = []
@@ -131,11 +143,22 @@ def sweep(scene, sets: list, folder: Path, steps, chunks) -> Path:
 def compare(scene, entries: list, trials: int, steps) -> list:
     """The rows of ``entries`` (``(name, key)`` for a Rust law, ``(name, law)`` for a Python
     one), one task each, in their order."""
+    from . import _law_gains
+
     ray = _ray()
+    for name, law in entries:
+        if not isinstance(law, str):
+            try:
+                ray.cloudpickle.dumps(law)
+            except Exception as e:
+                raise ValueError(f"compare: the law {name!r} does not pickle, so it cannot go to a Ray worker "
+                                 f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
     rust, python = _remote(ray, compare_rust_task), _remote(ray, compare_python_task)
     ron = scene.to_ron()
     refs = [
         rust.remote(ron, law, trials, steps) if isinstance(law, str) else python.remote(ron, name, law, trials, steps)
         for name, law in entries
     ]
-    return [tuple(row) for row in ray.get(refs)]
+    rows = [tuple(row) for row in _get(ray, refs)]
+    # A Python law's gains as the driver's copy gives them (the worker's is an unpickled copy).
+    return [row if isinstance(law, str) else (row[0], _law_gains(law), *row[2:]) for (_, law), row in zip(entries, rows)]

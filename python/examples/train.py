@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 import time
@@ -171,7 +172,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--iterations", type=int, default=None, help="default: 80 (full), 15 (--quick)")
     parser.add_argument("--quick", action="store_true", help="a small run (well under a minute)")
-    parser.add_argument("--out", default=str(ROOT / "assets" / "policies" / "learned.npz"))
+    parser.add_argument("--out", default=None,
+                        help="the policy file (default: assets/policies/learned.npz; --quick needs --out)")
     parser.add_argument("--log", default=None, help="JSON file of the per-iteration objective")
     parser.add_argument("--scene", default=str(ROOT / "scenes" / "paper_point_mass.ron"))
     parser.add_argument("--threads", type=int, default=1, help="Rust threads stepping each batch")
@@ -179,6 +181,10 @@ def main(argv=None) -> int:
     parser.add_argument("--sigma", type=float, default=0.1, help="ES perturbation scale")
     parser.add_argument("--lr", type=float, default=0.05, help="Adam step size (decays linearly to a fifth)")
     args = parser.parse_args(argv)
+    if args.out is None:
+        if args.quick:
+            parser.error("--quick needs --out FILE (the default, assets/policies/learned.npz, is the shipped policy)")
+        args.out = str(ROOT / "assets" / "policies" / "learned.npz")
     mode = "quick" if args.quick else "full"
     cfg = dict(SETTINGS[mode])
     if args.iterations is not None:
@@ -233,11 +239,13 @@ def main(argv=None) -> int:
     weights = unpack(theta)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(out.name + ".partial")  # the whole file or none: renamed once written
     architecture = (f"s1 = v.e_phi - v_des, s2 = v.e_phi^perp (m/s, the robot's own velocity in the target frame) "
                     f"/ speed_scale {SPEED_SCALE} m/s -> {HIDDEN} tanh (less their value at s = 0) -> 2 tanh "
                     f"(output bias b2 = 0: no force on the manifold) -> x force_scale {FORCE_SCALE} N "
                     f"-> turned by phi to the world frame; shared by every robot, row-wise")
-    np.savez(out, **weights, speed_scale=np.float64(SPEED_SCALE), force_scale=np.float64(FORCE_SCALE),
+    with open(partial, "wb") as f:
+        np.savez(f, **weights, speed_scale=np.float64(SPEED_SCALE), force_scale=np.float64(FORCE_SCALE),
              kind=np.str_("point_mass"), features=np.str_(FEATURES), architecture=np.str_(architecture),
              command=np.str_(command), seed=np.int64(args.seed), iterations=np.int64(cfg["iterations"]),
              objective=np.float64(final_validation), initial_objective=np.float64(initial_validation),
@@ -249,6 +257,7 @@ def main(argv=None) -> int:
                                            f"{cfg['episode_s']} s episodes of {cfg['validation_teams']} held-out teams"),
              randomization=np.str_(RANDOMIZATION), scene=np.str_(Path(args.scene).name),
              wall_s=np.float64(wall), format_version=np.int64(1))
+    os.replace(partial, out)
     print(f"wrote {out}")
     if args.log:
         log = {"command": command, "seed": args.seed, "mode": mode, "settings": cfg, "sigma": args.sigma,
@@ -257,8 +266,11 @@ def main(argv=None) -> int:
                "validation": {"teams": cfg["validation_teams"], "initial": initial_validation,
                               "final": final_validation},
                "wall_s": wall, "out": str(out)}
-        Path(args.log).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.log).write_text(json.dumps(log, indent=1))
+        log_path = Path(args.log)
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        log_partial = log_path.with_name(log_path.name + ".partial")
+        log_partial.write_text(json.dumps(log, indent=1))
+        os.replace(log_partial, log_path)
     return 0
 
 

@@ -86,6 +86,30 @@ fn merge(parts: Vec<PathBuf>, out: PathBuf) -> PyResult<usize> {
     cotransport::run::sweep::merge(&parts, &options).map_err(value_error)
 }
 
+/// Makes `out` the folder of a result of `kind` (`"trials"`, `"sweep"` or `"compare"`) before
+/// anything runs, as the local functions do: a folder of another kind of result is refused, an
+/// existing sweep too; a comparison's earlier figures are removed. For the Ray backend, which
+/// writes only once every chunk is back.
+#[pyfunction]
+fn claim_output(out: PathBuf, kind: &str) -> PyResult<()> {
+    match kind {
+        "trials" => cotransport::sim::telemetry::claim(&out, "trials").map_err(value_error),
+        "compare" => cotransport::run::compare::prepare(&out).map_err(value_error),
+        "sweep" => {
+            cotransport::sim::telemetry::claim(&out, "a sweep").map_err(value_error)?;
+            let csv = out.join("sweep.csv");
+            if csv.exists() {
+                return Err(PyValueError::new_err(format!(
+                    "{} exists: pass --resume to finish that sweep, or choose another --out",
+                    csv.display()
+                )));
+            }
+            Ok(())
+        }
+        other => Err(PyValueError::new_err(format!("claim_output: unknown kind {other:?} (trials, sweep, compare)"))),
+    }
+}
+
 /// The seed of trial `k` of a run seeded `seed` (as `--trials` seeds its trials).
 #[pyfunction]
 fn trial_seed(seed: u64, k: usize) -> u64 {
@@ -106,6 +130,9 @@ fn trial_chunk<'py>(
     steps: Option<u64>,
     seed: Option<u64>,
 ) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+    if count == 0 {
+        return Err(PyValueError::new_err("trials: count must be at least 1, got 0"));
+    }
     if let Some(k) = ks.iter().find(|&&k| k >= count) {
         return Err(PyValueError::new_err(format!("trial {k} of {count} trials: the trials are 0 to {}", count - 1)));
     }
@@ -235,6 +262,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(analyze, m)?)?;
     m.add_function(wrap_pyfunction!(merge, m)?)?;
+    m.add_function(wrap_pyfunction!(claim_output, m)?)?;
     m.add_function(wrap_pyfunction!(trial_seed, m)?)?;
     m.add_function(wrap_pyfunction!(trial_chunk, m)?)?;
     m.add_function(wrap_pyfunction!(trials_join, m)?)?;

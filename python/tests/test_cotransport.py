@@ -753,7 +753,11 @@ def test_the_readme_python_examples_run(tmp_path, monkeypatch):
     ]
     assert [name for name, _ in blocks].count("README.md") == 1 and len(blocks) >= 4
     namespace = {}
+    import importlib.util
+
     for name, block in blocks:
+        if "import ray" in block and importlib.util.find_spec("ray") is None:
+            continue  # Ray is optional: docs/clusters.md's block runs where it is installed (CI)
         exec(compile(block, name, "exec"), namespace)
     assert (tmp_path / "runs" / "py" / "summary.json").exists()
     assert (tmp_path / "runs" / "trials" / "trials.csv").exists()

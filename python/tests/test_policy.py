@@ -156,8 +156,10 @@ def test_paper_scene_tracks_within_ten_percent(tmp_path):
     worst, worst_speed = error[after].max(), speed_error[after].max()
     report = (f"max |v_load - v_des e_phi| / v_des after 5 s: {worst:.2e}; max | |v_load| - v_des | / v_des: "
               f"{worst_speed:.2e}; final {error[-1]:.2e} ({after.sum()} rows after 5 s)")
-    assert worst <= 0.1, report
+    assert worst <= 0.1, report  # the bound
     assert worst_speed <= 0.1, report
+    # What the shipped law reaches: 5.0e-7 (speed only 3.1e-7); a margin of 20.
+    assert worst <= 1e-5 and worst_speed <= 1e-5, report
     # The recorder and the simulation agree on the last state.
     assert state["vx"] == pytest.approx(vx[-1], abs=1e-8) and state["vy"] == pytest.approx(vy[-1], abs=1e-8)
     print(report)
@@ -179,6 +181,8 @@ def test_policy_drives_the_vector_environment():
         obs, rewards, terminated, truncated, _ = env.step(law(obs.reshape(e * n, 5)).reshape(e, n, 2))
         assert not terminated.any()
     assert np.all(rewards > -0.1), rewards
+    # Measured about -1e-6 on both; a margin of 100.
+    assert np.all(rewards > -1e-4), rewards
 
 
 # 4. train.py --quick finishes within 120 s and learns.
