@@ -358,8 +358,9 @@ def trials(scene: Scene, count: int, out=None, steps=None, seed=None, threads=No
 
     _no_python_law(scene)
     count = _at_least_one("count", count)
+    ray = _backend(backend, threads, chunks, steps) == "ray"
     folder = _folder(out)
-    if _backend(backend, threads, chunks, steps) == "ray":
+    if ray:
         from . import ray_backend
 
         _core.claim_output(str(folder), "trials")
@@ -384,8 +385,9 @@ def sweep(scene: Scene, sets, out=None, steps=None, threads=None, backend="local
     if isinstance(sets, dict):
         sets = [f"{k}={v if isinstance(v, str) else ','.join(str(x) for x in v)}" for k, v in sets.items()]
     sets = list(sets)
+    ray = _backend(backend, threads, chunks, steps) == "ray"
     folder = _folder(out)
-    if _backend(backend, threads, chunks, steps) == "ray":
+    if ray:
         from . import ray_backend
 
         _core.claim_output(str(folder), "sweep")
@@ -433,6 +435,11 @@ def python_law_row(scene: Scene, name: str, law, trials: int = 1, steps=None, ou
     return (name, _law_gains(law), runs, None)
 
 
+#: What a result's folder holds by name (a controller's folder named so would be taken for it).
+_RESULT_NAMES = ("load.csv", "trials.csv", "sweep.csv", "sweep.json", "compare.csv", "compare.csv.partial",
+                 "summary.json", "figures", "checkpoint")
+
+
 def _compare_entries(controllers) -> list:
     """``controllers`` as ``(name, key_or_law)``: a text is a Rust law's key; ``(name, law)``
     or a dict's item names a Python law (a function of the ``(N, 5)`` rows)."""
@@ -457,6 +464,8 @@ def _compare_entries(controllers) -> list:
         if not n or "/" in n or n in (".", "..") or any(c in n for c in ',"\\') or not n.isprintable():
             raise ValueError(f"compare: {n!r} cannot name a controller (a folder and a cell of compare.csv: "
                              "no '/', ',', '\"', '\\' or control characters)")
+        if n in _RESULT_NAMES:
+            raise ValueError(f"compare: {n!r} cannot name a controller: it is the name of a result's file or folder")
     for n, law in entries:
         if law in ("python", "python_diff_drive"):
             raise ValueError(f"compare: {law!r} is a Python law's slot: give the law itself, as (name, law)")
@@ -486,6 +495,10 @@ def compare(scene: Scene, controllers, out=None, trials: int = 1, steps=None, th
     rust = [law for _, law in entries if isinstance(law, str)]
     if rust:
         _core.compare_check(scene._inner, rust, steps)
+    if ray:
+        from . import ray_backend
+
+        ray_backend.check_laws(entries)
     folder = _folder(out)
     _core.claim_output(str(folder), "compare")  # before anything runs or is written
     if ray:

@@ -140,12 +140,11 @@ def sweep(scene, sets: list, folder: Path, steps, chunks) -> Path:
     return folder / "sweep.csv"
 
 
-def compare(scene, entries: list, trials: int, steps) -> list:
-    """The rows of ``entries`` (``(name, key)`` for a Rust law, ``(name, law)`` for a Python
-    one), one task each, in their order."""
-    from . import _law_gains
+def check_laws(entries: list) -> None:
+    """Every Python law of ``entries`` pickles (it goes to a worker), or a one-line ValueError
+    naming it, before anything runs or is written."""
+    import ray.cloudpickle
 
-    ray = _ray()
     for name, law in entries:
         if not isinstance(law, str):
             try:
@@ -153,6 +152,15 @@ def compare(scene, entries: list, trials: int, steps) -> list:
             except Exception as e:
                 raise ValueError(f"compare: the law {name!r} does not pickle, so it cannot go to a Ray worker "
                                  f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
+
+
+def compare(scene, entries: list, trials: int, steps) -> list:
+    """The rows of ``entries`` (``(name, key)`` for a Rust law, ``(name, law)`` for a Python
+    one), one task each, in their order."""
+    from . import _law_gains
+
+    ray = _ray()
+    check_laws(entries)
     rust, python = _remote(ray, compare_rust_task), _remote(ray, compare_python_task)
     ron = scene.to_ron()
     refs = [

@@ -208,6 +208,10 @@ def test_errors_on_ray_are_the_local_ones_and_the_folder_is_claimed_first(local_
 
     with pytest.raises(ValueError, match=r"^compare: the law 'locked' does not pickle, so it cannot go to a Ray worker"):
         cotransport.compare(scene, [("locked", unpicklable)], out=tmp_path / "u", steps=100, backend="ray")
+    assert not (tmp_path / "u").exists()
+    with pytest.raises(ValueError, match=r"^compare: 'load.csv' cannot name a controller: it is the name of a result's"):
+        cotransport.compare(scene, [("load.csv", cotransport.sliding_mode())], out=tmp_path / "v", steps=100)
+    assert not (tmp_path / "v").exists()
 
 
 def test_a_python_law_that_fails_gives_a_failed_row_not_an_exception(tmp_path):
