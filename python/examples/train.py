@@ -63,7 +63,7 @@ RANDOMIZATION = (f"N in {ROBOTS[0]}..{ROBOTS[1]}; load a box {BOX_W[0]}-{BOX_W[1
 SETTINGS = {
     #            iterations, antithetic pairs, teams per iteration, episode (s)
     "full": dict(iterations=80, pairs=12, teams=12, episode_s=3.0, validation_teams=24),
-    "quick": dict(iterations=15, pairs=6, teams=6, episode_s=1.5, validation_teams=6),
+    "quick": dict(iterations=10, pairs=4, teams=4, episode_s=1.0, validation_teams=4),
 }
 
 # The trained parameters. The output bias b2 stays 0 (not trained): with the hidden layer
