@@ -143,7 +143,7 @@ def sweep(scene, sets: list, folder: Path, steps, chunks) -> Path:
 def check_laws(entries: list) -> None:
     """Every Python law of ``entries`` pickles (it goes to a worker), or a one-line ValueError
     naming it, before anything runs or is written."""
-    import ray.cloudpickle
+    ray = _ray()  # Ray's own cloudpickle; without Ray, the line that says how to install it
 
     for name, law in entries:
         if not isinstance(law, str):
