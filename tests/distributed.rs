@@ -10,13 +10,6 @@ use cotransport::run::trials::{Series, TrialChunk, join, run_trial_chunk, run_tr
 use cotransport::scene::Scene;
 use cotransport::sim::telemetry::Summary;
 
-fn without_wall(mut s: Summary) -> Summary {
-    s.wall_s = 0.0;
-    s.steps_per_s = 0.0;
-    s.real_time_factor = 0.0;
-    s
-}
-
 #[test]
 fn every_shipped_scenes_summary_survives_its_bytes() {
     let mut failures = Vec::new();
@@ -73,7 +66,11 @@ fn trials_run_in_chunks_and_joined_equal_the_trials_run_at_once() {
         let joined = join(at_once.seeds.clone(), results).unwrap();
         let strip = |t: &cotransport::run::trials::Trials| {
             let mut t = t.clone();
-            t.summaries = t.summaries.into_iter().map(|s| Summary { colliders: false, ..without_wall(s) }).collect();
+            t.summaries = t
+                .summaries
+                .into_iter()
+                .map(|s| Summary { colliders: false, ..common::summary_without_wall_clock(s) })
+                .collect();
             t
         };
         assert_eq!(strip(&joined), strip(&at_once), "shares {shares:?}");

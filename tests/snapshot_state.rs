@@ -9,11 +9,7 @@ use cotransport::run::app::Simulation;
 use cotransport::scene::Scene;
 
 fn summary_without_wall(sim: &Simulation) -> String {
-    let mut s = sim.summary();
-    s.wall_s = 0.0;
-    s.steps_per_s = 0.0;
-    s.real_time_factor = 0.0;
-    s.to_json()
+    common::summary_without_wall_clock(sim.summary()).to_json()
 }
 
 #[test]

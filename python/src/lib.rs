@@ -98,13 +98,10 @@ fn claim_output(out: PathBuf, kind: &str) -> PyResult<()> {
         "sweep" => {
             cotransport::sim::telemetry::claim(&out, "a sweep").map_err(value_error)?;
             let csv = out.join("sweep.csv");
-            if csv.exists() {
-                return Err(PyValueError::new_err(format!(
-                    "{} exists: pass --resume to finish that sweep, or choose another --out",
-                    csv.display()
-                )));
+            match csv.exists() {
+                true => Err(value_error(cotransport::run::sweep::sweep_exists(&csv))),
+                false => Ok(()),
             }
-            Ok(())
         }
         other => Err(PyValueError::new_err(format!("claim_output: unknown kind {other:?} (trials, sweep, compare)"))),
     }
@@ -167,7 +164,7 @@ fn trials_join(scene: &Scene, count: usize, chunks: Vec<Vec<u8>>, out: PathBuf, 
     if let Some(k) = results.iter().position(Option::is_none) {
         return Err(PyValueError::new_err(format!("trial {k} is in no share: every trial of 0..{count} must be")));
     }
-    let seeds = (0..count).map(|k| cotransport::run::trials::trial_seed(seed, k)).collect();
+    let seeds = cotransport::run::trials::trial_seeds(seed, count);
     let trials = cotransport::run::trials::join(seeds, results).map_err(SimulationError::new_err)?;
     cotransport::sim::telemetry::claim(&out, "trials").map_err(value_error)?;
     trials.write(&out, &scene.name, seed).map_err(value_error)?;

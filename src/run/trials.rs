@@ -20,6 +20,11 @@ pub fn trial_seed(seed: u64, k: usize) -> u64 {
     SplitMix64::stream(seed, k as u64).next_u64()
 }
 
+/// The seeds of the `count` trials of a run seeded `seed`, in trial order.
+pub fn trial_seeds(seed: u64, count: usize) -> Vec<u64> {
+    (0..count).map(|k| trial_seed(seed, k)).collect()
+}
+
 /// The load's state sampled over one trial.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, serde::Deserialize)]
 pub struct Series {
@@ -317,7 +322,7 @@ pub fn run_trials_with_progress(
     if let Some(dir) = out {
         crate::sim::telemetry::claim(dir, "trials").map_err(RunError::Output)?;
     }
-    let seeds: Vec<u64> = (0..count).map(|k| trial_seed(seed, k)).collect();
+    let seeds = trial_seeds(seed, count);
     let results: Mutex<Vec<Option<TrialResult>>> = Mutex::new((0..count).map(|_| None).collect());
     // Each thread runs its share of the trials (a contiguous run of indices) in one world.
     let threads = threads.clamp(1, count.max(1));
@@ -350,7 +355,7 @@ pub type TrialChunk = Vec<(usize, Result<(Summary, Series), String>)>;
 /// share of [`run_trials`] for a machine of a cluster (Python's `trials(..., backend="ray")`);
 /// [`join`] makes the trials of the shares, the same as [`run_trials`]'s.
 pub fn run_trial_chunk(scene: &Scene, steps: u64, count: usize, seed: u64, ks: &[usize]) -> TrialChunk {
-    let seeds: Vec<u64> = (0..count).map(|k| trial_seed(seed, k)).collect();
+    let seeds = trial_seeds(seed, count);
     run_chunk(scene, steps, ks, &seeds, None, None)
         .into_iter()
         .map(|(k, r)| (k, r.map_err(|e| e.to_string())))

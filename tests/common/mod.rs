@@ -180,6 +180,15 @@ pub fn without_wall_clock(name: &str, bytes: Vec<u8>) -> Vec<u8> {
     serde_json::to_vec(&v).unwrap()
 }
 
+/// A summary with its wall-clock fields (`wall_s`, `steps_per_s`, `real_time_factor`) zeroed:
+/// what two runs of the same experiment share.
+pub fn summary_without_wall_clock(mut s: cotransport::sim::telemetry::Summary) -> cotransport::sim::telemetry::Summary {
+    s.wall_s = 0.0;
+    s.steps_per_s = 0.0;
+    s.real_time_factor = 0.0;
+    s
+}
+
 /// FNV-1a, 64 bits: enough to tell two outputs apart, and stable across builds and machines
 /// (the golden hashes').
 pub fn fnv1a(bytes: &[u8]) -> u64 {

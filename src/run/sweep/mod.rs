@@ -32,7 +32,7 @@ mod run;
 
 pub use run::{
     METRIC_COLUMNS, Manifest, MergeOptions, SweepOptions, SweepReport, merge, progress_bar, read_rows, run_sweep,
-    swept_columns,
+    sweep_exists, swept_columns,
 };
 
 use crate::scene::{ControllerSpec, RobotSpec, Scene};

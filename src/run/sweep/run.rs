@@ -344,10 +344,7 @@ pub fn run_sweep(base: &Scene, params: Vec<Param>, options: &SweepOptions) -> Re
     let mut done = BTreeMap::new();
     if csv.exists() {
         if !options.resume {
-            return Err(SweepError(format!(
-                "{} exists: pass --resume to finish that sweep, or choose another --out",
-                csv.display()
-            )));
+            return Err(sweep_exists(&csv));
         }
         let old = read_manifest(dir)?;
         if old != manifest {
@@ -449,6 +446,11 @@ pub struct MergeOptions {
     pub out: PathBuf,
     /// Write even if some points are in no part.
     pub allow_missing: bool,
+}
+
+/// The refusal of a new sweep into a folder whose `sweep.csv` exists (a sweep not resumed).
+pub fn sweep_exists(csv: &Path) -> SweepError {
+    SweepError(format!("{} exists: pass --resume to finish that sweep, or choose another --out", csv.display()))
 }
 
 /// Joins the `sweep.csv` of sharded parts of one sweep into `out/sweep.csv`, rows in point
